@@ -1,0 +1,1 @@
+"""Serial device drivers: ADIS16354 bridge, u-blox receiver."""

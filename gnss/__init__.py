@@ -1,0 +1,1 @@
+"""GNSS side: UBX framing and decoding, GPS time, geodesy helpers."""

@@ -1,0 +1,1 @@
+"""Console entry points (one module per command). See pyproject.toml [project.scripts]."""
