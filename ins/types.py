@@ -233,3 +233,62 @@ class Event:
     kind: str  # short machine-readable tag: "aligned", "fix_rejected", "fix_lost", "reconnect", ...
     text: str  # one human sentence with the numbers
     level: str = "info"  # "debug" | "info" | "warning" | "error"
+
+
+@dataclass
+class SolutionBatch:
+    """Navigation solution at N epochs, structure of arrays (what the pipeline emits and the log,
+    CSV and rerun sinks take). ``sigma`` holds the 1σ of the 15 error states (order of
+    :mod:`ins.states`); ``rpy_rad`` is ZYX roll, pitch, yaw of C_bn."""
+
+    t_s: np.ndarray  # (N,)
+    lat_rad: np.ndarray  # (N,)
+    lon_rad: np.ndarray  # (N,)
+    h_m: np.ndarray  # (N,)
+    v_ned_mps: np.ndarray  # (N, 3)
+    rpy_rad: np.ndarray  # (N, 3)
+    b_a_mps2: np.ndarray | None = None  # (N, 3)
+    b_g_rps: np.ndarray | None = None  # (N, 3)
+    sigma: np.ndarray | None = None  # (N, 15)
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        if self.b_a_mps2 is None:
+            self.b_a_mps2 = np.zeros((n, 3))
+        if self.b_g_rps is None:
+            self.b_g_rps = np.zeros((n, 3))
+        if self.sigma is None:
+            self.sigma = np.full((n, 15), np.nan)
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def __getitem__(self, idx) -> "SolutionBatch":
+        return SolutionBatch(**{k: getattr(self, k)[idx] for k in _SOL_FIELDS})
+
+    @classmethod
+    def concat(cls, parts: list["SolutionBatch"]) -> "SolutionBatch":
+        parts = [p for p in parts if p is not None and len(p)]
+        if not parts:
+            return cls.empty()
+        return cls(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in _SOL_FIELDS})
+
+    @classmethod
+    def empty(cls) -> "SolutionBatch":
+        z = np.zeros(0)
+        return cls(z, z, z, z, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 15)))
+
+
+_SOL_FIELDS = ("t_s", "lat_rad", "lon_rad", "h_m", "v_ned_mps", "rpy_rad", "b_a_mps2", "b_g_rps", "sigma")
+
+
+@dataclass
+class Innovation:
+    """One measurement update (accepted or rejected), for gating diagnostics and plots."""
+
+    t_s: float
+    kind: str  # "gnss_pos" | "gnss_vel" | "zupt" | "zaru" | "nhc" | ...
+    z: np.ndarray  # innovation vector (measurement minus prediction), SI
+    S_diag: np.ndarray  # diagonal of the innovation covariance
+    nis: float  # normalized innovation squared zᵀS⁻¹z
+    accepted: bool
