@@ -1,0 +1,146 @@
+"""Reader of the project's IMU CSV format, and one entry point for CSV or MCAP IMU input.
+
+Format: a header line ``t,gx,gy,gz,ax,ay,az`` (column order free, names exact), then one row per
+sample: ``t`` in seconds, ``gx gy gz`` angular rate in rad/s, ``ax ay az`` specific force in m/s²,
+all in the IMU's own axes. Lines starting with ``#`` and blank lines are skipped.
+
+Every defect is reported with the file and the 1-based line number of the file (what an editor
+shows), never as a traceback: an unknown or missing column, a row with the wrong number of
+fields, a non-numeric field, NaN/inf, or time that does not increase.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from ins.errors import InputError
+from ins.types import ImuBatch
+
+#: The columns the format defines, in the canonical order.
+COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
+
+
+def _parse_header(path: Path, line: str, lineno: int) -> list[int]:
+    """Map the header's names to column positions; return the position of each of COLUMNS."""
+    names = [c.strip() for c in line.strip().split(",")]
+    unknown = [c for c in names if c not in COLUMNS]
+    if unknown:
+        raise InputError(f"{path}: line {lineno}: unknown column(s) {', '.join(repr(c) for c in unknown)}; "
+                         f"the IMU CSV header is {','.join(COLUMNS)} (s, rad/s, m/s²)")
+    dup = sorted({c for c in names if names.count(c) > 1})
+    if dup:
+        raise InputError(f"{path}: line {lineno}: duplicate column(s) {', '.join(dup)}")
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise InputError(f"{path}: line {lineno}: missing column(s) {', '.join(missing)}; "
+                         f"the IMU CSV header is {','.join(COLUMNS)} (s, rad/s, m/s²)")
+    return [names.index(c) for c in COLUMNS]
+
+
+def read_imu_csv(path: str | Path) -> ImuBatch:
+    """Read an IMU CSV file into an :class:`ImuBatch` (IMU axes, SI).
+
+    ``dt_s`` is the spacing to the previous sample; the first sample gets the median spacing.
+    Raises :class:`InputError` naming the file and line for any defect.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: byte {e.start}: not UTF-8 text; expected a CSV with header "
+                         f"{','.join(COLUMNS)}") from None
+
+    lines = text.splitlines()
+    order = None
+    header_no = 0
+    data_lines: list[str] = []
+    line_nos: list[int] = []
+    for i, raw in enumerate(lines, start=1):
+        s = raw.strip()
+        if not s or s.startswith("#"):
+            continue
+        if order is None:
+            order = _parse_header(path, s, i)
+            header_no = i
+            continue
+        data_lines.append(s)
+        line_nos.append(i)
+    if order is None:
+        raise InputError(f"{path}: empty file: no header {','.join(COLUMNS)}")
+    if not data_lines:
+        raise InputError(f"{path}: no data rows after the header (line {header_no})")
+
+    ncol = len(COLUMNS)
+    line_no = np.asarray(line_nos, dtype=np.int64)
+    try:
+        # Fast path: the whole block at once; on any failure fall back to the row-by-row scan
+        # that finds and names the offending line.
+        arr = np.loadtxt(io.StringIO("\n".join(data_lines)), delimiter=",", dtype=np.float64, ndmin=2)
+        if arr.shape[1] != ncol:
+            raise ValueError
+    except ValueError:
+        arr = np.empty((len(data_lines), ncol))
+        for k, s in enumerate(data_lines):
+            fields = s.split(",")
+            if len(fields) != ncol:
+                raise InputError(f"{path}: line {line_nos[k]}: {len(fields)} fields, expected {ncol} "
+                                 f"({','.join(COLUMNS)})") from None
+            for j, f in enumerate(fields):
+                try:
+                    arr[k, j] = float(f)
+                except ValueError:
+                    raise InputError(f"{path}: line {line_nos[k]}: field {j + 1} is not a number: "
+                                     f"{f.strip()!r}") from None
+    arr = arr[:, order]
+
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        cols = [COLUMNS[j] for j in range(ncol) if not np.isfinite(arr[k, j])]
+        raise InputError(f"{path}: line {line_no[k]}: NaN or infinite value in {', '.join(cols)} "
+                         f"({int(bad.sum())} such row(s) in the file); drop or repair them")
+
+    t = arr[:, 0]
+    if len(t) > 1:
+        d = np.diff(t)
+        nonmono = np.flatnonzero(d <= 0)
+        if nonmono.size:
+            k = int(nonmono[0]) + 1
+            what = "repeats" if d[k - 1] == 0 else "goes backwards from"
+            raise InputError(f"{path}: line {line_no[k]}: time t={float(t[k])!r} s {what} the previous row's "
+                             f"t={float(t[k - 1])!r} s (line {line_no[k - 1]}); time must increase "
+                             f"({nonmono.size} such row(s))")
+    return ImuBatch.from_rates(t, arr[:, 1:4], arr[:, 4:7])
+
+
+def write_imu_csv(path: str | Path, batch: ImuBatch) -> None:
+    """Write an :class:`ImuBatch` in the IMU CSV format (round-trips through :func:`read_imu_csv`)."""
+    data = np.column_stack([batch.t_s, batch.omega_ib_b_rps, batch.f_ib_b_mps2])
+    np.savetxt(path, data, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.17g")
+
+
+def load_imu_input(path: str | Path) -> ImuBatch:
+    """Load IMU samples from a project MCAP log (``/imu`` topic) or an IMU CSV file.
+
+    The kind is decided by the file's first bytes (MCAP magic ``\\x89MCAP``), not its name.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    if head.startswith(b"\x89MCAP"):
+        try:
+            from ins.log import LogReader
+        except ImportError as e:  # the log package not present in this checkout
+            raise InputError(f"{path}: is an MCAP log but ins.log cannot be imported ({e})") from None
+        batch = LogReader(path).imu()
+        if len(batch) == 0:
+            raise InputError(f"{path}: MCAP log has no /imu samples")
+        return batch
+    return read_imu_csv(path)

@@ -1,0 +1,90 @@
+"""IMU CSV reader: round trip, and every defect named by file and line."""
+import numpy as np
+import pytest
+
+from ins.errors import InputError
+from ins.imu_csv import load_imu_input, read_imu_csv, write_imu_csv
+from ins.types import ImuBatch
+
+HEADER = "t,gx,gy,gz,ax,ay,az\n"
+
+
+def _write(tmp_path, text, name="imu.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_round_trip_is_lossless(tmp_path):
+    rng = np.random.default_rng(1)
+    t = 100.0 + np.arange(50) * 0.01
+    b = ImuBatch.from_rates(t, rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
+    p = tmp_path / "x.csv"
+    write_imu_csv(p, b)
+    r = read_imu_csv(p)
+    # %.17g round-trips float64 exactly
+    assert np.array_equal(r.t_s, b.t_s)
+    assert np.array_equal(r.omega_ib_b_rps, b.omega_ib_b_rps)
+    assert np.array_equal(r.f_ib_b_mps2, b.f_ib_b_mps2)
+    assert np.allclose(r.dt_s, 0.01, rtol=1e-9)
+
+
+def test_column_order_free_and_comments(tmp_path):
+    p = _write(tmp_path, "# comment\n" "ax,ay,az,gx,gy,gz,t\n" "1,2,3,4,5,6,0.0\n\n" "7,8,9,10,11,12,0.5\n")
+    r = read_imu_csv(p)
+    assert r.t_s.tolist() == [0.0, 0.5]
+    assert r.omega_ib_b_rps[1].tolist() == [10, 11, 12]
+    assert r.f_ib_b_mps2[0].tolist() == [1, 2, 3]
+
+
+def test_nan_row_named(tmp_path):
+    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,9.8\n" "0.01,nan,0,0,0,0,9.8\n")
+    with pytest.raises(InputError, match=r"imu\.csv: line 3: NaN.*gx"):
+        read_imu_csv(p)
+
+
+def test_unknown_column_named(tmp_path):
+    p = _write(tmp_path, "t,gx,gy,gz,ax,ay,az,mx\n0,0,0,0,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"imu\.csv: line 1: unknown column.*'mx'"):
+        read_imu_csv(p)
+
+
+def test_missing_column_named(tmp_path):
+    p = _write(tmp_path, "t,gx,gy,gz,ax,ay\n0,0,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"line 1: missing column.*az"):
+        read_imu_csv(p)
+
+
+def test_non_monotonic_time_named(tmp_path):
+    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n0.005,0,0,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"line 4: time t=0.005 s goes backwards"):
+        read_imu_csv(p)
+
+
+def test_repeated_time_named(tmp_path):
+    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0,0,0,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"line 3: .*repeats"):
+        read_imu_csv(p)
+
+
+def test_wrong_field_count_and_text_named(tmp_path):
+    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"line 3: 6 fields, expected 7"):
+        read_imu_csv(p)
+    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,abc,0,0,0,0\n", "b.csv")
+    with pytest.raises(InputError, match=r"b\.csv: line 3: field 3 is not a number: 'abc'"):
+        read_imu_csv(p)
+
+
+def test_empty_and_headerless(tmp_path):
+    with pytest.raises(InputError, match="empty file"):
+        read_imu_csv(_write(tmp_path, ""))
+    with pytest.raises(InputError, match="no data rows"):
+        read_imu_csv(_write(tmp_path, HEADER, "h.csv"))
+    with pytest.raises(InputError, match="cannot read"):
+        load_imu_input(tmp_path / "absent.csv")
+
+
+def test_load_imu_input_csv(tmp_path):
+    p = _write(tmp_path, HEADER + "0,1,2,3,4,5,6\n0.01,1,2,3,4,5,6\n")
+    assert len(load_imu_input(p)) == 2
