@@ -175,9 +175,9 @@ def test_drive0708_real_files(shared):
     fit = info["clock"]
     assert len(imu) == 54860
     assert int(np.count_nonzero(imu.flags & FLAG_REPEATED)) == 1138  # README: 1 138 repeats
-    # README: slope about +12.6 ppm, residual 0.36 ms (its own envelope fit); ours within 1 ppm/0.2 ms
-    assert fit.drift * 1e6 == pytest.approx(12.6, abs=1.0)
-    assert fit.residual_s < 0.6e-3
+    # README: slope about +12.6 ppm, residual 0.36 ms; 10 s envelope bins give 12.57 ppm, 0.36 ms
+    assert fit.drift * 1e6 == pytest.approx(12.6, abs=0.3)
+    assert fit.residual_s < 0.45e-3
     assert fit.line_end_bytes == 2  # the tags count CRLF, as the README says
     dt_ms = np.diff(imu.device_time_s) * 1e3
     assert dt_ms.min() == pytest.approx(8.0) and dt_ms.max() == pytest.approx(11.0)

@@ -100,13 +100,15 @@ class TagClockFit:
 
 
 def fit_tag_clock(device_s: np.ndarray, line_end_pos: np.ndarray, tag: dict,
-                  bin_s: float = 1.0) -> TagClockFit:
+                  bin_s: float | None = None) -> TagClockFit:
     """Fit device time → GPST from tag records.
 
     ``device_s[k]`` is the device time of the line that ends at byte ``line_end_pos[k]`` (both
     sorted). For each record the newest complete line gives one point (device_s, receive − device);
     the minimum of each ``bin_s`` bin samples the latency's lower envelope, and a least-squares
-    line through those minima (with one 3σ rejection pass) is the clock map.
+    line through those minima (with one 3σ rejection pass) is the clock map. By default the
+    bins are span/50 long, 0.5–10 s: long enough that each holds a low-latency record (10 s
+    bins reproduce the README's 12.6 ppm / 0.36 ms on drive-0708), short enough for 50 points.
     """
     rec = tag["records"]
     t_rx = tag["start_gps_s"] + rec[:, 0] * 1e-3
@@ -120,6 +122,8 @@ def fit_tag_clock(device_s: np.ndarray, line_end_pos: np.ndarray, tag: dict,
     k, t_rx = k[first], t_rx[first]
     d = device_s[k]
     y = t_rx - d
+    if bin_s is None:
+        bin_s = float(np.clip((d[-1] - d[0]) / 50.0, 0.5, 10.0))
     b = np.floor((d - d[0]) / bin_s).astype(np.int64)
     order = np.lexsort((y, b))
     keep = order[np.r_[True, b[order][1:] != b[order][:-1]]]
