@@ -1,0 +1,178 @@
+"""Stationarity detection: is the IMU at rest, and where does it move?
+
+Test statistic (per axis, per sample): the sample variance of the angular rate and of the
+specific force over a moving window of ``window_s`` centred on the sample, computed with
+cumulative sums (O(N), no Python loop over samples).
+
+Thresholds come from the noise profile. At rest a white-noise channel with two-sided density N
+(rad/√s or m/s/√s, IEEE-952 convention, as :mod:`ins.sim.imu_errors` generates it) has a
+per-sample variance σ² = N²·f_s. The sample variance of W samples is then σ²·χ²_{W−1}/(W−1),
+and a window is "moving" when its variance exceeds
+
+    (σ² + v²) · q_k(χ²_{W−1}/(W−1))          k = ``threshold_sigma``
+
+with q_k the quantile whose tail probability is that of k normal σ (:func:`chi2_ratio_quantile`)
+
+on any axis of either sensor. ``v`` is the **vibration allowance**: an rms (rad/s, m/s²) that a
+platform at rest shows on top of sensor noise and that Allan analysis does not see (a periodic
+line averages out at τ = 1 s). Example: drive-0708's car at engine idle shows 2.7 °/s rms on the
+pitch gyro (a 31 Hz line) against 0.43 °/s from its own 1 s Allan value. The defaults depend on
+the platform: :data:`VIBRATION_ALLOWANCE` (bench "other": none beyond noise; "wheeled": engine
+running). The accelerometer channel is what separates a car at idle from a car driving: motion
+raises its 0.5 s variance to ≥ 0.4 m/s² rms on some axis, idle stays below ~0.25 m/s².
+
+Known blind spot of any variance test: a perfectly smooth motion (constant rate, constant
+acceleration) does not raise the variance. :func:`ins.align.align_static` adds a check of the
+mean rate against Earth rate plus the gyro's turn-on bias for that case.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ins.config import NoiseModel
+
+#: Vibration allowance per platform type: (gyro rms rad/s, accel rms m/s²). "wheeled" is sized
+#: on drive-0708's engine idle (2.7 °/s and 0.13 m/s² rms at rest, 0.25 m/s² peaks while people
+#: move in the car); "other" is a bench or a tripod.
+VIBRATION_ALLOWANCE: dict[str, tuple[float, float]] = {
+    "other": (0.0, 0.0),
+    "wheeled": (math.radians(4.0), 0.25),
+}
+
+
+@dataclass
+class StationaryTest:
+    """The detector's internals, for reports: per-sample window std and the thresholds (SI)."""
+
+    gyro_std_rps: np.ndarray  # (N,3) moving-window std of the angular rate
+    accel_std_mps2: np.ndarray  # (N,3) moving-window std of the specific force
+    gyro_threshold_rps: np.ndarray  # (3,) std above which the window moves
+    accel_threshold_mps2: np.ndarray  # (3,)
+    window_samples: int
+    mask: np.ndarray  # (N,) bool, True = stationary
+
+
+def _rate_hz(dt_s, n: int) -> float:
+    dt = np.asarray(dt_s, dtype=float)
+    if dt.ndim == 0:
+        d = float(dt)
+    else:
+        good = dt[np.isfinite(dt) & (dt > 0)]
+        d = float(np.median(good)) if good.size else float("nan")
+    if not (math.isfinite(d) and d > 0):
+        raise ValueError("sample interval dt_s must be positive and finite")
+    return 1.0 / d
+
+
+def moving_std(x: np.ndarray, w: int) -> np.ndarray:
+    """(N,k) standard deviation over a window of ``w`` samples centred on each sample.
+
+    Windows are clipped at the ends (fewer samples there). Cumulative sums of the de-meaned data
+    keep the difference of large sums accurate for long records.
+    """
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n == 0:
+        return np.zeros_like(x)
+    x = x - x.mean(axis=0)
+    c1 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
+    c2 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x * x, axis=0)])
+    i = np.arange(n)
+    lo = np.clip(i - w // 2, 0, n)
+    hi = np.clip(i - w // 2 + w, 0, n)
+    cnt = (hi - lo).astype(float)[:, None]
+    s1 = c1[hi] - c1[lo]
+    s2 = c2[hi] - c2[lo]
+    var = (s2 - s1 * s1 / cnt) / np.maximum(cnt - 1.0, 1.0)
+    return np.sqrt(np.clip(var, 0.0, None))
+
+
+def chi2_ratio_quantile(k_sigma: float, dof: int) -> float:
+    """Upper quantile of χ²_ν/ν with the tail probability of a k-σ normal deviate.
+
+    Wilson–Hilferty (1931): (χ²/ν)^(1/3) is close to normal with mean 1 − 2/(9ν) and variance
+    2/(9ν); the plain normal approximation 1 + k√(2/ν) is far too tight for short windows
+    (ν ≈ 10–50), where the χ² tail is long.
+    """
+    nu = max(int(dof), 1)
+    c = 2.0 / (9.0 * nu)
+    return (1.0 - c + k_sigma * math.sqrt(c)) ** 3
+
+
+def thresholds(noise: NoiseModel, fs_hz: float, w: int, threshold_sigma: float,
+               vibration_gyro_rps: float = 0.0, vibration_accel_mps2: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Window-std thresholds (gyro rad/s (3,), accel m/s² (3,)) from the noise model."""
+    grow = chi2_ratio_quantile(threshold_sigma, w - 1)
+    # Quantizing the integral (angle, velocity) to steps Q and differencing it adds a per-sample
+    # rate variance 2·(Q²/12)·f_s² (two independent uniform rounding errors).
+    g_var = np.asarray(noise.gyro_arw_rad_sqrt_s) ** 2 * fs_hz + (np.asarray(noise.gyro_quant_rad) * fs_hz) ** 2 / 6.0
+    a_var = np.asarray(noise.accel_vrw_mps_sqrt_s) ** 2 * fs_hz + (np.asarray(noise.accel_quant_mps) * fs_hz) ** 2 / 6.0
+    g_thr = np.sqrt((g_var + vibration_gyro_rps**2) * grow)
+    a_thr = np.sqrt((a_var + vibration_accel_mps2**2) * grow)
+    return g_thr, a_thr
+
+
+def stationary_test(omega_ib_b_rps: np.ndarray, f_ib_b_mps2: np.ndarray, dt_s, noise: NoiseModel,
+                    window_s: float = 0.5, threshold_sigma: float = 5.0, *,
+                    vibration_gyro_rps: float = 0.0, vibration_accel_mps2: float = 0.0) -> StationaryTest:
+    """Run the detector and keep its statistics (see the module docstring for the test)."""
+    w_b = np.asarray(omega_ib_b_rps, dtype=float)
+    f_b = np.asarray(f_ib_b_mps2, dtype=float)
+    n = len(w_b)
+    if f_b.shape != w_b.shape or w_b.ndim != 2 or w_b.shape[1] != 3:
+        raise ValueError(f"omega_ib_b_rps and f_ib_b_mps2 must both be (N,3), got {w_b.shape} and {f_b.shape}")
+    fs = _rate_hz(dt_s, n) if n else 1.0
+    w = max(int(round(window_s * fs)), 3)
+    g_thr, a_thr = thresholds(noise, fs, w, threshold_sigma, vibration_gyro_rps, vibration_accel_mps2)
+    g_std = moving_std(w_b, w)
+    a_std = moving_std(f_b, w)
+    finite = np.all(np.isfinite(w_b), axis=1) & np.all(np.isfinite(f_b), axis=1)
+    mask = finite & np.all(g_std <= g_thr, axis=1) & np.all(a_std <= a_thr, axis=1)
+    return StationaryTest(g_std, a_std, g_thr, a_thr, w, mask)
+
+
+def detect_stationary(omega_ib_b_rps: np.ndarray, f_ib_b_mps2: np.ndarray, dt_s, noise: NoiseModel,
+                      window_s: float = 0.5, threshold_sigma: float = 5.0, *,
+                      vibration_gyro_rps: float = 0.0, vibration_accel_mps2: float = 0.0) -> np.ndarray:
+    """Boolean mask (N,): True where the window centred on the sample is at rest.
+
+    ``dt_s`` is the (N,) sample interval or one float; the sample rate is its median.
+    ``threshold_sigma`` is k of the module docstring (filter.toml: alignment.stationary_threshold_sigma);
+    the vibration allowances are rms values (see :data:`VIBRATION_ALLOWANCE`).
+    """
+    return stationary_test(omega_ib_b_rps, f_ib_b_mps2, dt_s, noise, window_s, threshold_sigma,
+                           vibration_gyro_rps=vibration_gyro_rps,
+                           vibration_accel_mps2=vibration_accel_mps2).mask
+
+
+def _runs(t_s: np.ndarray, mask: np.ndarray, value: bool, min_duration_s: float) -> list[tuple[float, float]]:
+    t = np.asarray(t_s, dtype=float)
+    m = np.asarray(mask, dtype=bool) == value
+    if len(t) == 0 or not m.any():
+        return []
+    edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    out = [(float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
+    return [s for s in out if s[1] - s[0] >= min_duration_s]
+
+
+def stationary_segments(t_s: np.ndarray, mask: np.ndarray, min_duration_s: float = 0.0) -> list[tuple[float, float]]:
+    """Time spans (t0_s, t1_s) of consecutive stationary samples, at least ``min_duration_s`` long."""
+    return _runs(t_s, mask, True, min_duration_s)
+
+
+def motion_segments(t_s: np.ndarray, mask: np.ndarray, min_duration_s: float = 0.0) -> list[tuple[float, float]]:
+    """Time spans (t0_s, t1_s) where the IMU moves (the complement of :func:`stationary_segments`)."""
+    return _runs(t_s, mask, False, min_duration_s)
+
+
+def describe_segments(segs: list[tuple[float, float]], t_ref_s: float = 0.0, limit: int = 5) -> str:
+    """'12.30–14.10 s, 20.00–21.50 s (+3 more)' relative to ``t_ref_s``."""
+    parts = [f"{a - t_ref_s:.2f}–{b - t_ref_s:.2f} s" for a, b in segs[:limit]]
+    more = f" (+{len(segs) - limit} more)" if len(segs) > limit else ""
+    return ", ".join(parts) + more
