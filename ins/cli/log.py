@@ -1,0 +1,82 @@
+"""`ins-log`: inspect and repair the project's MCAP logs.
+
+  ins-log info LOG.mcap                 topics, message counts, time span, profiles, damage
+  ins-log recover BROKEN.mcap FIXED.mcap  salvage every complete message of a cut file
+"""
+from __future__ import annotations
+
+import datetime as dt
+import math
+import sys
+
+from ins.cli.common import parser, run_main
+
+
+def _fmt_time(t_s: float) -> str:
+    from gnss.gpstime import gps_s_to_utc_datetime, gps_s_to_week_tow
+
+    if not math.isfinite(t_s) or t_s < 1e8:  # not a GPS time (device clock before the fix)
+        return f"{t_s:.3f} s"
+    w, tow = gps_s_to_week_tow(t_s)
+    return f"{gps_s_to_utc_datetime(t_s).strftime('%Y-%m-%d %H:%M:%S.%f')[:-3]} UTC (GPS week {w}, {tow:.3f} s)"
+
+
+def cmd_info(args) -> int:
+    from ins.log import LogReader
+
+    r = LogReader(args.log, warn=False)
+    summ = r.summary()
+    schemas = r.schemas
+    print(f"log: {args.log}")
+    if summ:
+        t0 = min(v[1] for v in summ.values())
+        t1 = max(v[2] for v in summ.values())
+        print(f"time span: {_fmt_time(t0)} → {_fmt_time(t1)}  ({t1 - t0:.3f} s)")
+    print(f"{'topic':<18} {'messages':>9}  {'rate Hz':>8}  schema")
+    for topic, (n, a, b) in summ.items():
+        rate = (n - 1) / (b - a) if n > 1 and b > a else float("nan")
+        print(f"{topic:<18} {n:>9}  {rate:>8.2f}  {schemas.get(topic, '')}")
+    try:
+        profs = r.profiles
+        print("profiles: " + (", ".join(f"{role}={p.name}" for role, p in profs.items()) or "none"))
+    except Exception as e:  # a damaged profile record: say so, keep going
+        print(f"profiles: unreadable ({e})")
+    sw = r.metadata.get("software", {})
+    if sw:
+        print(f"software: {sw.get('name', '')} {sw.get('version', '')} {sw.get('git', '')}".rstrip())
+    if not r.complete:
+        print(f"warning: {r.warning}")
+        print(f"         run: ins-log recover {args.log} FIXED.mcap")
+    return 0
+
+
+def cmd_recover(args) -> int:
+    from ins.log.recover import recover
+
+    rep = recover(args.broken, args.fixed)
+    state = "complete" if rep.complete else f"damaged at byte {rep.damage_offset} of {rep.file_size} ({rep.damage_reason})"
+    print(f"{args.broken}: {state}")
+    print(f"recovered {rep.messages} messages into {args.fixed}:")
+    for t, n in sorted(rep.per_topic.items()):
+        print(f"  {t:<18} {n:>9}")
+    return 0
+
+
+def _main(argv=None) -> int:
+    p = parser("ins-log", __doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    pi = sub.add_parser("info", help="topics, counts, time span, profiles")
+    pi.add_argument("log")
+    pr = sub.add_parser("recover", help="salvage every complete message of a truncated log")
+    pr.add_argument("broken")
+    pr.add_argument("fixed")
+    args = p.parse_args(argv)
+    return {"info": cmd_info, "recover": cmd_recover}[args.cmd](args)
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,144 @@
+"""ROS 2 CDR codecs: generic (mcap-ros2-support) for every topic, and fast fixed-layout ones for
+the two high-rate topics (/imu, /imu/meta) so recording at 819.2 Hz and replaying 10⁵ samples
+stay cheap. The fast codecs produce byte-identical CDR to the generic encoder (tested), so any
+ROS 2 reader decodes what they write.
+
+CDR (XCDR1, little endian): 4-byte encapsulation header 00 01 00 00, then fields aligned to
+their size relative to the byte after the header; a string is u32 length (with the NUL) + bytes.
+"""
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+from typing import Any, Callable
+
+import numpy as np
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+ENCAP = b"\x00\x01\x00\x00"
+
+
+@lru_cache(maxsize=None)
+def encoder(schema_name: str, msgdef: str) -> Callable[[Any], bytes]:
+    """Generic encoder of dict/object messages for a schema (cached per schema)."""
+    return serialize_dynamic(schema_name, msgdef)[schema_name]
+
+
+@lru_cache(maxsize=None)
+def decoder(schema_name: str, msgdef: str) -> Callable[[bytes], Any]:
+    return generate_dynamic(schema_name, msgdef)[schema_name]
+
+
+def _header_prefix(frame_id: str) -> tuple[bytes, int]:
+    """Bytes of frame_id's CDR string and the padding that aligns the next float64 to 8."""
+    fid = frame_id.encode() + b"\x00"
+    pos = 4 + 4 + 4 + len(fid)  # sec, nanosec, length, chars (offsets after the encapsulation header)
+    pad = (-pos) % 8
+    return struct.pack("<I", len(fid)) + fid + b"\x00" * pad, pos + pad
+
+
+class ImuCodec:
+    """sensor_msgs/Imu with unknown orientation (covariance[0] = −1, REP-145) and the noise
+    densities' per-sample variances on the diagonals."""
+
+    def __init__(self, frame_id: str = "imu"):
+        self.frame_id = frame_id
+        self._fid, self._off = _header_prefix(frame_id)
+        self._tail = struct.Struct("<37d")
+
+    def encode(self, sec: int, nsec: int, w: np.ndarray, f: np.ndarray, var_w: np.ndarray, var_f: np.ndarray) -> bytes:
+        d = (0.0, 0.0, 0.0, 1.0, -1.0, 0, 0, 0, 0, 0, 0, 0, 0,
+             w[0], w[1], w[2], var_w[0], 0.0, 0.0, 0.0, var_w[1], 0.0, 0.0, 0.0, var_w[2],
+             f[0], f[1], f[2], var_f[0], 0.0, 0.0, 0.0, var_f[1], 0.0, 0.0, 0.0, var_f[2])
+        return ENCAP + struct.pack("<iI", sec, nsec) + self._fid + self._tail.pack(*d)
+
+    #: byte columns decode_cols needs: stamp (4..12) and angular_velocity / linear_acceleration,
+    #: counted from the end so any frame_id length works.
+    COLS = np.concatenate([np.arange(4, 12), np.arange(-24 * 8, -21 * 8), np.arange(-12 * 8, -9 * 8)])
+
+    @staticmethod
+    def decode_cols(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Decode the (N, 56) columns gathered with :attr:`COLS`."""
+        sec = buf[:, 0:4].copy().view("<i4").ravel().astype(np.int64)
+        nsec = buf[:, 4:8].copy().view("<u4").ravel().astype(np.int64)
+        v = buf[:, 8:56].copy().view("<f8")
+        return sec * 1_000_000_000 + nsec, v[:, 0:3].copy(), v[:, 3:6].copy()
+
+    @staticmethod
+    def decode_rows(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bulk decode of an (N, L) uint8 array of equal-length messages."""
+        L = buf.shape[1]
+        sec = buf[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
+        nsec = buf[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
+        vals = buf[:, L - 37 * 8:].copy().view("<f8")
+        return sec * 1_000_000_000 + nsec, vals[:, 13:16].copy(), vals[:, 25:28].copy()
+
+    @staticmethod
+    def decode_many(datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(stamp_ns (N,), omega (N,3), f (N,3)) from encoded messages of one frame_id layout."""
+        n = len(datas)
+        if n == 0:
+            return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3))
+        sizes = {len(d) for d in datas}
+        if len(sizes) == 1:
+            buf = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(n, -1)
+            L = buf.shape[1]
+            sec = buf[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
+            nsec = buf[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
+            vals = buf[:, L - 37 * 8:].copy().view("<f8")
+        else:  # frame ids of different lengths: decode one by one
+            sec = np.empty(n, np.int64)
+            nsec = np.empty(n, np.int64)
+            vals = np.empty((n, 37))
+            for i, d in enumerate(datas):
+                sec[i], nsec[i] = struct.unpack_from("<iI", d, 4)
+                vals[i] = struct.unpack_from("<37d", d, len(d) - 37 * 8)
+        return sec * 1_000_000_000 + nsec, vals[:, 13:16].copy(), vals[:, 25:28].copy()
+
+
+class ImuMetaCodec:
+    """ins_msgs/ImuMeta: header, t_gps_s, dt_s, device_time_s, seq (i64), temp_c[3], flags (u16)."""
+
+    def __init__(self, frame_id: str = "imu"):
+        self._fid, self._off = _header_prefix(frame_id)
+        self._tail = struct.Struct("<dddq3dH")
+
+    def encode(self, sec: int, nsec: int, t: float, dt: float, dev: float, seq: int, temp: np.ndarray, flags: int) -> bytes:
+        return ENCAP + struct.pack("<iI", sec, nsec) + self._fid + self._tail.pack(
+            t, dt, dev, seq, temp[0], temp[1], temp[2], flags)
+
+    @staticmethod
+    def decode_rows(buf: np.ndarray):
+        """Bulk decode of an (N, L) uint8 array of equal-length messages."""
+        L = buf.shape[1]
+        s = L - 58
+        blk = buf[:, s:s + 24].copy().view("<f8")
+        seq = buf[:, s + 24:s + 32].copy().view("<i8").ravel()
+        temp = buf[:, s + 32:s + 56].copy().view("<f8")
+        flags = buf[:, s + 56:s + 58].copy().view("<u2").ravel()
+        return blk[:, 0].copy(), blk[:, 1].copy(), blk[:, 2].copy(), seq, temp, flags
+
+    @staticmethod
+    def decode_many(datas: list[bytes]):
+        """(t_gps_s, dt_s, device_time_s, seq, temp_c (N,3), flags) arrays."""
+        n = len(datas)
+        tail = struct.Struct("<dddq3dH")
+        out_f = np.empty((n, 6))
+        seq = np.empty(n, np.int64)
+        flags = np.empty(n, np.uint16)
+        sizes = {len(d) for d in datas}
+        if n and len(sizes) == 1:
+            buf = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(n, -1)
+            L = buf.shape[1]
+            s = L - tail.size
+            blk = buf[:, s:s + 24].copy().view("<f8")
+            seq[:] = buf[:, s + 24:s + 32].copy().view("<i8").ravel()
+            temp = buf[:, s + 32:s + 56].copy().view("<f8")
+            flags[:] = buf[:, s + 56:s + 58].copy().view("<u2").ravel()
+            return blk[:, 0].copy(), blk[:, 1].copy(), blk[:, 2].copy(), seq, temp, flags
+        for i, d in enumerate(datas):
+            t, dt, dev, sq, a, b, c, fl = tail.unpack_from(d, len(d) - tail.size)
+            out_f[i] = (t, dt, dev, a, b, c)
+            seq[i] = sq
+            flags[i] = fl
+        return out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), seq, out_f[:, 3:6].copy(), flags

@@ -1,0 +1,327 @@
+"""The MCAP log writer: every raw frame, every decoded sample, the solution, the profiles.
+
+Crash safety (see ../shared/docs/ecosystem-notes.md: the default 1 MiB chunks left a 0-byte file
+after SIGKILL): in ``crash_safe`` mode records are written unchunked and the file is flushed to
+the OS at least every ``flush_interval_s`` (0.5 s), so a SIGKILL loses at most the last half
+second; SIGINT/SIGTERM handlers (:func:`install_signal_handlers`) finish the file properly.
+For bulk conversion (importers, replay output) ``crash_safe=False`` writes zstd chunks: smaller
+files, same reader.
+
+All times in messages are the project's GPS time; MCAP log_time/publish_time and ROS header
+stamps are "GPST as Unix" ns (gnss.gpstime). The format is documented in docs/log-format.md.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+
+import ins
+from gnss.gpstime import GPS_UNIX_OFFSET_S
+from ins.config import Profile
+from ins.log import schemas as S
+from ins.log.cdr import ImuCodec, ImuMetaCodec, encoder
+from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
+
+_LEVELS = {"debug": 10, "info": 20, "warning": 30, "warn": 30, "error": 40, "fatal": 50}
+
+
+def stamp_of(t_s: float) -> tuple[int, int, int]:
+    """(sec, nanosec, log_time_ns) of a GPS time, written as GPST-as-Unix."""
+    ns = int(round((float(t_s) + GPS_UNIX_OFFSET_S) * 1e9)) if math.isfinite(t_s) else 0
+    ns = max(ns, 0)
+    return ns // 1_000_000_000, ns % 1_000_000_000, ns
+
+
+def software_version() -> dict[str, str]:
+    rev = ""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=2).stdout.strip()
+    except Exception:
+        pass
+    return {"name": "ins-gnss", "version": ins.__version__, "git": rev,
+            "python": platform.python_version(), "command": " ".join(sys.argv)}
+
+
+class LogWriter:
+    """Write the project's MCAP log. Use as a context manager or call :meth:`close`."""
+
+    def __init__(self, path: str | Path, profiles: dict[str, Profile | str] | None = None,
+                 config: dict[str, str] | None = None, source: str = "", *, crash_safe: bool = True,
+                 flush_interval_s: float = 0.5, imu_frame_id: str = "imu"):
+        self.path = str(path)
+        self._f = open(self.path, "wb")
+        self._crash_safe = crash_safe
+        if crash_safe:
+            self._w = Writer(self._f, use_chunking=False, compression=CompressionType.NONE)
+        else:
+            self._w = Writer(self._f, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+        self._w.start(profile="ros2", library=f"ins-gnss {ins.__version__}")
+        self._lock = threading.Lock()  # live use: several reader threads write
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._seq: dict[str, int] = {}
+        self._flush_interval = flush_interval_s
+        self._last_flush = time.monotonic()
+        self._closed = False
+        self._imu = ImuCodec(imu_frame_id)
+        self._meta = ImuMetaCodec(imu_frame_id)
+        self._imu_var: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
+        self.counts: dict[str, int] = {}
+        meta = software_version()
+        meta["source"] = source
+        self.write_metadata("software", meta)
+        if profiles:
+            self.write_profiles(profiles)
+        if config:
+            self.write_metadata("config", {k: str(v) for k, v in config.items()})
+
+    # --- plumbing ------------------------------------------------------------------------
+    def _channel(self, topic: str) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            name, msgdef = S.TOPICS[topic]
+            sid = self._schemas.get(name)
+            if sid is None:
+                sid = self._w.register_schema(name, SchemaEncoding.ROS2, msgdef.encode())
+                self._schemas[name] = sid
+            cid = self._w.register_channel(topic, MessageEncoding.CDR, sid)
+            self._channels[topic] = cid
+            self._seq[topic] = 0
+        return cid
+
+    def _put(self, topic: str, log_ns: int, data: bytes) -> None:
+        cid = self._channel(topic)
+        seq = self._seq[topic]
+        self._seq[topic] = seq + 1
+        self._w.add_message(channel_id=cid, log_time=log_ns, data=data, publish_time=log_ns, sequence=seq & 0xFFFFFFFF)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _maybe_flush(self) -> None:
+        if self._crash_safe:
+            now = time.monotonic()
+            if now - self._last_flush >= self._flush_interval:
+                self._f.flush()
+                self._last_flush = now
+
+    def _encode(self, topic: str, msg: dict) -> bytes:
+        name, msgdef = S.TOPICS[topic]
+        return encoder(name, msgdef)(msg)
+
+    def flush(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._f.flush()
+                self._last_flush = time.monotonic()
+
+    # --- metadata ------------------------------------------------------------------------
+    def write_metadata(self, name: str, data: dict[str, str]) -> None:
+        with self._lock:
+            self._w.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+            self._maybe_flush()
+
+    def write_profiles(self, profiles: dict[str, Profile | str]) -> None:
+        """Store each profile's TOML text under metadata "profiles" (key = role: imu, gnss,
+        mounting, filter) so a log replays with exactly the settings it was recorded with."""
+        texts = {}
+        for role, p in profiles.items():
+            if p is None:
+                continue
+            texts[role] = p if isinstance(p, str) else p.text()
+        self.write_metadata("profiles", texts)
+
+    def set_imu_noise(self, gyro_var_rps2: np.ndarray, accel_var_mps4: np.ndarray) -> None:
+        """Per-sample variances written on the Imu covariance diagonals (informational)."""
+        self._imu_var = (np.asarray(gyro_var_rps2, float), np.asarray(accel_var_mps4, float))
+
+    # --- topics --------------------------------------------------------------------------
+    def write_imu(self, batch: ImuBatch) -> None:
+        """/imu (sensor_msgs/Imu in the IMU's own axes, SI) and /imu/meta for every sample."""
+        vw, vf = self._imu_var
+        with self._lock:
+            cid_i, cid_m = self._channel("/imu"), self._channel("/imu/meta")
+            add = self._w.add_message
+            seq_i, seq_m = self._seq["/imu"], self._seq["/imu/meta"]
+            t = batch.t_s
+            for k in range(len(batch)):
+                ns = int(round((t[k] + GPS_UNIX_OFFSET_S) * 1e9))
+                sec, nsec = divmod(ns, 1_000_000_000)
+                add(channel_id=cid_i, log_time=ns, publish_time=ns, sequence=(seq_i + k) & 0xFFFFFFFF,
+                    data=self._imu.encode(sec, nsec, batch.omega_ib_b_rps[k], batch.f_ib_b_mps2[k], vw, vf))
+                add(channel_id=cid_m, log_time=ns, publish_time=ns, sequence=(seq_m + k) & 0xFFFFFFFF,
+                    data=self._meta.encode(sec, nsec, t[k], batch.dt_s[k], batch.device_time_s[k], int(batch.seq[k]),
+                                           batch.temp_c[k], int(batch.flags[k])))
+            n = len(batch)
+            self._seq["/imu"] += n
+            self._seq["/imu/meta"] += n
+            self.counts["/imu"] = self.counts.get("/imu", 0) + n
+            self.counts["/imu/meta"] = self.counts.get("/imu/meta", 0) + n
+            self._maybe_flush()
+
+    def _write_raw(self, topic: str, t_s: float, data: bytes, host_time_s: float, frame_id: str) -> None:
+        sec, nsec, ns = stamp_of(t_s)
+        msg = {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},
+               "host_time_s": float(host_time_s), "data": bytes(data)}
+        with self._lock:
+            self._put(topic, ns, self._encode(topic, msg))
+            self._maybe_flush()
+
+    def write_imu_raw(self, t_s: float, data: bytes, host_time_s: float = math.nan) -> None:
+        self._write_raw("/imu/raw", t_s, data, host_time_s, "adis16354_bridge")
+
+    def write_ubx_raw(self, t_s: float, data: bytes, host_time_s: float = math.nan) -> None:
+        self._write_raw("/gnss/ubx", t_s, data, host_time_s, "ublox")
+
+    def write_fix(self, fix: GnssFix) -> None:
+        """/gnss/fix (NavSatFix, ENU covariance per REP-145), /gnss/velocity (ENU twist, REP-103)
+        and /gnss/solution (lossless)."""
+        sec, nsec, ns = stamp_of(fix.t_s)
+        hdr = {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "gnss_antenna"}
+        P = fix.pos_cov()
+        enu = _ned_to_enu_cov(P)
+        known = fix.pos_cov_ned_m2 is not None
+        status = -1 if not fix.usable else (2 if fix.carrier else 0)
+        navsat = {"header": hdr, "status": {"status": status, "service": 1},
+                  "latitude": math.degrees(fix.lat_rad), "longitude": math.degrees(fix.lon_rad),
+                  "altitude": float(fix.h_m), "position_covariance": _clean(enu.ravel()),
+                  "position_covariance_type": 3 if known else (2 if np.all(np.isfinite(enu)) else 0)}
+        sol = {"header": hdr, "t_gps_s": float(fix.t_s), "gps_week": int(fix.gps_week), "tow_s": float(fix.tow_s),
+               "latitude_rad": float(fix.lat_rad), "longitude_rad": float(fix.lon_rad), "height_m": float(fix.h_m),
+               "v_ned_mps": [float(x) for x in fix.v_ned_mps], "h_acc_m": float(fix.h_acc_m),
+               "v_acc_m": float(fix.v_acc_m), "s_acc_mps": float(fix.s_acc_mps), "fix_type": int(fix.fix_type) & 0xFF,
+               "num_sv": int(fix.num_sv) & 0xFF, "valid": bool(fix.valid), "carrier": int(fix.carrier) & 0xFF,
+               "has_pos_cov": fix.pos_cov_ned_m2 is not None,
+               "pos_cov_ned_m2": [float(x) for x in (np.asarray(fix.pos_cov_ned_m2).ravel() if fix.pos_cov_ned_m2 is not None else np.zeros(9))],
+               "has_vel_cov": fix.vel_cov_ned_m2ps2 is not None,
+               "vel_cov_ned_m2ps2": [float(x) for x in (np.asarray(fix.vel_cov_ned_m2ps2).ravel() if fix.vel_cov_ned_m2ps2 is not None else np.zeros(9))],
+               "device_time_s": float(fix.device_time_s), "source": str(fix.source)}
+        with self._lock:
+            self._put("/gnss/fix", ns, self._encode("/gnss/fix", navsat))
+            if fix.has_velocity:
+                vn, ve, vd = (float(x) for x in fix.v_ned_mps)
+                cov = np.zeros((6, 6))
+                cov[:3, :3] = _ned_to_enu_cov(fix.vel_cov())
+                cov[3:, 3:] = 1e6 * np.eye(3)  # angular rate not measured: huge variance (REP-105 habit)
+                tw = {"header": {"stamp": hdr["stamp"], "frame_id": "enu"},
+                      "twist": {"twist": {"linear": {"x": ve, "y": vn, "z": -vd}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                                "covariance": _clean(cov.ravel())}}
+                self._put("/gnss/velocity", ns, self._encode("/gnss/velocity", tw))
+            self._put("/gnss/solution", ns, self._encode("/gnss/solution", sol))
+            self._maybe_flush()
+
+    def _write_solution(self, sol: SolutionBatch, state_topic: str, fix_topic: str) -> None:
+        with self._lock:
+            enc_s = encoder(*S.TOPICS[state_topic])
+            enc_f = encoder(*S.TOPICS[fix_topic])
+            for k in range(len(sol)):
+                sec, nsec, ns = stamp_of(sol.t_s[k])
+                hdr = {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "ned"}
+                sig = sol.sigma[k]
+                st = {"header": hdr, "t_gps_s": float(sol.t_s[k]), "latitude_rad": float(sol.lat_rad[k]),
+                      "longitude_rad": float(sol.lon_rad[k]), "height_m": float(sol.h_m[k]),
+                      "v_ned_mps": sol.v_ned_mps[k].tolist(), "rpy_rad": sol.rpy_rad[k].tolist(),
+                      "accel_bias_mps2": sol.b_a_mps2[k].tolist(), "gyro_bias_rps": sol.b_g_rps[k].tolist(),
+                      "sigma": sig.tolist()}
+                self._put(state_topic, ns, enc_s(st))
+                cov = np.diag([sig[1] ** 2, sig[0] ** 2, sig[2] ** 2])  # NED σ → ENU diagonal
+                fx = {"header": {"stamp": hdr["stamp"], "frame_id": "imu"}, "status": {"status": 0, "service": 1},
+                      "latitude": math.degrees(sol.lat_rad[k]), "longitude": math.degrees(sol.lon_rad[k]),
+                      "altitude": float(sol.h_m[k]), "position_covariance": _clean(cov.ravel()),
+                      "position_covariance_type": 2 if np.all(np.isfinite(sig[:3])) else 0}
+                self._put(fix_topic, ns, enc_f(fx))
+            self._maybe_flush()
+
+    def write_nav(self, sol: SolutionBatch) -> None:
+        self._write_solution(sol, "/nav/state", "/nav/fix")
+
+    def write_truth(self, sol: SolutionBatch) -> None:
+        self._write_solution(sol, "/truth/state", "/truth/fix")
+
+    def write_innovations(self, innovations: Iterable[Innovation]) -> None:
+        with self._lock:
+            for inn in innovations:
+                sec, nsec, ns = stamp_of(inn.t_s)
+                m = {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": ""}, "t_gps_s": float(inn.t_s),
+                     "kind": inn.kind, "z": [float(x) for x in np.ravel(inn.z)],
+                     "s_diag": [float(x) for x in np.ravel(inn.S_diag)], "nis": float(inn.nis), "accepted": bool(inn.accepted)}
+                self._put("/nav/innovation", ns, self._encode("/nav/innovation", m))
+            self._maybe_flush()
+
+    def write_event(self, ev: Event) -> None:
+        sec, nsec, ns = stamp_of(ev.t_s)
+        m = {"stamp": {"sec": sec, "nanosec": nsec}, "level": _LEVELS.get(ev.level, 20), "name": ev.kind,
+             "msg": ev.text, "file": "", "function": "", "line": 0}
+        with self._lock:
+            self._put("/events", ns, self._encode("/events", m))
+            self._maybe_flush()
+
+    def write_events(self, events: Iterable[Event]) -> None:
+        for ev in events:
+            self.write_event(ev)
+
+    # --- end -----------------------------------------------------------------------------
+    def close(self) -> None:
+        """Finish the file (summary, footer) and close it. Safe to call twice."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._w.finish()
+            self._f.flush()
+            try:
+                os.fsync(self._f.fileno())
+            except OSError:
+                pass
+            self._f.close()
+
+    finish = close
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> "LogWriter":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def install_signal_handlers(writer: LogWriter, on_stop=None) -> None:
+    """SIGINT/SIGTERM: finish the log, then exit 0 (or call ``on_stop`` to let the caller stop)."""
+
+    def handler(signum, frame):
+        if on_stop is not None:
+            on_stop(signum)
+            return
+        writer.close()
+        raise SystemExit(0)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _ned_to_enu_cov(P: np.ndarray) -> np.ndarray:
+    T = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    return T @ np.asarray(P, dtype=float) @ T.T
+
+
+def _clean(v: np.ndarray) -> list[float]:
+    return [float(x) if math.isfinite(x) else 0.0 for x in np.ravel(v)]
+
+
+def profiles_json(profiles: dict[str, Profile]) -> str:
+    return json.dumps({k: v.name for k, v in profiles.items() if v is not None})

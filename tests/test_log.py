@@ -1,0 +1,209 @@
+"""MCAP log: round trip of every topic, third-party readers, damage, crash safety."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from ins.config import config_path, load_profile
+from ins.errors import InputError
+from ins.log import LogReader, LogWriter
+from ins.log.recover import recover
+from ins.types import FLAG_SATURATED, Event, GnssFix, ImuBatch, Innovation, SolutionBatch
+
+T0 = 1_400_000_000.0  # a GPS time in 2024
+
+
+def _imu(n=500, seed=0):
+    rng = np.random.default_rng(seed)
+    t = T0 + np.arange(n) / 100.0
+    flags = np.zeros(n, np.uint16)
+    flags[7] = FLAG_SATURATED
+    return ImuBatch(t_s=t, dt_s=np.full(n, 0.01), omega_ib_b_rps=rng.normal(0, 0.1, (n, 3)),
+                    f_ib_b_mps2=rng.normal([0, 0, -9.8], 0.1, (n, 3)), device_time_s=np.arange(n) * 0.01 + 3.0,
+                    seq=np.arange(n) + 100, temp_c=rng.normal(30, 1, (n, 3)), flags=flags)
+
+
+def _fix(k, cov=False):
+    return GnssFix(t_s=T0 + k, lat_rad=0.7 + k * 1e-7, lon_rad=-1.8, h_m=1580.0 + k, v_ned_mps=np.array([1.0, -2.0, 0.1]),
+                   h_acc_m=1.5, v_acc_m=2.5, s_acc_mps=0.2, fix_type=3, num_sv=9, gps_week=2314, tow_s=492800.0 + k,
+                   valid=k != 2, carrier=2 if cov else 0,
+                   pos_cov_ned_m2=np.diag([1e-4, 2e-4, 4e-4]) if cov else None, device_time_s=12.5 + k, source="test")
+
+
+def _sol(n=20):
+    rng = np.random.default_rng(3)
+    return SolutionBatch(t_s=T0 + np.arange(n) * 0.1, lat_rad=0.7 + rng.normal(0, 1e-7, n), lon_rad=np.full(n, -1.8),
+                         h_m=np.full(n, 1580.0), v_ned_mps=rng.normal(0, 1, (n, 3)), rpy_rad=rng.normal(0, 1, (n, 3)),
+                         b_a_mps2=rng.normal(0, 1e-3, (n, 3)), b_g_rps=rng.normal(0, 1e-4, (n, 3)),
+                         sigma=np.abs(rng.normal(0, 1, (n, 15))))
+
+
+@pytest.fixture
+def full_log(tmp_path):
+    p = tmp_path / "full.mcap"
+    profiles = {"imu": load_profile(config_path("imu/adis16354.toml")),
+                "mounting": load_profile(config_path("mounting/drive-0708.toml"))}
+    with LogWriter(p, profiles=profiles, config={"rate_hz": "100"}, source="unit test") as w:
+        w.write_imu(_imu())
+        for k in range(5):
+            w.write_fix(_fix(k, cov=k % 2 == 1))
+            w.write_ubx_raw(T0 + k, b"\xb5\x62\x01\x06" + bytes([k]) * 10, host_time_s=100.0 + k)
+            w.write_imu_raw(T0 + k, bytes(range(36)), host_time_s=100.0 + k)
+        w.write_nav(_sol())
+        w.write_truth(_sol(5))
+        w.write_innovations([Innovation(T0 + 1, "gnss_pos", np.array([0.1, -0.2, 0.3]), np.array([1.0, 1.0, 2.0]), 0.07, True)])
+        w.write_event(Event(T0 + 2, "fix_rejected", "NIS 250 > gate 21.1", "warning"))
+    return p
+
+
+def test_round_trip_every_topic(full_log):
+    r = LogReader(full_log)
+    assert r.complete and r.warning == ""
+    a, b = _imu(), r.imu()
+    # IMU values are float64 on the wire: exact; stamps exact through t_gps_s in /imu/meta
+    for k in ("t_s", "dt_s", "omega_ib_b_rps", "f_ib_b_mps2", "device_time_s", "seq", "temp_c", "flags"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    fixes = r.fixes()
+    assert len(fixes) == 5
+    for k, f in enumerate(fixes):
+        g = _fix(k, cov=k % 2 == 1)
+        assert (f.t_s, f.lat_rad, f.lon_rad, f.h_m, f.valid, f.fix_type, f.num_sv, f.gps_week, f.source) == \
+               (g.t_s, g.lat_rad, g.lon_rad, g.h_m, g.valid, g.fix_type, g.num_sv, g.gps_week, g.source)
+        assert np.array_equal(f.v_ned_mps, g.v_ned_mps)
+        assert (f.pos_cov_ned_m2 is None) == (g.pos_cov_ned_m2 is None)
+        if g.pos_cov_ned_m2 is not None:
+            assert np.array_equal(f.pos_cov_ned_m2, g.pos_cov_ned_m2)
+    nav, s = r.nav(), _sol()
+    for k in ("t_s", "lat_rad", "lon_rad", "h_m", "v_ned_mps", "rpy_rad", "b_a_mps2", "b_g_rps", "sigma"):
+        assert np.array_equal(getattr(nav, k), getattr(s, k)), k
+    assert len(r.truth()) == 5
+    raws = list(r.raw("/gnss/ubx"))
+    assert raws[3] == (T0 + 3, 103.0, b"\xb5\x62\x01\x06" + bytes([3]) * 10)
+    assert [x[2] for x in r.raw("/imu/raw")] == [bytes(range(36))] * 5
+    inn = r.innovations()[0]
+    assert inn.kind == "gnss_pos" and np.array_equal(inn.z, [0.1, -0.2, 0.3]) and inn.accepted
+    ev = r.events()[0]
+    assert (ev.kind, ev.level, ev.text) == ("fix_rejected", "warning", "NIS 250 > gate 21.1")
+    assert abs(ev.t_s - (T0 + 2)) < 1e-6
+    assert r.profiles["imu"].name == "adis16354" and r.profiles["mounting"].name == "drive-0708"
+    assert r.metadata["config"]["rate_hz"] == "100"
+    assert r.metadata["software"]["name"] == "ins-gnss"
+
+
+def test_plain_mcap_reader_decodes_every_topic(full_log):
+    """The official mcap + mcap-ros2-support readers (what Foxglove-compatible tools use) read it."""
+    counts = {}
+    with open(full_log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, ros_msg in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "/gnss/fix" and counts[channel.topic] == 1:
+                assert ros_msg.latitude == pytest.approx(np.degrees(0.7), abs=1e-12)
+            if channel.topic == "/imu" and counts[channel.topic] == 1:
+                assert ros_msg.orientation_covariance[0] == -1.0  # orientation not provided (REP-145)
+    assert counts["/imu"] == 500 and counts["/imu/meta"] == 500 and counts["/gnss/fix"] == 5
+    assert counts["/gnss/velocity"] == 5 and counts["/nav/state"] == 20 and counts["/events"] == 1
+
+
+def test_rerun_converts_the_log(full_log, tmp_path):
+    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
+    if not os.path.exists(rerun):
+        pytest.skip("rerun CLI not installed")
+    out = tmp_path / "log.rrd"
+    env = dict(os.environ, RERUN_ANALYTICS="0")
+    r = subprocess.run([rerun, "mcap", "convert", str(full_log), "-o", str(out)], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 1000
+    v = subprocess.run([rerun, "rrd", "verify", str(out)], capture_output=True, text=True, timeout=120, env=env)
+    assert v.returncode == 0, v.stderr
+
+
+def test_truncated_log_reads_up_to_damage_and_recovers(full_log, tmp_path):
+    data = full_log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.warns(UserWarning, match=r"cut\.mcap: log damaged at byte \d+"):
+        r = LogReader(cut)
+    n_imu = len(r.imu())
+    assert 0 < n_imu < 500 and not r.complete
+    assert np.array_equal(r.imu().omega_ib_b_rps, _imu().omega_ib_b_rps[:n_imu])
+    fixed = tmp_path / "fixed.mcap"
+    rep = recover(cut, fixed)
+    assert rep.per_topic["/imu"] == n_imu
+    r2 = LogReader(fixed)
+    assert r2.complete and len(r2.imu()) == n_imu
+    with open(fixed, "rb") as f:  # a recovered file is a proper MCAP again: the indexed reader opens it
+        assert sum(1 for _ in make_reader(f).iter_messages()) == rep.messages
+
+
+def test_not_an_mcap_is_a_clear_error(tmp_path):
+    p = tmp_path / "x.mcap"
+    p.write_bytes(b"hello world, not a log")
+    with pytest.raises(InputError, match=r"x\.mcap: not an MCAP file"):
+        LogReader(p)
+    with pytest.raises(InputError, match=r"nothing to recover"):
+        recover(p, tmp_path / "y.mcap")
+
+
+def test_ins_log_info_and_recover_cli(full_log, tmp_path, capsys):
+    from ins.cli.log import main
+
+    assert main(["info", str(full_log)]) == 0
+    out = capsys.readouterr().out
+    assert "/imu " in out and "500" in out and "profiles: imu=adis16354, mounting=drive-0708" in out
+    cut = tmp_path / "c.mcap"
+    cut.write_bytes(full_log.read_bytes()[:20000])
+    assert main(["info", str(cut)]) == 0
+    assert "damaged at byte" in capsys.readouterr().out
+    assert main(["recover", str(cut), str(tmp_path / "f.mcap")]) == 0
+    assert main(["info", str(tmp_path / "missing.mcap")]) == 2
+    assert "missing.mcap: cannot read log" in capsys.readouterr().err
+
+
+RECORDER = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    from ins.log import LogWriter
+    from ins.types import ImuBatch
+    w = LogWriter(sys.argv[1], source="sigkill test")
+    k = 0
+    t0 = time.monotonic()
+    while True:  # 200 samples/s, each stamped with its own index; prints progress for the parent
+        t = 1.4e9 + k * 0.005
+        w.write_imu(ImuBatch(t_s=[t], dt_s=[0.005], omega_ib_b_rps=[[k, 0, 0]], f_ib_b_mps2=[[0, 0, -9.8]]))
+        k += 1
+        if k % 20 == 0:
+            print(k, time.monotonic() - t0, flush=True)
+        time.sleep(max(0.0, t0 + k * 0.005 - time.monotonic()))
+""")
+
+
+def test_sigkill_loses_at_most_half_a_second(tmp_path):
+    """The recorder is killed mid-stream; every sample written > 0.5 s before the kill survives."""
+    log = tmp_path / "killed.mcap"
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    p = subprocess.Popen([sys.executable, "-c", RECORDER, str(log)], stdout=subprocess.PIPE, text=True, env=env)
+    last = (0, 0.0)
+    t_start = time.monotonic()
+    for line in p.stdout:
+        k, el = line.split()
+        last = (int(k), float(el))
+        if time.monotonic() - t_start > 3.0 and last[0] > 400:
+            break
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    n_written = last[0]  # samples the child had written when it last reported (just before the kill)
+    fixed = tmp_path / "fixed.mcap"
+    rep = recover(log, fixed)
+    got = LogReader(fixed).imu()
+    # samples are 200/s: 0.5 s is 100 samples; ids must be contiguous from 0 (nothing lost in between)
+    assert np.array_equal(got.omega_ib_b_rps[:, 0], np.arange(len(got)))
+    assert len(got) >= n_written - 100, (len(got), n_written, rep)
