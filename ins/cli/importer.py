@@ -1,11 +1,194 @@
-"""`ins-import`: Convert KF-GINS, RTKLIB or CSV data into the project's MCAP log."""
+"""`ins-import`: convert KF-GINS, RTKLIB or CSV data into the project's MCAP log.
+
+    ins-import kfgins --imu IMU.txt --gnss GNSS.txt [--truth TRUTH.nav] [--rate HZ] --out LOG.mcap
+    ins-import rtklib --imu IMU.csv --imu-tag IMU.csv.tag --pos SOL.pos [--as-truth] --out LOG.mcap
+    ins-import csv --imu IMU.csv --gnss GNSS.csv --out LOG.mcap
+
+All take --imu-rotation-rpy-deg R,P,Y, --lever-arm-m X,Y,Z (antenna from IMU, body FRD),
+--time-offset-s T and --imu-profile PROFILE: they are stored in the log (a mounting profile and
+the IMU/filter profiles in its metadata), and replay and drills read them from there. The IMU
+data are stored in the IMU's own axes, unrotated and unshifted, so a log can be re-mounted.
+"""
 from __future__ import annotations
 
-from ins.cli.common import not_built, run_main
+import copy
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ins.cli.common import parser, run_main
+from ins.config import dumps_toml, loads_profile, resolve_profile
+from ins.errors import InputError
+from ins.types import GnssFix, ImuBatch, SolutionBatch
+
+
+def _vec3(s: str, opt: str) -> list[float]:
+    try:
+        v = [float(x) for x in s.replace(" ", "").split(",")]
+    except ValueError:
+        raise InputError(f"{opt}: {s!r} is not three comma-separated numbers") from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InputError(f"{opt}: {s!r} is not three comma-separated finite numbers")
+    return v
+
+
+def build_mounting(base: str | None, rpy_deg: str | None, lever_arm_m: str | None,
+                   time_offset_s: float | None):
+    """A mounting profile: ``base`` (path or bundled name; default identity) with the CLI's
+    overrides applied."""
+    prof = resolve_profile(base or "default", "mounting")
+    data = copy.deepcopy(prof.data)
+    if rpy_deg is not None:
+        data.setdefault("imu", {})["imu_to_body_rpy_deg"] = _vec3(rpy_deg, "--imu-rotation-rpy-deg")
+    if lever_arm_m is not None:
+        data.setdefault("antenna", {})["lever_arm_b_m"] = _vec3(lever_arm_m, "--lever-arm-m")
+    if time_offset_s is not None:
+        if not math.isfinite(time_offset_s):
+            raise InputError(f"--time-offset-s: {time_offset_s!r} is not finite")
+        data.setdefault("imu", {})["time_offset_s"] = float(time_offset_s)
+    if any(x is not None for x in (rpy_deg, lever_arm_m, time_offset_s)):
+        data["name"] = f"{data.get('name', 'mounting')}+cli"
+        data["source"] = f"ins-import options on top of {prof.path}"
+    return loads_profile(dumps_toml(data), f"<ins-import mounting from {prof.path}>", "mounting")
+
+
+def fixes_to_solution(fixes: list[GnssFix]) -> SolutionBatch:
+    """GNSS fixes as a reference trajectory (attitude unknown: NaN; σ from the covariances)."""
+    n = len(fixes)
+    sig = np.full((n, 15), np.nan)
+    for k, f in enumerate(fixes):
+        sig[k, 0:3] = np.sqrt(np.clip(np.diag(f.pos_cov()), 0, None))
+        sig[k, 3:6] = np.sqrt(np.clip(np.diag(f.vel_cov()), 0, None))
+    return SolutionBatch(t_s=np.array([f.t_s for f in fixes]), lat_rad=np.array([f.lat_rad for f in fixes]),
+                         lon_rad=np.array([f.lon_rad for f in fixes]), h_m=np.array([f.h_m for f in fixes]),
+                         v_ned_mps=np.array([f.v_ned_mps for f in fixes]).reshape(n, 3),
+                         rpy_rad=np.full((n, 3), np.nan), sigma=sig)
+
+
+def write_log(out: str | Path, imu: ImuBatch, fixes: list[GnssFix], truth: SolutionBatch | None,
+              profiles: dict, source: str, config: dict[str, str], *, crash_safe: bool = True) -> dict:
+    """Write an imported recording as the project's MCAP log; returns the topic counts."""
+    from ins.log import LogWriter
+
+    out = Path(out)
+    if out.parent and not out.parent.exists():
+        raise InputError(f"--out {out}: directory {out.parent} does not exist")
+    w = LogWriter(out, profiles=profiles, config=config, source=source, crash_safe=crash_safe)
+    try:
+        w.write_imu(imu)
+        for f in fixes:
+            w.write_fix(f)
+        if truth is not None and len(truth):
+            w.write_truth(truth)
+    finally:
+        w.close()
+    return dict(w.counts)
+
+
+def _add_common(p):
+    p.add_argument("--out", required=True, help="output MCAP log")
+    p.add_argument("--imu-profile", default="adis16354",
+                   help="IMU noise profile (TOML path as ins-allan writes it, or a bundled name; default adis16354)")
+    p.add_argument("--filter-profile", default="filter", help="filter profile (default config/filter.toml)")
+    p.add_argument("--gnss-profile", default=None, help="GNSS receiver profile (optional)")
+    p.add_argument("--mounting", default=None,
+                   help="mounting profile to start from (path or bundled name; default identity)")
+    p.add_argument("--imu-rotation-rpy-deg", metavar="R,P,Y", help="IMU → body rotation (passive, degrees)")
+    p.add_argument("--lever-arm-m", metavar="X,Y,Z", help="antenna from IMU, body FRD axes, m")
+    p.add_argument("--time-offset-s", type=float, metavar="T", help="add T s to the IMU time stamps in replay")
+    p.add_argument("--compress", action="store_true",
+                   help="zstd-compressed chunks (about 5x smaller; not crash-safe, which a conversion need not be)")
+
+
+def _build_parser():
+    p = parser("ins-import", __doc__)
+    sub = p.add_subparsers(dest="format", required=True, metavar="FORMAT")
+    k = sub.add_parser("kfgins", help="KF-GINS / awesome-gins text files")
+    k.add_argument("--imu", required=True, help="7 columns: sow, dθ xyz rad, dv xyz m/s (FRD)")
+    k.add_argument("--gnss", required=True, help="7 columns: sow, lat lon °, h m, σN σE σD m (or 13 with velocity)")
+    k.add_argument("--truth", help="11 columns: week, sow, lat lon °, h, vN vE vD, roll pitch yaw °")
+    k.add_argument("--rate", type=float, metavar="HZ", help="IMU rate (the first row's interval)")
+    k.add_argument("--gps-week", type=int, help="GPS week of the data (default: the truth file's, else 0)")
+    _add_common(k)
+    r = sub.add_parser("rtklib", help="IMU CSV + RTKLIB .tag + RTKLIB .pos")
+    r.add_argument("--imu", required=True, help="CSV: ax ay az g, gx gy gz °/s, t ms (no header)")
+    r.add_argument("--imu-tag", help="RTKLIB .tag time tags of the IMU CSV (without: device time)")
+    r.add_argument("--pos", required=True, help="RTKLIB .pos solution")
+    r.add_argument("--as-truth", action="store_true", help="store the .pos as /truth instead of GNSS fixes")
+    r.add_argument("--geoid-separation", type=float, metavar="M",
+                   help="the .pos heights are above MSL: ellipsoidal = MSL + M (drive-0708: -21.39)")
+    _add_common(r)
+    c = sub.add_parser("csv", help="IMU and GNSS CSV with headers (docs/importers.md)")
+    c.add_argument("--imu", required=True, help="header t,gx,gy,gz,ax,ay,az (GPS s, rad/s, m/s²)")
+    c.add_argument("--gnss", help="header t,lat_deg,lon_deg,h_m[,vn_mps,...] (docs/importers.md)")
+    _add_common(c)
+    return p
 
 
 def _main(argv=None):
-    return not_built("ins-import", "issue 6 (importers)", argv, "Convert KF-GINS, RTKLIB or CSV data into the project's MCAP log.")
+    a = _build_parser().parse_args(argv)
+    for opt in ("imu", "gnss", "truth", "pos", "imu_tag"):
+        v = getattr(a, opt, None)
+        if v is not None and not Path(v).is_file():
+            raise InputError(f"--{opt.replace('_', '-')} {v}: no such file")
+    mount = build_mounting(a.mounting, a.imu_rotation_rpy_deg, a.lever_arm_m, a.time_offset_s)
+    profiles = {"imu": resolve_profile(a.imu_profile, "imu"), "mounting": mount,
+                "filter": resolve_profile(a.filter_profile, "filter")}
+    if a.gnss_profile:
+        profiles["gnss"] = resolve_profile(a.gnss_profile, "gnss")
+    truth = None
+    fixes: list[GnssFix] = []
+    config = {"format": a.format}
+    with warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        if a.format == "kfgins":
+            from ins.importers import kfgins
+
+            week = a.gps_week
+            if week is None:
+                week = kfgins.truth_week(a.truth) if a.truth else 0
+            imu = kfgins.read_imu(a.imu, gps_week=week, rate_hz=a.rate)
+            fixes = kfgins.read_gnss(a.gnss, gps_week=week)
+            if a.truth:
+                truth = kfgins.read_truth(a.truth)
+            config.update(imu=a.imu, gnss=a.gnss, truth=a.truth or "", gps_week=str(week))
+        elif a.format == "rtklib":
+            from ins.importers import rtklib
+
+            info: dict = {}
+            imu = rtklib.read_imu_csv(a.imu, a.imu_tag, fit=info)
+            sol = rtklib.read_pos(a.pos, geoid_separation_m=a.geoid_separation)
+            if a.as_truth:
+                truth = fixes_to_solution(sol)
+            else:
+                fixes = sol
+            config.update(imu=a.imu, imu_tag=a.imu_tag or "", pos=a.pos, as_truth=str(a.as_truth),
+                          geoid_separation_m=str(a.geoid_separation))
+            if "clock" in info:
+                c = info["clock"]
+                config.update(tag_clock_drift_ppm=f"{c.drift * 1e6:.3f}",
+                              tag_clock_residual_ms=f"{c.residual_s * 1e3:.3f}")
+        else:
+            from ins.importers import csv as csvimp
+
+            imu = csvimp.read_imu(a.imu)
+            fixes = csvimp.read_gnss(a.gnss) if a.gnss else []
+            config.update(imu=a.imu, gnss=a.gnss or "")
+    for w in warned:
+        print(f"ins-import: warning: {w.message}", file=sys.stderr)
+    counts = write_log(a.out, imu, fixes, truth, profiles, source=f"ins-import {a.format}", config=config,
+                       crash_safe=not a.compress)
+    dur = imu.t_s[-1] - imu.t_s[0] if len(imu) else 0.0
+    print(f"{a.out}: {len(imu)} IMU samples over {dur:.1f} s, {len(fixes)} GNSS fixes"
+          + (f", {len(truth)} truth epochs" if truth is not None else "")
+          + f"; topics: {', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}")
+    if "tag_clock_drift_ppm" in config:
+        print(f"  IMU clock from tags: {config['tag_clock_drift_ppm']} ppm, envelope residual "
+              f"{config['tag_clock_residual_ms']} ms")
+    return 0
 
 
 def main(argv=None) -> int:

@@ -29,6 +29,7 @@ import numpy as np
 
 from gnss.gpstime import GPS_UNIX_OFFSET_S, GPS_UTC_LEAP_S, SECONDS_PER_WEEK, gps_s_to_week_tow
 from ins.errors import InputError
+from ins.importers.table import DataWarning
 from ins.types import (CARRIER_FIXED, CARRIER_FLOAT, CARRIER_NONE, FIX_3D, FIX_NONE, FLAG_REPEATED,
                        GnssFix, ImuBatch)
 
@@ -41,10 +42,6 @@ DRIVE0708_GEOID_SEPARATION_M = -21.39
 
 _TAG_HEADER_BYTES = 60
 _TAG_FIXED_BYTES = _TAG_HEADER_BYTES + 4 + 4 + 8
-
-
-class DataWarning(UserWarning):
-    """Input that was usable after skipping something (a cut line); the message says what."""
 
 
 # --- time-tag file ---------------------------------------------------------------------------
