@@ -1,0 +1,396 @@
+"""Allan deviation of IMU rate or increment data: τ grid, overlapping and plain estimators, EDF
+confidence intervals, and detection of non-uniform sampling.
+
+Definitions follow NIST SP 1065 (Riley 2008). Rate samples y_k (gyro rad/s, accel m/s²), each the
+mean over one sample period τ0, are turned into their integral ("phase", rad or m/s)
+x_0 = 0, x_{k+1} = x_k + τ0·(y_k − ȳ); increment samples (Δθ, Δv) are the phase steps directly.
+With L = N + 1 phase points and τ = m·τ0:
+
+- overlapping AVAR (SP 1065 eq. 11):  σ²(τ) = Σ_{i=0}^{L−2m−1} (x_{i+2m} − 2x_{i+m} + x_i)² / (2τ²(L−2m))
+- plain AVAR (eq. 7): the same sum taken only over i = 0, m, 2m, …
+
+Subtracting the mean ȳ before integrating keeps x small (an accelerometer's 9.8 m/s² would
+otherwise cost ~6 digits in the second differences); the second difference cancels any linear
+term exactly, so the result does not depend on it.
+
+Confidence intervals use the equivalent degrees of freedom of the overlapping estimator (SP 1065
+Table 5, the simple approximations of Howe, Allan and Barnes) for the power-law noise type α at
+each τ, and χ² quantiles (SP 1065 eq. 45) — not σ/√n, which is far too narrow at long τ.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit, prange
+from scipy.stats import chi2
+
+from ins.errors import InputError
+
+#: Confidence level of the default interval: ±1σ of a normal distribution.
+ONE_SIGMA_CI = 0.6826894921370859
+
+#: Block length of the summation. Every τ is summed block by block and the blocks run in
+#: parallel: a block of x and its neighbours at +m, +2m stay in cache while all τ use them, so
+#: the 69 MB phase array of a 24 h axis is streamed from memory a few times rather than once per
+#: τ; and the error of the sum grows like (B + L/B)·ε instead of L·ε for one running sum.
+_BLOCK = 2048
+
+
+@njit(fastmath=True, inline="always", cache=True)
+def _sq2diff(a, b, c):  # pragma: no cover - compiled
+    """Σ (a_i − 2b_i + c_i)² over equal-length views (vectorizes: no index arithmetic)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        d = a[i] - 2.0 * b[i] + c[i]
+        s += d * d
+    return s
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _oavar_block_sums(x, ms):  # pragma: no cover - compiled
+    """(blocks, K) partial sums of squared second differences, overlapping estimator."""
+    L = x.shape[0]
+    K = ms.shape[0]
+    nt_max = L - 2 * ms.min()
+    nb = (nt_max + _BLOCK - 1) // _BLOCK
+    part = np.zeros((nb, K))
+    for b in prange(nb):
+        i0 = b * _BLOCK
+        for j in range(K):
+            m = ms[j]
+            i1 = min(i0 + _BLOCK, L - 2 * m)
+            if i1 > i0:
+                part[b, j] = _sq2diff(x[i0 + 2 * m:i1 + 2 * m], x[i0 + m:i1 + m], x[i0:i1])
+    return part
+
+
+@njit(cache=True)
+def _avar_plain_sums(x, ms):  # pragma: no cover - compiled
+    """Sums and counts of the plain (non-overlapping, stride m) estimator."""
+    L = x.shape[0]
+    K = ms.shape[0]
+    sums = np.zeros(K)
+    counts = np.zeros(K, dtype=np.int64)
+    for j in range(K):
+        m = ms[j]
+        n_terms = (L - 1) // m - 1
+        total = 0.0
+        for t in range(max(n_terms, 0)):
+            i = t * m
+            d = x[i + 2 * m] - 2.0 * x[i + m] + x[i]
+            total += d * d
+        sums[j] = total
+        counts[j] = max(n_terms, 0)
+    return sums, counts
+
+
+def phase_from_rate(y: np.ndarray, tau0_s: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Integral of mean-removed rate samples: (N+1,) with x[0] = 0 (SP 1065 eq. 4 analogue).
+
+    ``out`` (length N+1) lets a caller integrate in place and keep one array per axis in memory.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    n = len(y)
+    if out is None:
+        out = np.empty(n + 1)
+    out[0] = 0.0
+    np.subtract(y, y.mean() if n else 0.0, out=out[1:])
+    np.cumsum(out[1:], out=out[1:])
+    out[1:] *= tau0_s
+    return out
+
+
+def phase_from_increments(d: np.ndarray) -> np.ndarray:
+    """Integral of increment samples (Δθ rad, Δv m/s), mean step removed: (N+1,) with x[0] = 0."""
+    d = np.asarray(d, dtype=np.float64)
+    x = np.empty(len(d) + 1)
+    x[0] = 0.0
+    np.subtract(d, d.mean() if len(d) else 0.0, out=x[1:])
+    np.cumsum(x[1:], out=x[1:])
+    return x
+
+
+def avar_sums(x: np.ndarray, m: np.ndarray, overlapping: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Sum of squared second differences of phase ``x`` and number of terms at each ``m``."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    m = np.ascontiguousarray(m, dtype=np.int64)
+    if m.size and m.min() < 1:
+        raise ValueError("averaging factors m must be ≥ 1")
+    L = len(x)
+    if not overlapping:
+        return _avar_plain_sums(x, m)
+    counts = np.maximum(L - 2 * m, 0).astype(np.int64)
+    ok = counts > 0
+    sums = np.zeros(len(m))
+    if ok.any():
+        sums[ok] = _oavar_block_sums(x, m[ok]).sum(axis=0)  # pairwise sum over blocks
+    return sums, counts
+
+
+# --- τ grid ---------------------------------------------------------------------------------
+def tau_grid(n_samples: int, tau0_s: float, per_decade: float = 10.0, max_frac: float = 0.1,
+             tau_max_s: float | None = None, tau_min_s: float | None = None,
+             include_tau_s: tuple[float, ...] = (1.0, 3.0), name: str = "input") -> np.ndarray:
+    """Log-spaced averaging factors m (τ = m·τ0), unique integers, ``per_decade`` per decade.
+
+    From one sample (or ``tau_min_s``) up to ``max_frac``·T (T/10 by default: beyond it the
+    overlapping estimate has fewer than ~10 equivalent degrees of freedom for flicker noise) or
+    ``tau_max_s`` if given, which must leave at least two τ-intervals in the record.
+    ``include_tau_s`` adds the classic read-off points (1 s, 3 s) when they fall on the grid range.
+    """
+    T = n_samples * tau0_s
+    if n_samples < 3:
+        raise InputError(f"{name}: {n_samples} sample(s): too short for any Allan deviation (need ≥ 3)")
+    m_cap = int(math.floor(max_frac * n_samples))
+    if tau_max_s is not None:
+        m_req = int(math.floor(tau_max_s / tau0_s + 1e-9))
+        m_hard = (n_samples - 1) // 2  # at least two τ-intervals (one second difference)
+        if m_req > m_hard:
+            raise InputError(f"{name}: record of {T:.6g} s ({n_samples} samples at τ0 = {tau0_s:.6g} s) is too "
+                             f"short for τ = {tau_max_s:g} s: the longest τ it supports is "
+                             f"{m_hard * tau0_s:.6g} s (T/2); T/10 = {0.1 * T:.6g} s is the default cap")
+        m_cap = m_req
+    m_min = 1 if tau_min_s is None else max(1, int(round(tau_min_s / tau0_s)))
+    m_cap = max(m_cap, 1)
+    if m_min > m_cap:
+        raise InputError(f"{name}: τ range empty: τ_min {m_min * tau0_s:g} s > τ_max {m_cap * tau0_s:g} s "
+                         f"(record {T:.6g} s)")
+    k = max(int(math.ceil(per_decade * math.log10(m_cap / m_min))) + 1, 1)
+    m = np.unique(np.round(m_min * np.logspace(0, math.log10(m_cap / m_min), k)).astype(np.int64))
+    extra = [int(round(t / tau0_s)) for t in include_tau_s
+             if abs(t / tau0_s - round(t / tau0_s)) < 1e-6 and m_min <= round(t / tau0_s) <= m_cap]
+    return np.unique(np.concatenate([m, np.asarray(extra, dtype=np.int64)]))
+
+
+# --- equivalent degrees of freedom and confidence intervals ----------------------------------
+def edf_overlapping(L: int, m: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """EDF of the overlapping AVAR, NIST SP 1065 Table 5 (simple approximations).
+
+    ``L`` phase points, averaging factor ``m``, power-law exponent ``alpha`` of the frequency
+    (rate) PSD: 2 white PM (quantization), 1 flicker PM, 0 white FM (ARW/VRW), −1 flicker FM
+    (bias instability), −2 random-walk FM (rate random walk). α < −2 (rate ramp) uses the −2
+    formula, the nearest one tabulated. Flicker FM at m = 1 is 2(N−2)²/(2.3N−4.9) (Stein 1985;
+    without the square, as some transcriptions have it, it would be < 1 for any N).
+    """
+    m = np.asarray(m, dtype=float)
+    a = np.broadcast_to(np.asarray(alpha), m.shape)
+    N = float(L)
+    out = np.empty_like(m)
+    with np.errstate(all="ignore"):
+        wpm = (N + 1) * (N - 2 * m) / (2 * (N - m))
+        fpm = np.exp(np.sqrt(np.log((N - 1) / (2 * m)) * np.log((2 * m + 1) * (N - 1) / 4)))
+        wfm = (3 * (N - 1) / (2 * m) - 2 * (N - 2) / N) * (4 * m ** 2) / (4 * m ** 2 + 5)
+        ffm = np.where(m == 1, 2 * (N - 2) ** 2 / (2.3 * N - 4.9), 5 * N ** 2 / (4 * m * (N + 3 * m)))
+        rwfm = (N - 2) / (m * (N - 3) ** 2) * ((N - 1) ** 2 - 3 * m * (N - 1) + 4 * m ** 2)
+    out[:] = np.select([a >= 2, a == 1, a == 0, a == -1], [wpm, fpm, wfm, ffm], rwfm)
+    # The approximations break down for the last few τ (L − 2m small): never claim more than the
+    # number of terms nor less than one degree of freedom.
+    n_terms = np.maximum(N - 2 * m, 1.0)
+    return np.clip(np.nan_to_num(out, nan=1.0), 1.0, n_terms)
+
+
+def confidence_interval(dev: np.ndarray, edf: np.ndarray, ci: float = ONE_SIGMA_CI) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of a deviation from its EDF by χ² quantiles (SP 1065 eq. 45)."""
+    dev = np.asarray(dev, dtype=float)
+    edf = np.asarray(edf, dtype=float)
+    p_lo = (1.0 - ci) / 2.0
+    var = dev * dev
+    lo = np.sqrt(edf * var / chi2.ppf(1.0 - p_lo, edf))
+    hi = np.sqrt(edf * var / chi2.ppf(p_lo, edf))
+    return lo, hi
+
+
+def alpha_from_slope(tau_s: np.ndarray, adev: np.ndarray) -> np.ndarray:
+    """Dominant power-law noise type at each τ from the local log-log slope μ of σ²(τ).
+
+    σ² ∝ τ^μ with μ = −α − 1 for −2 ≤ α < 1 (and μ = −2 for α = 1, 2: white PM is taken, the
+    quantization of an IMU). The slope is a least-squares line over a ±0.3-decade window so
+    that scatter between neighbouring τ does not flip the type.
+    """
+    lt = np.log10(tau_s)
+    lv = 2.0 * np.log10(np.maximum(adev, 1e-300))
+    mu = np.full_like(lt, -1.0)  # white FM where no slope can be estimated
+    for i in range(len(lt)):
+        sel = np.abs(lt - lt[i]) <= 0.3
+        if sel.sum() >= 2 and np.ptp(lt[sel]) > 0:
+            mu[i] = np.polyfit(lt[sel], lv[sel], 1)[0]
+        elif i > 0:
+            mu[i] = mu[i - 1]
+    alpha = np.clip(np.round(-mu - 1.0), -2, 1).astype(int)
+    alpha[mu < -1.5] = 2
+    return alpha
+
+
+# --- results -------------------------------------------------------------------------------
+@dataclass
+class AllanResult:
+    """Allan deviation of one channel (possibly pooled over several segments or sessions)."""
+
+    tau_s: np.ndarray  # (K,) averaging times
+    m: np.ndarray  # (K,) averaging factors
+    adev: np.ndarray  # (K,) Allan deviation, rate units (rad/s or m/s²)
+    adev_lo: np.ndarray  # (K,) lower bound of the confidence interval
+    adev_hi: np.ndarray  # (K,) upper bound
+    n_terms: np.ndarray  # (K,) second differences summed
+    edf: np.ndarray  # (K,) equivalent degrees of freedom
+    alpha: np.ndarray  # (K,) noise type assumed for the EDF
+    tau0_s: float
+    n_samples: int  # samples used (all segments)
+    tau_cap_s: float  # largest τ asked for (the grid cap, e.g. T/10)
+    overlapping: bool = True
+    ci: float = ONE_SIGMA_CI
+    sums: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)  # Σ d² per τ
+    seg_L: list[int] = field(default_factory=list, repr=False)  # phase length of each segment
+
+    @property
+    def avar(self) -> np.ndarray:
+        return self.adev ** 2
+
+    def with_alpha(self, alpha: np.ndarray) -> "AllanResult":
+        """Recompute EDF and interval for a new noise-type assignment (e.g. from a model fit)."""
+        alpha = np.asarray(alpha, dtype=int)
+        edf = _pooled_edf(self.seg_L, self.m, alpha, self.overlapping)
+        lo, hi = confidence_interval(self.adev, edf, self.ci)
+        return AllanResult(self.tau_s, self.m, self.adev, lo, hi, self.n_terms, edf, alpha, self.tau0_s,
+                           self.n_samples, self.tau_cap_s, self.overlapping, self.ci, self.sums, self.seg_L)
+
+
+def _pooled_edf(seg_L, m, alpha, overlapping):
+    edf = np.zeros(len(m))
+    for L in seg_L:
+        ok = L - 2 * m >= 1
+        if not ok.any():
+            continue
+        if overlapping:
+            e = edf_overlapping(L, m, alpha)
+        else:
+            # Plain ADEV: terms are nearly independent for white FM; take the count (documented).
+            e = np.maximum((L - 1) // m - 1, 1).astype(float)
+        edf += np.where(ok, e, 0.0)
+    return np.maximum(edf, 1.0)
+
+
+def combine_sums(m: np.ndarray, tau0_s: float, parts: list[tuple[np.ndarray, np.ndarray, int]],
+                 tau_cap_s: float, overlapping: bool = True, ci: float = ONE_SIGMA_CI,
+                 alpha: np.ndarray | None = None) -> AllanResult:
+    """Pool (sums, counts, L) of several segments into one result.
+
+    Pooling adds the squared second differences of every segment and divides by the total count:
+    each term is an unbiased estimate of 2τ²σ², so the pooled estimate is too, and no term ever
+    straddles a gap. τ where no segment has a term are dropped.
+    """
+    sums = np.zeros(len(m))
+    counts = np.zeros(len(m), dtype=np.int64)
+    seg_L = []
+    n_samples = 0
+    for s, c, L in parts:
+        sums += s
+        counts += c
+        seg_L.append(int(L))
+        n_samples += int(L) - 1
+    keep = counts > 0
+    m = np.asarray(m)[keep]
+    sums = sums[keep]
+    counts = counts[keep]
+    tau = m * tau0_s
+    adev = np.sqrt(sums / (2.0 * tau * tau * counts))
+    if alpha is None:
+        alpha = alpha_from_slope(tau, adev) if len(tau) > 1 else np.zeros(len(tau), dtype=int)
+    else:
+        alpha = np.asarray(alpha)[keep]
+    edf = _pooled_edf(seg_L, m, alpha, overlapping)
+    lo, hi = confidence_interval(adev, edf, ci)
+    return AllanResult(tau, m, adev, lo, hi, counts, edf, np.asarray(alpha, dtype=int), tau0_s, n_samples,
+                       tau_cap_s, overlapping, ci, sums, seg_L)
+
+
+def allan_deviation(data: np.ndarray | list[np.ndarray], tau0_s: float, m: np.ndarray | None = None, *,
+                    kind: str = "rate", overlapping: bool = True, per_decade: float = 10.0,
+                    max_frac: float = 0.1, tau_max_s: float | None = None, ci: float = ONE_SIGMA_CI,
+                    name: str = "input") -> AllanResult:
+    """Allan deviation of rate (``kind="rate"``) or increment (``kind="increment"``) samples.
+
+    ``data`` is one uniformly sampled array, or a list of such segments (split at gaps, or
+    sessions of one sensor) that are pooled. Increment results are in rate units (increment/τ0).
+    """
+    segs = [np.asarray(data, dtype=np.float64)] if isinstance(data, np.ndarray) else [np.asarray(s, dtype=np.float64) for s in data]
+    n_total = sum(len(s) for s in segs)
+    if m is None:
+        longest = max(len(s) for s in segs) if segs else 0
+        m = tau_grid(longest, tau0_s, per_decade, max_frac, tau_max_s, name=name)
+    m = np.asarray(m, dtype=np.int64)
+    parts = []
+    for s in segs:
+        if not np.isfinite(s).all():
+            k = int(np.flatnonzero(~np.isfinite(s))[0])
+            raise InputError(f"{name}: sample {k}: NaN or infinite value; drop or repair it before the Allan analysis")
+        if kind == "rate":
+            x = phase_from_rate(s, tau0_s)
+        elif kind == "increment":
+            x = phase_from_increments(s)  # already the integral (rad or m/s)
+        else:
+            raise ValueError(f"kind must be 'rate' or 'increment', got {kind!r}")
+        sm, c = avar_sums(x, m, overlapping)
+        parts.append((sm, c, len(x)))
+    cap = float(m.max() * tau0_s) if m.size else 0.0
+    res = combine_sums(m, tau0_s, parts, cap, overlapping, ci)
+    res.n_samples = n_total
+    return res
+
+
+# --- sampling checks -------------------------------------------------------------------------
+@dataclass
+class SamplingReport:
+    """What is wrong with a time axis, 0-based sample indices (rows of the input)."""
+
+    tau0_s: float  # median sample spacing
+    n: int
+    gaps: list[tuple[int, float]]  # (index of the sample after the gap, missing samples)
+    repeats: list[int]  # indices whose time equals (within τ0/2) the previous sample's
+    backwards: list[int]  # indices whose time is before the previous sample's
+    jitter_rel: float  # robust spread of the spacing, fraction of τ0
+
+    @property
+    def uniform(self) -> bool:
+        return not (self.gaps or self.repeats or self.backwards)
+
+    def describe(self, name: str, row_offset: int = 0, limit: int = 3) -> str:
+        parts = []
+        if self.gaps:
+            ex = ", ".join(f"row {i + row_offset} ({miss:g} samples missing)" for i, miss in self.gaps[:limit])
+            parts.append(f"{len(self.gaps)} time gap(s) > 1.5 τ0 (τ0 = {self.tau0_s:.6g} s), first at {ex}")
+        if self.repeats:
+            ex = ", ".join(f"row {i + row_offset}" for i in self.repeats[:limit])
+            parts.append(f"{len(self.repeats)} repeated timestamp(s), first at {ex}")
+        if self.backwards:
+            ex = ", ".join(f"row {i + row_offset}" for i in self.backwards[:limit])
+            parts.append(f"{len(self.backwards)} backward time step(s), first at {ex}")
+        return f"{name}: non-uniform sampling: " + "; ".join(parts)
+
+
+def check_sampling(t_s: np.ndarray, tau0_s: float | None = None, gap_factor: float = 1.5,
+                   start_index: int = 0, prev_t_s: float | None = None) -> SamplingReport:
+    """Find gaps (Δt > gap_factor·τ0), repeated and backward timestamps in ``t_s``.
+
+    ``start_index``/``prev_t_s`` let a streaming caller check chunk by chunk.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    if prev_t_s is not None:
+        t = np.concatenate([[prev_t_s], t])
+        base = start_index - 1
+    else:
+        base = start_index
+    d = np.diff(t)
+    if tau0_s is None:
+        pos = d[d > 0]
+        tau0_s = float(np.median(pos)) if pos.size else float("nan")
+    gap_i = np.flatnonzero(d > gap_factor * tau0_s)
+    rep_i = np.flatnonzero((d >= 0) & (d < 0.5 * tau0_s))
+    back_i = np.flatnonzero(d < 0)
+    gaps = [(int(i + 1 + base), float(round(d[i] / tau0_s) - 1)) for i in gap_i]
+    good = d[(d >= 0.5 * tau0_s) & (d <= gap_factor * tau0_s)]
+    jit = float(1.4826 * np.median(np.abs(good - tau0_s)) / tau0_s) if good.size else 0.0
+    return SamplingReport(tau0_s, len(t_s), gaps, [int(i + 1 + base) for i in rep_i],
+                          [int(i + 1 + base) for i in back_i], jit)
