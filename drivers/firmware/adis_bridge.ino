@@ -1,0 +1,131 @@
+/* ADIS16354 serial bridge firmware, protocol version 1 (docs/drivers.md,
+ * ../shared/docs/adis16354-serial.md). Arduino-compatible (tested on the host only: the framing
+ * in adis_frame.c is what `make test` checks; this file is the glue to SPI and the UART).
+ *
+ * On every data-ready edge it reads the 11 output registers SUPPLY_OUT..AUX_ADC (0x02..0x16),
+ * each with its own 16-bit SPI transfer (the ADIS16354 has no burst read), reads DIAG_STAT when
+ * any word has its EA bit set, and sends one 36-byte data frame with a sequence counter and the
+ * microsecond clock latched at the edge. The bridge never scales: every bit, ND and EA included,
+ * reaches the host. Commands from the host: 0x81 write a 16-bit register (two byte writes),
+ * 0x82 read a register (answered by a 0x02 frame), 0x83 stop streaming, 0x84 start.
+ *
+ * Wiring (Arduino Uno/Nano style; change the pins for your board): SPI SCK/MOSI/MISO, CS on
+ * pin 10, the sensor's data-ready output (DIO1) on pin 2 (interrupt 0). SPI mode 3, MSB first;
+ * 1 MHz keeps well inside the sensor's SCLK limit at any SMPL_PRD. UART 460800 baud: 36 bytes at
+ * 819.2 samples/s are 29 491 B/s; 460800 baud 8N1 carries 46 080 B/s.
+ *
+ * The data-ready configuration (MSC_CTRL) is left at the sensor's power-on setting; check the
+ * datasheet's MSC_CTRL table for the DIO line and polarity your board needs.
+ */
+#include <Arduino.h>
+#include <SPI.h>
+
+extern "C" {
+#include "adis_frame.h"
+}
+
+static const uint8_t PIN_CS = 10;
+static const uint8_t PIN_DATA_READY = 2;
+static const uint32_t BAUD = 460800;
+static const uint8_t REG_FIRST_OUT = 0x02, REG_DIAG_STAT = 0x3C;
+static const uint16_t EA_BIT = 0x4000;
+/* SPI stall time between 16-bit transfers (datasheet timing: t_STALL ≥ 9 µs in normal mode) */
+static const uint16_t STALL_US = 10;
+
+static SPISettings spi_cfg(1000000, MSBFIRST, SPI_MODE3);
+static volatile bool data_ready = false;
+static volatile uint32_t edge_clock_us = 0;
+static bool streaming = true;
+static uint16_t seq = 0;
+static adis_parser_t parser;
+
+static void on_data_ready() {
+    edge_clock_us = micros();
+    data_ready = true;
+}
+
+/* One 16-bit transfer: sends `out`, returns what the sensor shifted out (the answer to the
+ * previous command: reads are pipelined by one transfer). */
+static uint16_t xfer16(uint16_t out) {
+    SPI.beginTransaction(spi_cfg);
+    digitalWrite(PIN_CS, LOW);
+    uint16_t in = SPI.transfer16(out);
+    digitalWrite(PIN_CS, HIGH);
+    SPI.endTransaction();
+    delayMicroseconds(STALL_US);
+    return in;
+}
+
+/* A read command is the register address in bits 13:8 with bit 15 clear. */
+static uint16_t read_reg(uint8_t addr) {
+    xfer16((uint16_t)(addr & 0x3F) << 8);
+    return xfer16(0);
+}
+
+/* A write command sets bit 15; a 16-bit register takes two byte writes, low address first. */
+static void write_reg(uint8_t addr, uint16_t value) {
+    xfer16(0x8000u | ((uint16_t)(addr & 0x3F) << 8) | (value & 0xFF));
+    xfer16(0x8000u | ((uint16_t)((addr + 1) & 0x3F) << 8) | (value >> 8));
+}
+
+static void on_command(void *ctx, const adis_frame_t *f) {
+    (void)ctx;
+    uint8_t out[16];
+    switch (f->type) {
+    case ADIS_T_WRITE:
+        write_reg(f->address, f->value);
+        break;
+    case ADIS_T_READ: {
+        size_t n = adis_encode_reply(f->address, read_reg(f->address), out);
+        Serial.write(out, n);
+        break;
+    }
+    case ADIS_T_STOP:
+        streaming = false;
+        break;
+    case ADIS_T_START:
+        streaming = true;
+        break;
+    }
+}
+
+void setup() {
+    pinMode(PIN_CS, OUTPUT);
+    digitalWrite(PIN_CS, HIGH);
+    SPI.begin();
+    Serial.begin(BAUD);
+    adis_parser_init(&parser, ADIS_ROLE_BRIDGE, on_command, NULL);
+    pinMode(PIN_DATA_READY, INPUT);
+    attachInterrupt(digitalPinToInterrupt(PIN_DATA_READY), on_data_ready, RISING);
+}
+
+static void send_sample(uint32_t clock_us) {
+    uint16_t words[ADIS_N_WORDS];
+    uint16_t any = 0;
+    /* pipelined reads: each transfer sends the next address and returns the previous one */
+    xfer16((uint16_t)REG_FIRST_OUT << 8);
+    for (uint8_t i = 0; i < ADIS_N_WORDS; i++) {
+        uint8_t next = (uint8_t)(REG_FIRST_OUT + 2 * (i + 1));
+        words[i] = xfer16(i + 1 < ADIS_N_WORDS ? (uint16_t)next << 8 : 0);
+        any |= words[i];
+    }
+    uint16_t diag = (any & EA_BIT) ? read_reg(REG_DIAG_STAT) : 0;
+    uint8_t frame[ADIS_DATA_FRAME_LEN];
+    size_t n = adis_encode_data(seq++, clock_us, words, diag, frame);
+    /* only samples sent advance seq, so a stop/start shows no gap to the host */
+    Serial.write(frame, n);
+}
+
+void loop() {
+    while (Serial.available()) {
+        uint8_t b = (uint8_t)Serial.read();
+        adis_parser_feed(&parser, &b, 1);
+    }
+    if (data_ready) {
+        noInterrupts();
+        uint32_t t = edge_clock_us;
+        data_ready = false;
+        interrupts();
+        if (streaming) send_sample(t);
+    }
+}
