@@ -1,0 +1,480 @@
+"""rerun viewer sink: the navigation solution, GNSS fixes, filter health and events in rerun.
+
+One code path for live and after-the-fact use: :class:`RerunSink` takes the pipeline's outputs
+batch by batch (live: ``spawn`` a viewer or ``connect`` to one; ``save`` to an ``.rrd``; ``none``
+does nothing), and :func:`write_rrd` is that sink fed once with a whole replay.
+
+What goes where (entity paths and timelines: :mod:`ins.viewer_blueprint`, docs/viewer.md):
+
+- time series go out through ``send_columns`` (one call per batch and entity, not one ``log``
+  per epoch: a 100 000-epoch replay is a few dozen calls);
+- the track, the truth and the GNSS fixes are *static* entities re-sent whole (decimated to
+  10 Hz) when they changed: on ``close()``, and while live at most once a second (``spawn``,
+  ``connect``) or every 30 s (``save``, so that a killed recorder still leaves a track without
+  the file growing quadratically);
+- the body pose is a ``Transform3D`` per epoch on ``world/body``; the body axes are static arrows
+  under it, so the viewer moves them with the time cursor.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from gnss.geodesy import geodetic_to_ned
+from gnss.gpstime import GPS_UNIX_OFFSET_S
+from ins import viewer_blueprint as vb
+from ins.errors import InputError, InsError
+from ins.states import ATT, POS, VEL
+from ins.types import Event, GnssFix, Innovation, SolutionBatch
+from ins.viewer_blueprint import blueprint
+
+__all__ = ["RerunSink", "write_rrd", "blueprint", "rpy_to_quat_xyzw", "split_by_windows", "MODES"]
+
+MODES = ("spawn", "connect", "save", "none")
+
+MPS2_PER_MG = 9.80665e-3
+RPS_PER_DPH = math.pi / 180.0 / 3600.0
+
+#: Static tracks are decimated to this spacing in time: at 16 m/s that is 1.6 m between
+#: vertices, finer than a car's width at any map zoom where the whole drive is on screen.
+TRACK_DT_S = 0.1
+#: Minimum wall-clock interval between re-sends of the static entities, by mode.
+RELOG_INTERVAL_S = {"spawn": 1.0, "connect": 1.0, "save": 30.0}
+
+# Colours (RGB): axes/components x|N red, y|E green, z|D blue, as rerun draws its own axes.
+XYZ_COLORS = [(230, 60, 60), (60, 180, 75), (60, 120, 230)]
+TRACK_COLOR = (30, 144, 255)  # solution with GNSS
+OUTAGE_COLOR = (255, 140, 0)  # solution while GNSS is withheld: the drift to look at
+TRUTH_COLOR = (160, 160, 160)
+FIX_USED_COLOR = (40, 200, 80)
+FIX_WITHHELD_COLOR = (150, 150, 150)
+FIX_BAD_COLOR = (230, 40, 40)  # rejected by the gate, or unusable (no 3D fix, not valid)
+
+_LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR"}
+_COMPONENT_NAMES = {
+    "gnss_pos": ("N (m)", "E (m)", "D (m)"),
+    "gnss_vel": ("vN (m/s)", "vE (m/s)", "vD (m/s)"),
+    "zupt": ("vN (m/s)", "vE (m/s)", "vD (m/s)"),
+    "zaru": ("ωx (rad/s)", "ωy (rad/s)", "ωz (rad/s)"),
+    "nhc": ("v lateral (m/s)", "v vertical (m/s)"),
+}
+
+
+# --- pure helpers -------------------------------------------------------------------------------
+def rpy_to_quat_xyzw(rpy_rad: np.ndarray) -> np.ndarray:
+    """(N,3) ZYX roll, pitch, yaw → (N,4) q_nb as [x, y, z, w] (rerun's order), the rotation that
+    takes body (FRD) vectors into NED, i.e. the quaternion of C_bn (Groves eq. 2.38 with ψ, θ, φ)."""
+    a = 0.5 * np.atleast_2d(np.asarray(rpy_rad, dtype=float))
+    cr, sr = np.cos(a[:, 0]), np.sin(a[:, 0])
+    cp, sp = np.cos(a[:, 1]), np.sin(a[:, 1])
+    cy, sy = np.cos(a[:, 2]), np.sin(a[:, 2])
+    w = cr * cp * cy + sr * sp * sy
+    x = sr * cp * cy - cr * sp * sy
+    y = cr * sp * cy + sr * cp * sy
+    z = cr * cp * sy - sr * sp * cy
+    return np.stack([x, y, z, w], axis=-1)
+
+
+def split_by_windows(t_s: np.ndarray, windows) -> list[tuple[int, int, bool]]:
+    """Split a time-ordered polyline into runs inside/outside the windows [(t0, t1), ...].
+
+    Returns (first, last, inside) index ranges, last inclusive; consecutive runs share their
+    boundary vertex so the drawn track has no gaps.
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    n = len(t_s)
+    if n == 0:
+        return []
+    inside = np.zeros(n, dtype=bool)
+    for t0, t1 in windows:
+        inside |= (t_s >= t0) & (t_s <= t1)
+    edges = np.flatnonzero(np.diff(inside.astype(np.int8))) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [n - 1]])
+    return [(int(s), int(e), bool(inside[s])) for s, e in zip(starts, ends)]
+
+
+def chi2_gate(dof: np.ndarray, prob: float) -> np.ndarray:
+    """NIS gate: the χ² quantile ``prob`` for ``dof`` degrees of freedom (as the filter gates)."""
+    from scipy.special import chdtri  # scipy.special only: scipy.stats costs ~1 s to import
+
+    dof = np.asarray(dof, dtype=float)
+    out = np.full(dof.shape, np.nan)
+    ok = dof > 0
+    out[ok] = chdtri(dof[ok], 1.0 - prob)
+    return out
+
+
+def _decimate_mask(t_s: np.ndarray, last_bin: float) -> tuple[np.ndarray, float]:
+    """Keep the first epoch of every TRACK_DT_S bin (bins continue across batches)."""
+    bins = np.floor(np.asarray(t_s) / TRACK_DT_S)
+    prev = np.concatenate([[last_bin], bins[:-1]])
+    keep = bins != prev
+    return keep, (float(bins[-1]) if len(bins) else last_bin)
+
+
+# --- the sink -----------------------------------------------------------------------------------
+class RerunSink:
+    """Incremental rerun output of the pipeline (see module docstring).
+
+    ``mode``: "spawn" (start a local viewer), "connect" (``target`` = gRPC URL of a running viewer,
+    default rerun's own ``rerun+http://127.0.0.1:9876/proxy``), "save" (``target`` = .rrd path)
+    or "none" (every call returns at once). ``origin`` (lat_rad, lon_rad, h_m) of the local NED
+    frame of the 3D view; default the first usable fix, else the first solution epoch.
+    ``t0_s`` (GPS s) is zero of the ``elapsed`` timeline; default the first time logged.
+    ``gate_prob`` is the filter's NIS gate probability (filter.toml ``gnss.gate_prob``), drawn as
+    the gate line on the NIS plot.
+    """
+
+    def __init__(self, mode: str = "none", target: str | None = None, app_id: str = "ins", *,
+                 origin=None, t0_s: float | None = None, gate_prob: float = 0.9999,
+                 has_truth: bool = False, recording_name: str | None = None):
+        if mode not in MODES:
+            raise InsError(f"rerun sink: unknown mode {mode!r} (one of {', '.join(MODES)})")
+        self.mode = mode
+        self.target = target
+        self.gate_prob = float(gate_prob)
+        self._origin = None if origin is None else tuple(float(v) for v in origin)
+        self._t0_s = t0_s
+        self._closed = False
+        self._dirty = False
+        self._last_relog = time.monotonic()
+        # decimated track (GPS s, lat rad, lon rad, h m) as lists of chunks
+        self._trk: list[np.ndarray] = []
+        self._trk_last_bin = -np.inf
+        self._truth: SolutionBatch | None = None
+        self._fixes: list[tuple[float, float, float, float, bool]] = []
+        self._rejected_fix_t: list[float] = []
+        self._outages: list[tuple[float, float]] = []
+        self._styled: set[str] = set()
+        self._rec: rr.RecordingStream | None = None
+        if mode == "none":
+            return
+        bp = blueprint(has_truth=has_truth)
+        self._rec = rr.RecordingStream(app_id)
+        if mode == "save":
+            if not target:
+                raise InsError("rerun sink: mode 'save' needs a target .rrd path")
+            parent = Path(target).resolve().parent
+            if not parent.is_dir():
+                raise InputError(f"{target}: cannot write the .rrd: directory {parent} does not exist")
+            if not os.access(parent, os.W_OK):
+                raise InputError(f"{target}: cannot write the .rrd: directory {parent} is not writable")
+            self._rec.save(str(target), default_blueprint=bp)
+        elif mode == "connect":
+            self._rec.connect_grpc(target, default_blueprint=bp)
+        else:
+            self._rec.spawn(default_blueprint=bp)
+        if recording_name:
+            self._rec.send_recording_name(recording_name)
+        self._log_styles()
+
+    # -- context manager ------------------------------------------------------------------------
+    def __enter__(self) -> "RerunSink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def enabled(self) -> bool:
+        return self._rec is not None and not self._closed
+
+    # -- plumbing -------------------------------------------------------------------------------
+    def _idx(self, t_s: np.ndarray) -> list[rr.TimeColumn]:
+        t_s = np.asarray(t_s, dtype=float)
+        if self._t0_s is None:
+            self._t0_s = float(np.min(t_s))
+        return [
+            rr.TimeColumn(vb.TIMELINE, timestamp=t_s + GPS_UNIX_OFFSET_S),
+            rr.TimeColumn(vb.ELAPSED, duration=t_s - self._t0_s),
+        ]
+
+    def _series(self, path: str, t_s: np.ndarray, values: np.ndarray) -> None:
+        self._rec.send_columns(path, indexes=self._idx(t_s), columns=rr.Scalars.columns(scalars=values))
+
+    def _style(self, path: str, archetype) -> None:
+        if path not in self._styled:
+            self._styled.add(path)
+            self._rec.log(path, archetype, static=True)
+
+    def _log_styles(self) -> None:
+        rec = self._rec
+        rec.log(vb.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)  # NED: x N, y E, z down
+        lines = lambda names, width=1.5: rr.SeriesLines(names=list(names), colors=XYZ_COLORS[:len(names)], widths=[width] * len(names))
+        self._style(vb.ATTITUDE + "/nav", lines(("roll", "pitch", "yaw")))
+        self._style(vb.VELOCITY + "/nav", lines(("vN", "vE", "vD")))
+        self._style(vb.BIAS_ACCEL, lines(("b_a x", "b_a y", "b_a z")))
+        self._style(vb.BIAS_GYRO, lines(("b_g x", "b_g y", "b_g z")))
+        self._style(vb.SIGMA_POS, lines(("σN", "σE", "σD")))
+        self._style(vb.SIGMA_VEL, lines(("σvN", "σvE", "σvD")))
+        self._style(vb.SIGMA_ATT, lines(("σφN (roll-ish)", "σφE (pitch-ish)", "σφD (yaw)")))
+        self._style(vb.OUTAGE, rr.SeriesLines(names=["GNSS withheld"], colors=[OUTAGE_COLOR], widths=[2.0],
+                                              interpolation_mode=rr.components.InterpolationMode.StepAfter))
+
+    def _maybe_relog(self) -> None:
+        if self._dirty and time.monotonic() - self._last_relog >= RELOG_INTERVAL_S[self.mode]:
+            self._relog_static()
+
+    def _set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
+        if self._origin is None and np.isfinite(lat_rad) and np.isfinite(lon_rad):
+            self._origin = (float(lat_rad), float(lon_rad), float(h_m) if np.isfinite(h_m) else 0.0)
+
+    def _ned(self, lat_rad, lon_rad, h_m) -> np.ndarray:
+        return geodetic_to_ned(lat_rad, lon_rad, h_m, *self._origin)
+
+    # -- public API -----------------------------------------------------------------------------
+    def log_output(self, out) -> None:
+        """A PipelineOutput (solution, innovations, events) in one call."""
+        if out is None:
+            return
+        if getattr(out, "solution", None) is not None:
+            self.log_solution(out.solution)
+        self.log_innovations(getattr(out, "innovations", None) or [])
+        self.log_events(getattr(out, "events", None) or [])
+
+    def log_solution(self, sol: SolutionBatch) -> None:
+        if not self.enabled or sol is None or len(sol) == 0:
+            return
+        t = np.asarray(sol.t_s, dtype=float)
+        self._series(vb.ATTITUDE + "/nav", t, np.degrees(sol.rpy_rad))
+        self._series(vb.VELOCITY + "/nav", t, sol.v_ned_mps)
+        self._series(vb.BIAS_ACCEL, t, sol.b_a_mps2 / MPS2_PER_MG)
+        self._series(vb.BIAS_GYRO, t, sol.b_g_rps / RPS_PER_DPH)
+        self._series(vb.SIGMA_POS, t, sol.sigma[:, POS])
+        self._series(vb.SIGMA_VEL, t, sol.sigma[:, VEL])
+        self._series(vb.SIGMA_ATT, t, np.degrees(sol.sigma[:, ATT]))
+        # Epochs without a position (NaN before the first fix, say) stay in the series as gaps
+        # but cannot be placed in the scene or on the map.
+        ok = np.isfinite(sol.lat_rad) & np.isfinite(sol.lon_rad) & np.isfinite(sol.h_m)
+        if not np.any(ok):
+            return
+        if not np.all(ok):
+            sol, t = sol[ok], t[ok]
+        self._set_origin(sol.lat_rad[0], sol.lon_rad[0], sol.h_m[0])
+        ned = self._ned(sol.lat_rad, sol.lon_rad, sol.h_m)
+        q = rpy_to_quat_xyzw(np.nan_to_num(sol.rpy_rad))  # unknown attitude drawn level, north
+        self._rec.send_columns(vb.WORLD_BODY, indexes=self._idx(t),
+                               columns=rr.Transform3D.columns(translation=ned, quaternion=q))
+        self._rec.send_columns(vb.MAP_POSITION, indexes=self._idx(t),
+                               columns=rr.GeoPoints.columns(positions=np.degrees(np.stack([sol.lat_rad, sol.lon_rad], -1))))
+        if self._truth is not None:
+            self._log_error(sol, ned)
+        keep, self._trk_last_bin = _decimate_mask(t, self._trk_last_bin)
+        self._trk.append(np.stack([t, sol.lat_rad, sol.lon_rad, sol.h_m], -1)[keep])
+        self._dirty = True
+        self._maybe_relog()
+
+    def _log_error(self, sol: SolutionBatch, ned: np.ndarray) -> None:
+        """Solution minus truth (interpolated to the solution epochs; none outside the truth span)."""
+        tr = self._truth
+        t = np.asarray(sol.t_s, dtype=float)
+        m = (t >= tr.t_s[0]) & (t <= tr.t_s[-1])
+        if not np.any(m):
+            return
+        ref = [np.interp(t[m], tr.t_s, getattr(tr, k)) for k in ("lat_rad", "lon_rad", "h_m")]
+        err = ned[m] - self._ned(*ref)  # both in the one local frame: < 1e-3 relative within 5 km
+        self._series(vb.ERROR + "/ned_m", t[m], err)
+        sig_h = np.hypot(sol.sigma[m, 0], sol.sigma[m, 1])
+        self._series(vb.ERROR + "/horizontal_m", t[m], np.hypot(err[:, 0], err[:, 1]))
+        self._series(vb.ERROR + "/horizontal_3sigma_m", t[m], 3.0 * sig_h)
+
+    def log_truth(self, truth: SolutionBatch) -> None:
+        """A reference trajectory (/truth of a log, or the simulator's): drawn in grey beside the
+        solution and subtracted from it on the error plot. Log it before the solution."""
+        if not self.enabled or truth is None or len(truth) == 0:
+            return
+        t = np.asarray(truth.t_s, dtype=float)
+        self._truth = truth
+        self._set_origin(truth.lat_rad[0], truth.lon_rad[0], truth.h_m[0])
+        self._style(vb.ATTITUDE + "/truth", rr.SeriesLines(names=["roll truth", "pitch truth", "yaw truth"],
+                                                           colors=[(240, 150, 150), (150, 220, 160), (150, 180, 240)], widths=[1.0] * 3))
+        self._style(vb.VELOCITY + "/truth", rr.SeriesLines(names=["vN truth", "vE truth", "vD truth"],
+                                                           colors=[(240, 150, 150), (150, 220, 160), (150, 180, 240)], widths=[1.0] * 3))
+        self._style(vb.ERROR + "/ned_m", rr.SeriesLines(names=["error N", "error E", "error D"], colors=XYZ_COLORS))
+        self._style(vb.ERROR + "/horizontal_m", rr.SeriesLines(names=["horizontal error"], colors=[(0, 0, 0)], widths=[2.0]))
+        self._style(vb.ERROR + "/horizontal_3sigma_m", rr.SeriesLines(names=["3σ horizontal (filter)"], colors=[OUTAGE_COLOR], widths=[1.5]))
+        self._series(vb.ATTITUDE + "/truth", t, np.degrees(truth.rpy_rad))
+        self._series(vb.VELOCITY + "/truth", t, truth.v_ned_mps)
+        self._dirty = True
+
+    def log_fixes(self, fixes: list[GnssFix]) -> None:
+        if not self.enabled or not fixes:
+            return
+        for f in fixes:
+            if f.usable:
+                self._set_origin(f.lat_rad, f.lon_rad, f.h_m)
+            if np.isfinite(f.lat_rad) and np.isfinite(f.lon_rad):
+                self._fixes.append((float(f.t_s), float(f.lat_rad), float(f.lon_rad), float(f.h_m), bool(f.usable)))
+        self._dirty = True
+        self._maybe_relog()
+
+    def log_innovations(self, innovations: list[Innovation]) -> None:
+        if not self.enabled or not innovations:
+            return
+        by_kind: dict[str, list[Innovation]] = {}
+        for inn in innovations:
+            by_kind.setdefault(inn.kind, []).append(inn)
+        for kind, rows in by_kind.items():
+            t = np.array([r.t_s for r in rows], dtype=float)
+            m = max(len(np.atleast_1d(r.z)) for r in rows)
+            z = np.full((len(rows), m), np.nan)
+            for i, r in enumerate(rows):
+                zi = np.atleast_1d(np.asarray(r.z, dtype=float))
+                z[i, :len(zi)] = zi
+            dof = np.sum(np.isfinite(z), axis=1)
+            nis = np.array([r.nis for r in rows], dtype=float)
+            acc = np.array([bool(r.accepted) for r in rows])
+            kp = escape(kind)
+            names = _COMPONENT_NAMES.get(kind, tuple(f"z{j}" for j in range(m)))[:m]
+            if len(names) < m:
+                names = tuple(names) + tuple(f"z{j}" for j in range(len(names), m))
+            self._style(f"{vb.INNOVATION}/{kp}", rr.SeriesLines(names=[f"{kind} {n}" for n in names],
+                                                                 colors=[XYZ_COLORS[j % 3] for j in range(m)]))
+            self._series(f"{vb.INNOVATION}/{kp}", t, z)
+            self._style(f"{vb.NIS}/{kp}/accepted", rr.SeriesPoints(names=[f"{kind} NIS"], colors=[FIX_USED_COLOR], marker_sizes=[2.0]))
+            self._style(f"{vb.NIS}/{kp}/rejected", rr.SeriesPoints(names=[f"{kind} NIS rejected"], colors=[FIX_BAD_COLOR],
+                                                                   markers=["Cross"], marker_sizes=[4.0]))
+            self._style(f"{vb.NIS}/{kp}/gate", rr.SeriesLines(names=[f"{kind} gate χ²({self.gate_prob:g})"], colors=[(90, 90, 90)]))
+            if np.any(acc):
+                self._series(f"{vb.NIS}/{kp}/accepted", t[acc], nis[acc])
+            if np.any(~acc):
+                self._series(f"{vb.NIS}/{kp}/rejected", t[~acc], nis[~acc])
+                if kind.startswith("gnss"):
+                    self._rejected_fix_t.extend(t[~acc].tolist())
+                    self._dirty = True
+            self._series(f"{vb.NIS}/{kp}/gate", t, chi2_gate(dof, self.gate_prob))
+        self._maybe_relog()
+
+    def log_events(self, events: list[Event]) -> None:
+        if not self.enabled or not events:
+            return
+        t = np.array([e.t_s for e in events], dtype=float)
+        self._rec.send_columns(vb.EVENTS, indexes=self._idx(t), columns=rr.TextLog.columns(
+            text=[f"[{e.kind}] {e.text}" for e in events],
+            level=[_LEVELS.get(str(e.level).lower(), "INFO") for e in events]))
+
+    def mark_outage(self, t0_s: float, t1_s: float) -> None:
+        """A GNSS outage window [t0, t1] (GPS s): a 0/1 step series, two log lines, and the
+        solution track drawn in orange inside it (fixes inside drawn grey, as withheld)."""
+        if not self.enabled:
+            return
+        t0_s, t1_s = float(t0_s), float(t1_s)
+        if not (np.isfinite(t0_s) and np.isfinite(t1_s)) or t1_s < t0_s:
+            raise InsError(f"rerun sink: outage window [{t0_s}, {t1_s}] is not a finite, ordered interval")
+        first = not self._outages
+        self._outages.append((t0_s, t1_s))
+        ts = [t0_s, t1_s]
+        vals = [1.0, 0.0]
+        if first and self._t0_s is not None and self._t0_s < t0_s:
+            ts, vals = [self._t0_s] + ts, [0.0] + vals
+        self._series(vb.OUTAGE, np.array(ts), np.array(vals))
+        length = t1_s - t0_s
+        self._rec.send_columns(vb.EVENTS, indexes=self._idx(np.array([t0_s, t1_s])), columns=rr.TextLog.columns(
+            text=[f"[outage] GNSS withheld for {length:.1f} s", f"[outage] GNSS back after {length:.1f} s"],
+            level=["WARN", "INFO"]))
+        self._dirty = True
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        if self._rec is not None:
+            self._relog_static()
+            self._rec.flush()
+            self._rec.disconnect()
+        self._closed = True
+
+    # -- static entities ------------------------------------------------------------------------
+    def _relog_static(self) -> None:
+        self._last_relog = time.monotonic()
+        self._dirty = False
+        if self._origin is None:
+            return
+        rec = self._rec
+        extent = 0.0
+        if self._trk:
+            trk = np.concatenate(self._trk)
+            ned = self._ned(trk[:, 1], trk[:, 2], trk[:, 3])
+            ll = np.degrees(trk[:, 1:3])
+            runs = split_by_windows(trk[:, 0], self._outages)
+            colors = [OUTAGE_COLOR if inside else TRACK_COLOR for _, _, inside in runs]
+            rec.log(vb.WORLD_TRACK, rr.LineStrips3D([ned[a:b + 1] for a, b, _ in runs], colors=colors, radii=[-2.5]), static=True)
+            rec.log(vb.MAP_TRACK, rr.GeoLineStrings(lat_lon=[ll[a:b + 1] for a, b, _ in runs], colors=colors, radii=[-3.0]), static=True)
+            extent = float(np.max(np.ptp(ned[:, :2], axis=0))) if len(ned) > 1 else 0.0
+        if self._truth is not None:
+            tr = self._truth
+            keep, _ = _decimate_mask(tr.t_s, -np.inf)
+            ned = self._ned(tr.lat_rad[keep], tr.lon_rad[keep], tr.h_m[keep])
+            rec.log(vb.WORLD_TRUTH, rr.LineStrips3D([ned], colors=[TRUTH_COLOR], radii=[-1.0]), static=True)
+            rec.log(vb.MAP_TRUTH, rr.GeoLineStrings(lat_lon=[np.degrees(np.stack([tr.lat_rad[keep], tr.lon_rad[keep]], -1))],
+                                                    colors=[TRUTH_COLOR], radii=[-1.5]), static=True)
+        if self._fixes:
+            fx = np.array(self._fixes)
+            usable = fx[:, 4] > 0.5
+            withheld = _in_windows(fx[:, 0], self._outages)
+            rejected = _near_any(fx[:, 0], np.array(self._rejected_fix_t), tol_s=1e-3)
+            col = np.tile(np.array(FIX_USED_COLOR, dtype=np.uint8), (len(fx), 1))
+            col[withheld] = FIX_WITHHELD_COLOR
+            col[rejected | ~usable] = FIX_BAD_COLOR
+            ned = self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
+            rec.log(vb.WORLD_GNSS, rr.Points3D(ned, colors=col, radii=[-1.5]), static=True)
+            rec.log(vb.MAP_GNSS, rr.GeoPoints(lat_lon=np.degrees(fx[:, 1:3]), colors=col, radii=[-1.5]), static=True)
+        # Body axes long enough to see at the scale of the drive, short enough not to hide it.
+        length = float(np.clip(extent / 40.0, 2.0, 50.0))
+        rec.log(vb.WORLD_BODY_AXES, rr.Arrows3D(vectors=np.eye(3) * length, colors=XYZ_COLORS,
+                                                 labels=["x fwd", "y right", "z down"], radii=[-2.0]), static=True)
+
+
+def _in_windows(t_s: np.ndarray, windows) -> np.ndarray:
+    t_s = np.asarray(t_s, dtype=float)
+    m = np.zeros(len(t_s), dtype=bool)
+    for t0, t1 in windows:
+        m |= (t_s >= t0) & (t_s <= t1)
+    return m
+
+
+def _near_any(t_s: np.ndarray, ref_s: np.ndarray, tol_s: float) -> np.ndarray:
+    if len(ref_s) == 0:
+        return np.zeros(len(t_s), dtype=bool)
+    ref = np.sort(ref_s)
+    i = np.clip(np.searchsorted(ref, t_s), 1, len(ref) - 1) if len(ref) > 1 else np.zeros(len(t_s), dtype=int)
+    d = np.abs(ref[i] - t_s)
+    if len(ref) > 1:
+        d = np.minimum(d, np.abs(ref[i - 1] - t_s))
+    return d <= tol_s
+
+
+def escape(part: str) -> str:
+    """One entity-path part from a free-form name (innovation kinds are short tags)."""
+    return rr.escape_entity_path_part(str(part)) if part else "unnamed"
+
+
+def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: list[Innovation],
+              events: list[Event], outages=(), truth: SolutionBatch | None = None, origin=None,
+              *, gate_prob: float = 0.9999, app_id: str = "ins", recording_name: str | None = None):
+    """Write a whole run (replay or drill) to an .rrd with the default blueprint; returns path.
+
+    ``origin`` (lat_rad, lon_rad, h_m) of the 3D view's NED frame, default the first usable fix.
+    ``outages`` are [(t0_s, t1_s)] GPS-time windows in which GNSS was withheld.
+    """
+    times = [float(np.min(s.t_s)) for s in (solution, truth) if s is not None and len(s)]
+    times += [float(f.t_s) for f in fixes] + [float(e.t_s) for e in events]
+    times = [t for t in times if np.isfinite(t)]
+    t0 = min(times) if times else None
+    sink = RerunSink("save", str(path), app_id, origin=origin, t0_s=t0, gate_prob=gate_prob,
+                     has_truth=truth is not None, recording_name=recording_name)
+    with sink:
+        if truth is not None:
+            sink.log_truth(truth)
+        sink.log_fixes(list(fixes))
+        sink.log_solution(solution)
+        sink.log_innovations(list(innovations))
+        sink.log_events(list(events))
+        for t0_s, t1_s in outages:
+            sink.mark_outage(t0_s, t1_s)
+    return path

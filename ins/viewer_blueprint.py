@@ -1,0 +1,86 @@
+"""Entity paths and the default rerun layout (blueprint) of the navigation viewer.
+
+The entity paths are a contract shared by :mod:`ins.viewer` (which logs them), the tests (which
+count their rows in an ``.rrd``) and docs/viewer.md. Keep the three in step.
+
+Timelines: ``time`` is a timestamp holding GPS time written as "GPST as Unix seconds" (the MCAP
+``log_time`` convention of :mod:`gnss.gpstime`, so rerun and Foxglove show the same clock; it runs
+18 s ahead of UTC). ``elapsed`` is a duration: seconds since the first epoch the sink saw, the
+axis one wants for "how far after 30 s of outage".
+"""
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+TIMELINE = "time"
+ELAPSED = "elapsed"
+
+# 3D scene in a local NED frame (m) about the origin (first usable fix by default).
+WORLD = "world"
+WORLD_TRACK = "world/track"  # static LineStrips3D, strips split at outage edges
+WORLD_TRUTH = "world/truth"  # static LineStrips3D
+WORLD_GNSS = "world/gnss"  # static Points3D, colour = used / withheld / rejected-or-unusable
+WORLD_BODY = "world/body"  # Transform3D per epoch: translation r_n, rotation q_nb (C_bn)
+WORLD_BODY_AXES = "world/body/axes"  # static Arrows3D: body x (forward), y (right), z (down)
+
+# Map (WGS-84 degrees).
+MAP = "map"
+MAP_TRACK = "map/track"  # static GeoLineStrings
+MAP_TRUTH = "map/truth"
+MAP_GNSS = "map/gnss"  # static GeoPoints
+MAP_POSITION = "map/position"  # GeoPoints per epoch: the current position
+
+# Time series.
+ATTITUDE = "plots/attitude"  # /nav and /truth: roll, pitch, yaw in degrees
+VELOCITY = "plots/velocity"  # /nav and /truth: vN, vE, vD in m/s
+BIAS_ACCEL = "plots/bias/accel_mg"  # body x, y, z, mg (1 mg = 9.80665e-3 m/s²)
+BIAS_GYRO = "plots/bias/gyro_dph"  # body x, y, z, °/h
+SIGMA_POS = "plots/sigma/position_m"  # 1σ N, E, D
+SIGMA_VEL = "plots/sigma/velocity_mps"  # 1σ vN, vE, vD
+SIGMA_ATT = "plots/sigma/attitude_deg"  # 1σ φN, φE, φD (tilt about N, E; heading about D)
+ERROR = "plots/error"  # with truth: position error N, E, D (m) and horizontal error vs 3σ
+INNOVATION = "plots/innovation"  # /<kind>: innovation components z (SI)
+NIS = "plots/nis"  # /<kind>/accepted, /<kind>/rejected, /<kind>/gate
+OUTAGE = "plots/outage"  # 1 while GNSS is withheld (drill) or lost, else 0
+EVENTS = "events"  # TextLog
+
+
+def _time_series(origin: str, name: str) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True))
+
+
+def blueprint(has_truth: bool = False) -> rrb.Blueprint:
+    """Default layout: 3D and map on the left, navigation plots in the middle, filter health
+    (NIS, innovations, biases, outages, events) on the right."""
+    nav_tabs = [
+        _time_series(SIGMA_POS, "σ position (m)"),
+        _time_series(SIGMA_VEL, "σ velocity (m/s)"),
+        _time_series(SIGMA_ATT, "σ attitude (°)"),
+    ]
+    if has_truth:
+        nav_tabs.insert(0, _time_series(ERROR, "error vs truth (m)"))
+    left = rrb.Vertical(
+        rrb.Spatial3DView(origin=WORLD, name="track, local NED (m)"),
+        rrb.MapView(origin=MAP, name="map", zoom=15.0),
+        row_shares=[1, 1],
+    )
+    middle = rrb.Vertical(
+        _time_series(ATTITUDE, "attitude (°)"),
+        _time_series(VELOCITY, "velocity NED (m/s)"),
+        rrb.Tabs(*nav_tabs),
+    )
+    right = rrb.Vertical(
+        rrb.Tabs(_time_series(NIS, "NIS and gate"), _time_series(INNOVATION, "innovations (SI)")),
+        rrb.Tabs(_time_series(BIAS_ACCEL, "accel bias (mg)"), _time_series(BIAS_GYRO, "gyro bias (°/h)")),
+        _time_series(OUTAGE, "GNSS outage (1 = withheld)"),
+        rrb.TextLogView(origin=EVENTS, name="events"),
+        row_shares=[3, 3, 1, 2],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(left, middle, right, column_shares=[4, 3, 3]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        # "following" puts the cursor on the latest data: a file opens at its end (the whole
+        # track and the final pose), a live viewer keeps up with the present.
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed", play_state="following"),
+    )
