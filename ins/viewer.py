@@ -99,14 +99,41 @@ def split_by_windows(t_s: np.ndarray, windows) -> list[tuple[int, int, bool]]:
     return [(int(s), int(e), bool(inside[s])) for s, e in zip(starts, ends)]
 
 
-def chi2_gate(dof: np.ndarray, prob: float) -> np.ndarray:
-    """NIS gate: the χ² quantile ``prob`` for ``dof`` degrees of freedom (as the filter gates)."""
-    from scipy.special import chdtri  # scipy.special only: scipy.stats costs ~1 s to import
+def chi2_sf(x: float, dof: int) -> float:
+    """Upper tail P(χ²_dof > x) for integer dof, closed form (Abramowitz & Stegun 26.4.4-5).
 
-    dof = np.asarray(dof, dtype=float)
+    Written out because importing scipy.special costs over a second, more than the whole rest
+    of a 100 000-epoch write."""
+    if x <= 0.0:
+        return 1.0
+    h = 0.5 * x
+    if dof % 2 == 0:
+        term, acc = 1.0, 1.0
+        for j in range(1, dof // 2):
+            term *= h / j
+            acc += term
+        return math.exp(-h) * acc
+    acc, term = 0.0, 1.0
+    for j in range(1, (dof - 1) // 2 + 1):
+        acc += term
+        term *= x / (2 * j + 1)
+    return math.erfc(math.sqrt(h)) + math.sqrt(2.0 * x / math.pi) * math.exp(-h) * acc
+
+
+def chi2_gate(dof: np.ndarray, prob: float) -> np.ndarray:
+    """NIS gate: the χ² quantile ``prob`` for ``dof`` degrees of freedom (as the filter gates),
+    by bisection on :func:`chi2_sf` (once per distinct dof)."""
+    dof = np.asarray(dof)
     out = np.full(dof.shape, np.nan)
-    ok = dof > 0
-    out[ok] = chdtri(dof[ok], 1.0 - prob)
+    for k in np.unique(dof[dof > 0]):
+        lo, hi = 0.0, 10.0 * k + 100.0  # P(χ²_k > 10k + 100) < 1e-20 for any k
+        for _ in range(100):  # interval shrinks 2^-100: to float round-off
+            mid = 0.5 * (lo + hi)
+            if chi2_sf(mid, int(k)) > 1.0 - prob:
+                lo = mid
+            else:
+                hi = mid
+        out[dof == k] = 0.5 * (lo + hi)
     return out
 
 
