@@ -1,0 +1,250 @@
+"""IEEE Std 952-1997 noise-model fit of an Allan variance curve, and the classic read-offs.
+
+Model (IEEE 952 Annex C, two-sided PSD convention, rate units):
+
+    σ²(τ) = 3Q²/τ² + N²/τ + (2 ln2/π)·B² + K²τ/3 + R²τ²/2
+
+Q quantization (rad or m/s), N white rate noise (ARW/VRW, rad/s/√Hz or m/s²/√Hz), B bias
+instability (rad/s or m/s²), K rate random walk (rad/s/√s or m/s²/√s), R rate ramp (rad/s² or
+m/s³). The unknowns c = (Q², N², B², K², R²) enter linearly and must be ≥ 0: a weighted
+non-negative least-squares fit (Lawson–Hanson, scipy ``nnls``). The weight of each τ is the
+inverse variance of its AVAR estimate, var(σ̂²) ≈ 2σ⁴/EDF, with σ² from the model of the previous
+iteration (iteratively reweighted, so low points are not favoured as they are when the data
+weigh themselves), and the EDF recomputed for the noise type the model says dominates at that τ.
+
+A term is *identifiable* when the record constrains it: its coefficient exceeds twice its
+standard error and it supplies at least 20 % of the model variance somewhere in the fitted τ
+range. Otherwise it is reported as not identifiable (``None``) with an upper bound, never as a
+number the filter could mistake for a measurement (K from a short record is the usual case).
+
+Standard errors come from the weighted normal equations, scaled by the reduced χ² when that
+exceeds one and by a correlation factor: neighbouring τ of an overlapping ADEV are strongly
+correlated, which the normal equations ignore (see :func:`fit_noise`). The read-offs' intervals
+(from the ADEV's own χ² interval at one τ) are given beside them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import nnls
+
+from ins.allan import AllanResult
+
+TERMS = ("quantization", "white", "bias_instability", "rate_random_walk", "rate_ramp")
+#: Power-law exponent α of the rate PSD each term is (for the EDF): white PM, white FM, flicker
+#: FM, random-walk FM, and rate ramp (not a power-law noise; treated as random-walk FM).
+TERM_ALPHA = np.array([2, 0, -1, -2, -2])
+#: Order in which unidentifiable terms are dropped (indices into TERMS): R, Q, K, B, N.
+DROP_ORDER = (4, 0, 3, 2, 1)
+#: IEEE 952: the flicker floor is σ = √(2 ln2/π)·B = 0.6643·B.
+FLICKER_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
+#: First-order Gauss–Markov: its Allan deviation peaks at τ ≈ 1.89·T_c (IEEE 952 Annex C.6).
+GM_PEAK_RATIO = 1.89
+
+
+def basis(tau_s: np.ndarray) -> np.ndarray:
+    """(K, 5) σ² contributions per unit coefficient², columns in :data:`TERMS` order."""
+    t = np.asarray(tau_s, dtype=float)
+    return np.column_stack([3.0 / t ** 2, 1.0 / t, np.full_like(t, FLICKER_FLOOR ** 2), t / 3.0, t ** 2 / 2.0])
+
+
+def local_slope(tau_s: np.ndarray, adev: np.ndarray, half_width_dec: float = 0.3) -> np.ndarray:
+    """d log σ / d log τ by a least-squares line over ±``half_width_dec`` decades."""
+    lt = np.log10(tau_s)
+    ls = np.log10(np.maximum(adev, 1e-300))
+    out = np.full(len(lt), np.nan)
+    for i in range(len(lt)):
+        sel = np.abs(lt - lt[i]) <= half_width_dec
+        if sel.sum() >= 2 and np.ptp(lt[sel]) > 0:
+            out[i] = np.polyfit(lt[sel], ls[sel], 1)[0]
+    return out
+
+
+@dataclass
+class ReadOff:
+    """A classic graphical read-off with its interval (from the ADEV's χ² interval)."""
+
+    value: float | None  # SI, None when the curve has no such region
+    lo: float | None
+    hi: float | None
+    tau_s: float | None  # τ where it was read
+    note: str = ""
+
+    def as_dict(self) -> dict:
+        return {"value": self.value, "lo": self.lo, "hi": self.hi, "tau_s": self.tau_s, "note": self.note}
+
+
+@dataclass
+class NoiseFit:
+    """Result of :func:`fit_noise` for one channel (SI units throughout)."""
+
+    value: np.ndarray  # (5,) fitted coefficients (Q, N, B, K, R), ≥ 0
+    sigma: np.ndarray  # (5,) 1σ standard errors of the coefficients
+    identifiable: np.ndarray  # (5,) bool
+    upper: np.ndarray  # (5,) ~95 % upper bound (value + 2σ)
+    max_fraction: np.ndarray  # (5,) largest share of the model variance over the fitted τ
+    tau_s: np.ndarray  # the τ fitted
+    chi2_red: float
+    tau_min_s: float  # τ of the smallest ADEV point
+    adev_min: float
+    corr_time_s: float  # Gauss–Markov correlation time τ_min / 1.89
+    corr_time_note: str
+    readoffs: dict[str, ReadOff] = field(default_factory=dict)
+    alpha: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # noise type per τ
+
+    def coef(self, term: str) -> float | None:
+        """The coefficient of ``term`` if identifiable, else None."""
+        j = TERMS.index(term)
+        return float(self.value[j]) if self.identifiable[j] else None
+
+    def model_adev(self, tau_s: np.ndarray, only: str | None = None) -> np.ndarray:
+        """Allan deviation of the fitted model (or of one term)."""
+        c2 = self.value ** 2
+        if only is not None:
+            c2 = np.where(np.arange(5) == TERMS.index(only), c2, 0.0)
+        return np.sqrt(basis(tau_s) @ c2)
+
+    def as_dict(self) -> dict:
+        d = {t: self.coef(t) for t in TERMS}
+        d.update({
+            "sigma": {t: float(self.sigma[j]) for j, t in enumerate(TERMS)},
+            "estimate": {t: float(self.value[j]) for j, t in enumerate(TERMS)},
+            "upper_bound": {t: float(self.upper[j]) for j, t in enumerate(TERMS)},
+            "identifiable": {t: bool(self.identifiable[j]) for j, t in enumerate(TERMS)},
+            "chi2_reduced": self.chi2_red,
+            "tau_min_s": self.tau_min_s,
+            "adev_min": self.adev_min,
+            "correlation_time_s": self.corr_time_s,
+            "correlation_time_note": self.corr_time_note,
+            "readoff": {k: v.as_dict() for k, v in self.readoffs.items()},
+        })
+        return d
+
+
+def _wnnls(Phi: np.ndarray, s2: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """min Σ w (Φc − s²)² subject to c ≥ 0, with column scaling for conditioning."""
+    A = Phi * np.sqrt(w)[:, None]
+    b = s2 * np.sqrt(w)
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    c, _ = nnls(A / scale, b, maxiter=50 * A.shape[1])
+    return c / scale
+
+
+def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: float):
+    """IRLS fit with the terms in ``use``; returns (c², σ(c²), model, result with α, χ²_red)."""
+    tau = res.tau_s
+    s2 = res.adev ** 2
+    Phi_u = basis(tau)[:, use]
+    r = res
+    model = s2.copy()
+    c = np.zeros(use.sum())
+    for _ in range(iterations):
+        w = r.edf / (2.0 * np.maximum(model, 1e-300) ** 2)
+        c = _wnnls(Phi_u, s2, w)
+        model = np.maximum(Phi_u @ c, 1e-300)
+        dom = np.argmax(Phi_u * c[None, :], axis=1)
+        r = r.with_alpha(TERM_ALPHA[use][dom])
+    w = r.edf / (2.0 * model ** 2)
+    resid = (s2 - model) * np.sqrt(w)
+    dof = max(len(tau) - int((c > 0).sum()), 1)
+    chi2_red = float(resid @ resid / dof)
+    # Standard errors of c² from the weighted normal equations (all used terms free).
+    A = Phi_u * np.sqrt(w)[:, None]
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    An = A / scale
+    cov = np.linalg.pinv(An.T @ An, rcond=1e-12) / np.outer(scale, scale)
+    cov *= max(chi2_red, 1.0) * inflate
+    return c, np.sqrt(np.maximum(np.diag(cov), 0.0)), model, r, chi2_red
+
+
+def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int = 4,
+              min_share: float = 0.2, independent_per_decade: float = 2.5) -> NoiseFit:
+    """Weighted NNLS fit of the IEEE 952 model to ``res`` and the classic read-offs.
+
+    All ``terms`` are fitted; then, while some term is not identifiable, one of those is dropped
+    (rate ramp first, then quantization, rate random walk, bias instability: the order of how
+    rarely a MEMS record shows them; K and R are nearly degenerate over one day, so dropping
+    by significance can remove both and push their rise into B) and the rest refitted, so that a term the data cannot
+    see (K or R from a short record) does not distort the ones it can. A dropped term keeps the
+    upper bound of the last fit that had it.
+
+    ``independent_per_decade``: overlapping ADEV points closer than ~0.4 decade are strongly
+    correlated, so the covariance from the (independence-assuming) normal equations is scaled
+    by (points per decade) / this number.
+    """
+    tau = res.tau_s
+    if len(tau) < 2:
+        raise ValueError("need at least two τ to fit a noise model")
+    per_dec = (len(tau) - 1) / max(np.log10(tau[-1] / tau[0]), 1e-9)
+    inflate = max(per_dec / independent_per_decade, 1.0)
+    use = np.array([t in terms for t in TERMS])
+    value = np.zeros(5)
+    sigma = np.full(5, np.inf)
+    upper = np.zeros(5)
+    share = np.zeros(5)
+    ident = np.zeros(5, dtype=bool)
+    while True:
+        c, sig_c2, model, r, chi2_red = _fit_terms(res, use, iterations, inflate)
+        frac = (basis(tau)[:, use] * c[None, :]) / model[:, None]
+        idx = np.flatnonzero(use)
+        for k, j in enumerate(idx):
+            value[j] = math.sqrt(c[k])
+            # σ of the coefficient from σ of its square: d√c = dc/(2√c); at c = 0 use √σ_c.
+            sigma[j] = sig_c2[k] / (2.0 * value[j]) if value[j] > 0 else math.sqrt(sig_c2[k])
+            upper[j] = math.sqrt(c[k] + 2.0 * sig_c2[k])
+            share[j] = float(frac[:, k].max())
+            ident[j] = c[k] > 2.0 * sig_c2[k] and share[j] >= min_share
+        bad = [k for k, j in enumerate(idx) if not ident[j]]
+        if not bad or len(idx) <= 1:
+            break
+        j = next(j for j in DROP_ORDER if j in idx[bad])
+        use[j] = False
+        value[j] = 0.0
+
+    i_min = int(np.argmin(res.adev))
+    tau_min = float(tau[i_min])
+    if i_min == len(tau) - 1:
+        note = (f"Allan minimum at the longest τ analysed ({tau_min:g} s): the curve never turns up, "
+                f"so τ_c = τ_min/{GM_PEAK_RATIO} is a lower bound")
+    else:
+        note = f"τ at the Allan minimum ({tau_min:g} s) / {GM_PEAK_RATIO} (first-order Gauss–Markov peak, IEEE 952 C.6)"
+    return NoiseFit(value, sigma, ident, upper, share, tau, chi2_red, tau_min, float(res.adev[i_min]),
+                    tau_min / GM_PEAK_RATIO, note, readoffs=readoffs(res), alpha=r.alpha)
+
+
+def readoffs(res: AllanResult) -> dict[str, ReadOff]:
+    """Classic read-offs: N at τ = 1 s on the −½ line, B = σ_min/0.664, K at τ = 3 s on the +½ line."""
+    tau, adev, lo, hi = res.tau_s, res.adev, res.adev_lo, res.adev_hi
+    slope = local_slope(tau, adev)
+    out: dict[str, ReadOff] = {}
+
+    # N: the −½ line through the point nearest τ = 1 s whose local slope is within ±0.15 of −½.
+    cand = np.flatnonzero(np.abs(slope + 0.5) <= 0.15)
+    if cand.size:
+        i = int(cand[np.argmin(np.abs(np.log10(tau[cand])))])
+        f = math.sqrt(tau[i])  # σ_line(1 s) = σ(τ)·√τ
+        note = "σ(1 s)" if abs(tau[i] - 1.0) < 1e-9 else f"−½ line through τ = {tau[i]:g} s, read at 1 s"
+        out["white"] = ReadOff(float(adev[i] * f), float(lo[i] * f), float(hi[i] * f), float(tau[i]), note)
+    else:
+        out["white"] = ReadOff(None, None, None, None, "no −½ slope region in the curve")
+
+    i = int(np.argmin(adev))
+    out["bias_instability"] = ReadOff(float(adev[i] / FLICKER_FLOOR), float(lo[i] / FLICKER_FLOOR),
+                                      float(hi[i] / FLICKER_FLOOR), float(tau[i]),
+                                      "σ_min / 0.664" + (" (minimum at the last τ: an upper bound)" if i == len(tau) - 1 else ""))
+
+    # K: the +½ line through the longest τ whose local slope is within ±0.2 of +½, read at 3 s.
+    cand = np.flatnonzero(np.abs(slope - 0.5) <= 0.2)
+    if cand.size:
+        i = int(cand[-1])
+        f = math.sqrt(3.0 / tau[i])
+        out["rate_random_walk"] = ReadOff(float(adev[i] * f), float(lo[i] * f), float(hi[i] * f), float(tau[i]),
+                                          f"+½ line through τ = {tau[i]:g} s, read at 3 s")
+    else:
+        out["rate_random_walk"] = ReadOff(None, None, None, None,
+                                          "not identifiable: no +½ slope region (record too short)")
+    return out
