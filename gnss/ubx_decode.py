@@ -85,13 +85,16 @@ class UbxEpochAssembler:
     ``host_time_s`` given with a frame becomes the fix's ``device_time_s`` (the host receive time
     of the epoch's first message), which the time base uses."""
 
-    def __init__(self, source: str = "ubx"):
+    def __init__(self, source: str = "ubx", expected=None):
+        """``expected``: the message set the receiver was configured to send (e.g. the five
+        of a LEA-6T); the first epoch is then emitted as soon as it is complete. Without it the
+        set is learnt from the first epoch."""
         self.source = source
         self.stats = DecodeStats()
         self._itow: int | None = None
         self._msgs: dict[str, object] = {}
         self._host_t = math.nan
-        self._expected: frozenset[str] = frozenset()
+        self._expected: frozenset[str] = frozenset(expected or ())
         self._emitted: list[int] = []  # recent iTOWs already emitted
         self._week: int | None = None  # last GPS week seen (for epochs without week)
         self.leap_s: int | None = None

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import re
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+import numpy as np
 
 SYNC = b"\xb5\x62"
 HEADER_LEN = 6
@@ -49,7 +51,15 @@ _RTCM_PREAMBLE = 0xD3
 
 
 def ubx_checksum(body: bytes | bytearray | memoryview) -> tuple[int, int]:
-    """8-bit Fletcher over class, id, length and payload."""
+    """8-bit Fletcher over class, id, length and payload.
+
+    CK_A = Σx mod 256 and CK_B = Σ(n−i)·x_i mod 256 (i from 0), so long bodies are summed
+    with numpy: a garbage stream full of false headers claiming long payloads must not make the
+    framer crawl."""
+    n = len(body)
+    if n > 64:
+        x = np.frombuffer(bytes(body), dtype=np.uint8).astype(np.int64)
+        return int(x.sum()) & 0xFF, int(x @ np.arange(n, 0, -1, dtype=np.int64)) & 0xFF
     a = b = 0
     for x in body:
         a = (a + x) & 0xFF

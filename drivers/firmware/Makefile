@@ -3,7 +3,7 @@
 CC ?= gcc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror -pedantic
 VECTORS ?= ../../tests/vectors/adis_frames.json
-BUILD ?= build
+BUILD ?= $(CURDIR)/build
 
 .PHONY: test clean
 
@@ -12,7 +12,7 @@ $(BUILD)/test_adis_frame: test_adis_frame.c adis_frame.c adis_frame.h
 	$(CC) $(CFLAGS) -o $@ test_adis_frame.c adis_frame.c
 
 test: $(BUILD)/test_adis_frame
-	./$(BUILD)/test_adis_frame $(VECTORS)
+	$(BUILD)/test_adis_frame $(VECTORS)
 
 clean:
 	rm -rf $(BUILD)

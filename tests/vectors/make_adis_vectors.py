@@ -62,7 +62,7 @@ def main():
     # at rest, z axis down: specific force -1 g on z (code -2140 = -0.99981 g); small rates;
     # temperatures around 25 °C
     v.append(sample("static", 1, 1221, [12, -3, 0], [5, -8, -2140], [34, 30, -7]))
-    v.append(sample("negative_rates_hot", 2, 2442, [-1000, 2047, -4095], [-3000, 3000, 1], [2047, -2048, 0]))
+    v.append(sample("negative_rates_hot", 2, 2442, [-1000, 2047, -4000], [-3000, 3000, 1], [2047, -2048, 0]))
     v.append(sample("gyro_saturated_300", 3, 3663, [4095, 0, 0], [0, 0, -2140], [0, 0, 0],
                     flags=("NEW_DATA", "SATURATED")))
     v.append(sample("accel_saturated_1g7", 4, 4884, [0, 0, 0], [0, 0, -3639], [0, 0, 0],
@@ -72,7 +72,7 @@ def main():
     v.append(sample("alarm", 6, 7326, [1, 1, 1], [0, 0, -2140], [0, 0, 0], ea=True, diag=0x0002,
                     flags=("NEW_DATA", "ALARM")))
     v.append(sample("stale_no_nd", 7, 8547, [1, 1, 1], [0, 0, -2140], [0, 0, 0], nd=False, flags=("REPEATED",)))
-    v.append(sample("range_75", 8, 9768, [1000, -1000, 4000], [0, 0, -2140], [0, 0, 0], range_dps=75,
+    v.append(sample("range_75", 8, 9768, [1000, -1000, 4093], [0, 0, -2140], [0, 0, 0], range_dps=75,
                     flags=("NEW_DATA", "SATURATED")))
     v.append(sample("clock_wrap", 65535, 0xFFFFFF00, [0, 0, 0], [0, 0, -2140], [0, 0, 0]))
     # command frames (host -> bridge) and a read reply

@@ -1,0 +1,35 @@
+"""The bridge firmware's framing/CRC code (drivers/firmware/adis_frame.c) compiled with the host
+gcc and run on the shared vectors, exactly as ``make -C drivers/firmware test`` does."""
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+FW = REPO / "drivers" / "firmware"
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None, reason="gcc/make not installed")
+def test_firmware_make_test(tmp_path):
+    # build into tmp_path so the test leaves nothing in the checkout
+    r = subprocess.run(["make", "-C", str(FW), "test", "CC=gcc", f"BUILD={tmp_path}"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    line = [x for x in r.stdout.splitlines() if x.startswith("adis_frame:")][-1]
+    # "adis_frame: N vectors, M checks, 0 failures": every vector of the JSON was read
+    n_vectors = int(line.split()[1])
+    n_json = sum(1 for x in (REPO / "tests/vectors/adis_frames.json").read_text().splitlines() if '"kind": ' in x)
+    assert n_vectors == n_json and line.endswith(" 0 failures")
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_firmware_detects_a_wrong_vector(tmp_path):
+    """The C test can fail: a vector with one wrong expected count makes it exit non-zero."""
+    good = (REPO / "tests/vectors/adis_frames.json").read_text()
+    bad = good.replace('"crc_errors": 1', '"crc_errors": 2', 1)
+    assert bad != good
+    (tmp_path / "bad.json").write_text(bad)
+    r = subprocess.run(["make", "-C", str(FW), "test", "CC=gcc", f"BUILD={tmp_path}", f"VECTORS={tmp_path / 'bad.json'}"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "FAIL" in r.stderr
