@@ -46,7 +46,7 @@ from ins.earth import OMEGA_IE_RPS, gravity_magnitude
 from ins.errors import InputError
 from ins.heading import Magnetometer, heading_from_magnetometer
 from ins.rotation import euler_to_dcm, wrap_pi
-from ins.stationary import (VIBRATION_ALLOWANCE, describe_segments, motion_segments,
+from ins.stationary import (VIBRATION_ALLOWANCE, describe_segments, family_sigma, motion_segments,
                             stationary_test)
 from ins.types import ImuBatch
 
@@ -226,6 +226,19 @@ def _series_stats(vals_rad: np.ndarray) -> dict:
             "std_deg": float(v.std(ddof=1)) if len(v) > 1 else float("nan")}
 
 
+def _noise_in_body(noise: NoiseModel, C_b_imu: np.ndarray | None) -> NoiseModel:
+    """Per-axis densities seen on the body axes (diagonal of C·diag(σ²)·Cᵀ)."""
+    if C_b_imu is None:
+        return noise
+    import dataclasses
+
+    rot = lambda s: np.sqrt(np.diag(_axis_cov(np.asarray(s) ** 2, C_b_imu)))  # noqa: E731
+    return dataclasses.replace(noise, gyro_arw_rad_sqrt_s=rot(noise.gyro_arw_rad_sqrt_s),
+                               accel_vrw_mps_sqrt_s=rot(noise.accel_vrw_mps_sqrt_s),
+                               gyro_bi_rps=rot(noise.gyro_bi_rps), accel_bi_mps2=rot(noise.accel_bi_mps2),
+                               gyro_quant_rad=rot(noise.gyro_quant_rad), accel_quant_mps=rot(noise.accel_quant_mps))
+
+
 def _fmt_rate(rps: float) -> str:
     return f"{rps * 3600 * _R2D:.3g} °/h"
 
@@ -236,7 +249,8 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
                  C_b_imu: np.ndarray | None = None, h_m: float = 0.0,
                  window_s: float = 0.5, threshold_sigma: float = 5.0, platform: str = "other",
                  vibration_gyro_rps: float | None = None, vibration_accel_mps2: float | None = None,
-                 gnss_available: bool = True) -> AlignmentResult:
+                 gnss_available: bool = True, max_transient_s: float = 1.0,
+                 max_transient_fraction: float = 0.1) -> AlignmentResult:
     """Level, gyrocompass, pick the heading source and judge the window.
 
     ``batch_body``: IMU samples already in body FRD axes. ``noise`` is in the IMU's own axes;
@@ -245,6 +259,10 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     ``heading_sigma_rad``) > a feasible gyrocompass > ``magnetometer`` > GNSS course (once
     moving; ``gnss_available``) > none. A window that moves is refused: ``stationary`` False,
     no yaw, and ``verdict``/``motion`` say where (times relative to the window start).
+    Stationarity is judged at a family-wise ``threshold_sigma`` over the whole window (see
+    :func:`ins.stationary.family_sigma`), with the platform's vibration allowance. Knocks shorter
+    than ``max_transient_s`` and together at most ``max_transient_fraction`` of the window are
+    dropped and reported (``stats['transients_s']``) instead of refusing the window.
     """
     n = len(batch_body)
     if n < 2:
@@ -270,13 +288,24 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     vib_g, vib_a = VIBRATION_ALLOWANCE.get(platform, VIBRATION_ALLOWANCE["other"])
     vib_g = vib_g if vibration_gyro_rps is None else vibration_gyro_rps
     vib_a = vib_a if vibration_accel_mps2 is None else vibration_accel_mps2
-    noise_b = noise
-    st = stationary_test(w, f, dt, noise_b, window_s, threshold_sigma,
+    noise_b = _noise_in_body(noise, C_b_imu)
+    fs = 1.0 / float(np.median(dt[np.isfinite(dt) & (dt > 0)]))
+    k_family = family_sigma(threshold_sigma, 6.0 * len(t) / max(window_s * fs, 1.0))
+    st = stationary_test(w, f, dt, noise_b, window_s, k_family,
                          vibration_gyro_rps=vib_g, vibration_accel_mps2=vib_a)
     moving = motion_segments(t, st.mask)
     reasons = []
-    if moving:
-        frac = 1.0 - st.mask.mean()
+    transients: list[tuple[float, float]] = []
+    frac = sum(c - a + 1.0 / fs for a, c in moving) / T
+    if moving and all(c - a < max_transient_s for a, c in moving) and frac <= max_transient_fraction:
+        # Short knocks (a door, a step in the car) leave the platform where it was: drop the
+        # flagged samples (each spans the knock ± half a window) and keep the rest.
+        transients = moving
+        keep = st.mask
+        w, f, t = w[keep], f[keep], t[keep]
+        f_mean, w_mean = f.mean(axis=0), w.mean(axis=0)
+        moving = []
+    elif moving:
         reasons.append(f"rate/specific-force variance above the noise-profile threshold at "
                        f"{describe_segments(moving, t0)} ({100 * frac:.1f} % of the window)")
     lat_g = lat_rad if lat_rad is not None else math.radians(45.0)
@@ -333,11 +362,14 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
         "mean_f_b_mps2": f_mean.tolist(), "mean_omega_b_dps": np.degrees(w_mean).tolist(),
         "gravity_mps2": g, "lat_deg": None if lat_rad is None else lat_rad * _R2D,
         "stationary_window_s": window_s, "stationary_threshold_sigma": threshold_sigma,
+        "stationary_family_sigma": k_family,
         "stationary_gyro_threshold_dps": np.degrees(st.gyro_threshold_rps).tolist(),
         "stationary_accel_threshold_mps2": st.accel_threshold_mps2.tolist(),
         "max_window_gyro_std_dps": np.degrees(st.gyro_std_rps.max(axis=0)).tolist(),
         "max_window_accel_std_mps2": st.accel_std_mps2.max(axis=0).tolist(),
         "motion_s": [(a - t0, c - t0) for a, c in moving],
+        "transients_s": [(a - t0, c - t0) for a, c in transients],
+        "samples_used": int(len(t)),
     }
     if y_b:
         stats["yaw"] = _series_stats(np.unwrap(np.asarray(y_b)))
@@ -355,6 +387,8 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
 
     # Heading source and verdict.
     parts = []
+    if transients:
+        parts.append(f"short disturbances dropped from the averages: {describe_segments(transients, t0)}")
     if not stationary:
         parts.append("refused: the window is not stationary: " + "; ".join(reasons))
     if lat_rad is None:

@@ -102,6 +102,19 @@ def chi2_ratio_quantile(k_sigma: float, dof: int) -> float:
     return (1.0 - c + k_sigma * math.sqrt(c)) ** 3
 
 
+def family_sigma(k_sigma: float, n_tests: float) -> float:
+    """The k' whose one-sided normal tail is that of k divided by ``n_tests`` (Bonferroni).
+
+    A whole alignment window holds many windows (6 axes × N/W nearly independent ones): at a
+    fixed per-window k = 5 a 10-minute, 100 Hz record still raises a false alarm in about one
+    run of two hundred. Judging the whole record at a family-wise k' keeps that rate at k's.
+    """
+    from statistics import NormalDist
+
+    p = NormalDist().cdf(-k_sigma) / max(float(n_tests), 1.0)
+    return -NormalDist().inv_cdf(max(p, 1e-300))
+
+
 def thresholds(noise: NoiseModel, fs_hz: float, w: int, threshold_sigma: float,
                vibration_gyro_rps: float = 0.0, vibration_accel_mps2: float = 0.0
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -111,8 +124,16 @@ def thresholds(noise: NoiseModel, fs_hz: float, w: int, threshold_sigma: float,
     # rate variance 2·(Q²/12)·f_s² (two independent uniform rounding errors).
     g_var = np.asarray(noise.gyro_arw_rad_sqrt_s) ** 2 * fs_hz + (np.asarray(noise.gyro_quant_rad) * fs_hz) ** 2 / 6.0
     a_var = np.asarray(noise.accel_vrw_mps_sqrt_s) ** 2 * fs_hz + (np.asarray(noise.accel_quant_mps) * fs_hz) ** 2 / 6.0
-    g_thr = np.sqrt((g_var + vibration_gyro_rps**2) * grow)
-    a_thr = np.sqrt((a_var + vibration_accel_mps2**2) * grow)
+    # Bias instability B wanders inside the window too: W samples scatter about their mean by
+    # (B²/π)·ln W on average (the block formula of ins.align with blocks of one sample). That
+    # scatter is a slow drift with about one degree of freedom per window, so its k-σ excursion
+    # is ~k² times its mean, not the χ² factor of white noise. It matters only at low rates with
+    # long windows (a tactical accelerometer at a few Hz); at 100 Hz and more white noise rules.
+    fl = math.log(max(w, 2)) / math.pi * threshold_sigma**2
+    g_fl = np.asarray(noise.gyro_bi_rps) ** 2 * fl
+    a_fl = np.asarray(noise.accel_bi_mps2) ** 2 * fl
+    g_thr = np.sqrt((g_var + vibration_gyro_rps**2) * grow + g_fl)
+    a_thr = np.sqrt((a_var + vibration_accel_mps2**2) * grow + a_fl)
     return g_thr, a_thr
 
 
@@ -126,7 +147,7 @@ def stationary_test(omega_ib_b_rps: np.ndarray, f_ib_b_mps2: np.ndarray, dt_s, n
     if f_b.shape != w_b.shape or w_b.ndim != 2 or w_b.shape[1] != 3:
         raise ValueError(f"omega_ib_b_rps and f_ib_b_mps2 must both be (N,3), got {w_b.shape} and {f_b.shape}")
     fs = _rate_hz(dt_s, n) if n else 1.0
-    w = max(int(round(window_s * fs)), 3)
+    w = max(int(round(window_s * fs)), 10)  # fewer than 10 samples: a variance says too little
     g_thr, a_thr = thresholds(noise, fs, w, threshold_sigma, vibration_gyro_rps, vibration_accel_mps2)
     g_std = moving_std(w_b, w)
     a_std = moving_std(f_b, w)
