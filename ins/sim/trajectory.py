@@ -323,6 +323,8 @@ class Trajectory:
         """Trajectory from ramp lists (relative start s, length s, delta). Speed ramps in m/s,
         yaw-rate ramps in °/s (yaw is their integral), pitch and roll ramps in degrees."""
         T = float(duration_s)
+        if not (T > 0 and np.isfinite(T)):
+            raise ValueError(f"trajectory duration must be positive, got {duration_s!r}")
         deg = np.pi / 180.0
         speed = ramp_profile(T, speed0_mps, speed_ramps)
         yaw_rate = ramp_profile(T, 0.0, [(a, d, x * deg) for a, d, x in yaw_rate_ramps])
@@ -402,7 +404,10 @@ class Trajectory:
         v0 = 0.0 if accel_time_s > 0 else speed_mps
         t = static_s + accel_time_s
         yr = [(t, reverse_s, w)]
-        t += loop_s - 0.5 * reverse_s  # centre each reversal so each loop turns 360°
+        # A smoothstep ramp turns like a step at its midpoint, and a symmetric reversal like a
+        # switch at its centre: reversal centres loop_s after the first ramp's midpoint make
+        # every loop turn exactly 360°.
+        t += loop_s
         sign = -1.0
         while t + reverse_s <= T:
             yr.append((t, reverse_s, sign * 2 * w))
@@ -440,9 +445,17 @@ class Trajectory:
         heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
         grade = np.arctan2(-d[:, 2], L)
         cum = np.concatenate([[0.0], np.cumsum(L)])
-        # Time to cover distance s: rest, smooth acceleration (covers v·a/2), cruise, braking.
-        drive_s = cum[-1] / speed_mps + (accel_time_s if accel_time_s > 0 else 0.0)
-        T = static_s + drive_s + (0.5 * accel_time_s if stop and accel_time_s > 0 else 0.0)
+        # Each corner is an arc of radius R = v²/a_lat; it replaces 2R·tan(|Δψ|/2) of the two legs
+        # by R·|Δψ| of arc, so the driven path is shorter and the corners come earlier.
+        dpsi_c = np.diff(heading)
+        R = speed_mps**2 / lat_accel_mps2
+        half = np.minimum(np.abs(dpsi_c), np.radians(170.0)) / 2.0
+        short = 2.0 * R * np.tan(half) - 2.0 * R * half
+        s_corner = cum[1:-1] - np.concatenate([[0.0], np.cumsum(short)[:-1]]) - 0.5 * short
+        s_total = cum[-1] - short.sum()
+        # Rest, then a smooth acceleration over D (covers v·D/2), cruise, braking over D.
+        D = accel_time_s if accel_time_s > 0 else 0.0
+        T = static_s + s_total / speed_mps + (D if stop else 0.5 * D)
         speed_ramps = []
         v0 = speed_mps
         if accel_time_s > 0:
@@ -453,19 +466,25 @@ class Trajectory:
         speed = ramp_profile(T, v0, speed_ramps)
         dist = speed.antiderivative()
         tt = np.linspace(0.0, T, max(2, int(T * 20)))
-        corner_t = np.interp(cum[1:-1], dist(tt), tt)
+        corner_t = np.interp(s_corner, dist(tt), tt)
         yaw_ramps, pitch_ramps = [], []
         for k, tc in enumerate(corner_t):
             dpsi = heading[k + 1] - heading[k]
             if abs(dpsi) > 1e-6:
-                # peak rate of a smoothstep ramp of length D: SMOOTHSTEP_PEAK·|Δψ|/D ≤ a_lat/v
-                D = max(1.0, SMOOTHSTEP_PEAK * abs(dpsi) * speed_mps / lat_accel_mps2)
-                yaw_ramps.append((tc - 0.5 * D, D, dpsi))
+                # a near-circular arc centred on the corner: yaw rate ramps up over 1 s to
+                # r = a_lat/v, holds, ramps down (∫ψ̇ = r·(ramp + hold) = Δψ)
+                r, ramp = lat_accel_mps2 / speed_mps, 1.0
+                hold = abs(dpsi) / r - ramp
+                if hold < 0:
+                    hold, r = 0.0, abs(dpsi) / ramp
+                a = max(0.0, tc - ramp - 0.5 * hold)
+                r = float(np.sign(dpsi) * r)
+                yaw_ramps += [(a, ramp, r), (a + ramp + hold, ramp, -r)]
             dg = grade[k + 1] - grade[k]
             if abs(dg) > 1e-7:
-                pitch_ramps.append((tc - 1.0, 2.0, dg))
-        yaw = ramp_profile(T, heading[0], [(max(0.0, a), D, x) for a, D, x in yaw_ramps])
-        pitch = ramp_profile(T, grade[0], [(max(0.0, a), D, x) for a, D, x in pitch_ramps])
+                pitch_ramps.append((max(0.0, tc - 1.0), 2.0, dg))
+        yaw = _with_offset(ramp_profile(T, 0.0, yaw_ramps).antiderivative(), heading[0])
+        pitch = ramp_profile(T, grade[0], pitch_ramps)
         return cls(T, np.radians(pts[0, 0]), np.radians(pts[0, 1]), float(pts[0, 2]), speed, yaw, pitch,
                    _const(T, 0.0), t0_s=float(t0_s), name="waypoints",
                    description=f"{len(pts)} waypoints, {cum[-1]:.0f} m at {speed_mps:g} m/s")
