@@ -1,0 +1,428 @@
+"""15-state error-state (indirect) Kalman filter: error model, process noise, update, feedback.
+
+Error state x = [δr^n (m), δv^n (m/s), φ (rad), δb_a (m/s²), δb_g (rad/s)] (order of
+:mod:`ins.states`), every error defined as *computed minus true*. The attitude error φ is the
+small rotation with Ĉ_bn = (I − [φ×]) C_bn (Groves 2013 §14.2; Shin 2005 eq. 2.63, phi-angle form).
+
+Continuous-time error dynamics (Groves eqs. 14.63–14.71 specialised to NED with the small
+Schuler-period position couplings dropped, which MEMS-grade sensors cannot see):
+
+    δṙ = δv
+    δv̇ = [f^n×] φ − (2ω_ie + ω_en)×δv − C_bn δb_a + (2g/R)·e_d e_dᵀ δr + C_bn w_a
+    φ̇  = −ω_in×φ + C_bn δb_g − C_bn w_g
+    δḃ_a = −δb_a/τ_a + w_ba,   δḃ_g = −δb_g/τ_g + w_bg
+
+w_a, w_g are white with PSDs VRW², ARW² (per axis, from the IMU profile's [noise]); the biases are
+first-order Gauss–Markov with steady σ = bias instability B and correlation time τ (driving PSD
+2B²/τ), plus a random walk K² when the profile gives K; τ = 0 means a pure random walk.
+
+Discretization (second order): Φ = I + FΔt + ½(FΔt)², Q_d = ½(Φ Q_c Φᵀ + Q_c)Δt (trapezoid,
+Groves eq. 3.46 family); accurate while ‖F‖Δt ≪ 1, which holds for Δt ≤ 0.1 s.
+
+Measurement updates take δz = ŷ − z (predicted minus measured) = H x + v; the Joseph form
+P⁺ = (I−KH)P(I−KH)ᵀ + KRKᵀ keeps P symmetric positive definite in floating point; the NIS
+δzᵀS⁻¹δz is gated against a χ² quantile. After each accepted update the estimate is fed back into
+the nominal state (closed loop) and x is reset to zero.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ins.config import NoiseModel
+from ins.earth import A_M, OMEGA_IE_RPS
+from ins.strapdown import gravity_down, mech_step, omega_in, quat_dcm, quat_mul, radii_nb, rotvec_quat
+
+# --- kernel parameter vector (float64) --------------------------------------------------------
+P_COV_STEP = 0
+P_TAU_INV_A = 1  # 3
+P_TAU_INV_G = 4  # 3
+P_QC = 7  # 12: VRW² (3), ARW² (3), accel-bias driving PSD (3), gyro-bias driving PSD (3)
+P_CONING = 19
+P_NHC_ON = 20
+P_NHC_SIG_LAT = 21
+P_NHC_SIG_VERT = 22
+P_NHC_PERIOD = 23
+P_NHC_MIN_SPEED = 24
+P_ZUPT_ON = 25
+P_ZUPT_SIG = 26
+P_ZARU_ON = 27
+P_ZARU_SIG_FLOOR = 28
+P_GATE2 = 29  # χ² gate, 2 dof
+P_GATE3 = 30  # χ² gate, 3 dof
+P_C_VB = 31  # 9, row-major
+P_ZUPT_PERIOD = 40
+P_ZUPT_MAX_SPEED = 41  # no ZUPT when the filter's own speed exceeds this (variance-test blind spot)
+N_PAR = 42
+
+# --- kernel statistics (int64) -----------------------------------------------------------------
+S_ZUPT = 0
+S_ZARU = 1
+S_NHC = 2
+S_NHC_REJ = 3
+S_COV_REPAIR = 4
+S_COV_FAIL = 5
+S_ZUPT_REJ = 6
+N_STATS = 8
+
+# --- accumulator (float64) ---------------------------------------------------------------------
+A_DT = 0  # time since the last covariance propagation
+A_DV = 1  # 3: Σ Δv (bias-corrected, body) since then
+A_DTH = 4  # 3: Σ Δθ since then
+A_NHC_T = 7  # time since the last NHC update
+A_ZUPT_T = 8
+A_ZARU_W = 9  # 3: Σ raw Δθ over the stationary stretch (for ZARU)
+A_ZARU_T = 12
+N_ACC = 16
+
+
+def process_noise_psd(noise: NoiseModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_c (12,), 1/τ_a (3,), 1/τ_g (3,)) from the noise model, SI.
+
+    q_c = [VRW², ARW², 2B_a²/τ_a + K_a², 2B_g²/τ_g + K_g²]; an axis with τ = 0 (or B = 0) has a
+    random-walk bias driven by K² alone (1/τ = 0).
+    """
+    def drive(B, tau, K):
+        tau = np.asarray(tau, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gm = np.where(tau > 0, 2.0 * np.asarray(B) ** 2 / np.where(tau > 0, tau, 1.0), 0.0)
+            tinv = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), 0.0)
+        return gm + np.asarray(K) ** 2, tinv
+
+    qa, tia = drive(noise.accel_bi_mps2, noise.accel_bias_tau_s, noise.accel_rrw_mps2_sqrt_s)
+    qg, tig = drive(noise.gyro_bi_rps, noise.gyro_bias_tau_s, noise.gyro_rrw_rps_sqrt_s)
+    qc = np.concatenate([noise.accel_vrw_mps_sqrt_s ** 2, noise.gyro_arw_rad_sqrt_s ** 2, qa, qg])
+    return qc, tia, tig
+
+
+@njit(cache=True)
+def error_model(nom, C, f_b, par, F, Qc):
+    """Fill F (15,15) and the continuous process-noise matrix G Q Gᵀ (15,15) at the nominal state.
+
+    ``f_b`` is the mean bias-corrected specific force (body, m/s²) over the step.
+    """
+    lat = nom[0]
+    h = nom[2]
+    vn, ve, vd = nom[3], nom[4], nom[5]
+    F[:, :] = 0.0
+    Qc[:, :] = 0.0
+    w = np.empty(3)
+    omega_in(lat, h, vn, ve, w)
+    wie0 = OMEGA_IE_RPS * math.cos(lat)
+    wie2 = -OMEGA_IE_RPS * math.sin(lat)
+    # 2ω_ie + ω_en = ω_in + ω_ie
+    c0, c1, c2 = w[0] + wie0, w[1], w[2] + wie2
+    fn0 = C[0, 0] * f_b[0] + C[0, 1] * f_b[1] + C[0, 2] * f_b[2]
+    fn1 = C[1, 0] * f_b[0] + C[1, 1] * f_b[1] + C[1, 2] * f_b[2]
+    fn2 = C[2, 0] * f_b[0] + C[2, 1] * f_b[1] + C[2, 2] * f_b[2]
+    RN, RE = radii_nb(lat)
+    g = gravity_down(lat, h)
+    for i in range(3):
+        F[i, 3 + i] = 1.0
+    F[5, 2] = 2.0 * g / (math.sqrt(RN * RE) + h)
+    # −[c×]
+    F[3, 4] = c2
+    F[3, 5] = -c1
+    F[4, 3] = -c2
+    F[4, 5] = c0
+    F[5, 3] = c1
+    F[5, 4] = -c0
+    # [f^n×]
+    F[3, 7] = -fn2
+    F[3, 8] = fn1
+    F[4, 6] = fn2
+    F[4, 8] = -fn0
+    F[5, 6] = -fn1
+    F[5, 7] = fn0
+    # −[ω_in×]
+    F[6, 7] = w[2]
+    F[6, 8] = -w[1]
+    F[7, 6] = -w[2]
+    F[7, 8] = w[0]
+    F[8, 6] = w[1]
+    F[8, 7] = -w[0]
+    for i in range(3):
+        for j in range(3):
+            F[3 + i, 9 + j] = -C[i, j]
+            F[6 + i, 12 + j] = C[i, j]
+        F[9 + i, 9 + i] = -par[P_TAU_INV_A + i]
+        F[12 + i, 12 + i] = -par[P_TAU_INV_G + i]
+    # C diag(q) Cᵀ for the white accelerometer and gyro noise
+    for i in range(3):
+        for j in range(3):
+            sa = 0.0
+            sg = 0.0
+            for k in range(3):
+                sa += C[i, k] * par[P_QC + k] * C[j, k]
+                sg += C[i, k] * par[P_QC + 3 + k] * C[j, k]
+            Qc[3 + i, 3 + j] = sa
+            Qc[6 + i, 6 + j] = sg
+        Qc[9 + i, 9 + i] = par[P_QC + 6 + i]
+        Qc[12 + i, 12 + i] = par[P_QC + 9 + i]
+
+
+@njit(cache=True)
+def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi):
+    """P ← Φ P Φᵀ + Q_d over dt (second-order Φ, trapezoidal Q_d)."""
+    error_model(nom, C, f_b, par, F, Qc)
+    Fdt = F * dt
+    Phi[:, :] = Fdt + 0.5 * (Fdt @ Fdt)
+    for i in range(15):
+        Phi[i, i] += 1.0
+    PhiT = Phi.T.copy()
+    Qd = 0.5 * dt * (Phi @ Qc @ PhiT + Qc)
+    P[:, :] = Phi @ P @ PhiT + Qd
+
+
+@njit(cache=True)
+def check_repair_cov(P, stats) -> bool:
+    """Symmetrize P; if a diagonal is ≤ 0 or anything is non-finite, repair it (eigenvalue clip)
+    and count it. Returns False when P cannot be repaired (non-finite)."""
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            a = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = a
+            P[j, i] = a
+    ok = True
+    for i in range(n):
+        d = P[i, i]
+        if not (d > 0.0) or not math.isfinite(d):
+            ok = False
+            break
+    if ok:
+        return True
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(P[i, j]):
+                stats[S_COV_FAIL] += 1
+                return False
+    wv, V = np.linalg.eigh(P)
+    for i in range(n):
+        if wv[i] < 1e-18:
+            wv[i] = 1e-18
+    P[:, :] = (V * wv) @ V.T
+    stats[S_COV_REPAIR] += 1
+    return True
+
+
+@njit(cache=True)
+def inject(nom, dx):
+    """Closed-loop feedback of the error estimate dx (computed − true) into the nominal state."""
+    lat = nom[0]
+    h = nom[2]
+    RN, RE = radii_nb(lat)
+    nom[0] = lat - dx[0] / (RN + h)
+    nom[1] = nom[1] - dx[1] / ((RE + h) * math.cos(lat))
+    nom[2] = h + dx[2]
+    for i in range(3):
+        nom[3 + i] -= dx[3 + i]
+        nom[10 + i] -= dx[9 + i]
+        nom[13 + i] -= dx[12 + i]
+    # C_true = exp([φ×]) Ĉ: left-multiply q_nb by the navigation-frame rotation φ
+    qe = np.empty(4)
+    rotvec_quat(dx[6], dx[7], dx[8], qe)
+    q = nom[6:10].copy()
+    out = np.empty(4)
+    quat_mul(qe, q, out)
+    nrm = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    s = 1.0 / nrm if out[0] >= 0 else -1.0 / nrm
+    for i in range(4):
+        nom[6 + i] = out[i] * s
+
+
+@njit(cache=True)
+def kf_update(nom, P, dz, H, R, gate, force):
+    """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
+
+    ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
+    consecutive rejections). An accepted update is fed back into ``nom`` at once.
+    """
+    PHt = P @ H.T
+    S = H @ PHt + R
+    Sinv = np.linalg.inv(S)
+    y = Sinv @ dz
+    nis = 0.0
+    for i in range(dz.shape[0]):
+        nis += dz[i] * y[i]
+    if not math.isfinite(nis):
+        return nis, False
+    if gate > 0.0 and nis > gate and not force:
+        return nis, False
+    K = PHt @ Sinv
+    dx = K @ dz
+    IKH = -(K @ H)
+    for i in range(15):
+        IKH[i, i] += 1.0
+    P[:, :] = IKH @ P @ IKH.T + K @ R @ K.T
+    for i in range(15):
+        for j in range(i + 1, 15):
+            a = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = a
+            P[j, i] = a
+    inject(nom, dx)
+    return nis, True
+
+
+@njit(cache=True)
+def _nhc_update(nom, P, C, par, stats):
+    """Non-holonomic constraint: the vehicle frame's lateral and vertical velocity are zero.
+
+    ŷ = rows 1,2 of C_vb C_bnᵀ v^n; ∂ŷ/∂δv = C_vb C_bnᵀ, ∂ŷ/∂φ = −C_vb C_bnᵀ [v×].
+    """
+    vn, ve, vd = nom[3], nom[4], nom[5]
+    A = np.empty((3, 3))  # C_vb C_bnᵀ
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += par[P_C_VB + 3 * i + k] * C[j, k]
+            A[i, j] = s
+    H = np.zeros((2, 15))
+    dz = np.empty(2)
+    for r in range(2):
+        i = r + 1
+        dz[r] = A[i, 0] * vn + A[i, 1] * ve + A[i, 2] * vd
+        for j in range(3):
+            H[r, 3 + j] = A[i, j]
+        # −A[v×]: [v×] = [[0,−vd,ve],[vd,0,−vn],[−ve,vn,0]]
+        H[r, 6] = -(A[i, 1] * vd - A[i, 2] * ve)
+        H[r, 7] = -(-A[i, 0] * vd + A[i, 2] * vn)
+        H[r, 8] = -(A[i, 0] * ve - A[i, 1] * vn)
+    R = np.zeros((2, 2))
+    R[0, 0] = par[P_NHC_SIG_LAT] ** 2
+    R[1, 1] = par[P_NHC_SIG_VERT] ** 2
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False)
+    if ok:
+        stats[S_NHC] += 1
+    else:
+        stats[S_NHC_REJ] += 1
+
+
+@njit(cache=True)
+def _zupt_update(nom, P, C, par, acc, stats):
+    """Zero velocity (NED) and, optionally, zero angular rate (ZARU: the mean raw gyro over the
+    stationary stretch equals b_g + C_bnᵀ ω_ie^n)."""
+    H = np.zeros((3, 15))
+    dz = np.empty(3)
+    R = np.zeros((3, 3))
+    for i in range(3):
+        H[i, 3 + i] = 1.0
+        dz[i] = nom[3 + i]
+        R[i, i] = par[P_ZUPT_SIG] ** 2
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    if ok:
+        stats[S_ZUPT] += 1
+    else:
+        stats[S_ZUPT_REJ] += 1
+    T = acc[A_ZARU_T]
+    if par[P_ZARU_ON] > 0.5 and T > 0.0:
+        quat_dcm(nom[6:10], C)
+        wie0 = OMEGA_IE_RPS * math.cos(nom[0])
+        wie2 = -OMEGA_IE_RPS * math.sin(nom[0])
+        H2 = np.zeros((3, 15))
+        for i in range(3):
+            H2[i, 12 + i] = 1.0
+            # predicted mean raw rate b̂_g + C_bnᵀ ω_ie^n minus the measured mean
+            dz[i] = nom[13 + i] + C[0, i] * wie0 + C[2, i] * wie2 - acc[A_ZARU_W + i] / T
+            # white-noise average over T, plus a floor for vibration and Earth-rate leakage
+            R[i, i] = par[P_QC + 3 + i] / T + par[P_ZARU_SIG_FLOOR] ** 2
+        nis, ok = kf_update(nom, P, dz, H2, R, par[P_GATE3], False)
+        if ok:
+            stats[S_ZARU] += 1
+    acc[A_ZARU_T] = 0.0
+    for i in range(3):
+        acc[A_ZARU_W + i] = 0.0
+
+
+@njit(cache=True)
+def flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats):
+    """Propagate P over the time accumulated since the last propagation."""
+    T = acc[A_DT]
+    if T <= 0.0:
+        return
+    fb = np.empty(3)
+    for i in range(3):
+        fb[i] = acc[A_DV + i] / T
+    quat_dcm(nom[6:10], C)
+    propagate_cov(P, nom, C, fb, T, par, F, Qc, Phi)
+    check_repair_cov(P, stats)
+    acc[A_DT] = 0.0
+    for i in range(6):
+        acc[A_DV + i] = 0.0
+
+
+@njit(cache=True)
+def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, out_nom, out_sig):
+    """Mechanize, propagate P, and apply the in-loop constraints (ZUPT/ZARU, NHC) over N samples.
+
+    ``dtheta``/``dv`` are raw body increments (biases are removed here with the current estimate);
+    ``zupt[k]`` says sample k is stationary; ``out_mask[k]`` selects samples written to
+    ``out_nom``/``out_sig`` (in order). Returns the number of rows written.
+    """
+    C = np.empty((3, 3))
+    F = np.empty((15, 15))
+    Qc = np.empty((15, 15))
+    Phi = np.empty((15, 15))
+    coning = par[P_CONING] > 0.5
+    cov_step = par[P_COV_STEP]
+    n_out = 0
+    for k in range(dt.shape[0]):
+        d = dt[k]
+        if d > 0.0:
+            t0 = dtheta[k, 0] - nom[13] * d
+            t1 = dtheta[k, 1] - nom[14] * d
+            t2 = dtheta[k, 2] - nom[15] * d
+            v0 = dv[k, 0] - nom[10] * d
+            v1 = dv[k, 1] - nom[11] * d
+            v2 = dv[k, 2] - nom[12] * d
+            mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
+            acc[A_DT] += d
+            acc[A_DV] += v0
+            acc[A_DV + 1] += v1
+            acc[A_DV + 2] += v2
+            acc[A_DTH] += t0
+            acc[A_DTH + 1] += t1
+            acc[A_DTH + 2] += t2
+            acc[A_NHC_T] += d
+            acc[A_ZUPT_T] += d
+            if acc[A_DT] >= cov_step - 0.25 * d:
+                flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+            if zupt[k]:
+                acc[A_ZARU_W] += dtheta[k, 0]
+                acc[A_ZARU_W + 1] += dtheta[k, 1]
+                acc[A_ZARU_W + 2] += dtheta[k, 2]
+                acc[A_ZARU_T] += d
+                sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
+                if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
+                        and sp <= par[P_ZUPT_MAX_SPEED]):
+                    flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+                    quat_dcm(nom[6:10], C)
+                    _zupt_update(nom, P, C, par, acc, stats)
+                    acc[A_ZUPT_T] = 0.0
+                    acc[A_NHC_T] = 0.0
+            else:
+                acc[A_ZARU_T] = 0.0
+                acc[A_ZARU_W] = 0.0
+                acc[A_ZARU_W + 1] = 0.0
+                acc[A_ZARU_W + 2] = 0.0
+                if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
+                    sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
+                    if sp >= par[P_NHC_MIN_SPEED]:
+                        flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+                        quat_dcm(nom[6:10], C)
+                        _nhc_update(nom, P, C, par, stats)
+                    acc[A_NHC_T] = 0.0
+        if out_mask[k]:
+            out_nom[n_out, :] = nom
+            for i in range(15):
+                out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
+            n_out += 1
+    return n_out
+
+
+def flush(nom, P, acc, par, stats):
+    """Python entry: bring P to the current time before an external (GNSS) update."""
+    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((15, 15)), np.empty((15, 15)), np.empty((15, 15)), stats)

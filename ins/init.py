@@ -1,0 +1,166 @@
+"""Filter initialization: attitude from levelling (+ gyrocompass or a heading source), position and
+velocity from GNSS, initial covariance from the profiles.
+
+- Levelling: a level, stationary accelerometer reads f^b = C_bnᵀ[0, 0, −g], so
+  roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)) (docs/paper errata). Its error is
+  dominated by the accelerometer turn-on bias, σ_tilt ≈ σ_ba/g, plus white noise VRW/(g√T).
+- Gyro bias at rest: mean ω^b − C_bnᵀ ω_ie^n; with yaw unknown the horizontal Earth rate
+  (ω_e cos L) cannot be removed, so it enters the bias σ.
+- Heading from course over ground: a wheeled vehicle moves along its vehicle x axis, so once the
+  GNSS speed exceeds a threshold the yaw that puts the vehicle x axis on the course is known with
+  σ_ψ² = (σ_v⊥/speed)² + σ_slip² (sideslip and mounting residual).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ins.config import NoiseModel, Profile
+from ins.earth import OMEGA_IE_RPS, gravity_magnitude
+from ins.rotation import euler_to_dcm, rot_z, wrap_pi
+from ins.types import GnssFix
+
+#: Sideslip + IMU-to-vehicle yaw residual assumed when heading comes from the GNSS course
+#: (drive-0708: velocity along body x within 0.3 ± 0.5°; a car's sideslip in normal driving ≲ 1°).
+COG_SLIP_SIGMA_RAD = math.radians(1.0)
+
+
+@dataclass
+class StaticAttitude:
+    roll_rad: float
+    pitch_rad: float
+    roll_pitch_sigma_rad: float
+    yaw_rad: float | None
+    yaw_sigma_rad: float
+    b_g_rps: np.ndarray  # gyro bias estimate from the static mean (body, rad/s)
+    b_g_sigma_rps: np.ndarray
+    duration_s: float
+    source: str
+
+
+def level(f_mean_b: np.ndarray) -> tuple[float, float]:
+    """(roll, pitch) rad from the mean specific force at rest (body FRD)."""
+    try:
+        from ins.align import level as _level  # the alignment module, when present
+        return tuple(float(x) for x in _level(np.asarray(f_mean_b, dtype=float)))[:2]
+    except ImportError:
+        fx, fy, fz = np.asarray(f_mean_b, dtype=float)
+        return float(math.atan2(-fy, -fz)), float(math.atan2(fx, math.hypot(fy, fz)))
+
+
+def static_attitude(omega_b: np.ndarray, f_b: np.ndarray, duration_s: float, noise: NoiseModel,
+                    lat_rad: float, heading_rad: float | None = None) -> StaticAttitude:
+    """Levelling and gyro-bias estimate from a stationary stretch of body-frame samples."""
+    f_mean = np.mean(f_b, axis=0)
+    w_mean = np.mean(omega_b, axis=0)
+    roll, pitch = level(f_mean)
+    g = float(np.linalg.norm(f_mean))
+    T = max(duration_s, 1e-3)
+    sig_ba = float(np.max(noise.accel_bias_sigma0_mps2))
+    sig_tilt = math.sqrt((sig_ba / g) ** 2 + (float(np.max(noise.accel_vrw_mps_sqrt_s)) / g) ** 2 / T)
+    yaw = heading_rad
+    C_bn = euler_to_dcm(roll, pitch, 0.0 if yaw is None else yaw)
+    w_ie_n = OMEGA_IE_RPS * np.array([math.cos(lat_rad), 0.0, -math.sin(lat_rad)])
+    if yaw is None:
+        # remove only the vertical Earth rate; the horizontal part (unknown direction) is σ
+        w_ie_v = C_bn.T @ np.array([0.0, 0.0, w_ie_n[2]])
+        extra = OMEGA_IE_RPS * math.cos(lat_rad)
+    else:
+        w_ie_v = C_bn.T @ w_ie_n
+        extra = 0.0
+    b_g = w_mean - w_ie_v
+    b_g_sig = np.sqrt(noise.gyro_arw_rad_sqrt_s**2 / T + extra**2 + (0.5 * noise.gyro_bi_rps) ** 2)
+    return StaticAttitude(roll, pitch, sig_tilt, yaw, math.inf if yaw is None else 0.0, b_g, b_g_sig, T,
+                          "levelling" + ("" if yaw is None else " + given heading"))
+
+
+def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float):
+    """(C_corr, yaw_sigma_rad) rotating a yaw-unknown attitude so the vehicle x axis follows the
+    GNSS course, or None below ``min_speed_mps``. C_bn_true ≈ Rz(Δψ)ᵀ-active · C_bn."""
+    if not fix.usable or not fix.has_velocity:
+        return None
+    vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
+    speed = math.hypot(vn, ve)
+    if speed < min_speed_mps:
+        return None
+    x_v_n = C_bn @ np.asarray(C_v_b).T @ np.array([1.0, 0.0, 0.0])
+    psi_now = math.atan2(x_v_n[1], x_v_n[0])
+    d = float(wrap_pi(math.atan2(ve, vn) - psi_now))
+    if fix.vel_cov_ned_m2ps2 is not None:
+        u = np.array([-ve, vn]) / speed
+        sperp = math.sqrt(max(float(u @ np.asarray(fix.vel_cov_ned_m2ps2)[:2, :2] @ u), 0.0))
+    else:
+        sperp = float(fix.s_acc_mps) if math.isfinite(fix.s_acc_mps) else 0.5
+    sig = math.sqrt((sperp / speed) ** 2 + COG_SLIP_SIGMA_RAD**2)
+    # active rotation about down by d: rot_z is passive, so its transpose
+    return rot_z(d).T, sig
+
+
+def initial_covariance(filter_profile: Profile | None, noise: NoiseModel, *, pos_cov: np.ndarray | None,
+                       vel_cov: np.ndarray | None, roll_pitch_sigma_rad: float, yaw_sigma_rad: float,
+                       b_g_sigma_rps: np.ndarray | None = None) -> np.ndarray:
+    """15×15 P₀ (order of :mod:`ins.states`)."""
+    fp = filter_profile
+    get = (lambda k, d: fp.si(k, d)) if fp is not None else (lambda k, d: d)
+    P = np.zeros((15, 15))
+    P[0:3, 0:3] = pos_cov if pos_cov is not None else np.eye(3) * get("init.pos_sigma_m", 5.0) ** 2
+    P[3:6, 3:6] = vel_cov if vel_cov is not None else np.eye(3) * get("init.vel_sigma_mps", 0.5) ** 2
+    P[6, 6] = P[7, 7] = roll_pitch_sigma_rad**2
+    P[8, 8] = yaw_sigma_rad**2
+    ba = get("init.accel_bias_sigma_mg", None)
+    P[9:12, 9:12] = np.diag(np.full(3, ba) ** 2 if ba is not None else noise.accel_bias_sigma0_mps2**2)
+    bg = get("init.gyro_bias_sigma_deg_h", None)
+    if bg is not None:
+        P[12:15, 12:15] = np.eye(3) * bg**2
+    elif b_g_sigma_rps is not None:
+        P[12:15, 12:15] = np.diag(np.asarray(b_g_sigma_rps) ** 2)
+    else:
+        P[12:15, 12:15] = np.diag(noise.gyro_bias_sigma0_rps**2)
+    # a σ of exactly zero would make P singular: floor every variance at a tiny positive value
+    d = np.diag(P).copy()
+    for i in np.nonzero(~(d > 1e-20))[0]:
+        P[i, i] = 1e-20
+    return P
+
+
+def gravity_at(lat_rad: float, h_m: float) -> float:
+    return float(gravity_magnitude(lat_rad, h_m))
+
+
+def correlate_level_bias(P: np.ndarray, C_bn: np.ndarray, g_mps2: float, noise_sigma_rad: float) -> np.ndarray:
+    """Make P₀'s tilt and accelerometer-bias blocks reflect that levelling reads the bias as tilt.
+
+    Levelling gives roll − roll_true = δb_y/g and pitch − pitch_true = −δb_x/g (δb = b̂ − b, the
+    bias estimate being what was removed before levelling), plus white-noise error. With
+    Ĉ = (I − [φ×])C the tilt errors map to φ through J = ∂φ/∂(roll, pitch), taken numerically.
+    Without this the filter would believe tilt and bias independent, and "learn" their
+    combination as if it were each of them (error/σ ≈ 3 on roll in simulation).
+    """
+    from ins.rotation import dcm_to_euler
+
+    r, p, y = dcm_to_euler(C_bn)
+    J = np.zeros((3, 2))
+    eps = 1e-6
+    for k in range(2):
+        d = [0.0, 0.0]
+        d[k] = eps
+        Ch = euler_to_dcm(r + d[0], p + d[1], y)
+        M = np.eye(3) - Ch @ C_bn.T
+        J[:, k] = np.array([M[2, 1], M[0, 2], M[1, 0]]) / eps
+    L = np.array([[0.0, 1.0 / g_mps2, 0.0], [-1.0 / g_mps2, 0.0, 0.0]])  # (δroll, δpitch) per δb_a
+    A = J @ L  # φ per δb_a
+    Pbb = P[9:12, 9:12]
+    yaw_var = P[8, 8]
+    P = P.copy()
+    P[6:9, :] = 0.0
+    P[:, 6:9] = 0.0
+    P[6:9, 6:9] = A @ Pbb @ A.T + J @ J.T * noise_sigma_rad**2
+    # the yaw part stays as given (heading source)
+    u = C_bn @ np.array([0.0, 0.0, 1.0])  # approximately the down axis for a near-level body
+    P[6:9, 6:9] += np.outer([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]) * yaw_var
+    _ = u
+    P[6:9, 9:12] = A @ Pbb
+    P[9:12, 6:9] = (A @ Pbb).T
+    return P

@@ -1,0 +1,272 @@
+"""WGS-84 strapdown mechanization in the local NED frame, on angle/velocity increments.
+
+One step takes the body increments over (t−dt, t] — Δθ = ∫ω_ib^b dt (rad), Δv = ∫f_ib^b dt (m/s) —
+and moves latitude, longitude, ellipsoidal height, NED velocity and the attitude quaternion q_nb
+forward. The algorithm is the two-sample (previous + current increment) form of Savage (1998),
+"Strapdown inertial navigation integration algorithm design", Parts 1–2, as also used by Shin
+(2005, ch. 2) and KF-GINS:
+
+- velocity: Δv_f^n = (I − ½[ζ×]) C_bn(k−1) (Δv + ½ Δθ×Δv + (Δθ_{k−1}×Δv + Δv_{k−1}×Δθ)/12)
+  (rotation + sculling compensation, Savage eq. 7.2.2.2-22), plus gravity/Coriolis
+  (g^n − (2ω_ie^n + ω_en^n)×v^n)·dt evaluated at the interval midpoint (extrapolated);
+- position: trapezoidal in velocity, curvilinear (φ, λ, h) with R_N, R_E at the midpoint;
+- attitude: q_nb(k) = q_{n(k)n(k−1)} ⊗ q_nb(k−1) ⊗ q_{b(k−1)b(k)}, body rotation vector
+  φ_b = Δθ + Δθ_{k−1}×Δθ/12 (coning, Savage eq. 7.1.1.1-11), navigation rotation ζ = ω_in^n·dt.
+
+The kernels are numba-compiled (``cache=True``) because the filter calls them once per IMU
+sample; :func:`mechanize_batch` is the pure-INS entry point used by tests and the simulator.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ins.earth import A_M, E2, F, G_EQUATOR_MPS2, K_SOMIGLIANA, M_GRAV, OMEGA_IE_RPS
+from ins.rotation import dcm_to_euler, dcm_to_quat, quat_to_dcm
+from ins.types import ImuBatch, NavState, SolutionBatch
+
+# Nominal-state vector layout used by the kernels (float64[16]):
+#   0 lat rad, 1 lon rad, 2 h m, 3:6 v_ned m/s, 6:10 q_nb (w,x,y,z), 10:13 b_a m/s², 13:16 b_g rad/s
+NOM_LEN = 16
+# Kernel memory of the previous step (float64[9]): 0:3 Δθ_{k−1}, 3:6 Δv_{k−1}, 6:9 v^n at k−1's start
+# (for the midpoint extrapolation), and a flag whether the previous increments are valid.
+MEM_LEN = 10
+
+
+@njit(cache=True, fastmath=False)
+def gravity_down(lat: float, h: float) -> float:
+    """Somigliana normal gravity with the height term (same formula as :func:`ins.earth.gravity_ned`)."""
+    s2 = math.sin(lat) ** 2
+    g0 = G_EQUATOR_MPS2 * (1.0 + K_SOMIGLIANA * s2) / math.sqrt(1.0 - E2 * s2)
+    return g0 * (1.0 - 2.0 / A_M * (1.0 + F + M_GRAV - 2.0 * F * s2) * h + 3.0 / (A_M * A_M) * h * h)
+
+
+@njit(cache=True)
+def radii_nb(lat: float):
+    s2 = math.sin(lat) ** 2
+    d = 1.0 - E2 * s2
+    return A_M * (1.0 - E2) / (d * math.sqrt(d)), A_M / math.sqrt(d)
+
+
+@njit(cache=True)
+def quat_mul(p, q, out):
+    pw, px, py, pz = p[0], p[1], p[2], p[3]
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    out[0] = pw * qw - px * qx - py * qy - pz * qz
+    out[1] = pw * qx + px * qw + py * qz - pz * qy
+    out[2] = pw * qy - px * qz + py * qw + pz * qx
+    out[3] = pw * qz + px * qy - py * qx + pz * qw
+
+
+@njit(cache=True)
+def rotvec_quat(r0: float, r1: float, r2: float, out):
+    """Quaternion of a rotation vector; series below 1e-4 rad keeps full precision."""
+    a2 = r0 * r0 + r1 * r1 + r2 * r2
+    if a2 < 1e-8:
+        c = 1.0 - a2 / 8.0
+        s = 0.5 - a2 / 48.0
+    else:
+        a = math.sqrt(a2)
+        c = math.cos(0.5 * a)
+        s = math.sin(0.5 * a) / a
+    out[0] = c
+    out[1] = s * r0
+    out[2] = s * r1
+    out[3] = s * r2
+
+
+@njit(cache=True)
+def quat_dcm(q, C):
+    """C_bn (3,3) from q_nb."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    C[0, 0] = w * w + x * x - y * y - z * z
+    C[0, 1] = 2.0 * (x * y - w * z)
+    C[0, 2] = 2.0 * (x * z + w * y)
+    C[1, 0] = 2.0 * (x * y + w * z)
+    C[1, 1] = w * w - x * x + y * y - z * z
+    C[1, 2] = 2.0 * (y * z - w * x)
+    C[2, 0] = 2.0 * (x * z - w * y)
+    C[2, 1] = 2.0 * (y * z + w * x)
+    C[2, 2] = w * w - x * x - y * y + z * z
+
+
+@njit(cache=True)
+def omega_in(lat: float, h: float, vn: float, ve: float, out):
+    """ω_in^n = ω_ie^n + ω_en^n (NED, rad/s)."""
+    RN, RE = radii_nb(lat)
+    cl = math.cos(lat)
+    sl = math.sin(lat)
+    out[0] = OMEGA_IE_RPS * cl + ve / (RE + h)
+    out[1] = -vn / (RN + h)
+    out[2] = -OMEGA_IE_RPS * sl - ve * sl / cl / (RE + h)
+
+
+@njit(cache=True)
+def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: float, dv2: float,
+              dt: float, coning: bool, C):
+    """Advance ``nom`` (NOM_LEN) by one increment pair (already bias-corrected, body FRD).
+
+    ``mem`` holds the previous increments for the two-sample coning/sculling terms; ``C`` is a
+    (3,3) scratch that holds C_bn at the start of the step on return (the filter's F uses it).
+    """
+    lat = nom[0]
+    h = nom[2]
+    vn, ve, vd = nom[3], nom[4], nom[5]
+    have_prev = coning and mem[9] > 0.5
+    # midpoint extrapolation of velocity and position for the Earth/transport/gravity terms
+    if mem[9] > 0.5:
+        vmn = 1.5 * vn - 0.5 * mem[6]
+        vme = 1.5 * ve - 0.5 * mem[7]
+        vmd = 1.5 * vd - 0.5 * mem[8]
+    else:
+        vmn, vme, vmd = vn, ve, vd
+    RN, RE = radii_nb(lat)
+    lat_m = lat + 0.5 * dt * vmn / (RN + h)
+    h_m = h - 0.5 * dt * vmd
+    w = np.empty(3)
+    omega_in(lat_m, h_m, vmn, vme, w)
+    z0, z1, z2 = w[0] * dt, w[1] * dt, w[2] * dt
+    wie_n = OMEGA_IE_RPS * math.cos(lat_m)
+    wie_d = -OMEGA_IE_RPS * math.sin(lat_m)
+    # Coriolis: (2ω_ie + ω_en) = ω_in + ω_ie
+    c0, c1, c2 = w[0] + wie_n, w[1], w[2] + wie_d
+    g = gravity_down(lat_m, h_m)
+
+    # --- velocity (Savage rotation + sculling) ---
+    a0 = dv0 + 0.5 * (dth1 * dv2 - dth2 * dv1)
+    a1 = dv1 + 0.5 * (dth2 * dv0 - dth0 * dv2)
+    a2 = dv2 + 0.5 * (dth0 * dv1 - dth1 * dv0)
+    if have_prev:
+        p0, p1, p2 = mem[0], mem[1], mem[2]
+        u0, u1, u2 = mem[3], mem[4], mem[5]
+        a0 += ((p1 * dv2 - p2 * dv1) + (u1 * dth2 - u2 * dth1)) / 12.0
+        a1 += ((p2 * dv0 - p0 * dv2) + (u2 * dth0 - u0 * dth2)) / 12.0
+        a2 += ((p0 * dv1 - p1 * dv0) + (u0 * dth1 - u1 * dth0)) / 12.0
+    q = nom[6:10]
+    quat_dcm(q, C)
+    b0 = C[0, 0] * a0 + C[0, 1] * a1 + C[0, 2] * a2
+    b1 = C[1, 0] * a0 + C[1, 1] * a1 + C[1, 2] * a2
+    b2 = C[2, 0] * a0 + C[2, 1] * a1 + C[2, 2] * a2
+    # (I − ½[ζ×]) b
+    f0 = b0 - 0.5 * (z1 * b2 - z2 * b1)
+    f1 = b1 - 0.5 * (z2 * b0 - z0 * b2)
+    f2 = b2 - 0.5 * (z0 * b1 - z1 * b0)
+    nvn = vn + f0 - (c1 * vmd - c2 * vme) * dt
+    nve = ve + f1 - (c2 * vmn - c0 * vmd) * dt
+    nvd = vd + f2 - (c0 * vme - c1 * vmn) * dt + g * dt
+
+    # --- position (trapezoidal velocity) ---
+    avn = 0.5 * (vn + nvn)
+    ave = 0.5 * (ve + nve)
+    avd = 0.5 * (vd + nvd)
+    nh = h - avd * dt
+    hm = 0.5 * (h + nh)
+    RNm, _ = radii_nb(lat)
+    nlat = lat + avn * dt / (RNm + hm)
+    latm = 0.5 * (lat + nlat)
+    RNm, REm = radii_nb(latm)
+    nlat = lat + avn * dt / (RNm + hm)
+    latm = 0.5 * (lat + nlat)
+    nlon = nom[1] + ave * dt / ((REm + hm) * math.cos(latm))
+
+    # --- attitude ---
+    r0, r1, r2 = dth0, dth1, dth2
+    if have_prev:
+        p0, p1, p2 = mem[0], mem[1], mem[2]
+        r0 += (p1 * dth2 - p2 * dth1) / 12.0
+        r1 += (p2 * dth0 - p0 * dth2) / 12.0
+        r2 += (p0 * dth1 - p1 * dth0) / 12.0
+    # navigation-frame rotation re-evaluated at the updated midpoint
+    omega_in(latm, hm, avn, ave, w)
+    qb = np.empty(4)
+    qn = np.empty(4)
+    tmp = np.empty(4)
+    rotvec_quat(r0, r1, r2, qb)
+    rotvec_quat(-w[0] * dt, -w[1] * dt, -w[2] * dt, qn)
+    quat_mul(q, qb, tmp)
+    quat_mul(qn, tmp, q)
+    nrm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        q[i] /= nrm
+    if q[0] < 0.0:
+        for i in range(4):
+            q[i] = -q[i]
+
+    mem[0], mem[1], mem[2] = dth0, dth1, dth2
+    mem[3], mem[4], mem[5] = dv0, dv1, dv2
+    mem[6], mem[7], mem[8] = vn, ve, vd
+    mem[9] = 1.0
+    nom[0], nom[1], nom[2] = nlat, nlon, nh
+    nom[3], nom[4], nom[5] = nvn, nve, nvd
+
+
+@njit(cache=True)
+def mechanize_loop(nom, mem, dtheta, dv, dt, coning, out_nom):
+    """Pure INS over N increments; ``out_nom[k]`` is the nominal state after sample k."""
+    C = np.empty((3, 3))
+    for k in range(dt.shape[0]):
+        mech_step(nom, mem, dtheta[k, 0], dtheta[k, 1], dtheta[k, 2], dv[k, 0], dv[k, 1], dv[k, 2],
+                  dt[k], coning, C)
+        out_nom[k, :] = nom
+
+
+# --- Python side --------------------------------------------------------------------------
+def state_to_nom(state: NavState) -> np.ndarray:
+    nom = np.zeros(NOM_LEN)
+    nom[0], nom[1], nom[2] = state.lat_rad, state.lon_rad, state.h_m
+    nom[3:6] = state.v_ned_mps
+    nom[6:10] = dcm_to_quat(np.asarray(state.C_bn, dtype=float))
+    nom[10:13] = state.b_a_mps2
+    nom[13:16] = state.b_g_rps
+    return nom
+
+
+def nom_to_state(t_s: float, nom: np.ndarray, P: np.ndarray | None = None) -> NavState:
+    return NavState(t_s=float(t_s), lat_rad=float(nom[0]), lon_rad=float(nom[1]), h_m=float(nom[2]),
+                    v_ned_mps=nom[3:6].copy(), C_bn=quat_to_dcm(nom[6:10]), b_a_mps2=nom[10:13].copy(),
+                    b_g_rps=nom[13:16].copy(), P=None if P is None else P.copy())
+
+
+def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    """ZYX roll/pitch/yaw (N,3) from a stack of q_nb (N,4), vectorized."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    roll = np.arctan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)
+    pitch = -np.arcsin(np.clip(2 * (x * z - w * y), -1.0, 1.0))
+    yaw = np.arctan2(2 * (x * y + w * z), w * w + x * x - y * y - z * z)
+    return np.stack([roll, pitch, yaw], -1)
+
+
+def nom_to_solution(t_s: np.ndarray, noms: np.ndarray, sigma: np.ndarray | None = None) -> SolutionBatch:
+    return SolutionBatch(t_s=np.asarray(t_s, dtype=float), lat_rad=noms[:, 0].copy(), lon_rad=noms[:, 1].copy(),
+                         h_m=noms[:, 2].copy(), v_ned_mps=noms[:, 3:6].copy(), rpy_rad=quat_to_rpy(noms[:, 6:10]),
+                         b_a_mps2=noms[:, 10:13].copy(), b_g_rps=noms[:, 13:16].copy(), sigma=sigma)
+
+
+def mechanize_batch(state0: NavState, batch_body: ImuBatch, *, coning_sculling: bool = True) -> SolutionBatch:
+    """Pure strapdown INS from ``state0`` (valid at ``t_s[0] − dt_s[0]``) over a body-frame batch.
+
+    Increments are Δθ = ω·dt, Δv = f·dt over (t−dt, t]; ``state0``'s biases are subtracted from
+    every sample. Returns the solution at each sample's ``t_s``. Samples with dt ≤ 0 or
+    non-finite values are skipped (the state is held), never integrated.
+    """
+    n = len(batch_body)
+    if n == 0:
+        return SolutionBatch.empty()
+    nom = state_to_nom(state0)
+    mem = np.zeros(MEM_LEN)
+    dt = batch_body.dt_s.astype(float).copy()
+    dth = batch_body.omega_ib_b_rps * dt[:, None] - state0.b_g_rps * dt[:, None]
+    dvb = batch_body.f_ib_b_mps2 * dt[:, None] - state0.b_a_mps2 * dt[:, None]
+    bad = ~(np.isfinite(dt) & (dt > 0) & np.all(np.isfinite(dth), 1) & np.all(np.isfinite(dvb), 1))
+    dt[bad] = 0.0
+    dth[bad] = 0.0
+    dvb[bad] = 0.0
+    out = np.empty((n, NOM_LEN))
+    mechanize_loop(nom, mem, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), dt, bool(coning_sculling), out)
+    return nom_to_solution(batch_body.t_s, out)
+
+
+__all__ = ["mechanize_batch", "mech_step", "mechanize_loop", "state_to_nom", "nom_to_state", "nom_to_solution",
+           "quat_to_rpy", "gravity_down", "NOM_LEN", "MEM_LEN", "dcm_to_euler"]
