@@ -92,16 +92,17 @@ def test_increments_are_converged_quadrature(drive600):
     assert np.abs(a.f_ib_b_mps2 - b.f_ib_b_mps2).max() < 1e-9
 
 
-def test_reference_integration_of_1h_drive_stays_on_truth():
-    """An independent RK4 integration of the ideal increments of a 1 h drive at 100 Hz follows
-    the truth within 1 mm (observed ~0.1 mm: RK4 O(dt⁴) and the spline reconstruction; the
-    KF-GINS acceptance level is 0.1 m, a missing Coriolis term gives kilometres)."""
-    tr = Trajectory.drive(3600.0, seed=0)
+def test_reference_integration_of_a_drive_stays_on_truth(drive600):
+    """An independent RK4 integration of the ideal increments of a 10 min drive at 100 Hz
+    follows the truth within 0.1 mm (observed ~4 µm: RK4 O(dt⁴) and the spline
+    reconstruction; a missing Coriolis term gives metres). The 1 h case is in
+    test_sim_mechanization.py, sharing the increments with the strapdown acceptance test."""
+    tr = drive600
     imu = ideal_imu(tr, 100.0)
     t, lat, lon, h, v, q = integrate_increments(tr.nav_state(tr.t0_s), imu)
     s = tr.sample(t)
     e = np.linalg.norm(_ned_error(lat, lon, h, s), axis=1)
-    assert e.max() < 1e-3, e.max()
+    assert e.max() < 1e-4, e.max()
     assert np.abs(v - s.v_ned_mps).max() < 1e-5
     assert attitude_error_rad(q, s.C_bn).max() < 1e-6  # 1 µrad = 0.2″
 
