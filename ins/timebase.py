@@ -98,7 +98,8 @@ class EnvelopeFit:
 
     ``block_s``: source seconds per envelope point (only the least-delayed sample of each block
     is kept: this bounds memory, not accuracy). ``window_s``: how much history the line is
-    fitted over (lets the drift follow temperature).
+    fitted over (lets the drift follow temperature). ``min_span_s``: below this span of points
+    only an offset is fitted (the drift is taken as zero).
 
     The line is the solution of the linear programme "stay below every point, as high as
     possible on average" (minimise Σ(d_i − a − s·x_i) subject to d_i ≥ a + s·x_i, the
@@ -158,9 +159,20 @@ class EnvelopeFit:
 
     def _refit(self) -> None:
         pts = np.asarray(self._blocks, dtype=float).reshape(-1, 2)
-        if len(pts) < 3 or pts[-1, 0] - pts[0, 0] < self.min_span_s:
+        if len(pts) < 2:
             return
         x, d = pts[:, 0], pts[:, 1]
+        span = float(x[-1] - x[0])
+        if len(pts) < 3 or span < self.min_span_s:
+            # too short a span to see a drift through the jitter: offset only (the least
+            # delayed point), its jackknife the next-least delayed one
+            k = int(np.argmin(d))
+            off = float(d[k])
+            second = float(np.min(np.delete(d, k)))
+            x0 = float(x.mean())
+            self.fit = LineFit(x0_s=x0, offset_s=off, drift=0.0, n_points=len(x), span_s=max(span, 1e-9),
+                               mean_resid_s=float((d - off).mean()), alternates=((second, 0.0),))
+            return
         off, slope, x0, support = _lower_envelope_line(x, d)
         r = d - (off + slope * (x - x0))
         alts = []
@@ -170,9 +182,8 @@ class EnvelopeFit:
             o2, s2, x02, _ = _lower_envelope_line(x[keep], d[keep])
             # re-express at this fit's x0 so LineFit.sigma can compare lines directly
             alts.append((o2 + s2 * (x0 - x02), s2))
-        self.fit = LineFit(x0_s=x0, offset_s=off, drift=slope, n_points=len(x),
-                           span_s=float(x[-1] - x[0]), mean_resid_s=float(r.mean()),
-                           alternates=tuple(alts))
+        self.fit = LineFit(x0_s=x0, offset_s=off, drift=slope, n_points=len(x), span_s=span,
+                           mean_resid_s=float(r.mean()), alternates=tuple(alts))
 
     # --- mapping ---------------------------------------------------------------------------
     @property
@@ -256,10 +267,12 @@ class TimeBase:
 
     def __init__(self, imu_block_s: float = 1.0, gnss_block_s: float = 0.9, window_s: float = 300.0,
                  gnss_latency_s: float = 0.0, unlocked_sigma_s: float = 1.0,
-                 imu_transport_s: float = 0.0) -> None:
+                 imu_transport_s: float = 0.0, gnss_drift_span_s: float = 30.0) -> None:
         self.imu = EnvelopeFit(block_s=imu_block_s, window_s=window_s)
-        # GNSS epochs come at 1-5 Hz: a block of about one epoch keeps each as a hull point
-        self.gnss = EnvelopeFit(block_s=gnss_block_s, window_s=window_s)
+        # GNSS epochs come at 1-5 Hz: a block of about one epoch keeps each as a hull point.
+        # The host clock drifts against GPS by ppm at most (NTP slews it), which only a long
+        # span can tell from the receiver's and the port's ms of jitter: offset only before.
+        self.gnss = EnvelopeFit(block_s=gnss_block_s, window_s=window_s, min_span_s=gnss_drift_span_s)
         self.gnss_latency_s = float(gnss_latency_s)
         self.unlocked_sigma_s = float(unlocked_sigma_s)
         # a frame's last byte reaches the host its length × 10 bits / baud after the data-ready

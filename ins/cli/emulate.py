@@ -1,11 +1,100 @@
-"""`ins-emulate`: Emulate the ADIS16354 bridge and a u-blox receiver on pseudo-terminals."""
+"""`ins-emulate`: Emulate the ADIS16354 bridge and a u-blox receiver on pseudo-terminals.
+
+    ins-emulate (--log LOG.mcap | --sim static|drive) [--imu-rate-hz 100] [--gnss-rate-hz 1]
+                [--duration S] [--report FILE.json] [--fault-bitflip-rate P] ...
+
+Prints ``imu: /dev/pts/N`` and ``gps: /dev/pts/M`` (flushed) before it sends anything, then
+plays at real rate until the script ends, ``--duration`` passes, or SIGINT/SIGTERM.
+"""
 from __future__ import annotations
 
-from ins.cli.common import not_built, run_main
+import math
+import signal
+import sys
+
+from ins.cli.common import parser, run_main
+from ins.config import resolve_profile
+from ins.errors import InputError
+
+
+def build_parser():
+    p = parser("ins-emulate", __doc__)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--log", metavar="LOG.mcap", help="play the IMU samples and fixes of a log")
+    src.add_argument("--sim", choices=("static", "drive"), help="play a simulated trajectory")
+    p.add_argument("--imu-rate-hz", type=float, default=100.0,
+                   help="bridge sample rate at power-up (a SMPL_PRD write changes it; default 100)")
+    p.add_argument("--gnss-rate-hz", type=float, default=1.0,
+                   help="receiver navigation rate at power-up (CFG-RATE changes it; default 1)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="seconds to play (default: the whole log; 60 s for --sim)")
+    p.add_argument("--imu-profile", default="adis16354", help="IMU profile (scale factors, noise)")
+    p.add_argument("--sim-static-s", type=float, default=30.0,
+                   help="--sim drive: seconds at rest before moving (alignment; default 30)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulation and of the faults")
+    p.add_argument("--report", metavar="FILE.json", help="write frame counts (sent, damaged) here, every second and at the end")
+    p.add_argument("--truth", metavar="FILE.npz", help="write the emulated trajectory (GPS time) here")
+    p.add_argument("--link-dir", metavar="DIR",
+                   help="also make DIR/imu and DIR/gps symlinks to the ptys (kept valid across --fault-reopen-at)")
+    p.add_argument("--bridge-drift-ppm", type=float, default=0.0, help="bridge crystal error (default 0)")
+    p.add_argument("--bridge-clock-start-s", type=float, default=1000.0,
+                   help="bridge clock at start; 4290 exercises the 32-bit µs wrap within 5 s")
+    p.add_argument("--gnss-latency-ms", type=float, default=0.0,
+                   help="delay from a GNSS epoch to its messages (match the GNSS profile's timing.latency_s)")
+    f = p.add_argument_group("faults (seeded by --seed)")
+    f.add_argument("--fault-bitflip-rate", type=float, default=0.0, metavar="P", help="probability per frame of one flipped bit")
+    f.add_argument("--fault-cut-rate", type=float, default=0.0, metavar="P", help="probability per frame of a cut frame")
+    f.add_argument("--fault-garbage-rate", type=float, default=0.0, metavar="P",
+                   help="probability per frame of a burst of garbage bytes before it")
+    f.add_argument("--fault-reopen-at", type=float, default=math.nan, metavar="S",
+                   help="close both ports (a USB unplug) S seconds after start ...")
+    f.add_argument("--fault-reopen-gap", type=float, default=2.0, metavar="S", help="... and reopen them S seconds later")
+    return p
 
 
 def _main(argv=None):
-    return not_built("ins-emulate", "issue 5 (device emulator)", argv, "Emulate the ADIS16354 bridge and a u-blox receiver on pseudo-terminals.")
+    from drivers.emulator import Emulator, Faults, drive_script, log_script, static_script
+
+    a = build_parser().parse_args(argv)
+    for name in ("imu_rate_hz", "gnss_rate_hz"):
+        if not getattr(a, name) > 0:
+            raise InputError(f"--{name.replace('_', '-')} must be > 0, got {getattr(a, name)}")
+    if not 0.0 < a.gnss_rate_hz <= 20.0:
+        raise InputError(f"--gnss-rate-hz must be in (0, 20], got {a.gnss_rate_hz}")
+    for name in ("fault_bitflip_rate", "fault_cut_rate", "fault_garbage_rate"):
+        v = getattr(a, name)
+        if not 0.0 <= v <= 1.0:
+            raise InputError(f"--{name.replace('_', '-')} is a probability in [0, 1], got {v}")
+    if a.duration is not None and not a.duration > 0:
+        raise InputError(f"--duration must be > 0, got {a.duration}")
+    prof = resolve_profile(a.imu_profile, "imu")
+    if a.log:
+        script = log_script(a.log)
+    else:
+        dur = a.duration if a.duration is not None else 60.0
+        # simulate at the highest rates a host may configure (819.2 /s, 5 Hz): the emulator
+        # resamples to the configured ones
+        builder = static_script if a.sim == "static" else drive_script
+        script = builder(dur + 1.0, prof, seed=a.seed, gnss_rate_hz=5.0, rate_hz=819.2, static_s=a.sim_static_s)
+    faults = Faults(a.fault_bitflip_rate, a.fault_cut_rate, a.fault_garbage_rate, a.fault_reopen_at,
+                    a.fault_reopen_gap, a.seed)
+    emu = Emulator(script, prof, a.imu_rate_hz, a.gnss_rate_hz, a.duration, faults, a.link_dir,
+                   a.bridge_clock_start_s, a.bridge_drift_ppm, a.gnss_latency_ms * 1e-3, a.report, a.truth)
+
+    def ready(e):
+        print(f"imu: {e.imu_port.path}", flush=True)
+        print(f"gps: {e.gps_port.path}", flush=True)
+
+    signal.signal(signal.SIGTERM, emu.stop)
+    signal.signal(signal.SIGINT, emu.stop)
+    try:
+        rep = emu.run(on_ready=ready)
+    finally:
+        emu.close()
+    print(f"ins-emulate: sent {rep.imu.frames_sent} IMU frames ({rep.imu.frames_damaged} damaged), "
+          f"{rep.gps.frames_sent} UBX messages ({rep.gps.frames_damaged} damaged) in {rep.duration_s:.1f} s",
+          file=sys.stderr)
+    return 0
 
 
 def main(argv=None) -> int:

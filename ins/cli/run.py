@@ -1,11 +1,98 @@
-"""`ins-run`: Read the ADIS16354 and u-blox receiver over serial, record MCAP, navigate live."""
+"""`ins-run`: read the ADIS16354 and u-blox receiver over serial, record MCAP, navigate live.
+
+    ins-run --imu PORT --gps PORT [--duration S] [--record LOG.mcap]
+            [--viewer spawn|connect URL|save FILE|none] [--imu-profile ..] [--mounting ..]
+
+Records every raw frame and decoded sample (crash-safe: a killed run leaves a log that
+``ins-log recover`` reads up to the last half second), aligns while stationary, navigates with
+the same pipeline as ``ins-replay``, and prints one status line a second. Ctrl-C or SIGTERM ends
+cleanly with the log finished. A port that vanishes is reopened when it comes back.
+"""
 from __future__ import annotations
 
-from ins.cli.common import not_built, run_main
+import datetime as _dt
+import signal
+
+from ins.cli.common import parser, run_main
+from ins.config import resolve_profile
+from ins.errors import InputError
+
+VIEWER_MODES = ("spawn", "connect", "save", "none")
+
+
+def build_parser():
+    p = parser("ins-run", __doc__)
+    p.add_argument("--imu", required=True, metavar="PORT", help="ADIS16354 bridge serial port (e.g. /dev/ttyUSB0)")
+    p.add_argument("--gps", required=True, metavar="PORT", help="u-blox receiver serial port (e.g. /dev/ttyACM0)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    p.add_argument("--record", metavar="LOG.mcap", default=None,
+                   help="log file (default: ins-YYYYmmdd-HHMMSS.mcap in the current folder)")
+    p.add_argument("--viewer", nargs="+", default=["none"], metavar=("MODE", "TARGET"),
+                   help="rerun viewer: spawn | connect [URL] | save FILE.rrd | none (default)")
+    p.add_argument("--imu-profile", default="adis16354", help="IMU profile name or .toml (default adis16354)")
+    p.add_argument("--gnss-profile", default="lea-6t", help="GNSS profile name or .toml (default lea-6t)")
+    p.add_argument("--mounting", default="default", help="mounting profile name or .toml (default: default)")
+    p.add_argument("--filter", default="filter", help="filter profile name or .toml (default: filter)")
+    p.add_argument("--imu-baud", type=int, default=None, help="bridge baud (default: the IMU profile's, 460800)")
+    p.add_argument("--gps-baud", type=int, default=None, help="receiver baud (default: the GNSS profile's)")
+    p.add_argument("--imu-rate-hz", type=float, default=None,
+                   help="configure this sample rate (SMPL_PRD; default the profile's sampling.rate_hz)")
+    p.add_argument("--gnss-rate-hz", type=float, default=None,
+                   help="configure this navigation rate (CFG-RATE, ≤ 5 Hz; default the profile's)")
+    p.add_argument("--no-configure", action="store_true", help="do not configure the devices, just listen")
+    p.add_argument("--heading-deg", type=float, default=None, help="initial heading if known (else GNSS course)")
+    p.add_argument("--nav-rate-hz", type=float, default=10.0, help="solution output rate to log and viewer (default 10)")
+    p.add_argument("--quiet", action="store_true", help="no status line")
+    p.add_argument("--stats", metavar="FILE.json", help="write a summary (counts, latency percentiles) at the end")
+    return p
+
+
+def _viewer(args: list[str]) -> tuple[str, str | None]:
+    mode = args[0]
+    if mode not in VIEWER_MODES:
+        raise InputError(f"--viewer: unknown mode '{mode}' (one of {', '.join(VIEWER_MODES)})")
+    if mode == "save" and len(args) != 2:
+        raise InputError("--viewer save needs a file: --viewer save FILE.rrd")
+    if mode in ("spawn", "none") and len(args) != 1:
+        raise InputError(f"--viewer {mode} takes no target, got {' '.join(args[1:])}")
+    if len(args) > 2:
+        raise InputError(f"--viewer takes a mode and at most one target, got {' '.join(args)}")
+    return mode, (args[1] if len(args) == 2 else None)
 
 
 def _main(argv=None):
-    return not_built("ins-run", "issue 5 (devices and live navigation)", argv, "Read the ADIS16354 and u-blox receiver over serial, record MCAP, navigate live.")
+    from ins.live import LiveConfig, LiveSession
+
+    a = build_parser().parse_args(argv)
+    mode, target = _viewer(a.viewer)
+    if a.duration is not None and not a.duration > 0:
+        raise InputError(f"--duration must be > 0, got {a.duration}")
+    for name in ("imu_rate_hz", "gnss_rate_hz", "nav_rate_hz"):
+        v = getattr(a, name)
+        if v is not None and not v > 0:
+            raise InputError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    record = a.record or _dt.datetime.now().strftime("ins-%Y%m%d-%H%M%S.mcap")
+    cfg = LiveConfig(
+        imu_port=a.imu, gps_port=a.gps,
+        imu_profile=resolve_profile(a.imu_profile, "imu"), gnss_profile=resolve_profile(a.gnss_profile, "gnss"),
+        mounting_profile=resolve_profile(a.mounting, "mounting"), filter_profile=resolve_profile(a.filter, "filter"),
+        record_path=record, duration_s=a.duration, viewer_mode=mode, viewer_target=target,
+        imu_baud=a.imu_baud, gps_baud=a.gps_baud, configure=not a.no_configure, imu_rate_hz=a.imu_rate_hz,
+        gnss_rate_hz=a.gnss_rate_hz, heading_deg=a.heading_deg, output_rate_hz=a.nav_rate_hz,
+        status=not a.quiet, stats_path=a.stats)
+    try:
+        open(record, "ab").close()
+    except OSError as e:
+        raise InputError(f"{record}: cannot create the log ({e.strerror})") from None
+    sess = LiveSession(cfg)
+    signal.signal(signal.SIGINT, sess.stop)
+    signal.signal(signal.SIGTERM, sess.stop)
+    print(f"ins-run: recording to {record}", flush=True)
+    rc = sess.run()
+    s = sess.summary()
+    print(f"ins-run: {s['imu_samples']} IMU samples ({s['imu_lost']} lost, {s['imu_flagged']} flagged), "
+          f"{s['fixes']} fixes; log finished: {record}", flush=True)
+    return rc
 
 
 def main(argv=None) -> int:

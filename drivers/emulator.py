@@ -1,0 +1,761 @@
+"""Device emulator: an ADIS16354 serial bridge and a u-blox LEA-6T on two pseudo-terminals.
+
+Nobody testing ``ins-run`` has the hardware, so this plays a recording (an MCAP log) or a
+simulated trajectory as the devices' own bytes, at real rate, and answers their configuration
+commands the way they do:
+
+- **ADIS bridge** (../shared/docs/adis16354-serial.md): 36-byte data frames (sequence counter,
+  32-bit µs bridge clock that runs ``bridge_drift_ppm`` off and wraps, 11 raw words with ND/EA,
+  DIAG_STAT, CRC); 0x81 write and 0x82 read (answered with 0x02) on a register file; 0x83/0x84
+  stop and start streaming. Writing SMPL_PRD changes the sample rate, as on the sensor.
+- **u-blox** (u-blox 6 protocol, firmware 7.03): NAV-SOL, NAV-POSLLH, NAV-VELNED, NAV-STATUS,
+  NAV-TIMEGPS each epoch (pyubx2 builds them), epochs on the GPS-time grid of the CFG-RATE
+  period; CFG-* answered with ACK-ACK (CFG-MSG rate 0 disables a message), MON-VER polls with
+  ``7.03 (45969)`` / ``00040007``.
+
+Time: the emulator runs on the host's GPS-time estimate (:class:`ins.timebase.HostClock`): a
+recording is shifted by a whole number of seconds so its first sample is "now", as a real
+receiver always reports the current time. Faults (seeded): bit flips and cut frames damage a
+frame (the CRC/checksum must catch it), garbage bursts are inserted between frames (no frame
+lost), and a port can be closed and reopened (a USB unplug). :class:`EmulatorReport` counts
+what was sent and damaged so tests can account for every frame.
+"""
+from __future__ import annotations
+
+import errno
+import json
+import math
+import os
+import select
+import struct
+import time
+import tty
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drivers import adis16354 as adis
+from gnss.gpstime import gps_s_to_week_tow
+from gnss.ubx_framing import UbxFramer
+from ins.errors import InputError
+from ins.timebase import HostClock
+
+# --- what to play -------------------------------------------------------------------------
+
+
+@dataclass
+class Script:
+    """What the devices will report, on a relative time axis (s from the start).
+
+    IMU rows are in the IMU's own axes (what the sensor measures); fixes carry the receiver's
+    own accuracies. ``t0_gps_s`` is the GPS time the script was recorded at (NaN for a
+    simulation); ``truth`` holds (t_rel, lat, lon, h, v_ned(3), rpy(3)) rows when known.
+    """
+
+    imu_t_s: np.ndarray  # (N,)
+    omega_imu_rps: np.ndarray  # (N, 3)
+    f_imu_mps2: np.ndarray  # (N, 3)
+    temp_c: np.ndarray  # (N, 3)
+    fix_t_s: np.ndarray  # (M,)
+    fix_llh: np.ndarray  # (M, 3) rad, rad, m (ellipsoidal)
+    fix_v_ned_mps: np.ndarray  # (M, 3)
+    fix_acc: np.ndarray  # (M, 3) hAcc m, vAcc m, sAcc m/s
+    fix_num_sv: np.ndarray  # (M,)
+    fix_type: np.ndarray  # (M,) 0..5
+    fix_ok: np.ndarray  # (M,) bool gnssFixOK
+    duration_s: float
+    truth: np.ndarray | None = None
+    t0_gps_s: float = math.nan
+    name: str = ""
+
+
+OLSZTYN_LLH = (math.radians(53.7784), math.radians(20.4801), 130.0)  # the paper's authors' city
+
+
+def static_script(duration_s: float, imu_profile, seed: int = 0, llh=OLSZTYN_LLH,
+                  rpy_rad=(0.01, -0.02, math.radians(30.0)), gnss_rate_hz: float = 5.0,
+                  rate_hz: float = 819.2, noise: bool = True, static_s: float | None = None) -> Script:
+    """A stationary IMU (level-ish, heading 30°) at ``llh``: f = C_nb·(−g_n), ω = C_nb·ω_ie_n,
+    plus the profile's noise (seeded); fixes scattered by their own hAcc/vAcc."""
+    from ins.config import noise_model
+    from ins.earth import gravity_ned, omega_ie_n
+    from ins.rotation import euler_to_dcm
+    from ins.sim.imu_errors import apply_imu_errors
+
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s * rate_hz)) + 1
+    t = np.arange(n) / rate_hz
+    C_bn = euler_to_dcm(*rpy_rad)
+    g_n = np.asarray(gravity_ned(llh[0], llh[2]), dtype=float).reshape(3)
+    f_b = C_bn.T @ (-g_n)
+    w_b = C_bn.T @ np.asarray(omega_ie_n(llh[0]), dtype=float).reshape(3)
+    om = np.tile(w_b, (n, 1))
+    f = np.tile(f_b, (n, 1))
+    if noise:
+        om, f, _ = apply_imu_errors(om, f, rate_hz, noise_model(imu_profile), rng, bias_model="gauss_markov")
+    m = int(duration_s * gnss_rate_hz) + 1
+    ft = np.arange(m) / gnss_rate_hz
+    h_acc, v_acc, s_acc = 1.5, 2.5, 0.1
+    from ins.earth import dpos_ned_to_dllh
+    dn = rng.normal(0.0, [h_acc / 2, h_acc / 2, v_acc / 2], (m, 3))  # half the 1σ: hAcc is conservative
+    dllh = np.array([dpos_ned_to_dllh(llh[0], llh[2], d) for d in dn]).reshape(m, 3)
+    llh_f = np.asarray(llh, dtype=float) + dllh
+    v = rng.normal(0.0, s_acc / 2, (m, 3))
+    truth = np.column_stack([t[::max(1, int(rate_hz // 10))]] + [np.full(len(t[::max(1, int(rate_hz // 10))]), x)
+                                                                   for x in (*llh, 0.0, 0.0, 0.0, *rpy_rad)])
+    return Script(t, om, f, np.full((n, 3), 25.0), ft, llh_f, v, np.tile([h_acc, v_acc, s_acc], (m, 1)),
+                  np.full(m, 9), np.full(m, 3), np.ones(m, bool), float(duration_s), truth, name="sim static")
+
+
+def drive_script(duration_s: float, imu_profile, seed: int = 0, gnss_rate_hz: float = 5.0,
+                 rate_hz: float = 819.2, static_s: float = 30.0) -> Script:
+    """A simulated drive from the simulator engineer's :func:`ins.sim.trajectory.simulate_drive`."""
+    try:
+        from ins.sim import trajectory
+    except ImportError as e:
+        raise InputError(f"--sim drive needs ins.sim.trajectory, not available here ({e})") from None
+    from ins.config import noise_model
+
+    sim = trajectory.simulate_drive(duration_s=duration_s, imu_rate_hz=rate_hz, gnss_rate_hz=gnss_rate_hz,
+                                    seed=seed, noise=noise_model(imu_profile), static_s=static_s)
+    imu = sim.imu
+    fixes = sim.fixes
+    t0 = float(imu.t_s[0] - imu.dt_s[0])  # the trajectory's start: its fixes sit on a grid from here
+    truth_sol = sim.truth
+    step = max(1, int(rate_hz // 10))
+    truth = np.column_stack([truth_sol.t_s[::step] - t0, truth_sol.lat_rad[::step], truth_sol.lon_rad[::step],
+                             truth_sol.h_m[::step], truth_sol.v_ned_mps[::step], truth_sol.rpy_rad[::step]])
+    return _script_from(imu, fixes, t0, truth, "sim drive", math.nan)
+
+
+def _script_from(imu, fixes, t0: float, truth, name: str, t0_gps: float) -> Script:
+    ft = np.array([f.t_s for f in fixes], dtype=float) - t0
+    llh = np.array([[f.lat_rad, f.lon_rad, f.h_m] for f in fixes], dtype=float).reshape(-1, 3)
+    v = np.array([np.nan_to_num(f.v_ned_mps) for f in fixes], dtype=float).reshape(-1, 3)
+    acc = np.array([[f.h_acc_m, f.v_acc_m, f.s_acc_mps] for f in fixes], dtype=float).reshape(-1, 3)
+    acc = np.where(np.isfinite(acc), acc, [2.0, 3.0, 0.2])
+    temp = np.where(np.isfinite(imu.temp_c), imu.temp_c, 25.0)
+    return Script(imu.t_s - t0, imu.omega_ib_b_rps, imu.f_ib_b_mps2, temp, ft, llh, v, acc,
+                  np.array([max(f.num_sv, 4) for f in fixes]), np.array([f.fix_type for f in fixes]),
+                  np.array([bool(f.valid) for f in fixes]), float(imu.t_s[-1] - t0), truth, t0_gps, name)
+
+
+def log_script(path: str) -> Script:
+    """The IMU samples (IMU axes) and fixes of an MCAP log, on its own time axis."""
+    from ins.log import LogReader
+
+    try:
+        r = LogReader(path)
+        imu = r.imu()
+        fixes = r.fixes()
+    except (OSError, ValueError) as e:
+        raise InputError(f"{path}: cannot read the log to play ({e})") from None
+    if len(imu) < 2:
+        raise InputError(f"{path}: the log holds {len(imu)} IMU samples; nothing to play")
+    t0 = float(imu.t_s[0])
+    sol = r.truth()
+    truth = None
+    if sol is not None and len(sol):
+        truth = np.column_stack([sol.t_s - t0, sol.lat_rad, sol.lon_rad, sol.h_m, sol.v_ned_mps, sol.rpy_rad])
+    return _script_from(imu, fixes, t0, truth, f"log {path}", t0)
+
+
+# --- faults -------------------------------------------------------------------------------
+
+
+@dataclass
+class Faults:
+    bitflip_rate: float = 0.0  # probability per frame of one flipped bit
+    cut_rate: float = 0.0  # probability per frame of sending only a prefix of it
+    garbage_rate: float = 0.0  # probability per frame of a burst of random bytes before it
+    reopen_at_s: float = math.nan  # close both ports at this time (s after start) ...
+    reopen_gap_s: float = 2.0  # ... and reopen them this much later
+    seed: int = 0
+
+
+class FaultInjector:
+    def __init__(self, faults: Faults, salt: int) -> None:
+        self.f = faults
+        self.rng = np.random.default_rng([faults.seed, salt])
+
+    def apply(self, frame: bytes, protect: int = 0) -> tuple[bytes, str]:
+        """Return (bytes to send, what was done: "" | "bitflip" | "cut" | "garbage").
+
+        ``protect``: leading bytes a flip must not touch (none by default: a flipped sync is
+        a damaged frame too)."""
+        f, r = self.f, self.rng
+        kind = ""
+        out = frame
+        u = r.random(3)
+        if f.bitflip_rate and u[0] < f.bitflip_rate:
+            b = bytearray(out)
+            i = int(r.integers(protect, len(b)))
+            b[i] ^= 1 << int(r.integers(0, 8))
+            out, kind = bytes(b), "bitflip"
+        elif f.cut_rate and u[1] < f.cut_rate:
+            out, kind = out[: int(r.integers(1, len(out)))], "cut"
+        if f.garbage_rate and u[2] < f.garbage_rate and not kind:
+            # random bytes without a sync pattern in them, so they cannot form a frame
+            junk = bytes(int(x) for x in r.integers(0, 256, int(r.integers(1, 40))) if x not in (0xA5, 0xB5))
+            out, kind = junk + out, "garbage"
+        return out, kind
+
+
+# --- pseudo-terminal endpoint ---------------------------------------------------------------
+
+
+class PtyEndpoint:
+    """The device side of a pty pair. The host opens :attr:`path` (or the stable ``link``).
+
+    Writes are non-blocking: bytes the host has not read wait in :attr:`pending`; beyond
+    ``max_pending`` whole frames are dropped and counted (a host that does not read loses data,
+    as with a real USB-serial adapter)."""
+
+    def __init__(self, name: str, link: str | None = None, max_pending: int = 1 << 20) -> None:
+        self.name = name
+        self.link = link
+        self.max_pending = max_pending
+        self.fd = -1
+        self.path = ""
+        self.pending = bytearray()
+        self.dropped_bytes = 0
+        self.open()
+
+    def open(self) -> None:
+        leader, follower = os.openpty()
+        tty.setraw(follower)
+        self.path = os.ttyname(follower)
+        # The follower stays open on our side too: a pty whose follower is closed by everyone
+        # returns EIO to the leader, and the host may open and close the port at will.
+        self._follower = follower
+        os.set_blocking(leader, False)
+        self.fd = leader
+        if self.link:
+            tmp = f"{self.link}.tmp{os.getpid()}"
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            os.symlink(self.path, tmp)
+            os.replace(tmp, self.link)
+
+    def close(self) -> None:
+        for fd in (self.fd, getattr(self, "_follower", -1)):
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self.fd = -1
+        self._follower = -1
+        self.pending.clear()
+
+    @property
+    def is_open(self) -> bool:
+        return self.fd >= 0
+
+    def write(self, data: bytes) -> bool:
+        """Queue ``data``; False if it was dropped because the host is not reading."""
+        if not self.is_open:
+            return False
+        if len(self.pending) + len(data) > self.max_pending:
+            self.dropped_bytes += len(data)
+            self.flush()
+            return False
+        self.pending += data
+        self.flush()
+        return True
+
+    def flush(self) -> None:
+        while self.pending and self.is_open:
+            try:
+                n = os.write(self.fd, self.pending)
+            except BlockingIOError:
+                return
+            except OSError as e:
+                if e.errno in (errno.EIO, errno.EAGAIN):
+                    return
+                raise
+            if n <= 0:
+                return
+            del self.pending[:n]
+
+    def read(self) -> bytes:
+        if not self.is_open:
+            return b""
+        try:
+            return os.read(self.fd, 4096)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError as e:
+            if e.errno == errno.EIO:
+                return b""
+            raise
+
+
+# --- the ADIS bridge ----------------------------------------------------------------------
+
+
+@dataclass
+class PortCounts:
+    frames_sent: int = 0  # data frames / NAV messages written (intact or damaged)
+    frames_damaged: int = 0  # bit flip or cut: the host must drop exactly these
+    bitflips: int = 0
+    cuts: int = 0
+    garbage_bursts: int = 0
+    dropped_unread: int = 0  # frames dropped because the host was not reading
+    replies: int = 0  # command answers (0x02 frames, ACKs, MON-VER)
+    commands: int = 0
+    frames_sent_since_start: int = 0  # since the last START (0x84) / CFG-MSG
+    damaged_since_start: int = 0
+    first_seq_since_start: int = -1
+    last_seq_sent: int = -1
+    reopens: int = 0
+    #: one entry per START (IMU) / CFG-MSG (GNSS): {"first_seq", "sent", "damaged", "t0_gps_s",
+    #: "rate_hz"}: what a host listening from that command on must have received
+    sessions: list = field(default_factory=list)
+
+
+class AdisEmulator:
+    """Register file, command parser and frame builder of the bridge."""
+
+    def __init__(self, profile, rate_hz: float, bridge_clock_start_s: float = 1000.0,
+                 bridge_drift_ppm: float = 0.0) -> None:
+        self.profile = profile
+        self.regs: dict[int, int] = {adis.REG_SMPL_PRD: adis.smpl_prd_for_rate(rate_hz, profile),
+                                     adis.REG_SENS_AVG: adis.sens_avg_value(
+                                         float(profile.get("gyro.range_dps", 300)),
+                                         int(profile.get("sampling.sens_avg_taps_count", 16)), profile)}
+        self.rate_hz = float(rate_hz)  # the power-up rate; SMPL_PRD writes change it
+        self.streaming = True
+        self.seq = 0
+        self.clock0_s = float(bridge_clock_start_s)
+        self.drift = float(bridge_drift_ppm) * 1e-6
+        self._buf = bytearray()
+        self.counts = PortCounts()
+
+    @property
+    def range_dps(self) -> float:
+        code = (self.regs.get(adis.REG_SENS_AVG, 0x0400) >> 8) & 0x7
+        codes = [int(c) for c in self.profile.get("gyro.range_code", [1, 2, 4])]
+        ranges = [float(r) for r in self.profile.get("gyro.ranges_dps", [75, 150, 300])]
+        return ranges[codes.index(code)] if code in codes else float(self.profile.get("gyro.range_dps", 300))
+
+    def handle(self, data: bytes) -> list[bytes]:
+        """Parse host bytes; return the answers to send."""
+        self._buf += data
+        out: list[bytes] = []
+        while True:
+            i = self._buf.find(adis.SYNC)
+            if i < 0:
+                del self._buf[:-1]
+                break
+            del self._buf[:i]
+            if len(self._buf) < adis.HEADER_LEN:
+                break
+            ftype, plen = self._buf[2], self._buf[3]
+            if ftype not in (adis.CMD_WRITE, adis.CMD_READ, adis.CMD_STOP, adis.CMD_START) \
+                    or adis.PAYLOAD_LEN[ftype] != plen:
+                del self._buf[:1]
+                continue
+            n = adis.HEADER_LEN + plen + adis.CRC_LEN
+            if len(self._buf) < n:
+                break
+            frame = bytes(self._buf[:n])
+            (crc,) = struct.unpack_from("<H", frame, n - 2)
+            if adis.crc16_ccitt_false(frame[2:n - 2]) != crc:
+                del self._buf[:1]
+                continue
+            del self._buf[:n]
+            self.counts.commands += 1
+            if ftype == adis.CMD_WRITE:
+                addr, value = struct.unpack_from("<BH", frame, 4)
+                self.regs[addr] = value
+                if addr == adis.REG_SMPL_PRD:
+                    self.rate_hz = adis.smpl_prd_rate_hz(value & 0xFF, self.profile)
+            elif ftype == adis.CMD_READ:
+                addr = frame[4]
+                out.append(adis.encode_read_reply(addr, self.regs.get(addr, 0)))
+                self.counts.replies += 1
+            elif ftype == adis.CMD_STOP:
+                self.streaming = False
+            elif ftype == adis.CMD_START:
+                self.streaming = True
+                self.counts.frames_sent_since_start = 0
+                self.counts.damaged_since_start = 0
+                self.counts.first_seq_since_start = -1
+                self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0, "t0_gps_s": math.nan,
+                                             "rate_hz": self.rate_hz})
+        return out
+
+    def frames(self, t_s: np.ndarray, omega_rps: np.ndarray, f_mps2: np.ndarray, temp_c: np.ndarray
+               ) -> list[tuple[bytes, int]]:
+        """Data frames of samples at emulator times ``t_s`` (N,), with (N, 3) rates, forces and
+        temperatures; returns [(frame, seq)]. Vectorized: at 819.2 /s a per-sample conversion
+        would cost more than the rest of the emulator."""
+        words = adis.counts_from_si(omega_rps, f_mps2, temp_c, self.profile, range_dps=self.range_dps).reshape(-1, adis.N_WORDS)
+        # DIAG_STAT is read only when an EA bit is set; over-range sets bit 4 and EA on every word
+        sc = adis.scaling(self.profile, self.range_dps)
+        over = ((np.abs(omega_rps) / sc.gyro_rps_per_lsb >= sc.gyro_sat_lsb).any(axis=1)
+                | (np.abs(f_mps2) / sc.accel_mps2_per_lsb >= sc.accel_sat_lsb).any(axis=1))
+        words[over] |= adis.EA_BIT
+        clock_us = np.rint((self.clock0_s + np.asarray(t_s) * (1.0 + self.drift)) * 1e6).astype(np.int64) % adis.CLOCK_WRAP_US
+        out = []
+        for k in range(len(t_s)):
+            seq = self.seq
+            self.seq = (self.seq + 1) % adis.SEQ_WRAP
+            out.append((adis.encode_frame(seq, int(clock_us[k]), words[k], adis.DIAG_OVERRANGE if over[k] else 0), seq))
+        return out
+
+    def power_cycle(self, t_s: float) -> None:
+        """An unplugged bridge loses power: sequence and clock restart, streaming on."""
+        self.seq = 0
+        self.clock0_s = 0.5 - t_s  # the clock reads 0.5 s (boot time) at replug
+        self.streaming = True
+
+
+# --- the u-blox receiver --------------------------------------------------------------------
+
+NAV_MESSAGES = ("NAV-SOL", "NAV-POSLLH", "NAV-VELNED", "NAV-STATUS", "NAV-TIMEGPS")
+_NAV_IDS = {"NAV-SOL": 0x06, "NAV-POSLLH": 0x02, "NAV-VELNED": 0x12, "NAV-STATUS": 0x03, "NAV-TIMEGPS": 0x20}
+SW_VERSION = "7.03 (45969)"
+HW_VERSION = "00040007"
+
+
+class UbloxEmulator:
+    def __init__(self, rate_hz: float) -> None:
+        self.period_ms = int(round(1000.0 / rate_hz))
+        self.enabled = {m: 1 for m in NAV_MESSAGES}  # as saved in the receiver's BBR
+        self.framer = UbxFramer()
+        self.counts = PortCounts()
+        self.t_start_s = time.monotonic()
+
+    @property
+    def rate_hz(self) -> float:
+        return 1000.0 / self.period_ms
+
+    def handle(self, data: bytes) -> list[bytes]:
+        from pyubx2 import GET, UBXMessage
+
+        out: list[bytes] = []
+        for fr in self.framer.feed(data):
+            self.counts.commands += 1
+            cls, mid, pl = fr.msg_class, fr.msg_id, fr.payload
+            if cls == 0x06:  # CFG-*: apply what we emulate, acknowledge everything
+                if mid == 0x01 and len(pl) >= 3:  # CFG-MSG: class, id, rate (or 6 port rates)
+                    name = next((k for k, v in _NAV_IDS.items() if pl[0] == 0x01 and pl[1] == v), None)
+                    rate = pl[2] if len(pl) == 3 else max(pl[2:8])
+                    if name:
+                        self.enabled[name] = int(rate)
+                    self.counts.frames_sent_since_start = 0
+                    self.counts.damaged_since_start = 0
+                    if not self.counts.sessions or self.counts.sessions[-1]["sent"]:
+                        self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0,
+                                                     "t0_gps_s": math.nan, "rate_hz": self.rate_hz})
+                elif mid == 0x08 and len(pl) >= 2:  # CFG-RATE: measRate ms
+                    (meas,) = struct.unpack_from("<H", pl, 0)
+                    if meas >= 50:
+                        self.period_ms = int(meas)
+                if len(pl) > 0 or mid not in (0x00, 0x01, 0x08):  # a poll of CFG-PRT/MSG/RATE has no ACK
+                    out.append(UBXMessage("ACK", "ACK-ACK", GET, clsID=cls, msgID=mid).serialize())
+                    self.counts.replies += 1
+            elif cls == 0x0A and mid == 0x04 and not pl:  # MON-VER poll
+                payload = (SW_VERSION.encode().ljust(30, b"\0") + HW_VERSION.encode().ljust(10, b"\0")
+                           + b"PROTVER 13.00".ljust(30, b"\0"))
+                from gnss.ubx_framing import ubx_frame
+                out.append(ubx_frame(0x0A, 0x04, payload))
+                self.counts.replies += 1
+        return out
+
+    def epoch(self, gps_t_s: float, llh, v_ned, acc, num_sv: int, fix_type: int, ok: bool, t_since_start_s: float
+              ) -> list[bytes]:
+        """The enabled NAV messages of one epoch, in the order a u-blox 6 sends them."""
+        from pyubx2 import GET, UBXMessage
+
+        from gnss.geodesy import geodetic_to_ecef
+
+        week, tow = gps_s_to_week_tow(gps_t_s)
+        itow = int(round(tow * 1000.0))
+        ftow = int(round((tow * 1000.0 - itow) * 1e6))  # ns
+        lat, lon, h = (float(x) for x in llh)
+        xyz = np.asarray(geodetic_to_ecef(np.array([lat]), np.array([lon]), np.array([h]))).reshape(3)
+        sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+        # NED → ECEF velocity: columns are the N, E, D unit vectors in ECEF
+        R = np.array([[-sl * co, -so, -cl * co], [-sl * so, co, -cl * so], [cl, 0.0, -sl]])
+        v_ecef = R @ np.asarray(v_ned, dtype=float)
+        h_acc, v_acc, s_acc = (float(a) for a in acc)
+        p_acc = math.hypot(h_acc, v_acc)
+        gs = math.hypot(v_ned[0], v_ned[1])
+        hdg = math.degrees(math.atan2(v_ned[1], v_ned[0])) % 360.0
+        fixok = 1 if ok else 0
+        # ellipsoid − MSL: a constant stands in for the geoid (EGM96 near Olsztyn is about 30 m)
+        h_msl = h - 30.0
+        msgs = {
+            "NAV-SOL": lambda: UBXMessage(
+                "NAV", "NAV-SOL", GET, iTOW=itow, fTOW=ftow, week=week, gpsFix=fix_type, gpsfixOK=fixok,
+                wknSet=1, towSet=1, ecefX=int(round(xyz[0] * 100)), ecefY=int(round(xyz[1] * 100)),
+                ecefZ=int(round(xyz[2] * 100)), pAcc=int(round(p_acc * 100)),
+                ecefVX=int(round(v_ecef[0] * 100)), ecefVY=int(round(v_ecef[1] * 100)),
+                ecefVZ=int(round(v_ecef[2] * 100)), sAcc=int(round(s_acc * 100)), pDOP=1.5, numSV=num_sv),
+            "NAV-POSLLH": lambda: UBXMessage(
+                "NAV", "NAV-POSLLH", GET, iTOW=itow, lon=math.degrees(lon), lat=math.degrees(lat),
+                height=int(round(h * 1000)), hMSL=int(round(h_msl * 1000)), hAcc=int(round(h_acc * 1000)),
+                vAcc=int(round(v_acc * 1000))),
+            "NAV-VELNED": lambda: UBXMessage(
+                "NAV", "NAV-VELNED", GET, iTOW=itow, velN=int(round(v_ned[0] * 100)),
+                velE=int(round(v_ned[1] * 100)), velD=int(round(v_ned[2] * 100)),
+                speed=int(round(float(np.linalg.norm(v_ned)) * 100)), gSpeed=int(round(gs * 100)),
+                heading=hdg, sAcc=int(round(s_acc * 100)), cAcc=5.0),
+            "NAV-STATUS": lambda: UBXMessage(
+                "NAV", "NAV-STATUS", GET, iTOW=itow, gpsFix=fix_type, gpsFixOk=fixok, wknSet=1, towSet=1,
+                ttff=25000, msss=int(t_since_start_s * 1000) & 0xFFFFFFFF),
+            "NAV-TIMEGPS": lambda: UBXMessage(
+                "NAV", "NAV-TIMEGPS", GET, iTOW=itow, fTOW=ftow, week=week, leapS=18, towValid=1,
+                weekValid=1, leapSValid=1, tAcc=20),
+        }
+        out = []
+        for name in NAV_MESSAGES:
+            r = self.enabled.get(name, 0)
+            if r <= 0:
+                continue
+            n_epoch = int(round(gps_t_s * 1000.0)) // self.period_ms
+            if n_epoch % r:
+                continue
+            out.append(msgs[name]().serialize())
+        return out
+
+
+# --- the session --------------------------------------------------------------------------
+
+
+@dataclass
+class EmulatorReport:
+    imu: PortCounts = field(default_factory=PortCounts)
+    gps: PortCounts = field(default_factory=PortCounts)
+    imu_path: str = ""
+    gps_path: str = ""
+    imu_rate_hz: float = 0.0
+    gnss_rate_hz: float = 0.0
+    source: str = ""
+    t_start_gps_s: float = math.nan
+    t_end_gps_s: float = math.nan
+    duration_s: float = 0.0
+    script_shift_s: float = 0.0  # GPS time = script time + this
+    max_late_s: float = 0.0  # worst lateness of a frame against its schedule
+    finished: bool = False
+
+    def write(self, path: str | None) -> None:
+        if not path:
+            return
+        tmp = f"{path}.tmp"
+        with open(tmp, "w") as f:
+            json.dump(asdict(self), f, indent=1)
+        os.replace(tmp, path)
+
+
+class Emulator:
+    """Both devices on ptys, driven by :meth:`run` at real rate."""
+
+    def __init__(self, script: Script, imu_profile, imu_rate_hz: float = 100.0, gnss_rate_hz: float = 1.0,
+                 duration_s: float | None = None, faults: Faults | None = None, link_dir: str | None = None,
+                 bridge_clock_start_s: float = 1000.0, bridge_drift_ppm: float = 0.0,
+                 gnss_latency_s: float = 0.0, report_path: str | None = None, truth_path: str | None = None) -> None:
+        self.script = script
+        self.duration_s = float(script.duration_s if duration_s is None else min(duration_s, script.duration_s))
+        self.faults = faults or Faults()
+        self.adis = AdisEmulator(imu_profile, imu_rate_hz, bridge_clock_start_s, bridge_drift_ppm)
+        self.ublox = UbloxEmulator(gnss_rate_hz)
+        self.gnss_latency_s = float(gnss_latency_s)
+        link = (lambda n: str(Path(link_dir) / n)) if link_dir else (lambda n: None)  # noqa: E731
+        self.imu_port = PtyEndpoint("imu", link("imu"))
+        self.gps_port = PtyEndpoint("gps", link("gps"))
+        self.imu_faults = FaultInjector(self.faults, 1)
+        self.gps_faults = FaultInjector(self.faults, 2)
+        self.report = EmulatorReport(imu=self.adis.counts, gps=self.ublox.counts, source=script.name)
+        self.report_path = report_path
+        self.truth_path = truth_path
+        self._stop = False
+        self._cum = None
+        self._t_prev = math.nan
+
+    def stop(self, *_a) -> None:
+        self._stop = True
+
+    def _send(self, port: PtyEndpoint, inj: FaultInjector, counts: PortCounts, frame: bytes, since_start: bool,
+              seq: int = -1, t_gps: float = math.nan) -> None:
+        data, kind = inj.apply(frame)
+        if not port.write(data):
+            counts.dropped_unread += 1
+            return
+        counts.frames_sent += 1
+        if since_start:
+            counts.frames_sent_since_start += 1
+        ses = counts.sessions[-1] if counts.sessions else None
+        if ses is not None:
+            ses["sent"] += 1
+            if ses["first_seq"] < 0:
+                ses["first_seq"], ses["t0_gps_s"] = seq, t_gps
+        if kind in ("bitflip", "cut"):
+            counts.frames_damaged += 1
+            if ses is not None:
+                ses["damaged"] += 1
+            if since_start:
+                counts.damaged_since_start += 1
+            if kind == "bitflip":
+                counts.bitflips += 1
+            else:
+                counts.cuts += 1
+        elif kind == "garbage":
+            counts.garbage_bursts += 1
+
+    def _imu_at(self, t_end: np.ndarray):
+        """Mean rate and specific force over each new sample interval (previous end, t_end]:
+        differences of the integrated script (Δθ, Δv), so resampling to another rate keeps the
+        noise density of the script (point-sampling would not) and the increments exact."""
+        s = self.script
+        if self._cum is None:
+            dt = np.diff(s.imu_t_s, prepend=s.imu_t_s[0] - (s.imu_t_s[1] - s.imu_t_s[0]))
+            self._cum = (np.vstack([np.zeros(3), np.cumsum(s.omega_imu_rps * dt[:, None], axis=0)]),
+                         np.vstack([np.zeros(3), np.cumsum(s.f_imu_mps2 * dt[:, None], axis=0)]),
+                         np.r_[s.imu_t_s[0] - dt[0], s.imu_t_s])
+        cw, cf, ct = self._cum
+        prev = self._t_prev if math.isfinite(self._t_prev) else float(t_end[0]) - 1.0 / self.adis.rate_hz
+        t0 = np.r_[prev, t_end[:-1]]
+        self._t_prev = float(t_end[-1])
+        span = np.maximum(t_end - t0, 1e-9)
+        at = lambda c, t: np.column_stack([np.interp(t, ct, c[:, k]) for k in range(3)])  # noqa: E731
+        om = (at(cw, t_end) - at(cw, t0)) / span[:, None]
+        f = (at(cf, t_end) - at(cf, t0)) / span[:, None]
+        tc = np.column_stack([np.interp(t_end, s.imu_t_s, s.temp_c[:, k]) for k in range(3)])
+        return om, f, tc
+
+    def run(self, on_ready=None) -> EmulatorReport:
+        clock = HostClock()
+        s = self.script
+        # Start when the host's GPS-time estimate has the script's sub-second phase (a whole
+        # second for a simulation): the script is then shifted by whole seconds, and its fixes
+        # stay on the GPS-second grid a receiver's epochs sit on.
+        phase0 = (s.t0_gps_s % 1.0) if math.isfinite(s.t0_gps_s) else 0.0
+        t_try = time.monotonic() + 0.2  # a moment for the host to open the ports
+        t0_mono = t_try + ((phase0 - clock.to_gps_estimate(t_try)) % 1.0)
+        gps_start = clock.to_gps_estimate(t0_mono)
+        if math.isfinite(s.t0_gps_s):
+            gps_start = s.t0_gps_s + round(gps_start - s.t0_gps_s)
+        else:
+            gps_start = float(round(gps_start))
+        self.report.imu_path, self.report.gps_path = self.imu_port.path, self.gps_port.path
+        self.report.t_start_gps_s = gps_start
+        self.report.script_shift_s = gps_start
+        if on_ready:
+            on_ready(self)
+        if self.truth_path and s.truth is not None:
+            tr = s.truth
+            np.savez(self.truth_path, t_s=tr[:, 0] + gps_start, lat_rad=tr[:, 1], lon_rad=tr[:, 2], h_m=tr[:, 3],
+                     v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
+        t_imu = 0.0  # emulator time of the next IMU sample (s since start)
+        fix_i = 0
+        # next GNSS epoch: the first grid point of the current period after the start
+        reopen_state = "none"
+        reopen_t = self.faults.reopen_at_s
+        last_report = 0.0
+        chunk: list[tuple[float, int]] = []
+        while not self._stop:
+            now = time.monotonic() - t0_mono
+            if now >= self.duration_s:
+                break
+            # host commands
+            for port, dev in ((self.imu_port, self.adis), (self.gps_port, self.ublox)):
+                data = port.read()
+                if data:
+                    for ans in dev.handle(data):
+                        port.write(ans)
+                port.flush()
+            # unplug / replug
+            if reopen_state == "none" and math.isfinite(reopen_t) and now >= reopen_t:
+                self.imu_port.close()
+                self.gps_port.close()
+                reopen_state = "closed"
+            elif reopen_state == "closed" and now >= reopen_t + self.faults.reopen_gap_s:
+                self.imu_port.open()
+                self.gps_port.open()
+                self.adis.power_cycle(now)
+                self.adis.counts.reopens += 1
+                self.ublox.counts.reopens += 1
+                print(f"imu: {self.imu_port.path}", flush=True)
+                print(f"gps: {self.gps_port.path}", flush=True)
+                reopen_state = "done"
+            # IMU samples due
+            while t_imu <= now and t_imu < self.duration_s:
+                chunk.append((t_imu, 0))
+                t_imu += 1.0 / self.adis.rate_hz
+            if chunk:
+                tt = np.array([c[0] for c in chunk])
+                self.report.max_late_s = max(self.report.max_late_s, now - float(tt[0]))
+                # a stopped or unplugged bridge does not sample: no frames, no sequence numbers
+                if self.adis.streaming and self.imu_port.is_open:
+                    om, f, tc = self._imu_at(tt)
+                    k_fr = 0
+                    for fr, seq in self.adis.frames(tt, om, f, tc):
+                        c = self.adis.counts
+                        if c.first_seq_since_start < 0:
+                            c.first_seq_since_start = seq
+                        c.last_seq_sent = seq
+                        self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
+                        k_fr += 1
+                chunk.clear()
+            # GNSS epochs due
+            while fix_i < len(s.fix_t_s) and s.fix_t_s[fix_i] + self.gnss_latency_s <= now:
+                ft = float(s.fix_t_s[fix_i])
+                gps_t = round((ft + gps_start) * 1000.0) / 1000.0
+                on_grid = abs(gps_t * 1000.0 - round(gps_t * 1000.0 / self.ublox.period_ms) * self.ublox.period_ms) < 1.5
+                if on_grid and self.gps_port.is_open and ft >= 0:
+                    msgs = self.ublox.epoch(gps_t, s.fix_llh[fix_i], s.fix_v_ned_mps[fix_i], s.fix_acc[fix_i],
+                                            int(s.fix_num_sv[fix_i]), int(s.fix_type[fix_i]), bool(s.fix_ok[fix_i]),
+                                            now + 30.0)
+                    for m in msgs:
+                        self._send(self.gps_port, self.gps_faults, self.ublox.counts, m, True)
+                fix_i += 1
+            if now - last_report >= 1.0:
+                self.report.duration_s = now
+                self.report.imu_rate_hz = self.adis.rate_hz
+                self.report.gnss_rate_hz = self.ublox.rate_hz
+                self.report.write(self.report_path)
+                last_report = now
+            # sleep to the next due event or a command
+            nxt = min(t_imu, self.duration_s)
+            if fix_i < len(s.fix_t_s):
+                nxt = min(nxt, s.fix_t_s[fix_i] + self.gnss_latency_s)
+            wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))
+            fds = [p.fd for p in (self.imu_port, self.gps_port) if p.is_open]
+            if wait > 0:
+                if fds:
+                    try:
+                        select.select(fds, [], [], wait)
+                    except (OSError, ValueError):
+                        time.sleep(wait)
+                else:
+                    time.sleep(wait)
+        self.report.duration_s = time.monotonic() - t0_mono
+        self.report.t_end_gps_s = gps_start + self.report.duration_s
+        self.report.imu_rate_hz = self.adis.rate_hz
+        self.report.gnss_rate_hz = self.ublox.rate_hz
+        # let the host drain what is queued before the ports go away
+        t_end = time.monotonic() + 0.5
+        while (self.imu_port.pending or self.gps_port.pending) and time.monotonic() < t_end:
+            self.imu_port.flush()
+            self.gps_port.flush()
+            time.sleep(0.01)
+        self.report.finished = True
+        self.report.write(self.report_path)
+        return self.report
+
+    def close(self) -> None:
+        self.imu_port.close()
+        self.gps_port.close()
+        for p in (self.imu_port, self.gps_port):
+            if p.link:
+                try:
+                    os.unlink(p.link)
+                except OSError:
+                    pass

@@ -1,0 +1,637 @@
+"""The live session behind ``ins-run``: two serial readers, one time base, the recorder, the
+pipeline, a status line, the viewer.
+
+Threads and data flow::
+
+    ImuReader  (thread) ─ port → AdisDecoder → ImuBatch (bridge clock + host receive time) ─┐
+    GnssReader (thread) ─ port → UbxFramer → UbxEpochAssembler → GnssFix (+ host time) ──────┤ queue
+                                                                                              ▼
+    main loop: TimeBase (bridge clock → GPS) → LogWriter (/imu, /gnss/*) → Navigator → /nav/*,
+               viewer, 1 Hz status line
+
+Each reader owns its port: it reads whatever is waiting, stamps it with the host monotonic
+clock, writes the raw frames to the log at once (the log is thread-safe and crash-safe), and
+queues the decoded samples. A vanished port (USB unplug: read error) is closed and reopened
+every ``retry_s`` until it returns; the gap is an event in the log and the navigator keeps
+going on whatever still arrives (INS only while the receiver is away). The bridge loses power
+with its USB cable, so after a reconnect its clock and sequence restart: the decoder and the
+bridge-clock fit are reset.
+
+IMU samples are held (at most ``max_unlocked_s``) until the first fixes put the time base on GPS
+time, so /imu and the filter only ever see GPS time. The mapped times are slewed (at most
+500 ppm) rather than stepped when the fit moves by less than ``step_s``, because the pipeline
+takes each sample's interval from consecutive stamps.
+"""
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers import adis16354 as adis
+from drivers.serial_port import open_port, read_some
+from gnss.ubx_decode import UbxEpochAssembler
+from gnss.ubx_framing import UbxFramer
+from ins.config import Profile
+from ins.errors import DeviceError, InsError
+from ins.timebase import HostClock, TimeBase
+from ins.types import Event, GnssFix, ImuBatch, SolutionBatch, FIX_3D
+
+STEP_S = 5e-3  # larger corrections of the IMU time mapping are stepped (with an event), not slewed
+SLEW_MAX = 5e-4  # s of correction per s of time: 0.05 % of dt, far below any sensor scale error
+
+
+@dataclass
+class LiveConfig:
+    imu_port: str
+    gps_port: str
+    imu_profile: Profile
+    gnss_profile: Profile
+    mounting_profile: Profile
+    filter_profile: Profile
+    record_path: str
+    duration_s: float | None = None
+    viewer_mode: str = "none"
+    viewer_target: str | None = None
+    imu_baud: int | None = None
+    gps_baud: int | None = None
+    configure: bool = True
+    imu_rate_hz: float | None = None  # None: the IMU profile's sampling.rate_hz
+    gnss_rate_hz: float | None = None  # None: the GNSS profile's rates.nav_rate_hz
+    heading_deg: float | None = None
+    output_rate_hz: float = 10.0  # /nav/state rate in the log and viewer
+    hold_s: float = 0.5  # how long the navigator waits for a late fix
+    retry_s: float = 0.5
+    max_unlocked_s: float = 10.0
+    status: bool = True
+    status_stream: object = None
+    stats_path: str | None = None  # JSON summary (latency, counts) at the end, for benchmarks
+
+
+@dataclass
+class PortState:
+    name: str
+    path: str
+    connected: bool = False
+    reconnects: int = 0
+    lost_s: float = 0.0
+    last_data_host_s: float = math.nan
+    error: str = ""
+
+
+class _Reader(threading.Thread):
+    """Common open / read / reopen loop; subclasses decode."""
+
+    def __init__(self, live: "LiveSession", st: PortState, baud: int) -> None:
+        super().__init__(name=f"reader-{st.name}", daemon=True)
+        self.live = live
+        self.st = st
+        self.baud = baud
+        self.ser = None
+
+    def run(self) -> None:
+        lost_at = math.nan
+        first = True
+        while not self.live.stopping.is_set():
+            try:
+                self.ser = open_port(self.st.path, self.baud, timeout_s=0.02, exclusive=False)
+            except DeviceError as e:
+                self.st.error = str(e)
+                if first:
+                    self.live.fail(e)
+                    return
+                self.live.stopping.wait(self.live.cfg.retry_s)
+                continue
+            now = self.live.clock.now()
+            if not first:
+                self.st.reconnects += 1
+                gap = now - lost_at
+                self.st.lost_s += gap
+                self.live.post("event", ("reconnect", f"{self.st.name} port {self.st.path} back after {gap:.1f} s",
+                                         "warning", lost_at, now))
+            try:
+                self.connected(first)
+                self.st.connected = True
+                self.st.error = ""
+                first = False
+                while not self.live.stopping.is_set():
+                    data = read_some(self.ser, self.st.path)
+                    if data:
+                        t = self.live.clock.now()
+                        self.st.last_data_host_s = t
+                        self.handle(data, t)
+                self.stopping()
+            except DeviceError as e:
+                if first:
+                    self.live.fail(e)
+                    return
+                self.st.connected = False
+                self.st.error = str(e)
+                lost_at = self.live.clock.now()
+                self.live.post("event", ("port_lost", f"{self.st.name} port {self.st.path} lost ({e}); "
+                                         "reopening every {:.1f} s".format(self.live.cfg.retry_s), "warning",
+                                         lost_at, lost_at))
+            except InsError as e:
+                self.live.fail(e)
+                return
+            finally:
+                try:
+                    self.ser.close()
+                except Exception:
+                    pass
+                self.ser = None
+
+    def connected(self, first: bool) -> None: ...
+
+    def handle(self, data: bytes, host_t: float) -> None: ...
+
+    def stopping(self) -> None: ...
+
+
+class ImuReader(_Reader):
+    def __init__(self, live, st, baud):
+        super().__init__(live, st, baud)
+        self.profile = live.cfg.imu_profile
+        self.decoder = adis.AdisDecoder(self.profile)
+        self.range_dps = float(self.profile.get("gyro.range_dps", 300))
+        self.config: dict = {}
+
+    def connected(self, first: bool) -> None:
+        if not first:
+            # the bridge was power-cycled with its cable: new clock, new sequence
+            self.decoder.reset_sequence()
+            self.live.post("imu_reset", None)
+        if self.live.cfg.configure:
+            bridge = adis.AdisBridge(self.ser, self.profile, self.decoder)
+            rate = self.live.cfg.imu_rate_hz
+            prd = adis.smpl_prd_for_rate(rate, self.profile) if rate else None
+            self.config = bridge.configure(smpl_prd=prd)
+            self.range_dps = self.config["range_dps"]
+            # frames that came in before STOP took effect are stale and stamped with another
+            # clock (time.time): the stream restarts at START
+            bridge.pending.clear()
+            self.decoder.reset_sequence()
+            bridge.start()
+            self.live.post("event", ("imu_configured", "ADIS bridge configured: " + ", ".join(
+                f"{k}={v}" for k, v in self.config.items()), "info", math.nan, math.nan))
+
+    def handle(self, data: bytes, host_t: float) -> None:
+        frames = self.decoder.feed(data, host_t)
+        if not frames:
+            return
+        w = self.live.writer
+        t_est = self.live.host_to_gps(host_t)
+        for f in frames:
+            w.write_imu_raw(t_est, f.raw, host_t)
+        batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
+        self.live.post("imu", (batch, np.array([f.host_time_s for f in frames]), host_t))
+
+    def stopping(self) -> None:
+        if self.live.cfg.configure and self.ser is not None:
+            # stop streaming, then take what is still in flight
+            try:
+                self.ser.write(adis.encode_command(adis.CMD_STOP))
+                self.ser.flush()
+            except Exception:
+                return
+            t_end = time.monotonic() + 0.15
+            while time.monotonic() < t_end:
+                try:
+                    data = read_some(self.ser, self.st.path)
+                except DeviceError:
+                    return
+                if data:
+                    self.handle(data, self.live.clock.now())
+
+
+class GnssReader(_Reader):
+    def __init__(self, live, st, baud):
+        super().__init__(live, st, baud)
+        self.framer = UbxFramer()
+        self.assembler = UbxEpochAssembler(source="ubx")
+        self.firmware = ""
+
+    def connected(self, first: bool) -> None:
+        if not self.live.cfg.configure:
+            return
+        from drivers.ublox import UbloxReceiver
+
+        rx = UbloxReceiver(self.ser, baud=self.baud)
+        rx.framer = self.framer
+        rate = self.live.cfg.gnss_rate_hz or float(self.live.cfg.gnss_profile.get("rates.nav_rate_hz", 1.0))
+        res = rx.configure(rate_hz=rate, strict=False)
+        self.firmware = res.get("firmware", "")
+        lvl = "warning" if (res["naks"] or res["timeouts"]) else "info"
+        self.live.post("event", ("gnss_configured", f"u-blox configured at {rate:g} Hz: {len(res['acks'])} ACK, "
+                                 f"NAK {res['naks']}, no answer {res['timeouts']}; firmware '{self.firmware}'",
+                                 lvl, math.nan, math.nan))
+        if res.get("mon_ver"):
+            self.live.writer.write_metadata("gnss_receiver", {k: str(v) for k, v in res["mon_ver"].items()})
+        # frames seen while configuring were stamped with time.time(): restamp on our clock
+        off = self.live.clock_unix_offset()
+        for fr, t in rx.pending:
+            self._frame(fr, t - off)
+        rx.pending.clear()
+
+    def _frame(self, fr, host_t: float) -> None:
+        self.live.writer.write_ubx_raw(self.live.host_to_gps(host_t), fr.raw, host_t)
+        for fix in self.assembler.feed(fr, host_t):
+            self.live.post("fix", fix)
+
+    def handle(self, data: bytes, host_t: float) -> None:
+        for fr in self.framer.feed(data):
+            self._frame(fr, host_t)
+
+
+@dataclass
+class LiveStats:
+    imu_samples: int = 0
+    imu_lost: int = 0
+    imu_flagged: int = 0
+    fixes: int = 0
+    fixes_usable: int = 0
+    latency_s: list = field(default_factory=list)  # frame arrival → navigator done, per batch
+
+
+class LiveSession:
+    def __init__(self, cfg: LiveConfig, writer=None, navigator=None, viewer=None) -> None:
+        from ins.log import LogWriter
+        from ins.pipeline import Navigator, PipelineConfig
+
+        self.cfg = cfg
+        self.clock = HostClock()
+        self.stopping = threading.Event()
+        self._q: queue.Queue = queue.Queue()
+        self._error: BaseException | None = None
+        gl = float(cfg.gnss_profile.si("timing.latency_s", 0.0) or 0.0)
+        imu_baud = int(cfg.imu_baud or cfg.imu_profile.get("device.baud", 460800))
+        gps_baud = int(cfg.gps_baud or cfg.gnss_profile.get("device.baud", 115200))
+        self.tb = TimeBase(gnss_latency_s=gl, imu_transport_s=adis.DATA_FRAME_LEN * 10.0 / imu_baud)
+        self._tb_lock = threading.Lock()
+        profiles = {"imu": cfg.imu_profile, "gnss": cfg.gnss_profile, "mounting": cfg.mounting_profile,
+                    "filter": cfg.filter_profile}
+        self.writer = writer or LogWriter(cfg.record_path, profiles=profiles, source="ins-run live", config={
+            "imu_port": cfg.imu_port, "gps_port": cfg.gps_port, "imu_baud": imu_baud, "gps_baud": gps_baud,
+            "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s})
+        self.nav = navigator or Navigator(PipelineConfig(
+            cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile,
+            heading_deg=cfg.heading_deg, output_rate_hz=cfg.output_rate_hz, hold_s=cfg.hold_s))
+        self.viewer = viewer
+        if self.viewer is None and cfg.viewer_mode != "none":
+            from ins.viewer import RerunSink
+
+            self.viewer = RerunSink(cfg.viewer_mode, cfg.viewer_target, app_id="ins-run",
+                                    gate_prob=float(cfg.filter_profile.get("gnss.gate_prob", 0.9999)),
+                                    recording_name="live")
+        self.imu_state = PortState("imu", cfg.imu_port)
+        self.gps_state = PortState("gps", cfg.gps_port)
+        self.imu_reader = ImuReader(self, self.imu_state, imu_baud)
+        self.gps_reader = GnssReader(self, self.gps_state, gps_baud)
+        self.stats = LiveStats()
+        self._pending_imu: list[tuple[ImuBatch, np.ndarray, float]] = []  # before GPS lock
+        self._last_dev = math.nan
+        self._last_t = math.nan
+        self._last_fix: GnssFix | None = None
+        self._last_fix_host = math.nan
+        self._events_for_viewer: list[Event] = []
+        self._sol_for_viewer: list[SolutionBatch] = []
+        self._fix_for_viewer: list[GnssFix] = []
+        self._t_start = self.clock.now()
+        self._last_status = self._t_start
+        self._last_tb_event = self._t_start
+        self._locked = False
+        self._lock_host_t = math.inf
+
+    # --- called from reader threads ------------------------------------------------------
+    def post(self, kind: str, item) -> None:
+        self._q.put((kind, item))
+
+    def fail(self, e: BaseException) -> None:
+        self._error = e
+        self.stopping.set()
+
+    def host_to_gps(self, host_t: float) -> float:
+        with self._tb_lock:
+            return float(self.tb.host_to_gps(host_t))
+
+    def clock_unix_offset(self) -> float:
+        """time.time() − clock.now() (to restamp frames read by driver helpers)."""
+        return time.time() - self.clock.now()
+
+    def stop(self, *_a) -> None:
+        self.stopping.set()
+
+    # --- main loop -----------------------------------------------------------------------
+    def warm_up(self) -> None:
+        """Run a throwaway navigator over 2 s of synthetic rest before the ports open: numba
+        loads (or compiles) the kernels now, not while the first real samples wait."""
+        from ins.pipeline import Navigator, PipelineConfig
+        from ins.types import NavState
+
+        try:
+            lat, lon, h = 0.9, 0.35, 100.0
+            st = NavState(t_s=1e9, lat_rad=lat, lon_rad=lon, h_m=h, v_ned_mps=np.zeros(3), C_bn=np.eye(3))
+            nav = Navigator(PipelineConfig(self.cfg.imu_profile, self.cfg.filter_profile, self.cfg.mounting_profile,
+                                           self.cfg.gnss_profile, init_state=st, hold_s=0.1))
+            n = 200
+            t = 1e9 + np.arange(1, n + 1) * 0.01
+            b = ImuBatch(t_s=t, dt_s=np.full(n, 0.01), omega_ib_b_rps=np.zeros((n, 3)),
+                         f_ib_b_mps2=np.tile([0.0, 0.0, -9.81], (n, 1)), flags=np.full(n, 1, dtype=np.uint16))
+            nav.push_imu(b[: n // 2])
+            nav.push_fix(GnssFix(t_s=1e9 + 1.0, lat_rad=lat, lon_rad=lon, h_m=h, v_ned_mps=np.zeros(3),
+                                 h_acc_m=2.0, v_acc_m=3.0, s_acc_mps=0.2, num_sv=8))
+            nav.push_imu(b[n // 2:])
+            nav.finish()
+        except Exception as e:  # a warm-up problem is not the user's: say so and go on
+            print(f"ins-run: warning: pipeline warm-up failed ({type(e).__name__}: {e})", file=sys.stderr)
+
+    def run(self) -> int:
+        # Readers stamp arrivals when they get the GIL back: a shorter switch interval than
+        # Python's 5 ms keeps the main loop's work out of the receive times.
+        sys.setswitchinterval(5e-4)
+        self.warm_up()
+        self._t_start = self.clock.now()
+        self._last_status = self._t_start
+        self.imu_reader.start()
+        self.gps_reader.start()
+        t_end = self._t_start + self.cfg.duration_s if self.cfg.duration_s else math.inf
+        try:
+            while True:
+                now = self.clock.now()
+                if now >= t_end:
+                    self.stopping.set()
+                if self.stopping.is_set() and not (self.imu_reader.is_alive() or self.gps_reader.is_alive()):
+                    self._drain()
+                    break
+                items = []
+                try:
+                    items.append(self._q.get(timeout=0.05))
+                    while len(items) < 10000:  # take everything queued before the periodic work
+                        items.append(self._q.get_nowait())
+                except queue.Empty:
+                    pass
+                for kind, item in _coalesce(items):
+                    self._dispatch(kind, item)
+                self._periodic()
+        finally:
+            self.stopping.set()
+            for r in (self.imu_reader, self.gps_reader):
+                r.join(timeout=2.0)
+            self._drain()
+            self._finish()
+        if self._error is not None:
+            raise self._error if isinstance(self._error, InsError) else InsError(str(self._error))
+        return 0
+
+    def _drain(self) -> None:
+        items = []
+        while True:
+            try:
+                items.append(self._q.get_nowait())
+            except queue.Empty:
+                break
+        for kind, item in _coalesce(items):
+            self._dispatch(kind, item)
+
+    def _dispatch(self, kind: str, item) -> None:
+        if kind == "imu":
+            self._on_imu(*item)
+        elif kind == "fix":
+            self._on_fix(item)
+        elif kind == "event":
+            k, text, level, t0_host, _t1_host = item
+            t = self.host_to_gps(t0_host if math.isfinite(t0_host) else self.clock.now())
+            self._event(Event(t, k, text, level))
+        elif kind == "imu_reset":
+            with self._tb_lock:
+                from ins.timebase import EnvelopeFit
+
+                self.tb.imu = EnvelopeFit(block_s=self.tb.imu.block_s, window_s=self.tb.imu.window_s)
+            self._last_dev = math.nan  # the bridge clock restarted: map afresh (t stays monotonic)
+
+    def _event(self, ev: Event) -> None:
+        self.writer.write_event(ev)
+        self._events_for_viewer.append(ev)
+
+    def _on_imu(self, batch: ImuBatch, host_t: np.ndarray, arrival_t) -> None:
+        with self._tb_lock:
+            self.tb.add_imu(batch.device_time_s, host_t)
+        self.stats.imu_samples += len(batch)
+        self.stats.imu_flagged += int(np.count_nonzero(~batch.usable))
+        self._pending_imu.append((batch, host_t, arrival_t))
+        if not self._locked:
+            span = host_t[-1] - self._pending_imu[0][1][0]
+            if span < self.cfg.max_unlocked_s:
+                return
+            if not getattr(self, "_warned_unlocked", False):
+                self._warned_unlocked = True
+                self._event(Event(self.host_to_gps(arrival_t), "time_unlocked",
+                                  f"no GNSS time after {self.cfg.max_unlocked_s:g} s: IMU times are the host "
+                                  "clock's GPS estimate until a fix arrives", "warning"))
+        self._flush_imu()
+
+    def _map(self, batch: ImuBatch) -> np.ndarray:
+        """GPS times of a batch: the time-base fit, slewed into the previous mapping."""
+        d = batch.device_time_s
+        with self._tb_lock:
+            t_fit = np.asarray(self.tb.imu_to_gps(d), dtype=float)
+            if not math.isfinite(self._last_dev):
+                return t_fit
+            t_pred = self._last_t + (t_fit - float(self.tb.imu_to_gps(self._last_dev)))
+        err = float(t_fit[-1] - t_pred[-1])
+        span = float(d[-1] - self._last_dev)
+        if abs(err) > STEP_S or span <= 0:
+            self._event(Event(float(t_fit[0]), "time_step", f"IMU time mapping stepped by {err * 1e3:.1f} ms", "info"))
+            return t_fit
+        c = float(np.clip(err, -SLEW_MAX * span, SLEW_MAX * span))
+        return t_pred + c * (d - self._last_dev) / span
+
+    def _flush_imu(self) -> None:
+        for batch, _host_t, arrival_t in self._pending_imu:
+            batch.t_s = self._map(batch)
+            self._last_dev, self._last_t = float(batch.device_time_s[-1]), float(batch.t_s[-1])
+            self.writer.write_imu(batch)
+            out = self.nav.push_imu(batch)
+            done = self.clock.now()
+            arr = np.atleast_1d(arrival_t)
+            # samples held for the GPS lock say nothing about the live latency
+            self.stats.latency_s.extend(done - arr[arr >= self._lock_host_t])
+            self._output(out)
+        self._pending_imu.clear()
+
+    def _on_fix(self, fix: GnssFix) -> None:
+        self.stats.fixes += 1
+        if fix.usable:
+            self.stats.fixes_usable += 1
+        self.writer.write_fix(fix)
+        self._fix_for_viewer.append(fix)
+        self._last_fix, self._last_fix_host = fix, self.clock.now()
+        if math.isfinite(fix.t_s) and math.isfinite(fix.device_time_s):
+            with self._tb_lock:
+                self.tb.add_fix(fix.t_s, fix.device_time_s)
+        if not fix.usable:
+            self._event(Event(fix.t_s, "fix_invalid", f"GNSS fix type {fix.fix_type}, valid={fix.valid}, "
+                              f"{fix.num_sv} SV: logged, not fused", "debug"))
+        if not self._locked and self.tb.gps_locked:
+            self._locked = True
+            self._lock_host_t = self.clock.now()
+            st = self.tb.status()
+            self._event(Event(fix.t_s, "time_locked", f"time base on GPS time: host − GPS "
+                              f"{st.gnss_offset_s * 1e3:.1f} ms", "info"))
+            self._flush_imu()
+        if self._locked:
+            # IMU samples first, so the navigator has them up to the fix's time
+            self._flush_imu()
+            self._output(self.nav.push_fix(fix))
+
+    def _output(self, out) -> None:
+        if out is None:
+            return
+        if len(out.solution):
+            self.writer.write_nav(out.solution)
+            self._sol_for_viewer.append(out.solution)
+        if out.innovations:
+            self.writer.write_innovations(out.innovations)
+        for ev in out.events:
+            self._event(ev)
+
+    def _periodic(self) -> None:
+        now = self.clock.now()
+        if now - self._last_status < 1.0:
+            return
+        self._last_status = now
+        if self.viewer is not None:
+            try:
+                if self._sol_for_viewer:
+                    self.viewer.log_solution(SolutionBatch.concat(self._sol_for_viewer))
+                if self._fix_for_viewer:
+                    self.viewer.log_fixes(self._fix_for_viewer)
+                if self._events_for_viewer:
+                    self.viewer.log_events(self._events_for_viewer)
+            except Exception as e:  # a viewer that went away must not stop the recording
+                self._event(Event(self.host_to_gps(now), "viewer_error", f"viewer disabled: {e}", "warning"))
+                self.viewer = None
+        self._sol_for_viewer, self._fix_for_viewer, self._events_for_viewer = [], [], []
+        if now - self._last_tb_event >= 10.0 and self._locked:
+            self._last_tb_event = now
+            st = self.tb.status()
+            self._event(Event(self.host_to_gps(now), "timebase",
+                              f"bridge→host drift {st.imu_drift_ppm:.2f} ppm, host−GPS {st.gnss_offset_s * 1e3:.2f} ms "
+                              f"({st.gnss_drift_ppm:.2f} ppm), IMU→GPS σ {st.sigma_s * 1e3:.3f} ms", "debug"))
+        if self.cfg.status:
+            print(self.status_line(now), file=self.cfg.status_stream or sys.stdout, flush=True)
+
+    def status_line(self, now: float | None = None) -> str:
+        now = self.clock.now() if now is None else now
+        el = now - self._t_start
+        fx = self._last_fix
+        if fx is None or now - self._last_fix_host > 3.0:
+            fix_s = "fix none"
+        else:
+            fix_s = f"fix {'3D' if fx.fix_type >= FIX_3D and fx.valid else 'no'} sv {fx.num_sv:2d} hAcc {fx.h_acc_m:.1f} m"
+        s = self.nav.state if self.nav is not None else None
+        if s is not None:
+            v = np.asarray(s.v_ned_mps)
+            sig = s.sigma
+            nav_s = (f"{float(np.hypot(v[0], v[1])):5.2f} m/s hdg {math.degrees(s.rpy_rad[2]) % 360:5.1f}° "
+                     f"σpos {float(np.linalg.norm(sig[0:2])):.2f} m σhdg {math.degrees(sig[8]):.2f}°")
+        else:
+            nav_s = getattr(self.nav, "phase", "aligning")
+        dec = self.imu_reader.decoder.stats
+        ports = "".join(f" {p.name} DOWN" for p in (self.imu_state, self.gps_state) if not p.connected)
+        tb = self.tb.status()
+        tb_s = f"tb ±{tb.sigma_s * 1e3:.2f} ms" if tb.gps_locked and math.isfinite(tb.sigma_s) else "tb unlocked"
+        return (f"[{el:6.1f} s] {fix_s} | {nav_s} | imu {self.stats.imu_samples} lost {dec.samples_lost} "
+                f"(crc {dec.crc_errors}) flagged {self.stats.imu_flagged} | {tb_s}{ports}")
+
+    def _finish(self) -> None:
+        try:
+            self._flush_imu()
+            for fix in self.gps_reader.assembler.finish():
+                self._on_fix(fix)
+            if self._locked or self.stats.imu_samples:
+                self._output(self.nav.finish())
+            dec = self.imu_reader.decoder.stats.as_dict()
+            ubx = self.gps_reader.framer.stats.as_dict()
+            st = self.tb.status()
+            self.writer.write_metadata("live_summary", {
+                "imu_samples": self.stats.imu_samples, "imu_flagged": self.stats.imu_flagged,
+                "fixes": self.stats.fixes, "fixes_usable": self.stats.fixes_usable,
+                "imu_reconnects": self.imu_state.reconnects, "gps_reconnects": self.gps_state.reconnects,
+                "imu_decoder": str(dec), "ubx_framer": str(ubx),
+                "timebase_sigma_s": st.sigma_s, "timebase_imu_drift_ppm": st.imu_drift_ppm,
+                "timebase_host_minus_gps_s": st.gnss_offset_s, "gnss_firmware": self.gps_reader.firmware})
+            if self.viewer is not None:
+                self._periodic_force()
+        finally:
+            self.writer.close()
+            if self.viewer is not None:
+                try:
+                    self.viewer.close()
+                except Exception:
+                    pass
+            if self.cfg.stats_path:
+                self._write_stats()
+
+    def _periodic_force(self) -> None:
+        self._last_status = -math.inf
+        status, self.cfg.status = self.cfg.status, False
+        try:
+            self._periodic()
+        finally:
+            self.cfg.status = status
+
+    def summary(self) -> dict:
+        lat = np.asarray(self.stats.latency_s, dtype=float)
+        dec = self.imu_reader.decoder.stats
+        st = self.tb.status()
+        return {
+            "imu_samples": self.stats.imu_samples, "imu_lost": dec.samples_lost, "imu_crc_errors": dec.crc_errors,
+            "imu_flagged": self.stats.imu_flagged, "fixes": self.stats.fixes, "fixes_usable": self.stats.fixes_usable,
+            "imu_reconnects": self.imu_state.reconnects, "gps_reconnects": self.gps_state.reconnects,
+            "ubx_checksum_errors": self.gps_reader.framer.stats.checksum_errors,
+            "latency_p50_ms": float(np.percentile(lat, 50) * 1e3) if len(lat) else math.nan,
+            "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if len(lat) else math.nan,
+            "latency_max_ms": float(lat.max() * 1e3) if len(lat) else math.nan,
+            "latency_batches": int(len(lat)),
+            "timebase_sigma_ms": st.sigma_s * 1e3, "timebase_imu_drift_ppm": st.imu_drift_ppm,
+            "phase": getattr(self.nav, "phase", ""),
+        }
+
+    def _write_stats(self) -> None:
+        import json
+
+        with open(self.cfg.stats_path, "w") as f:
+            json.dump(self.summary(), f, indent=1)
+
+
+def _coalesce(items: list) -> list:
+    """Merge runs of queued IMU batches into one (one navigator call for all that waited),
+    keeping each original read's arrival time for the latency figures."""
+    out: list = []
+    run: list = []
+
+    def close():
+        if not run:
+            return
+        if len(run) == 1:
+            b, h, a = run[0]
+            out.append(("imu", (b, h, np.atleast_1d(a))))
+        else:
+            out.append(("imu", (ImuBatch.concat([r[0] for r in run]), np.concatenate([r[1] for r in run]),
+                                np.concatenate([np.atleast_1d(r[2]) for r in run]))))
+        run.clear()
+
+    for kind, item in items:
+        if kind == "imu":
+            run.append(item)
+        else:
+            close()
+            out.append((kind, item))
+    close()
+    return out
