@@ -211,9 +211,11 @@ def predict_yaw_sigma(noise: NoiseModel, T_s: float, lat_rad: float, roll_rad: f
 def _blocks(t_s: np.ndarray, t0: float, block_s: float) -> list[np.ndarray]:
     """Index arrays of the full blocks of ``block_s`` from ``t0`` (a short window: one block)."""
     k = np.floor((t_s - t0) / block_s + 1e-9).astype(int)
-    n_full = int(np.floor((t_s[-1] - t0) / block_s + 1e-6))
+    # A block 98 % full counts: a window of exactly k blocks ends up to one sample short.
+    n_full = int(np.floor((t_s[-1] - t0) / block_s + 0.02))
     if n_full < 1:
         return [np.arange(len(t_s))]
+    k = np.minimum(k, n_full - 1)  # the last samples of a 98 %-full window join the last block
     return [np.flatnonzero(k == i) for i in range(n_full) if np.any(k == i)]
 
 

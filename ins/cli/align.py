@@ -1,11 +1,189 @@
-"""`ins-align`: Levelling and gyrocompassing from a stationary window."""
+"""`ins-align`: leveling and gyrocompassing from a stationary window, with an honest verdict.
+
+    ins-align INPUT --out DIR [--imu P] [--mounting P] [--filter P] [--lat DEG]
+              [--start S] [--duration S] [--block S] [--heading DEG] [--expected-roll DEG] ...
+
+INPUT is a project MCAP log (its profiles and GNSS fixes are used unless overridden) or the IMU
+CSV of ``ins-allan`` (``t,gx,gy,gz,ax,ay,az``, SI, IMU axes). ``--start``/``--duration`` are
+seconds from the first IMU sample. Writes ``DIR/alignment.json`` and ``DIR/report.md``; a window
+that moves is reported (outputs written) and exits with status 2 naming where the motion is.
+"""
 from __future__ import annotations
 
-from ins.cli.common import not_built, run_main
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ins.cli.common import parser, run_main
+from ins.errors import InputError
+
+def _args(argv):
+    p = parser("ins-align", __doc__)
+    p.add_argument("input", help="MCAP log or IMU CSV (t,gx,gy,gz,ax,ay,az; s, rad/s, m/s²)")
+    p.add_argument("--out", required=True, help="output directory (alignment.json, report.md)")
+    p.add_argument("--imu", help="IMU profile (name or .toml); default: the log's, else adis16354")
+    p.add_argument("--mounting", help="mounting profile; default: the log's, else default (identity)")
+    p.add_argument("--filter", dest="filter_profile", help="filter profile ([alignment] settings); default: the log's, else config/filter.toml")
+    p.add_argument("--lat", type=float, help="latitude, degrees (default: the log's first GNSS fix)")
+    p.add_argument("--start", type=float, default=0.0, help="window start, s from the first IMU sample (default 0)")
+    p.add_argument("--duration", type=float, help="window length, s (default: to the end of the input)")
+    p.add_argument("--block", type=float, help="block length for the statistics, s (default: filter alignment.block_s, 10)")
+    p.add_argument("--yaw-sigma-limit", type=float, help="gyrocompass feasible when σ_yaw ≤ this, degrees "
+                   "(default: filter alignment.yaw_sigma_limit_deg)")
+    p.add_argument("--threshold-sigma", type=float, help="stationarity threshold k (default: filter alignment.stationary_threshold_sigma)")
+    p.add_argument("--heading", type=float, help="heading from the user, degrees (overrides gyrocompassing)")
+    p.add_argument("--heading-sigma", type=float, default=5.0, help="σ of --heading, degrees (default 5)")
+    p.add_argument("--mag", type=float, nargs=3, metavar=("MX", "MY", "MZ"),
+                   help="mean magnetic field in IMU axes (any unit); needs [magnetometer] present in the IMU profile")
+    p.add_argument("--no-gnss", action="store_true", help="no GNSS will be available: heading_source 'none' unless another source serves")
+    p.add_argument("--expected-roll", type=float, help="known roll, degrees: adds the error to the report")
+    p.add_argument("--expected-pitch", type=float, help="known pitch, degrees: adds the error to the report")
+    return p.parse_args(argv)
+
+
+def _load(path: Path):
+    """(ImuBatch in IMU axes, fixes, log profiles) from an MCAP log or an IMU CSV."""
+    from ins.imu_csv import load_imu_input
+
+    try:
+        head = path.open("rb").read(8)
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    if head.startswith(b"\x89MCAP"):
+        from ins.log import LogReader
+
+        r = LogReader(path)
+        imu = r.imu()
+        if len(imu) == 0:
+            raise InputError(f"{path}: MCAP log has no /imu samples")
+        return imu, r.fixes(), r.profiles
+    return load_imu_input(path), [], {}
+
+
+def _profile(arg, logp: dict, role: str, fallback: str):
+    from ins.config import resolve_profile
+
+    if arg:
+        return resolve_profile(arg, role)
+    if role in logp:
+        return logp[role]
+    return resolve_profile(fallback, role)
+
+
+def _finite(name: str, v: float | None, lo: float | None = None, hi: float | None = None):
+    if v is None:
+        return
+    if not math.isfinite(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
+        rng = f" in [{lo:g}, {hi:g}]" if lo is not None and hi is not None else (f" ≥ {lo:g}" if lo is not None else "")
+        raise InputError(f"--{name} must be a finite number{rng}, got {v!r}")
 
 
 def _main(argv=None):
-    return not_built("ins-align", "issue 4 (static alignment)", argv, "Levelling and gyrocompassing from a stationary window.")
+    a = _args(argv)
+    _finite("lat", a.lat, -90.0, 90.0)
+    _finite("start", a.start, 0.0)
+    _finite("duration", a.duration, 0.0)
+    _finite("block", a.block, 1e-3)
+    _finite("heading", a.heading)
+    _finite("heading-sigma", a.heading_sigma, 0.0)
+    from ins.align import align_static
+    from ins.align_report import result_dict, write_outputs
+    from ins.config import mounting, noise_model
+    from ins.heading import heading_from_cog, magnetometer_from_profile
+    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, family_sigma, stationary_segments
+    from ins.types import ImuBatch
+
+    path = Path(a.input)
+    imu, fixes, logp = _load(path)
+    imu_p = _profile(a.imu, logp, "imu", "adis16354")
+    mnt_p = _profile(a.mounting, logp, "mounting", "default")
+    flt_p = _profile(a.filter_profile, logp, "filter", "filter")
+    noise = noise_model(imu_p)
+    mnt = mounting(mnt_p)
+    block_s = a.block or float(flt_p.get("alignment.block_s", 10.0))
+    limit_deg = a.yaw_sigma_limit if a.yaw_sigma_limit is not None else float(flt_p.get("alignment.yaw_sigma_limit_deg", 5.0))
+    k = a.threshold_sigma if a.threshold_sigma is not None else float(flt_p.get("alignment.stationary_threshold_sigma", 5.0))
+    min_speed = float(flt_p.get("alignment.cog_min_speed_mps", 3.0))
+    _finite("yaw-sigma-limit", limit_deg, 0.0)
+    _finite("threshold-sigma", k, 0.0)
+
+    t_first = float(imu.t_s[0])
+    t_a = t_first + a.start
+    t_b = t_a + a.duration if a.duration is not None else math.inf
+    sel = np.flatnonzero((imu.t_s > t_a) & (imu.t_s <= t_b))
+    span = float(imu.t_s[-1] - t_first)
+    if len(sel) < 2:
+        raise InputError(f"{path}: window --start {a.start:g} s --duration {a.duration if a.duration is not None else 'all'} "
+                         f"holds {len(sel)} IMU samples; the input spans 0–{span:.2f} s from its first sample")
+    win = imu[sel]
+    C = mnt.C_b_imu
+    body = ImuBatch(t_s=win.t_s, dt_s=win.dt_s, omega_ib_b_rps=win.omega_ib_b_rps @ C.T,
+                    f_ib_b_mps2=win.f_ib_b_mps2 @ C.T, flags=win.flags)
+
+    usable = [f for f in fixes if f.usable]
+    lat = h = None
+    lat_src = None
+    if a.lat is not None:
+        lat, h, lat_src = math.radians(a.lat), 0.0, "--lat"
+    elif usable:
+        mid = 0.5 * (body.t_s[0] + body.t_s[-1])
+        fx = min(usable, key=lambda f: abs(f.t_s - mid))
+        lat, h, lat_src = fx.lat_rad, fx.h_m, f"GNSS fix at {fx.t_s - t_first:.2f} s"
+    mag = magnetometer_from_profile(imu_p, C @ np.asarray(a.mag)) if a.mag else None
+    if a.mag and mag is None:
+        raise InputError(f"--mag given but the IMU profile {imu_p.path} has no [magnetometer] present = true")
+    platform = mnt.platform
+    res = align_static(body, noise, lat, yaw_sigma_limit_rad=math.radians(limit_deg), block_s=block_s,
+                       heading_rad=None if a.heading is None else math.radians(a.heading),
+                       heading_sigma_rad=math.radians(a.heading_sigma), magnetometer=mag, C_b_imu=C,
+                       h_m=h or 0.0, threshold_sigma=k, platform=platform,
+                       gnss_available=not a.no_gnss)
+    extra = {"input": str(path), "imu_profile": imu_p.path, "mounting_profile": mnt_p.path,
+             "filter_profile": flt_p.path, "window_start_s": float(body.t_s[0] - body.dt_s[0] - t_first),
+             "latitude_source": lat_src}
+    stats_extra = {}
+    for f in usable:
+        if f.t_s < res.t1_s:
+            continue
+        cog = heading_from_cog(f, min_speed)
+        if cog is not None:
+            stats_extra["gnss_cog"] = {"t_rel_s": f.t_s - t_first, "yaw_deg": math.degrees(cog[0]),
+                                       "sigma_deg": math.degrees(cog[1]),
+                                       "speed_mps": float(math.hypot(f.v_ned_mps[0], f.v_ned_mps[1]))}
+            break
+    if not res.stationary:
+        # Where the input IS stationary, so the user can pick a window.
+        vg, va = VIBRATION_ALLOWANCE.get(platform, VIBRATION_ALLOWANCE["other"])
+        w_all, f_all = imu.omega_ib_b_rps @ C.T, imu.f_ib_b_mps2 @ C.T
+        kk = family_sigma(k, 6.0 * len(imu) / max(0.5 / float(np.median(imu.dt_s[np.isfinite(imu.dt_s)])), 1.0))
+        m = detect_stationary(w_all, f_all, imu.dt_s, noise, 0.5, kk, vibration_gyro_rps=vg, vibration_accel_mps2=va)
+        segs: list[list[float]] = []
+        for s0, s1 in stationary_segments(imu.t_s, m):
+            if segs and s0 - segs[-1][1] < 1.0:  # a knock shorter than 1 s does not end a stretch
+                segs[-1][1] = s1
+            else:
+                segs.append([s0, s1])
+        extra["stationary_segments_s"] = [(s0 - t_first, s1 - t_first) for s0, s1 in segs if s1 - s0 >= 5.0]
+    res.stats.update(stats_extra)
+    d = result_dict(res, a.expected_roll, a.expected_pitch, extra)
+    pj, pm = write_outputs(a.out, d)
+    yaw_txt = ("not determined" if d["yaw_deg"] is None
+               else f"{d['yaw_deg']:.3f}° ± {d['yaw_sigma_deg']:.3f}°")
+    print(f"roll {d['roll_deg']:.4f}° ± {d['roll_sigma_deg']:.4f}°, pitch {d['pitch_deg']:.4f}° ± "
+          f"{d['pitch_sigma_deg']:.4f}°, yaw {yaw_txt} (heading source: {d['heading_source']})")
+    print(d["verdict"])
+    print(f"wrote {pj} and {pm}")
+    if not res.stationary:
+        segs = extra.get("stationary_segments_s") or []
+        hint = ""
+        if segs:
+            s0, s1 = max(segs, key=lambda s: s[1] - s[0])
+            hint = f"; the longest stationary stretch is {s0:.1f}–{s1:.1f} s: try --start {s0:.1f} --duration {s1 - s0:.1f}"
+        where = (", ".join(f"{x:.2f}–{y:.2f} s" for x, y in d["motion_s"][:5]) + " from the window start"
+                 if d["motion_s"] else res.verdict.split(". ")[0].split(": ", 2)[-1])
+        raise InputError(f"{path}: alignment window is not stationary ({where}){hint}")
+    return 0
 
 
 def main(argv=None) -> int:
