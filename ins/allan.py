@@ -394,3 +394,168 @@ def check_sampling(t_s: np.ndarray, tau0_s: float | None = None, gap_factor: flo
     jit = float(1.4826 * np.median(np.abs(good - tau0_s)) / tau0_s) if good.size else 0.0
     return SamplingReport(tau0_s, len(t_s), gaps, [int(i + 1 + base) for i in rep_i],
                           [int(i + 1 + base) for i in back_i], jit)
+
+
+# --- streaming analysis of IMU records ---------------------------------------------------------
+#: The six channels of an IMU record, in ImuBatch column order (gyro rad/s, then accel m/s²).
+CHANNELS = ("gx", "gy", "gz", "ax", "ay", "az")
+GAP_POLICIES = ("error", "split", "fill")
+
+
+@dataclass
+class Spool:
+    """One IMU record, checked and written to disk one float64 file per channel.
+
+    Holding six 24 h axes in memory would be 6 × 69 MB; the spool lets the analysis hold one axis
+    (its phase array) at a time. ``segments`` are [start, end) sample ranges that are uniformly
+    sampled (one, unless gaps were split).
+    """
+
+    name: str
+    files: list[str]
+    n: int
+    tau0_s: float
+    segments: list[tuple[int, int]]
+    sampling: SamplingReport
+    filled: int = 0  # samples inserted by the "fill" policy
+    dropped: int = 0  # repeated-timestamp samples dropped
+
+    def read_channel(self, c: int, start: int, stop: int, out: np.ndarray) -> np.ndarray:
+        """Samples [start, stop) of channel ``c`` into ``out`` (a float64 view of that length)."""
+        with open(self.files[c], "rb") as fh:
+            fh.seek(start * 8)
+            mv = memoryview(out).cast("B")
+            got = fh.readinto(mv)
+        if got != (stop - start) * 8:
+            raise InputError(f"{self.name}: spool file {self.files[c]} truncated")
+        return out
+
+
+def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor: float = 1.5,
+              progress=None) -> Spool:
+    """Check the sampling of an IMU stream chunk by chunk and spool it to ``workdir``.
+
+    ``gaps``: ``"error"`` (default) raises :class:`InputError` naming the first bad rows;
+    ``"split"`` drops repeated timestamps and cuts segments at gaps (pooled later: no term
+    straddles a gap); ``"fill"`` drops repeats and fills each gap with samples linearly
+    interpolated between its neighbours (for short gaps; the count is reported). A backward time
+    step is always an error. Rows in messages are 0-based sample indices of the input.
+    """
+    import os
+
+    if gaps not in GAP_POLICIES:
+        raise ValueError(f"gaps must be one of {GAP_POLICIES}")
+    os.makedirs(workdir, exist_ok=True)
+    files = [os.path.join(workdir, f"{abs(hash(name)) & 0xffffff:06x}_{c}.f64") for c in CHANNELS]
+    fhs = [open(f, "wb") for f in files]
+    tau0 = None
+    n_in = 0  # input samples seen
+    n_out = 0  # samples written
+    prev_t = None
+    prev_row = None
+    all_gaps: list[tuple[int, float]] = []
+    all_rep: list[int] = []
+    all_back: list[int] = []
+    jit = []
+    seg_starts = [0]
+    filled = dropped = 0
+    try:
+        for b in batches:
+            if len(b) == 0:
+                continue
+            t = b.t_s
+            data = np.column_stack([b.omega_ib_b_rps, b.f_ib_b_mps2])
+            bad = ~np.isfinite(data).all(axis=1) | ~np.isfinite(t)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise InputError(f"{name}: sample {n_in + k}: NaN or infinite value; drop or repair it before "
+                                 f"the Allan analysis")
+            if tau0 is None:
+                d = np.diff(t)
+                d = d[d > 0]
+                if d.size == 0:
+                    if len(t) > 1:
+                        raise InputError(f"{name}: sample 1: time does not advance (t = {t[0]!r} s)")
+                    tau0 = float(b.dt_s[0]) if np.isfinite(b.dt_s[0]) and b.dt_s[0] > 0 else None
+                else:
+                    tau0 = float(np.median(d))
+                if tau0 is None:
+                    raise InputError(f"{name}: cannot tell the sample period from one sample")
+            rep = check_sampling(t, tau0, gap_factor, start_index=n_in, prev_t_s=prev_t)
+            jit.append(rep.jitter_rel)
+            all_gaps += rep.gaps
+            all_rep += rep.repeats
+            all_back += rep.backwards
+            if rep.backwards:
+                i = rep.backwards[0]
+                raise InputError(rep.describe(name) + f" (sample {i}: time goes backwards; "
+                                 "sort or repair the record)")
+            if gaps == "error" and (rep.gaps or rep.repeats):
+                raise InputError(rep.describe(name) + "; choose --gaps split (analyse the uniform "
+                                 "segments and pool them) or --gaps fill (interpolate short gaps)")
+            keep = np.ones(len(t), dtype=bool)
+            if rep.repeats:
+                keep[np.asarray(rep.repeats) - n_in] = False
+                dropped += len(rep.repeats)
+            # Walk the gaps of this chunk in order: write the piece before each, then fill or cut.
+            pos = 0
+            gap_local = [(i - n_in, miss) for i, miss in rep.gaps]
+            pieces = []
+            for gi, miss in gap_local:
+                pieces.append((pos, gi, None))
+                pieces.append((gi, gi, miss))
+                pos = gi
+            pieces.append((pos, len(t), None))
+            for a, z, miss in pieces:
+                if miss is None:
+                    sel = data[a:z][keep[a:z]]
+                    for c in range(6):
+                        fhs[c].write(np.ascontiguousarray(sel[:, c]).tobytes())
+                    n_out += len(sel)
+                    if len(sel):
+                        prev_row = sel[-1]
+                    continue
+                if gaps == "split":
+                    if n_out > seg_starts[-1]:
+                        seg_starts.append(n_out)
+                else:  # fill
+                    k = int(miss)
+                    nxt = data[a]
+                    lo = prev_row if prev_row is not None else nxt
+                    w = (np.arange(1, k + 1) / (k + 1))[:, None]
+                    ins = lo[None, :] * (1 - w) + nxt[None, :] * w
+                    for c in range(6):
+                        fhs[c].write(np.ascontiguousarray(ins[:, c]).tobytes())
+                    n_out += k
+                    filled += k
+            prev_t = float(t[-1])
+            n_in += len(t)
+            if progress is not None:
+                progress(len(t))
+    finally:
+        for fh in fhs:
+            fh.close()
+    if tau0 is None or n_out == 0:
+        raise InputError(f"{name}: no IMU samples")
+    bounds = seg_starts + [n_out]
+    segs = [(a, z) for a, z in zip(bounds[:-1], bounds[1:]) if z > a]
+    sampling = SamplingReport(tau0, n_in, all_gaps, all_rep, all_back, float(np.median(jit)) if jit else 0.0)
+    return Spool(name, files, n_out, tau0, segs, sampling, filled, dropped)
+
+
+def spool_parts(spool: Spool, c: int, m: np.ndarray, overlapping: bool = True,
+                kind: str = "rate") -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """(sums, counts, L) of each uniform segment of channel ``c``: one phase array in memory."""
+    parts = []
+    for a, z in spool.segments:
+        n = z - a
+        x = np.empty(n + 1)
+        spool.read_channel(c, a, z, x[1:])
+        x[0] = 0.0
+        x[1:] -= x[1:].mean()
+        np.cumsum(x[1:], out=x[1:])
+        if kind == "rate":
+            x[1:] *= spool.tau0_s
+        parts.append(avar_sums(x, m, overlapping) + (n + 1,))
+        del x
+    return parts

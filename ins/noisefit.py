@@ -10,7 +10,7 @@ m/s³). The unknowns c = (Q², N², B², K², R²) enter linearly and must be �
 non-negative least-squares fit (Lawson–Hanson, scipy ``nnls``). The weight of each τ is the
 inverse variance of its AVAR estimate, var(σ̂²) ≈ 2σ⁴/EDF, with σ² from the model of the previous
 iteration (iteratively reweighted, so low points are not favoured as they are when the data
-weigh themselves), and the EDF recomputed for the noise type the model says dominates at that τ.
+weigh themselves) plus a small model-error floor, and the EDF recomputed for the noise type the model says dominates at that τ.
 
 A term is *identifiable* when the record constrains it: its coefficient exceeds twice its
 standard error and it supplies at least 20 % of the model variance somewhere in the fitted τ
@@ -133,7 +133,12 @@ def _wnnls(Phi: np.ndarray, s2: np.ndarray, w: np.ndarray) -> np.ndarray:
     return c / scale
 
 
-def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: float):
+def _weights(edf: np.ndarray, model: np.ndarray, floor: float) -> np.ndarray:
+    """1 / var(σ̂²): statistical 2σ⁴/EDF plus a model-error floor (floor·σ²)²."""
+    return 1.0 / (np.maximum(model, 1e-300) ** 2 * (2.0 / edf + floor ** 2))
+
+
+def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: float, floor: float):
     """IRLS fit with the terms in ``use``; returns (c², σ(c²), model, result with α, χ²_red)."""
     tau = res.tau_s
     s2 = res.adev ** 2
@@ -142,12 +147,12 @@ def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: floa
     model = s2.copy()
     c = np.zeros(use.sum())
     for _ in range(iterations):
-        w = r.edf / (2.0 * np.maximum(model, 1e-300) ** 2)
+        w = _weights(r.edf, model, floor)
         c = _wnnls(Phi_u, s2, w)
         model = np.maximum(Phi_u @ c, 1e-300)
         dom = np.argmax(Phi_u * c[None, :], axis=1)
         r = r.with_alpha(TERM_ALPHA[use][dom])
-    w = r.edf / (2.0 * model ** 2)
+    w = _weights(r.edf, model, floor)
     resid = (s2 - model) * np.sqrt(w)
     dof = max(len(tau) - int((c > 0).sum()), 1)
     chi2_red = float(resid @ resid / dof)
@@ -162,7 +167,8 @@ def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: floa
 
 
 def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int = 4,
-              min_share: float = 0.2, independent_per_decade: float = 2.5) -> NoiseFit:
+              min_share: float = 0.2, independent_per_decade: float = 2.5,
+              model_floor: float = 0.02, tau_min_s: float | None = None) -> NoiseFit:
     """Weighted NNLS fit of the IEEE 952 model to ``res`` and the classic read-offs.
 
     All ``terms`` are fitted; then, while some term is not identifiable, one of those is dropped
@@ -175,7 +181,21 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
     ``independent_per_decade``: overlapping ADEV points closer than ~0.4 decade are strongly
     correlated, so the covariance from the (independence-assuming) normal equations is scaled
     by (points per decade) / this number.
+
+    ``model_floor``: relative error of σ² below which no τ is trusted (2 %, i.e. 1 % in σ). At
+    short τ the EDF is in the millions, and a real sensor's anti-alias and averaging filters
+    bend the curve away from the IEEE model there; without the floor those few points would
+    outweigh the whole floor and long-τ region.
+
+    ``tau_min_s``: shortest τ fitted, 10·τ0 by default. The first decade of a MEMS record is
+    shaped by the sensor's decimation/averaging filter and sample-and-hold repeats (white noise
+    there is not flat), which the IEEE model does not have. The read-offs use every τ.
     """
+    full = res
+    t_lo = 10.0 * res.tau0_s if tau_min_s is None else tau_min_s
+    sel = res.tau_s >= t_lo * (1 - 1e-9)
+    if sel.sum() >= 3:
+        res = _subset(res, sel)
     tau = res.tau_s
     if len(tau) < 2:
         raise ValueError("need at least two τ to fit a noise model")
@@ -188,7 +208,7 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
     share = np.zeros(5)
     ident = np.zeros(5, dtype=bool)
     while True:
-        c, sig_c2, model, r, chi2_red = _fit_terms(res, use, iterations, inflate)
+        c, sig_c2, model, r, chi2_red = _fit_terms(res, use, iterations, inflate, model_floor)
         frac = (basis(tau)[:, use] * c[None, :]) / model[:, None]
         idx = np.flatnonzero(use)
         for k, j in enumerate(idx):
@@ -213,7 +233,23 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
     else:
         note = f"τ at the Allan minimum ({tau_min:g} s) / {GM_PEAK_RATIO} (first-order Gauss–Markov peak, IEEE 952 C.6)"
     return NoiseFit(value, sigma, ident, upper, share, tau, chi2_red, tau_min, float(res.adev[i_min]),
-                    tau_min / GM_PEAK_RATIO, note, readoffs=readoffs(res), alpha=r.alpha)
+                    tau_min / GM_PEAK_RATIO, note, readoffs=readoffs(full), alpha=_alpha_full(full, value))
+
+
+def _subset(res: AllanResult, sel: np.ndarray) -> AllanResult:
+    from dataclasses import replace
+
+    return replace(res, tau_s=res.tau_s[sel], m=res.m[sel], adev=res.adev[sel], adev_lo=res.adev_lo[sel],
+                   adev_hi=res.adev_hi[sel], n_terms=res.n_terms[sel], edf=res.edf[sel], alpha=res.alpha[sel],
+                   sums=res.sums[sel] if len(res.sums) == len(sel) else res.sums)
+
+
+def _alpha_full(res: AllanResult, value: np.ndarray) -> np.ndarray:
+    """Noise type per τ of the whole curve: the dominant fitted term (slope-based where none)."""
+    contrib = basis(res.tau_s) * (value ** 2)[None, :]
+    if not np.any(contrib > 0):
+        return res.alpha
+    return TERM_ALPHA[np.argmax(contrib, axis=1)]
 
 
 def readoffs(res: AllanResult) -> dict[str, ReadOff]:

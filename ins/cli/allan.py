@@ -1,11 +1,183 @@
-"""`ins-allan`: Overlapping Allan deviation and IEEE-952 noise fit of static IMU recordings."""
+"""`ins-allan`: overlapping Allan deviation and IEEE-952 noise fit of static IMU recordings.
+
+    ins-allan INPUT... --out DIR [--gaps error|split|fill] [--tau-max S] [--per-decade K]
+
+INPUT is a project MCAP log (/imu topic) or an IMU CSV (t,gx,gy,gz,ax,ay,az in s, rad/s, m/s²).
+Several inputs are sessions of one sensor: each is analysed alone and all are pooled. DIR gets
+allan.json, noise.toml (an IMU profile the filter reads), imu.yaml (Kalibr), allan.png, report.md.
+"""
 from __future__ import annotations
 
-from ins.cli.common import not_built, run_main
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ins.allan import CHANNELS, GAP_POLICIES, combine_sums, spool_imu, spool_parts, tau_grid
+from ins.allan_report import Analysis, ChannelResult, kalibr_yaml, noise_profile_toml, plot_png, report_md, write_json
+from ins.cli.common import parser, run_main
+from ins.config import ProfileError, resolve_profile
+from ins.errors import InputError
+from ins.noisefit import fit_noise
+
+
+def _batches(path: Path, chunk: int):
+    """IMU batches of one input, and the sample count when known (for the progress bar)."""
+    from ins.imu_csv import read_imu_csv
+
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    if head.startswith(b"\x89MCAP"):
+        from ins.log import LogReader
+
+        r = LogReader(path)
+        n = r.count("/imu")
+        if n == 0:
+            raise InputError(f"{path}: MCAP log has no /imu samples")
+        return r.iter_imu(chunk), n
+    b = read_imu_csv(path)
+    return (b[i:i + chunk] for i in range(0, len(b), chunk)), len(b)
+
+
+def _progress(total, desc, quiet):
+    if quiet:
+        return None, None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None, None
+    bar = tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, file=sys.stderr,
+               disable=not sys.stderr.isatty())
+    return bar, bar.update
 
 
 def _main(argv=None):
-    return not_built("ins-allan", "issue 3 (noise characterization)", argv, "Overlapping Allan deviation and IEEE-952 noise fit of static IMU recordings.")
+    p = parser("ins-allan", __doc__)
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="MCAP logs or IMU CSV files (sessions of one sensor)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument("--gaps", choices=GAP_POLICIES, default="error",
+                   help="non-uniform sampling: error (default), split into uniform segments and pool, "
+                        "or fill short gaps by interpolation")
+    p.add_argument("--tau-max", type=float, metavar="S", help="longest τ (default T/10 of the longest segment)")
+    p.add_argument("--max-frac", type=float, default=0.1, metavar="F", help="τ cap as a fraction of T (default 0.1)")
+    p.add_argument("--per-decade", type=float, default=10.0, metavar="K", help="τ per decade (default 10)")
+    p.add_argument("--name", help="name of the generated IMU profile (default: <first input>-allan)")
+    p.add_argument("--imu-profile", metavar="NAME|PATH",
+                   help="copy the other sections (device, ranges, turn-on bias) from this IMU profile")
+    p.add_argument("--reference", default="adis16354", metavar="NAME|PATH",
+                   help="IMU profile whose [paper]/[datasheet] values the report compares with (default adis16354)")
+    p.add_argument("--topic", default="/imu", help="rostopic written into imu.yaml")
+    p.add_argument("--chunk", type=int, default=262144, help=argparse_hidden())
+    p.add_argument("--no-plot", action="store_true", help="skip allan.png")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    a = p.parse_args(argv)
+
+    paths = [Path(x) for x in a.inputs]
+    for x in paths:
+        if not x.is_file():
+            raise InputError(f"{x}: no such file")
+    if not (0 < a.max_frac <= 0.5):
+        raise InputError(f"--max-frac {a.max_frac}: must be in (0, 0.5]")
+    base = resolve_profile(a.imu_profile, "imu") if a.imu_profile else None
+    try:
+        ref = resolve_profile(a.reference, "imu")
+    except ProfileError:
+        ref = None
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    work = tempfile.mkdtemp(prefix=".ins-allan-", dir=out)
+    try:
+        spools = []
+        for x in paths:
+            batches, n = _batches(x, a.chunk)
+            bar, upd = _progress(n, x.name, a.quiet)
+            try:
+                spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd))
+            finally:
+                if bar is not None:
+                    bar.close()
+        tau0 = spools[0].tau0_s
+        for s in spools[1:]:
+            if abs(s.tau0_s / tau0 - 1) > 0.01:
+                raise InputError(f"{s.name}: sample period {s.tau0_s:g} s differs from {spools[0].name}'s "
+                                 f"{tau0:g} s; analyse sessions of different rates separately")
+        longest = max(z - a_ for s in spools for a_, z in s.segments)
+        where = spools[0].name if len(spools) == 1 else "inputs"
+        m = tau_grid(longest, tau0, a.per_decade, a.max_frac, a.tau_max, name=where)
+        cap = float(m.max() * tau0)
+
+        # Each session's sums on the common grid: one phase array in memory at a time.
+        parts = {c: [] for c in CHANNELS}
+        bar, upd = _progress(6 * len(spools), "ADEV", a.quiet)
+        for s in spools:
+            for ci, c in enumerate(CHANNELS):
+                parts[c].append(spool_parts(s, ci, m))
+                if upd:
+                    upd(1)
+        if bar is not None:
+            bar.close()
+
+        def analysis(label, idx):
+            ss = [spools[i] for i in idx]
+            seg_longest = max(z - a_ for s in ss for a_, z in s.segments)
+            cap_s = cap if a.tau_max else min(cap, np.floor(a.max_frac * seg_longest) * tau0)
+            keep = m * tau0 <= cap_s + 1e-9
+            chans = {}
+            for c in CHANNELS:
+                pp = [(sm[keep], cn[keep], L) for i in idx for (sm, cn, L) in parts[c][i]]
+                r = combine_sums(m[keep], tau0, pp, cap_s)
+                if len(r.tau_s) < 3:
+                    raise InputError(f"{label}: record too short for an Allan analysis: {len(r.tau_s)} τ below "
+                                     f"the cap {cap_s:g} s (need ≥ 3)")
+                chans[c] = ChannelResult(c, r, fit_noise(r))
+                chans[c].res = chans[c].res.with_alpha(chans[c].fit.alpha)
+            sampling, notes = [], []
+            for s in ss:
+                sr = s.sampling
+                sampling.append({"input": s.name, "tau0_s": sr.tau0_s, "samples_in": sr.n, "samples_used": s.n,
+                                 "gaps": len(sr.gaps), "repeats_dropped": s.dropped, "filled": s.filled,
+                                 "segments": len(s.segments), "jitter_rel": sr.jitter_rel, "policy": a.gaps})
+                if not sr.uniform:
+                    notes.append(sr.describe(s.name) + f" — handled by --gaps {a.gaps}: {len(s.segments)} "
+                                 f"segment(s), {s.filled} sample(s) filled, {s.dropped} repeat(s) dropped")
+                if sr.jitter_rel > 0.05:
+                    notes.append(f"{s.name}: sample spacing jitters by {100 * sr.jitter_rel:.1f} % of τ0: the ADEV "
+                                 f"assumes uniform sampling")
+            n = sum(s.n for s in ss)
+            return Analysis(label, [s.name for s in ss], tau0, n, n * tau0, cap_s, chans, sampling, notes)
+
+        sessions = [analysis(Path(s.name).name, [i]) for i, s in enumerate(spools)]
+        combined = sessions[0] if len(spools) == 1 else analysis(
+            f"{len(spools)} sessions pooled", list(range(len(spools))))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    name = a.name or (Path(a.inputs[0]).stem + "-allan")
+    rule = f"tau <= {a.tau_max:g} s (--tau-max)" if a.tau_max else f"tau <= {a.max_frac:g} * T of the longest uniform segment"
+    write_json(out / "allan.json", combined, sessions, rule)
+    (out / "noise.toml").write_text(noise_profile_toml(combined, name, base))
+    (out / "imu.yaml").write_text(kalibr_yaml(combined, a.topic))
+    (out / "report.md").write_text(report_md(combined, sessions, ref))
+    if not a.no_plot:
+        plot_png(out / "allan.png", combined)
+    for note in combined.notes:
+        print(f"ins-allan: warning: {note}", file=sys.stderr)
+    g = combined.channels
+    print(f"ins-allan: {combined.n_samples} samples, {combined.duration_s / 3600:.3g} h, τ ≤ {combined.tau_cap_s:g} s; "
+          f"wrote {out}/allan.json, noise.toml, imu.yaml, report.md" + ("" if a.no_plot else ", allan.png"))
+    for c in CHANNELS:
+        f = g[c].fit
+        print(f"  {c}: N = {f.value[1]:.4g}, B = {f.value[2]:.4g}" +
+              (f", K = {f.value[3]:.3g}" if f.identifiable[3] else ", K n.i.") + f"  (SI, {g[c].unit})")
+    return 0
+
+
+def argparse_hidden():
+    import argparse
+
+    return argparse.SUPPRESS
 
 
 def main(argv=None) -> int:
