@@ -1,0 +1,340 @@
+"""Replay a recorded log through the live pipeline, and the sinks a replay writes.
+
+A replay is the live code path fed from disk: :func:`feed` pushes IMU batches and fixes into one
+:class:`ins.pipeline.Navigator` in time order exactly as :func:`ins.pipeline.run` does (a fix
+before the IMU samples that follow its time, IMU in chunks of about 1 s), so live use, replay and
+drills cannot drift apart; it only adds a progress callback. Everything here is deterministic:
+the same log and profiles give byte-identical ``trajectory.csv``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ins.config import Profile, resolve_profile
+from ins.errors import InputError
+from ins.states import ATT, BA, BG, POS, VEL
+from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
+
+
+@dataclass
+class LoadedLog:
+    """What a replay needs from a log: IMU (IMU axes), fixes, optional truth, its profiles."""
+
+    path: str
+    imu: ImuBatch
+    fixes: list[GnssFix]
+    truth: SolutionBatch | None
+    profiles: dict[str, Profile]
+    warning: str = ""
+    decode_s: float = 0.0
+
+
+def load_log(path, *, warn: bool = False) -> LoadedLog:
+    """Read a log with :class:`ins.log.LogReader` (tolerant: a damaged tail is cut off and
+    reported in ``warning``)."""
+    from ins.log import LogReader
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such log file")
+    t0 = time.process_time()
+    r = LogReader(p, warn=warn)
+    imu = r.imu()
+    fixes = r.fixes()
+    truth = r.truth()
+    profiles = r.profiles
+    dt = time.process_time() - t0
+    if len(imu) == 0:
+        raise InputError(f"{p}: no /imu samples" + (f" ({r.warning})" if r.warning else ""))
+    return LoadedLog(str(p), imu, fixes, truth, profiles, r.warning, dt)
+
+
+def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = None,
+                    filter_profile: str | None = None, mounting_profile: str | None = None,
+                    gnss_profile: str | None = None, withheld=(), output_rate_hz: float | None = None,
+                    heading_deg: float | None = None, source: str = "log"):
+    """PipelineConfig from the log's profiles, each overridable by a path or bundled name."""
+    from ins.pipeline import PipelineConfig
+
+    def pick(role: str, override: str | None, default: str | None):
+        if override:
+            return resolve_profile(override, role)
+        if role in profiles:
+            return profiles[role]
+        return resolve_profile(default, role) if default else None
+
+    imu = pick("imu", imu_profile, None)
+    if imu is None:
+        raise InputError(f"{source}: the log stores no IMU profile: give --imu-profile")
+    return PipelineConfig(imu_profile=imu, filter_profile=pick("filter", filter_profile, "filter"),
+                          mounting_profile=pick("mounting", mounting_profile, "default"),
+                          gnss_profile=pick("gnss", gnss_profile, None), heading_deg=heading_deg,
+                          withheld=[(float(a), float(b)) for a, b in withheld],
+                          output_rate_hz=output_rate_hz)
+
+
+def _merge(outs):
+    from ins.pipeline import PipelineOutput
+
+    return PipelineOutput(SolutionBatch.concat([o.solution for o in outs]),
+                          [i for o in outs for i in o.innovations],
+                          sorted([e for o in outs for e in o.events], key=lambda e: e.t_s))
+
+
+def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], None] | None = None,
+         t_stop_s: float | None = None):
+    """Run one Navigator over complete streams in the order :func:`ins.pipeline.run` uses.
+
+    ``progress(n)`` is called with the number of IMU samples just pushed. ``t_stop_s`` (GPS s,
+    on the log's IMU clock) ends the run early: drills stop at the end of their window.
+    """
+    from ins.pipeline import Navigator
+
+    if t_stop_s is not None:
+        k = int(np.searchsorted(imu.t_s, t_stop_s, side="right"))
+        imu = imu[:k]
+    nav = Navigator(cfg)
+    outs = []
+    t_imu = imu.t_s
+    fx = sorted(fixes, key=lambda f: f.t_s)
+    if t_stop_s is not None:
+        t_last = (t_imu[-1] if len(t_imu) else -math.inf) + nav.t_offset
+        fx = [f for f in fx if f.t_s <= t_last]
+    # fix times on the IMU's clock (the pipeline shifts IMU time by the mounting offset)
+    ft = np.array([f.t_s for f in fx]) - nav.t_offset
+    cuts = np.searchsorted(t_imu, ft, side="right")
+    good = imu.dt_s[:200][np.isfinite(imu.dt_s[:200]) & (imu.dt_s[:200] > 0)]
+    step = max(int(1.0 / max(float(np.median(good)) if len(good) else 0.01, 1e-4)), 1)
+    i0 = 0
+    for f, c in zip(fx, cuts):
+        if c > i0:
+            for a in range(i0, c, step):
+                b = min(a + step, c)
+                outs.append(nav.push_imu(imu[a:b]))
+                if progress:
+                    progress(b - a)
+            i0 = c
+        outs.append(nav.push_fix(f))
+    for a in range(i0, len(imu), 1000):
+        b = min(a + 1000, len(imu))
+        outs.append(nav.push_imu(imu[a:b]))
+        if progress:
+            progress(b - a)
+    outs.append(nav.finish())
+    return _merge(outs)
+
+
+# --- sinks -----------------------------------------------------------------------------------
+_R2D = 180.0 / math.pi
+#: trajectory.csv columns: name, unit-conversion, source (docs/replay.md)
+TRAJECTORY_COLUMNS = (
+    ["t_gps_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg",
+     "sigma_n_m", "sigma_e_m", "sigma_d_m", "sigma_vn_mps", "sigma_ve_mps", "sigma_vd_mps",
+     "sigma_att_n_deg", "sigma_att_e_deg", "sigma_att_d_deg",
+     "ba_x_mps2", "ba_y_mps2", "ba_z_mps2", "bg_x_deg_h", "bg_y_deg_h", "bg_z_deg_h",
+     "sigma_ba_x_mps2", "sigma_ba_y_mps2", "sigma_ba_z_mps2",
+     "sigma_bg_x_deg_h", "sigma_bg_y_deg_h", "sigma_bg_z_deg_h"])
+
+
+def write_trajectory_csv(path, sol: SolutionBatch) -> None:
+    """The solution as CSV (one row per epoch; header :data:`TRAJECTORY_COLUMNS`).
+
+    σ of attitude are those of the error-state tilt about N, E, D (rad → °); for a level vehicle
+    the D one is the yaw σ. Gyro biases and their σ in °/h, accelerometer in m/s².
+    """
+    s = sol.sigma
+    dph = _R2D * 3600.0
+    M = np.column_stack([
+        sol.t_s, sol.lat_rad * _R2D, sol.lon_rad * _R2D, sol.h_m, sol.v_ned_mps, sol.rpy_rad * _R2D,
+        s[:, POS], s[:, VEL], s[:, ATT] * _R2D, sol.b_a_mps2, sol.b_g_rps * dph, s[:, BA], s[:, BG] * dph])
+    fmt = (["%.4f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.5f"] * 3 + ["%.5g"] * 9
+           + ["%.6g"] * 6 + ["%.5g"] * 6)
+    np.savetxt(path, M, fmt=fmt, delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="")
+
+
+def decimate(sol: SolutionBatch, rate_hz: float | None) -> SolutionBatch:
+    """The first epoch of every 1/rate_hz bin of GPS time (all epochs for None or 0)."""
+    if not rate_hz or len(sol) == 0:
+        return sol
+    b = np.floor(sol.t_s * rate_hz)
+    keep = np.r_[True, b[1:] != b[:-1]]
+    return sol[keep]
+
+
+#: /nav/* rate in the replay's MCAP: the generic CDR encoder and the mcap writer cost about
+#: 150 µs a solution epoch, more than the filter's own 100 µs, so the log gets 10 Hz (for
+#: Foxglove and rerun) and trajectory.csv every epoch.
+NAV_MCAP_RATE_HZ = 10.0
+
+
+def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] | None = None,
+                  rate_hz: float | None = NAV_MCAP_RATE_HZ) -> dict:
+    """The replay's MCAP: /nav/state + /nav/fix (at ``rate_hz``), /nav/innovation, /events and the
+    profiles used (metadata ``config`` names the source log). The fixes and truth stay in the
+    source log (open both in Foxglove): re-encoding them would cost more than the filter."""
+    from ins.log import LogWriter
+
+    profiles = {"imu": cfg.imu_profile, "filter": cfg.filter_profile, "mounting": cfg.mounting_profile,
+                "gnss": cfg.gnss_profile}
+    meta = {"source_log": loaded.path, "withheld": json.dumps(cfg.withheld),
+            "nav_rate_hz": str(rate_hz or "every epoch")}
+    meta.update(extra_meta or {})
+    with LogWriter(path, profiles={k: v for k, v in profiles.items() if v is not None},
+                   config=meta, source="ins-replay", crash_safe=False) as w:
+        w.write_nav(decimate(out.solution, rate_hz))
+        w.write_innovations(out.innovations)
+        w.write_events(out.events)
+        counts = dict(w.counts)
+    return counts
+
+
+@dataclass
+class ReplaySummary:
+    duration_s: float
+    imu_samples: int
+    fixes: int
+    fixes_used: int
+    fixes_rejected: int
+    fixes_unusable: int
+    fixes_withheld: int
+    solution_epochs: int
+    final_sigma: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+    warning: str = ""
+
+    def to_json(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def summarize(loaded: LoadedLog, cfg, out, timings: dict) -> ReplaySummary:
+    imu = loaded.imu
+    pos = [i for i in out.innovations if i.kind == "gnss_pos"]
+    used = sum(1 for i in pos if i.accepted)
+    rejected = sum(1 for i in pos if not i.accepted)
+    unusable = sum(1 for f in loaded.fixes if not f.usable)
+    withheld = sum(1 for f in loaded.fixes if any(a <= f.t_s < b for a, b in cfg.withheld))
+    sol = out.solution
+    fin = {}
+    if len(sol):
+        s = sol.sigma[-1]
+        fin = {"pos_ned_m": [round(float(x), 4) for x in s[POS]],
+               "vel_ned_mps": [round(float(x), 4) for x in s[VEL]],
+               "att_ned_deg": [round(float(x) * _R2D, 4) for x in s[ATT]],
+               "accel_bias_mps2": [round(float(x), 6) for x in s[BA]],
+               "gyro_bias_deg_h": [round(float(x) * _R2D * 3600, 3) for x in s[BG]]}
+    return ReplaySummary(duration_s=float(imu.t_s[-1] - imu.t_s[0]) if len(imu) else 0.0,
+                         imu_samples=len(imu), fixes=len(loaded.fixes), fixes_used=used,
+                         fixes_rejected=rejected, fixes_unusable=unusable, fixes_withheld=withheld,
+                         solution_epochs=len(sol), final_sigma=fin,
+                         timings_s={k: round(v, 3) for k, v in timings.items()}, warning=loaded.warning)
+
+
+def format_summary(s: ReplaySummary) -> str:
+    lines = [f"duration {s.duration_s:.1f} s, {s.imu_samples} IMU samples, {s.solution_epochs} solution epochs",
+             f"GNSS fixes: {s.fixes} in the log, {s.fixes_used} position updates used, "
+             f"{s.fixes_rejected} rejected by the gate, {s.fixes_unusable} not usable, {s.fixes_withheld} withheld"]
+    f = s.final_sigma
+    if f:
+        fmt = lambda v, p: "/".join(f"{x:.{p}f}" for x in v)  # noqa: E731
+        lines.append(f"final 1σ: position N/E/D {fmt(f['pos_ned_m'], 3)} m, velocity {fmt(f['vel_ned_mps'], 3)} m/s, "
+                     f"attitude N/E/D {fmt(f['att_ned_deg'], 3)}°, gyro bias {fmt(f['gyro_bias_deg_h'], 1)} °/h")
+    t = s.timings_s
+    if t:
+        ratio = t.get("total", 0) / t["filter"] if t.get("filter") else float("nan")
+        lines.append("CPU time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items() if k != "wall")
+                     + f" ({ratio:.2f}× the filter alone); wall {t.get('wall', float('nan')):.2f} s")
+    if s.warning:
+        lines.append(f"warning: {s.warning}")
+    return "\n".join(lines)
+
+
+def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str | None = None,
+           viewer: bool = False, smooth: bool = False, progress: bool = False,
+           write_mcap: bool = True, output_rate_hz: float | None = None,
+           mcap_rate_hz: float | None = NAV_MCAP_RATE_HZ) -> tuple[ReplaySummary, object]:
+    """The whole ``ins-replay``: read, navigate, write DIR/trajectory.csv, DIR/nav.mcap,
+    DIR/summary.json and (optionally) an .rrd or a live viewer. Returns (summary, output).
+
+    Timings are process CPU seconds (the machine may be shared; CPU time is what the stage
+    costs), plus ``wall`` for the whole call.
+    """
+    t_wall = time.perf_counter()
+    t_start = time.process_time()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    loaded = load_log(log_path)
+    cfg = pipeline_config(loaded.profiles, output_rate_hz=output_rate_hz, source=str(log_path),
+                          **(profiles_override or {}))
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(loaded.imu), unit="sample", unit_scale=True, desc="replay", leave=False)
+        except ImportError:  # pragma: no cover
+            bar = None
+    t0 = time.process_time()
+    out = feed(cfg, loaded.imu, loaded.fixes, progress=bar.update if bar else None)
+    t_filter = time.process_time() - t0
+    if bar:
+        bar.close()
+    if smooth:
+        out = _smooth(cfg, loaded, out)
+    t0 = time.process_time()
+    write_trajectory_csv(out_dir / "trajectory.csv", out.solution)
+    if write_mcap:
+        write_nav_log(out_dir / "nav.mcap", loaded, cfg, out, rate_hz=mcap_rate_hz)
+    t_write = time.process_time() - t0
+    timings = {"decode": loaded.decode_s, "filter": t_filter, "write": t_write}
+    if rrd or viewer:
+        t0 = time.process_time()
+        _to_rerun(cfg, loaded, out, rrd, viewer)
+        timings["rerun"] = time.process_time() - t0
+    timings["total"] = time.process_time() - t_start
+    timings["wall"] = time.perf_counter() - t_wall
+    s = summarize(loaded, cfg, out, timings)
+    if len(out.solution) == 0:
+        s.warning = "; ".join(x for x in (s.warning, "no solution: the filter never left alignment "
+                                           "(no usable GNSS fix, or no stationary start?)") if x)
+    (out_dir / "summary.json").write_text(json.dumps(s.to_json(), indent=1) + "\n")
+    return s, out
+
+
+def _smooth(cfg, loaded: LoadedLog, out):
+    try:
+        from ins import smoother
+    except ImportError:
+        raise InputError("--smooth: the smoother (ins/smoother.py) is not in this build") from None
+    fn = getattr(smoother, "smooth", None)
+    if fn is None:
+        raise InputError("--smooth: ins.smoother has no smooth() function")
+    return fn(cfg, loaded.imu, loaded.fixes, out)
+
+
+def _to_rerun(cfg, loaded: LoadedLog, out, rrd: str | None, viewer: bool, outages=()) -> None:
+    from ins import viewer as V
+
+    gate = float(cfg.filter_profile.get("gnss.gate_prob", 0.9999))
+    name = Path(loaded.path).name
+    if rrd:
+        V.write_rrd(rrd, out.solution, loaded.fixes, out.innovations, out.events, outages=outages,
+                    truth=loaded.truth, gate_prob=gate, recording_name=name)
+    if viewer:
+        sink = V.RerunSink("spawn", None, "ins", gate_prob=gate, has_truth=loaded.truth is not None,
+                           recording_name=name)
+        with sink:
+            if loaded.truth is not None:
+                sink.log_truth(loaded.truth)
+            sink.log_fixes(loaded.fixes)
+            sink.log_solution(out.solution)
+            sink.log_innovations(out.innovations)
+            sink.log_events(out.events)
+            for a, b in outages:
+                sink.mark_outage(a, b)
