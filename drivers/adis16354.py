@@ -22,6 +22,7 @@ import binascii
 import math
 import struct
 import time
+import weakref
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -193,9 +194,27 @@ class Scaling:
     gyro_sat_lsb: float  # |code| ≥ this is saturated
     accel_sat_lsb: float
     range_dps: float
+    nominal_period_s: float  # 1 / sampling.rate_hz
+
+
+_SCALING_CACHE: dict[tuple[int, float | None], tuple[weakref.ref, Scaling]] = {}
 
 
 def scaling(profile, range_dps: float | None = None) -> Scaling:
+    """The profile's scale factors for a gyro range (profile ``gyro.range_dps`` unless given).
+    Cached per profile object, as the decoder asks for every batch."""
+    key = (id(profile), range_dps)
+    hit = _SCALING_CACHE.get(key)
+    if hit is not None and hit[0]() is profile:
+        return hit[1]
+    sc = _scaling(profile, range_dps)
+    if len(_SCALING_CACHE) > 64:
+        _SCALING_CACHE.clear()
+    _SCALING_CACHE[key] = (weakref.ref(profile), sc)
+    return sc
+
+
+def _scaling(profile, range_dps: float | None) -> Scaling:
     rng = float(profile.get("gyro.range_dps", 300) if range_dps is None else range_dps)
     g_dps = gyro_scale_dps_per_lsb(profile, rng)
     a_mg = float(profile.get("accel.scale_mg_per_lsb", 0.4672))
@@ -215,6 +234,7 @@ def scaling(profile, range_dps: float | None = None) -> Scaling:
         gyro_sat_lsb=g_lim,
         accel_sat_lsb=a_lim,
         range_dps=rng,
+        nominal_period_s=1.0 / float(profile.get("sampling.rate_hz", 819.2)),
     )
 
 
@@ -234,6 +254,7 @@ class AdisFrame:
     lost_before: int
     dt_us: float = math.nan  # bridge-clock interval to the previous frame (NaN for the first)
     repeated: bool = False  # same sequence number as the previous frame (a duplicate)
+    restarted: bool = False  # first frame after a bridge restart or a reconnect: a gap of unknown size
 
 
 @dataclass
@@ -245,6 +266,7 @@ class AdisStats:
     garbage_bytes: int = 0  # bytes in discarded runs
     samples_lost: int = 0  # from sequence gaps
     duplicates: int = 0
+    restarts: int = 0  # bridge restarts / reconnects (sequence and clock started over)
     replies: int = 0
     bytes_in: int = 0
 
@@ -289,6 +311,7 @@ class AdisDecoder:
         self._prev_clock_raw: int | None = None
         self._clock_unwrapped = 0
         self._prev_host: float = math.nan
+        self._seen_frames = False
 
     # -- discarded runs
     def _discard(self, n: int, reason: str) -> None:
@@ -308,11 +331,14 @@ class AdisDecoder:
             self._run_start = -1
 
     def reset_sequence(self) -> None:
-        """Forget the last sequence/clock (after a reconnect the gap is unknown, not a wrap)."""
+        """Call after reopening the port: the gap is unknown (not a wrap) and the bridge may
+        have rebooted. The next frame is marked ``restarted``; device time stays continuous,
+        bridged by the host clock."""
         self._prev_seq = None
         self._prev_clock_raw = None
+        if self._buf:
+            self._discard(len(self._buf), "port reopened")
         self._close_run()
-        self._buf.clear()
 
     def feed(self, data: bytes, host_time_s: float = math.nan) -> list[AdisFrame]:
         self.stats.bytes_in += len(data)
@@ -362,34 +388,55 @@ class AdisDecoder:
         seq, clock = vals[0], vals[1]
         words = np.array(vals[2:13], dtype=np.uint16)
         diag = vals[13]
-        lost, repeated, dt_us = 0, False, math.nan
+        lost, repeated, dt_us, restarted = 0, False, math.nan, False
+        host_dt = host_time_s - self._prev_host  # NaN until two host times are known
         if self._prev_seq is not None:
             d_clock = (clock - self._prev_clock_raw) % CLOCK_WRAP_US
-            host_dt = host_time_s - self._prev_host
             if math.isfinite(host_dt) and host_dt * 1e6 > CLOCK_WRAP_US / 2:
                 # a silence longer than half a clock wrap: count the wraps from the host clock
                 d_clock += CLOCK_WRAP_US * max(0, round((host_dt * 1e6 - d_clock) / CLOCK_WRAP_US))
             d_seq = (seq - self._prev_seq) % SEQ_WRAP
-            if d_seq == 0:
-                repeated = True
-                self.stats.duplicates += 1
+            expect = d_clock * 1e-6 * self.nominal_rate_hz  # samples the clock says went by
+            if (math.isfinite(host_dt) and host_dt > 0 and d_clock * 1e-6 > host_dt + max(1.0, 0.01 * host_dt)) \
+                    or (expect < SEQ_WRAP / 2 and d_seq > 1.5 * expect + 16):
+                # the bridge clock ran ahead of the host by more than any USB latency, or the
+                # sequence jumped far more than the clock: the bridge restarted (Arduino boards
+                # reboot when the port opens), and its sequence and clock mean nothing
+                restarted = True
             else:
-                lost = d_seq - 1
-                # the sequence counter wraps every 80 s at 819.2 /s: a longer gap is counted from
-                # the clock instead (nominal period), which the sequence then only refines
-                expect = d_clock * 1e-6 * self.nominal_rate_hz
-                if expect > SEQ_WRAP / 2:
-                    lost += SEQ_WRAP * max(0, round((expect - d_seq) / SEQ_WRAP))
-            self._clock_unwrapped += d_clock
-            dt_us = float(d_clock)
-            self.stats.samples_lost += lost
+                if d_seq == 0:
+                    repeated = True
+                    self.stats.duplicates += 1
+                else:
+                    lost = d_seq - 1
+                    # the sequence counter wraps every 80 s at 819.2 /s: a longer gap is counted
+                    # from the clock instead (nominal period), which the sequence then refines
+                    if expect > SEQ_WRAP / 2:
+                        lost += SEQ_WRAP * max(0, round((expect - d_seq) / SEQ_WRAP))
+                self._clock_unwrapped += d_clock
+                dt_us = float(d_clock)
+        elif self._seen_frames:
+            restarted = True  # after reset_sequence(): a reconnect
         else:
             self._clock_unwrapped = clock
+        if restarted:
+            # keep device time continuous across the restart, bridged by the host clock; the
+            # samples lost are estimated from it at the nominal rate
+            self.stats.restarts += 1
+            if math.isfinite(host_dt) and host_dt > 0:
+                dt_us = float(round(host_dt * 1e6))
+                lost = max(0, round(host_dt * self.nominal_rate_hz) - 1)
+            else:
+                dt_us = 1e6 / self.nominal_rate_hz
+            self._clock_unwrapped += int(dt_us)
+        self.stats.samples_lost += lost
+        self._seen_frames = True
         self._prev_seq, self._prev_clock_raw = seq, clock
         if math.isfinite(host_time_s):
             self._prev_host = host_time_s
         self.stats.frames_ok += 1
-        return AdisFrame(offset, raw, seq, self._clock_unwrapped, words, diag, host_time_s, lost, dt_us, repeated)
+        return AdisFrame(offset, raw, seq, self._clock_unwrapped, words, diag, host_time_s, lost, dt_us, repeated,
+                         restarted)
 
 
 # --- scaling to the data model --------------------------------------------------------------
@@ -421,7 +468,7 @@ def frames_to_batch(frames: list[AdisFrame], profile, range_dps: float | None = 
     lost samples), or the nominal period for a first frame. Flags: NEW_DATA when every gyro and
     accel word has ND; REPEATED when ND is clear (a stale re-read) or the sequence repeats;
     ALARM on any EA bit or a nonzero DIAG_STAT; SATURATED at the range (or on DIAG_STAT
-    over-range); GAP_BEFORE after lost samples.
+    over-range); GAP_BEFORE after lost samples or a restart/reconnect.
     """
     if not frames:
         return ImuBatch.empty()
@@ -430,7 +477,7 @@ def frames_to_batch(frames: list[AdisFrame], profile, range_dps: float | None = 
     d = decode_words(words, profile, range_dps)
     diag = np.array([f.diag_stat for f in frames], dtype=np.int64)
     t_dev = np.array([f.clock_us_unwrapped for f in frames], dtype=np.float64) * 1e-6
-    nominal = 1.0 / float(profile.get("sampling.rate_hz", 819.2))
+    nominal = scaling(profile, range_dps).nominal_period_s
     dt = np.array([f.dt_us for f in frames], dtype=np.float64) * 1e-6
     dt[~np.isfinite(dt)] = nominal
     flags = np.zeros(n, dtype=np.uint16)
@@ -439,7 +486,7 @@ def frames_to_batch(frames: list[AdisFrame], profile, range_dps: float | None = 
     flags[rep] |= FLAG_REPEATED
     flags[d["ea"] | (diag != 0)] |= FLAG_ALARM
     flags[d["saturated"] | ((diag & DIAG_OVERRANGE) != 0)] |= FLAG_SATURATED
-    flags[np.array([f.lost_before > 0 for f in frames])] |= FLAG_GAP_BEFORE
+    flags[np.array([f.lost_before > 0 or f.restarted for f in frames])] |= FLAG_GAP_BEFORE
     return ImuBatch(
         t_s=t_dev.copy(),
         dt_s=dt,
