@@ -7,7 +7,9 @@ from ins import earth
 from ins.rotation import skew
 from ins.sim.reference import attitude_error_rad, integrate_increments
 from ins.sim.scenarios import SCENARIOS, scenario
-from ins.sim.trajectory import Trajectory, ideal_imu
+from ins.sim.trajectory import Trajectory, body_to_imu_axes, ideal_imu, iter_ideal_imu
+from ins.rotation import mounting_dcm
+from ins.types import ImuBatch
 from ins.types import GnssFix
 
 
@@ -216,3 +218,26 @@ def test_bad_input_is_a_clear_error():
         Trajectory.from_waypoints([1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="too short"):
         Trajectory.straight(5.0, 10.0, static_s=2.0, accel_time_s=5.0)
+
+
+def test_streamed_ideal_imu_equals_one_call(drive600):
+    """iter_ideal_imu (bounded memory for long emulations) gives the very same samples."""
+    whole = ideal_imu(drive600, 50.0)
+    parts = ImuBatch.concat(list(iter_ideal_imu(drive600, 50.0, chunk=7_001)))
+    assert np.array_equal(parts.t_s, whole.t_s) and np.array_equal(parts.seq, whole.seq)
+    assert np.array_equal(parts.f_ib_b_mps2, whole.f_ib_b_mps2)
+    # the static fast path (constant IMU) equals the quadrature
+    st = Trajectory.static(5.0, rpy_deg=(1.0, 2.0, 3.0))
+    fast = ideal_imu(st, 100.0)
+    slow = ideal_imu(Trajectory.from_profiles(5.0, roll0_deg=1.0, pitch0_deg=2.0, yaw0_deg=3.0,
+                                              roll_ramps=[(1.0, 1.0, 1e-300)]), 100.0)
+    np.testing.assert_allclose(fast.f_ib_b_mps2, slow.f_ib_b_mps2, atol=1e-12)
+
+
+def test_body_to_imu_axes_inverts_the_mounting():
+    """f_imu = C_b_imuᵀ f_b: rotating back with the mounting DCM recovers the body values."""
+    imu = ideal_imu(Trajectory.figure_eight(20.0, accel_time_s=0.0), 10.0)
+    C = mounting_dcm([180.0, -6.79, 185.35])
+    axes = body_to_imu_axes(imu, C)
+    np.testing.assert_allclose(axes.f_ib_b_mps2 @ C.T, imu.f_ib_b_mps2, atol=1e-12)
+    assert not np.allclose(axes.f_ib_b_mps2, imu.f_ib_b_mps2)

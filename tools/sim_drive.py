@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 
 from ins.config import dumps_toml, mounting, noise_model, resolve_profile  # noqa: E402
 from ins.sim.scenarios import SCENARIOS, scenario  # noqa: E402
-from ins.sim.trajectory import ideal_imu, simulate  # noqa: E402
-from ins.types import Event, ImuBatch  # noqa: E402
+from ins.sim.trajectory import body_to_imu_axes, ideal_imu, simulate  # noqa: E402
+from ins.types import Event  # noqa: E402
 
 
 def _outage(text: str) -> tuple[float, float]:
@@ -125,10 +125,8 @@ def write(a) -> int:
                  accel_range_g=prof["imu"].get("accel.range_g") if nm else None)
     c1 = _cpu()
     # body → IMU axes: f_imu = C_b_imuᵀ f_b (the pipeline applies C_b_imu on replay)
-    C = mnt.C_b_imu
-    imu_axes = ImuBatch(t_s=r.imu.t_s, dt_s=r.imu.dt_s, omega_ib_b_rps=r.imu.omega_ib_b_rps @ C,
-                        f_ib_b_mps2=r.imu.f_ib_b_mps2 @ C, seq=r.imu.seq, flags=r.imu.flags,
-                        temp_c=np.full((len(r.imu), 3), 25.0))
+    r.imu.temp_c[:] = 25.0
+    imu_axes = body_to_imu_axes(r.imu, mnt.C_b_imu)
     step = max(1, int(round(a.imu_rate / a.truth_rate))) if a.truth_rate > 0 else 1
     meta = dict(r.meta, scenario=a.scenario, noise=a.noise, mounting=a.mounting, truth_rate_hz=repr(a.imu_rate / step))
     with LogWriter(a.out, profiles=prof, config={"command": "tools/sim_drive.py " + " ".join(a.argv)},

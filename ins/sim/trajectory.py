@@ -561,34 +561,72 @@ class Trajectory:
 
 
 # --- ideal IMU ------------------------------------------------------------------------------
-def ideal_imu(traj: Trajectory, rate_hz: float, *, gl_points: int = 3, chunk: int = 50_000) -> ImuBatch:
+def _is_static(traj: Trajectory) -> bool:
+    d = traj._d
+    return traj._grid is None and all(_is_zero(d[k][1]) for k in ("yaw", "pitch", "roll"))
+
+
+def ideal_imu(traj: Trajectory, rate_hz: float, *, gl_points: int = 3, chunk: int = 50_000,
+              k0: int = 0, k1: int | None = None) -> ImuBatch:
     """Exact ideal IMU in body FRD axes at ``rate_hz`` over the whole trajectory.
 
     Sample k covers (τ_{k−1}, τ_k] with τ_k = k/rate_hz, k = 1 … ⌊T·rate⌋; its Δθ and Δv are the
     Gauss–Legendre integrals of ω_ib^b and f_ib^b over the interval (``gl_points`` nodes: exact
     for polynomials of degree 2n−1; the integrands are smooth on 10 ms scales, so 3 nodes leave
-    < 1e-12 relative error), stored as mean rates (increment/dt).
+    < 1e-12 relative error), stored as mean rates (increment/dt). ``k0``/``k1`` select samples
+    k0+1 … k1 only (for streaming long runs, see :func:`iter_ideal_imu`). A static trajectory's
+    IMU is constant and is not integrated sample by sample.
     """
     if not rate_hz > 0:
         raise ValueError(f"IMU rate must be positive, got {rate_hz!r}")
     dt = 1.0 / float(rate_hz)
-    n = int(np.floor(traj.duration_s * rate_hz + 1e-9))
-    if n < 1:
+    n_all = imu_sample_count(traj, rate_hz)
+    if n_all < 1:
         raise ValueError(f"trajectory of {traj.duration_s:g} s has no sample at {rate_hz:g} Hz")
-    x, w = np.polynomial.legendre.leggauss(gl_points)
-    w = 0.5 * w  # mean over the interval
-    omega = np.empty((n, 3))
-    force = np.empty((n, 3))
+    k1 = n_all if k1 is None else min(int(k1), n_all)
+    k0 = max(0, int(k0))
+    n = max(0, k1 - k0)
+    if _is_static(traj):
+        s = traj._sample_tau(np.array([0.0]))
+        omega = np.repeat(s.omega_ib_b_rps, n, axis=0)
+        force = np.repeat(s.f_ib_b_mps2, n, axis=0)
+    else:
+        x, w = np.polynomial.legendre.leggauss(gl_points)
+        w = 0.5 * w  # mean over the interval
+        omega = np.empty((n, 3))
+        force = np.empty((n, 3))
+        for a in range(0, n, chunk):
+            b = min(n, a + chunk)
+            start = np.arange(k0 + a, k0 + b) * dt
+            nodes = (start[:, None] + 0.5 * dt * (x[None, :] + 1.0)).ravel()
+            s = traj._sample_tau(nodes)
+            omega[a:b] = np.einsum("nqi,q->ni", s.omega_ib_b_rps.reshape(-1, gl_points, 3), w)
+            force[a:b] = np.einsum("nqi,q->ni", s.f_ib_b_mps2.reshape(-1, gl_points, 3), w)
+    k = np.arange(k0 + 1, k1 + 1)
+    return ImuBatch(t_s=traj.t0_s + k * dt, dt_s=np.full(n, dt), omega_ib_b_rps=omega, f_ib_b_mps2=force,
+                    seq=k.astype(np.int64), flags=np.full(n, FLAG_NEW_DATA, dtype=np.uint16))
+
+
+def imu_sample_count(traj: Trajectory, rate_hz: float) -> int:
+    """Number of IMU samples :func:`ideal_imu` makes: ⌊T·rate⌋."""
+    return int(np.floor(traj.duration_s * rate_hz + 1e-9))
+
+
+def iter_ideal_imu(traj: Trajectory, rate_hz: float, chunk: int = 100_000):
+    """The ideal IMU of :func:`ideal_imu` in consecutive batches of ``chunk`` samples (bounded
+    memory for long emulations; concatenated, identical to one call)."""
+    n = imu_sample_count(traj, rate_hz)
     for k0 in range(0, n, chunk):
-        k1 = min(n, k0 + chunk)
-        start = np.arange(k0, k1) * dt
-        nodes = (start[:, None] + 0.5 * dt * (x[None, :] + 1.0)).ravel()
-        s = traj._sample_tau(nodes)
-        omega[k0:k1] = np.einsum("nqi,q->ni", s.omega_ib_b_rps.reshape(-1, gl_points, 3), w)
-        force[k0:k1] = np.einsum("nqi,q->ni", s.f_ib_b_mps2.reshape(-1, gl_points, 3), w)
-    tau = np.arange(1, n + 1) * dt
-    return ImuBatch(t_s=traj.t0_s + tau, dt_s=np.full(n, dt), omega_ib_b_rps=omega, f_ib_b_mps2=force,
-                    seq=np.arange(1, n + 1, dtype=np.int64), flags=np.full(n, FLAG_NEW_DATA, dtype=np.uint16))
+        yield ideal_imu(traj, rate_hz, k0=k0, k1=k0 + chunk)
+
+
+def body_to_imu_axes(batch: ImuBatch, C_b_imu: np.ndarray) -> ImuBatch:
+    """The batch resolved in the IMU's own axes: x_imu = C_b_imuᵀ x_b (what a sensor mounted
+    with ``mounting(profile).C_b_imu`` reports, and what /imu in a log holds)."""
+    C = np.asarray(C_b_imu, dtype=float)
+    return ImuBatch(t_s=batch.t_s, dt_s=batch.dt_s, omega_ib_b_rps=batch.omega_ib_b_rps @ C,
+                    f_ib_b_mps2=batch.f_ib_b_mps2 @ C, device_time_s=batch.device_time_s, seq=batch.seq,
+                    temp_c=batch.temp_c, flags=batch.flags)
 
 
 # --- full simulation ------------------------------------------------------------------------
@@ -692,5 +730,5 @@ def simulate_drive(duration_s: float = 600.0, imu_rate_hz: float = 100.0, gnss_r
     return simulate(traj, imu_rate_hz, gnss_rate_hz, seed, noise, **kw)
 
 
-__all__ = ["Trajectory", "TrajectorySample", "SimResult", "ideal_imu", "simulate", "simulate_drive", "ramp_profile",
-           "DEFAULT_T0_S"]
+__all__ = ["Trajectory", "TrajectorySample", "SimResult", "ideal_imu", "iter_ideal_imu", "imu_sample_count",
+           "body_to_imu_axes", "simulate", "simulate_drive", "ramp_profile", "DEFAULT_T0_S"]
