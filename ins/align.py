@@ -112,9 +112,11 @@ def level(f_b_mean_mps2: np.ndarray) -> tuple[float, float]:
 def level_jacobian(f_b_mps2: np.ndarray) -> np.ndarray:
     """(2,3) ∂(φ, θ)/∂f^b of :func:`level` (rad per m/s²)."""
     fx, fy, fz = np.asarray(f_b_mps2, dtype=float)
-    r2 = fy * fy + fz * fz
+    # Guards: at pitch ±90° roll is undefined (r2 → 0) and with no specific force nothing is;
+    # the σ then come out huge instead of a ZeroDivisionError.
+    r2 = max(fy * fy + fz * fz, 1e-24)
     h = math.sqrt(r2)
-    g2 = r2 + fx * fx
+    g2 = max(r2 + fx * fx, 1e-24)
     return np.array([[0.0, fz / r2, -fy / r2],
                      [h / g2, -fx * fy / (h * g2), -fx * fz / (h * g2)]])
 
@@ -326,15 +328,16 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     stationary = not reasons
 
     roll, pitch = level(f_mean)
-    s_roll, s_pitch = predict_level_sigma(noise, T, f_mean, C_b_imu)
-    s_roll_tot, s_pitch_tot = predict_level_sigma(noise, T, f_mean, C_b_imu, turn_on=True)
+    T_avg = T * len(t) / len(b)  # dropped knocks shorten the averaging time
+    s_roll, s_pitch = predict_level_sigma(noise, T_avg, f_mean, C_b_imu)
+    s_roll_tot, s_pitch_tot = predict_level_sigma(noise, T_avg, f_mean, C_b_imu, turn_on=True)
 
     # Gyrocompass.
     gc_yaw = gc_sig = None
     budget: dict = {}
     feasible = False
     if lat_rad is not None:
-        gc_sig, budget = predict_yaw_sigma(noise, T, lat_rad, roll, pitch, max(s_roll_tot, s_pitch_tot), C_b_imu)
+        gc_sig, budget = predict_yaw_sigma(noise, T_avg, lat_rad, roll, pitch, max(s_roll_tot, s_pitch_tot), C_b_imu)
         gc_yaw = float(wrap_pi(gyrocompass(w_mean, roll, pitch)))
         feasible = bool(stationary and gc_sig <= yaw_sigma_limit_rad)
 

@@ -245,3 +245,12 @@ def test_empty_and_unusable_windows_are_clear_errors():
     b.f_ib_b_mps2[:] = np.nan
     with pytest.raises(InputError, match="no usable"):
         align_static(b, ADIS, None, yaw_sigma_limit_rad=LIMIT)
+
+
+def test_zero_specific_force_is_refused_not_a_crash():
+    # A dead accelerometer (all zeros) or free fall: |f| is 9.8 m/s² from gravity, so refused.
+    b = sim_batch(ADIS, 0.0, 0.0, 0.0, D(45), 5.0, 100.0, np.random.default_rng(5))
+    b.f_ib_b_mps2[:] = 0.0
+    res = align_static(b, ADIS, D(45), yaw_sigma_limit_rad=LIMIT)
+    assert not res.stationary and "differs from gravity" in res.verdict
+    assert res.yaw_rad is None and res.pitch_sigma_rad > 1.0  # σ huge, not an exception
