@@ -473,27 +473,30 @@ def frames_to_batch(frames: list[AdisFrame], profile, range_dps: float | None = 
     if not frames:
         return ImuBatch.empty()
     n = len(frames)
-    words = np.stack([f.words for f in frames])
-    d = decode_words(words, profile, range_dps)
-    diag = np.array([f.diag_stat for f in frames], dtype=np.int64)
-    t_dev = np.array([f.clock_us_unwrapped for f in frames], dtype=np.float64) * 1e-6
-    nominal = scaling(profile, range_dps).nominal_period_s
-    dt = np.array([f.dt_us for f in frames], dtype=np.float64) * 1e-6
-    dt[~np.isfinite(dt)] = nominal
+    # words and DIAG_STAT straight from the frames' bytes (little-endian u16 at offsets 10…33)
+    raw = np.frombuffer(b"".join(f.raw for f in frames), dtype=np.uint8).reshape(n, DATA_FRAME_LEN)
+    u16 = raw[:, 10:34].copy().view("<u2")
+    d = decode_words(u16[:, :N_WORDS], profile, range_dps)
+    diag = u16[:, N_WORDS].astype(np.int64)
+    meta = np.array([(f.clock_us_unwrapped, f.dt_us, f.seq, f.repeated, f.lost_before > 0 or f.restarted)
+                     for f in frames], dtype=np.float64)
+    t_dev = meta[:, 0] * 1e-6
+    dt = meta[:, 1] * 1e-6
+    dt[~np.isfinite(dt)] = scaling(profile, range_dps).nominal_period_s
     flags = np.zeros(n, dtype=np.uint16)
     flags[d["nd"]] |= FLAG_NEW_DATA
-    rep = ~d["nd"] | np.array([f.repeated for f in frames])
-    flags[rep] |= FLAG_REPEATED
+    flags[~d["nd"] | (meta[:, 3] != 0)] |= FLAG_REPEATED
     flags[d["ea"] | (diag != 0)] |= FLAG_ALARM
     flags[d["saturated"] | ((diag & DIAG_OVERRANGE) != 0)] |= FLAG_SATURATED
-    flags[np.array([f.lost_before > 0 or f.restarted for f in frames])] |= FLAG_GAP_BEFORE
+    flags[meta[:, 4] != 0] |= FLAG_GAP_BEFORE
+    seq = meta[:, 2].astype(np.int64)
     return ImuBatch(
         t_s=t_dev.copy(),
         dt_s=dt,
         omega_ib_b_rps=d["omega_rps"],
         f_ib_b_mps2=d["f_mps2"],
         device_time_s=t_dev,
-        seq=np.array([f.seq for f in frames], dtype=np.int64),
+        seq=seq,
         temp_c=d["temp_c"],
         flags=flags,
     )
