@@ -75,6 +75,8 @@ class Navigator:
 
     #: consecutive gated position fixes over this span re-anchor the filter on GNSS
     REANCHOR_AFTER_S = 5.0
+    #: the ZUPT's rest reference is forgotten after the detector says "moving" this long
+    REST_RESET_S = 1.0
 
     def __init__(self, cfg: PipelineConfig):
         self.cfg = cfg
@@ -138,6 +140,7 @@ class Navigator:
         self._bz = np.zeros(0, dtype=bool)  # stationary (ZUPT) mask, valid for the first _nz
         self._ba = np.zeros(0, dtype=bool)  # stationary mask for alignment (looser threshold)
         self._rest_ref = None
+        self._off_T = math.inf
         self._nz = 0
         self._hist_w = np.zeros((0, 3))  # tail of processed samples for the detector window
         self._hist_f = np.zeros((0, 3))
@@ -316,10 +319,15 @@ class Navigator:
             T = wn * med
             thr_f = 5.0 * float(np.max(self.noise.accel_vrw_mps_sqrt_s)) / math.sqrt(T) + 0.02
             thr_w = 5.0 * float(np.max(self.noise.gyro_arw_rad_sqrt_s)) / math.sqrt(T) + math.radians(0.05)
+            # the reference survives flickers of the variance test: it is reset only after the
+            # test has said "moving" for REST_RESET_S without a break
             for i in range(len(z)):
                 if not z[i]:
-                    self._rest_ref = None
+                    self._off_T += med
+                    if self._off_T > self.REST_RESET_S:
+                        self._rest_ref = None
                     continue
+                self._off_T = 0.0
                 if self._rest_ref is None:
                     self._rest_ref = (mf[i].copy(), mw[i].copy(), True)
                 rf, rw, ok = self._rest_ref
@@ -512,6 +520,8 @@ class Navigator:
                     sg = s.sigma
                     txt += f"; filter σ horizontal {math.hypot(sg[0], sg[1]):.2f} m, vertical {sg[2]:.2f} m"
                 self._ev_add(b, "outage_end", txt)
+        if self.zupt_on and self.par[eskf.P_ZUPT_ON] == 0.0 and t - getattr(self, "_zupt_gnss_t", -math.inf) > 2.0:
+            self.par[eskf.P_ZUPT_ON] = 1.0  # no GNSS velocity: the IMU detector alone decides
         if self.phase == "navigating" and np.isfinite(self._last_fused_t) and not self._fix_lost:
             if t - self._last_fused_t > 2.0 and not self._in_withheld(t):
                 self._fix_lost = True
@@ -535,6 +545,12 @@ class Navigator:
         elif kind == "vel":
             dz, H, R = gnss_velocity(self.nom, fix, self.lever, self._omega_last, self.vel_floor)
             self._update("gnss_vel", te, dz, H, R, fix)
+            # GNSS says the vehicle moves: no ZUPT until the next fix says otherwise (the IMU's
+            # variance test cannot see a smooth start)
+            sig = math.sqrt(max(float(np.max(np.diag(R))), 0.0))
+            moving = float(np.linalg.norm(fix.v_ned_mps)) > max(0.1, 3.0 * sig)
+            self.par[eskf.P_ZUPT_ON] = 0.0 if (moving or not self.zupt_on) else 1.0
+            self._zupt_gnss_t = te
 
     def _update(self, kind, te, dz, H, R, fix) -> bool:
         if not (np.all(np.isfinite(dz)) and np.all(np.isfinite(R))):

@@ -1,0 +1,141 @@
+"""GNSS-outage study on drive-0708 (the protocol of issue 7), printing its figures.
+
+Protocol: GNSS withheld for D = 10, 30, 60 s windows every 90 s from 60 s after the start of
+motion (one filter run per D, all its windows in that run); at each window's end the horizontal
+and vertical error of the antenna position against the withheld RTK fix, and the filter's σ there.
+"Inside 3σ" is horizontal error ≤ 3·σ_h with σ_h = √((σ_N² + σ_E²)/2) (the per-axis σ of a
+circular error: P = 98.9 % for a consistent filter) and |vertical| ≤ 3σ_D.
+
+    PYTHONPATH=. .venv/bin/python tools/drive_study.py [--data ../shared/data/drive-0708]
+        [--imu drive-0708-imu] [--filter filter] [--mounting drive-0708] [--durations 10 30 60]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from gnss.geodesy import geodetic_to_ned  # noqa: E402
+from ins.config import resolve_profile  # noqa: E402
+from ins.pipeline import PipelineConfig, run  # noqa: E402
+from ins.rotation import euler_to_dcm  # noqa: E402
+
+DEFAULT_DATA = REPO.parent / "shared" / "data" / "drive-0708"
+
+
+@dataclass
+class OutageResult:
+    duration_s: float
+    t0_s: float
+    t1_s: float
+    err_h_m: float
+    err_v_m: float
+    sigma_h_m: float  # per-axis horizontal σ, √((σN²+σE²)/2)
+    sigma_v_m: float
+
+    @property
+    def inside_3sigma(self) -> bool:
+        return self.err_h_m <= 3 * self.sigma_h_m and abs(self.err_v_m) <= 3 * self.sigma_v_m
+
+
+def motion_start(fixes, speed_mps: float = 1.0) -> float:
+    for f in fixes:
+        if f.has_velocity and math.hypot(f.v_ned_mps[0], f.v_ned_mps[1]) > speed_mps:
+            return float(f.t_s)
+    raise ValueError("the vehicle never moves")
+
+
+def outage_windows(fixes, duration_s: float, first_after_s: float = 60.0, every_s: float = 90.0,
+                   count: int | None = 5):
+    t_m = motion_start(fixes)
+    t_end = fixes[-1].t_s
+    out = []
+    t0 = t_m + first_after_s
+    while t0 + duration_s < t_end - 1.0 and (count is None or len(out) < count):
+        out.append((t0, t0 + duration_s))
+        t0 += every_s
+    return out
+
+
+def _interp_solution(sol, t):
+    i = int(np.searchsorted(sol.t_s, t))
+    i = min(max(i, 1), len(sol.t_s) - 1)
+    a = (t - sol.t_s[i - 1]) / (sol.t_s[i] - sol.t_s[i - 1])
+    lerp = lambda x: x[i - 1] + a * (x[i] - x[i - 1])  # noqa: E731
+    return lerp(sol.lat_rad), lerp(sol.lon_rad), lerp(sol.h_m), lerp(sol.rpy_rad), lerp(sol.sigma)
+
+
+def evaluate(out, fixes, windows, lever_arm_b_m, duration_s):
+    sol = out.solution
+    by_t = {round(f.t_s, 3): f for f in fixes}
+    res = []
+    for t0, t1 in windows:
+        # the reference: the last withheld fix (at or just before the window end)
+        cand = [f for f in fixes if t0 <= f.t_s < t1]
+        ref = cand[-1] if cand else by_t.get(round(t1, 3))
+        lat, lon, h, rpy, sig = _interp_solution(sol, ref.t_s)
+        C = euler_to_dcm(*rpy)
+        ned_ant = geodetic_to_ned(lat, lon, h, ref.lat_rad, ref.lon_rad, ref.h_m)[0] + C @ lever_arm_b_m
+        res.append(OutageResult(duration_s, t0, t1, float(math.hypot(ned_ant[0], ned_ant[1])), float(ned_ant[2]),
+                                float(math.sqrt((sig[0] ** 2 + sig[1] ** 2) / 2)), float(sig[2])))
+    return res
+
+
+def study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="drive-0708", durations=(10, 30, 60),
+          gnss=None, count=5, verbose=True, cfg_overrides=None):
+    from ins.config import mounting as mounting_view
+    from ins.importers.rtklib import load_drive0708
+
+    imu_b, fixes = load_drive0708(data_dir)
+    ip = resolve_profile(imu, "imu")
+    fp = resolve_profile(filt, "filter")
+    mp = resolve_profile(mount, "mounting")
+    gp = resolve_profile(gnss, "gnss") if gnss else None
+    lever = mounting_view(mp).lever_arm_b_m
+    allres = {}
+    for D in durations:
+        w = outage_windows(fixes, D, count=count)
+        cfg = PipelineConfig(ip, fp, mp, gp, withheld=w, **(cfg_overrides or {}))
+        t = time.process_time()
+        out = run(cfg, imu_b, fixes)
+        cpu = time.process_time() - t
+        r = evaluate(out, fixes, w, lever, D)
+        allres[D] = r
+        if verbose:
+            eh = np.array([x.err_h_m for x in r])
+            ev = np.array([x.err_v_m for x in r])
+            ins = sum(x.inside_3sigma for x in r)
+            print(f"D={D:3.0f} s  horizontal error mean {eh.mean():6.2f} m  max {eh.max():6.2f} m   "
+                  f"vertical |mean| {np.abs(ev).mean():5.2f} m   inside 3σ {ins}/{len(r)}   ({cpu:.1f} s CPU)")
+            for x in r:
+                print(f"    t0 {x.t0_s - r[0].t0_s:6.1f} s  e_h {x.err_h_m:6.2f} m (σ {x.sigma_h_m:5.2f})  "
+                      f"e_v {x.err_v_m:6.2f} m (σ {x.sigma_v_m:5.2f})  {'ok' if x.inside_3sigma else 'OUTSIDE 3σ'}")
+    if verbose:
+        flat = [x for r in allres.values() for x in r]
+        print(f"all: {sum(x.inside_3sigma for x in flat)}/{len(flat)} outage-end errors inside 3σ")
+    return allres
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=str(DEFAULT_DATA))
+    ap.add_argument("--imu", default="drive-0708-imu")
+    ap.add_argument("--filter", default="filter")
+    ap.add_argument("--mounting", default="drive-0708")
+    ap.add_argument("--gnss", default=None)
+    ap.add_argument("--durations", type=float, nargs="+", default=[10, 30, 60])
+    a = ap.parse_args(argv)
+    study(a.data, a.imu, a.filter, a.mounting, a.durations, a.gnss)
+
+
+if __name__ == "__main__":
+    main()
