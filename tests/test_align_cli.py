@@ -120,3 +120,24 @@ def test_missing_and_malformed_input(tmp_path, capsys):
     bad.write_text("t,gx,gy,gz,ax,ay,az\n0.01,0,0,0,0,0,-9.8\n0.02,0,0,zero,0,0,-9.8\n")
     assert main([str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "bad.csv: line 3" in capsys.readouterr().err
+
+
+def test_drive0708_cli_static_start_and_platform_hint(tmp_path, capsys):
+    from ins.importers.rtklib import read_imu_csv
+    from tests.conftest import shared_file
+
+    src = shared_file("drive-0708/imu_1934.csv")
+    imu = read_imu_csv(src, str(src) + ".tag")
+    csv = tmp_path / "drive45.csv"
+    write_imu_csv(csv, imu[np.flatnonzero(imu.t_s < imu.t_s[0] + 45.0)])
+    base = [str(csv), "--mounting", "drive-0708", "--lat", "40.0966", "--imu", "adis16354"]
+    assert main(base + ["--out", str(tmp_path / "a"), "--duration", "30"]) == 0
+    d = json.loads((tmp_path / "a" / "alignment.json").read_text())
+    assert d["stationary"] and d["platform"] == "wheeled" and abs(d["pitch_deg"] + 0.04) < 0.02
+    assert d["stats"]["pitch"]["std_deg"] < 0.05 and len(d["blocks"]) == 3
+    capsys.readouterr()
+    assert main(base + ["--out", str(tmp_path / "b"), "--start", "25", "--duration", "20"]) == 2
+    assert "not stationary" in capsys.readouterr().err
+    # The same idle car judged as a bench: refused, and the message says why.
+    assert main(base + ["--out", str(tmp_path / "c"), "--duration", "30", "--platform", "other"]) == 2
+    assert "--platform wheeled" in capsys.readouterr().err

@@ -36,6 +36,8 @@ def _args(argv):
     p.add_argument("--heading-sigma", type=float, default=5.0, help="σ of --heading, degrees (default 5)")
     p.add_argument("--mag", type=float, nargs=3, metavar=("MX", "MY", "MZ"),
                    help="mean magnetic field in IMU axes (any unit); needs [magnetometer] present in the IMU profile")
+    p.add_argument("--platform", choices=("other", "wheeled"),
+                   help="vibration allowance of the stationarity check (default: the mounting profile's platform.type)")
     p.add_argument("--no-gnss", action="store_true", help="no GNSS will be available: heading_source 'none' unless another source serves")
     p.add_argument("--expected-roll", type=float, help="known roll, degrees: adds the error to the report")
     p.add_argument("--expected-pitch", type=float, help="known pitch, degrees: adds the error to the report")
@@ -133,13 +135,13 @@ def _main(argv=None):
     mag = magnetometer_from_profile(imu_p, C @ np.asarray(a.mag)) if a.mag else None
     if a.mag and mag is None:
         raise InputError(f"--mag given but the IMU profile {imu_p.path} has no [magnetometer] present = true")
-    platform = mnt.platform
+    platform = a.platform or mnt.platform
     res = align_static(body, noise, lat, yaw_sigma_limit_rad=math.radians(limit_deg), block_s=block_s,
                        heading_rad=None if a.heading is None else math.radians(a.heading),
                        heading_sigma_rad=math.radians(a.heading_sigma), magnetometer=mag, C_b_imu=C,
                        h_m=h or 0.0, threshold_sigma=k, platform=platform,
                        gnss_available=not a.no_gnss)
-    extra = {"input": str(path), "imu_profile": imu_p.path, "mounting_profile": mnt_p.path,
+    extra = {"input": str(path), "imu_profile": imu_p.path, "mounting_profile": mnt_p.path, "platform": platform,
              "filter_profile": flt_p.path, "window_start_s": float(body.t_s[0] - body.dt_s[0] - t_first),
              "latitude_source": lat_src}
     stats_extra = {}
@@ -182,6 +184,10 @@ def _main(argv=None):
             hint = f"; the longest stationary stretch is {s0:.1f}–{s1:.1f} s: try --start {s0:.1f} --duration {s1 - s0:.1f}"
         where = (", ".join(f"{x:.2f}–{y:.2f} s" for x, y in d["motion_s"][:5]) + " from the window start"
                  if d["motion_s"] else res.verdict.split(". ")[0].split(": ", 2)[-1])
+        moving_frac = sum(y - x for x, y in d["motion_s"]) / max(res.t1_s - res.t0_s, 1e-9)
+        if platform == "other" and moving_frac > 0.5:
+            hint += ("; judged as a bench platform (no vibration allowance): a vehicle with its engine "
+                     "running needs --platform wheeled (or platform.type = \"wheeled\" in the mounting profile)")
         raise InputError(f"{path}: alignment window is not stationary ({where}){hint}")
     return 0
 
