@@ -266,7 +266,8 @@ class AdisStats:
     garbage_bytes: int = 0  # bytes in discarded runs
     samples_lost: int = 0  # from sequence gaps
     duplicates: int = 0
-    restarts: int = 0  # bridge restarts / reconnects (sequence and clock started over)
+    restarts: int = 0  # bridge restarts, reconnects, stop/start (sequence continuity unknown)
+    samples_lost_estimated: int = 0  # across restarts: gap × nominal rate, an estimate
     replies: int = 0
     bytes_in: int = 0
 
@@ -312,6 +313,7 @@ class AdisDecoder:
         self._clock_unwrapped = 0
         self._prev_host: float = math.nan
         self._seen_frames = False
+        self._last_clock_raw = 0
 
     # -- discarded runs
     def _discard(self, n: int, reason: str) -> None:
@@ -331,9 +333,11 @@ class AdisDecoder:
             self._run_start = -1
 
     def reset_sequence(self) -> None:
-        """Call after reopening the port: the gap is unknown (not a wrap) and the bridge may
-        have rebooted. The next frame is marked ``restarted``; device time stays continuous,
-        bridged by the host clock."""
+        """Call after reopening the port or restarting the stream: the gap is unknown (not a
+        wrap) and the bridge may have rebooted. The next frame is marked ``restarted`` (GAP flag);
+        device time runs on with the bridge clock if it still agrees with the host clock, else it
+        is bridged by the host clock. Nothing is added to ``samples_lost`` (the sequence says
+        nothing across a restart); the estimate goes to ``samples_lost_estimated``."""
         self._prev_seq = None
         self._prev_clock_raw = None
         if self._buf:
@@ -388,7 +392,7 @@ class AdisDecoder:
         seq, clock = vals[0], vals[1]
         words = np.array(vals[2:13], dtype=np.uint16)
         diag = vals[13]
-        lost, repeated, dt_us, restarted = 0, False, math.nan, False
+        lost, repeated, dt_us, restarted, clock_runs_on = 0, False, math.nan, False, False
         host_dt = host_time_s - self._prev_host  # NaN until two host times are known
         if self._prev_seq is not None:
             d_clock = (clock - self._prev_clock_raw) % CLOCK_WRAP_US
@@ -416,22 +420,34 @@ class AdisDecoder:
                 self._clock_unwrapped += d_clock
                 dt_us = float(d_clock)
         elif self._seen_frames:
-            restarted = True  # after reset_sequence(): a reconnect
+            # after reset_sequence() (a reopened port, or a stop/start): if the bridge clock still
+            # agrees with the host clock it is the same clock running on, which keeps device time
+            # exact; otherwise the bridge rebooted
+            restarted = True
+            d_clock = (clock - self._last_clock_raw) % CLOCK_WRAP_US
+            # (0.25 s: well above USB latency and a loaded host's read delays, far below any reboot)
+            if math.isfinite(host_dt) and host_dt >= 0 and abs(d_clock * 1e-6 - host_dt) <= max(0.25, 0.01 * host_dt):
+                self._clock_unwrapped += d_clock
+                dt_us = float(d_clock)
+                clock_runs_on = True
         else:
             self._clock_unwrapped = clock
-        if restarted:
-            # keep device time continuous across the restart, bridged by the host clock; the
-            # samples lost are estimated from it at the nominal rate
-            self.stats.restarts += 1
+        if restarted and not clock_runs_on:
+            # keep device time continuous across the restart, bridged by the host clock
             if math.isfinite(host_dt) and host_dt > 0:
                 dt_us = float(round(host_dt * 1e6))
-                lost = max(0, round(host_dt * self.nominal_rate_hz) - 1)
             else:
                 dt_us = 1e6 / self.nominal_rate_hz
             self._clock_unwrapped += int(dt_us)
+        if restarted:
+            # the samples missing across a restart are not known, only estimated from the gap
+            # at the nominal rate: kept apart from samples_lost, which counts sequence gaps only
+            self.stats.restarts += 1
+            self.stats.samples_lost_estimated += max(0, round(dt_us * 1e-6 * self.nominal_rate_hz) - 1)
         self.stats.samples_lost += lost
         self._seen_frames = True
         self._prev_seq, self._prev_clock_raw = seq, clock
+        self._last_clock_raw = clock
         if math.isfinite(host_time_s):
             self._prev_host = host_time_s
         self.stats.frames_ok += 1

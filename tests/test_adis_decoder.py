@@ -281,27 +281,34 @@ def test_bridge_silent_raises(prof):
 
 def test_bridge_restart_keeps_device_time_continuous(prof):
     """The bridge reboots 2 s into a gap (seq and µs clock start over): detected, flagged as a
-    gap, device time continues by the host clock, lost samples estimated at the nominal rate."""
+    gap, device time continues by the host clock; the samples lost are only estimated (gap ×
+    nominal rate) and kept apart from the sequence-counted samples_lost."""
     dec = AdisDecoder(prof)
     before = dec.feed(b"".join(encode_frame(5000 + i, 600_000_000 + 1221 * i, [0x8000] * 11) for i in range(3)), 50.0)
     after = dec.feed(encode_frame(0, 1_500, [0x8000] * 11) + encode_frame(1, 2_721, [0x8000] * 11), 53.0)
     assert after[0].restarted and not after[1].restarted and dec.stats.restarts == 1
-    # host gap 3 s → 3 s of device time and 3·819.2 − 1 samples lost (the host reads in bursts:
-    # this estimate is good to the USB latency, a few ms, i.e. a few samples)
     assert after[0].clock_us_unwrapped - before[-1].clock_us_unwrapped == 3_000_000
-    assert after[0].lost_before == round(3 * 819.2) - 1
+    assert after[0].lost_before == 0 and dec.stats.samples_lost == 0
+    # the host reads in bursts: this estimate is good to the USB latency (a few samples)
+    assert dec.stats.samples_lost_estimated == round(3 * 819.2) - 1
     assert after[1].clock_us_unwrapped - after[0].clock_us_unwrapped == 1221
     b = frames_to_batch(before + after, prof)
-    assert np.all(np.diff(b.device_time_s) > 0) and b.flags[3] & FLAG_GAP_BEFORE
+    assert np.all(np.diff(b.device_time_s) > 0) and b.flags[3] & FLAG_GAP_BEFORE and not b.flags[4] & FLAG_GAP_BEFORE
 
 
-def test_reset_sequence_after_reopen(prof):
+@pytest.mark.parametrize("rebooted", [False, True])
+def test_reset_sequence_after_reopen(prof, rebooted):
+    """After reset_sequence() (port reopened, or a stop/start): a bridge clock that ran on with
+    the host's is kept exactly; one that started over is bridged by the host clock."""
     dec = AdisDecoder(prof)
     dec.feed(encode_frame(10, 1000, [0x8000] * 11) + encode_frame(11, 2221, [0x8000] * 11)[:20], 10.0)
-    dec.reset_sequence()  # the port was reopened: the half frame is discarded and counted
+    dec.reset_sequence()  # the half frame is discarded and counted
     assert dec.stats.garbage_bytes == 20
-    (f,) = dec.feed(encode_frame(12, 3442, [0x8000] * 11), 10.5)
-    assert f.restarted and f.clock_us_unwrapped == 1000 + 500_000 and f.lost_before == round(0.5 * 819.2) - 1
+    clock = 1_500 if rebooted else 1000 + 500_123  # 0.5 s later by the host, 123 µs of USB latency
+    (f,) = dec.feed(encode_frame(0 if rebooted else 12, clock, [0x8000] * 11), 10.5)
+    assert f.restarted and f.lost_before == 0 and dec.stats.samples_lost == 0
+    assert f.clock_us_unwrapped == (1000 + 500_000 if rebooted else clock)
+    assert dec.stats.samples_lost_estimated == round(0.5 * 819.2) - 1
 
 
 def test_sequence_jump_without_clock_jump_is_a_restart(prof):
