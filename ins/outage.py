@@ -1,0 +1,325 @@
+"""GNSS-outage drills: withhold GNSS over windows, navigate, measure the drift at each window's end.
+
+A drill is a replay (:func:`ins.replay.feed`, the live code path) whose
+:class:`~ins.pipeline.PipelineConfig` has ``withheld`` windows. For one start time a single run
+with the longest window answers every shorter length too: a causal filter's solution at
+``start + L`` does not depend on whether GNSS would have returned later, so the error after
+10 s of a 60 s outage *is* the error of a 10 s outage. Each start is one run, stopped at the end
+of its window; starts run in parallel processes (``jobs``).
+
+Reference at the window's end: ``/truth`` when the log has it (KF-GINS references are IMU-point
+trajectories with attitude; a GNSS-derived truth without attitude is treated as antenna point),
+else the withheld fixes themselves (antenna point). The solution is an IMU-point solution, so
+it is moved to the antenna through the lever arm (``r_ant = r_imu + C_bn · l_b``) before it is
+compared with an antenna-point reference.
+"""
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gnss.geodesy import geodetic_to_ned
+from ins.config import mounting
+from ins.earth import dpos_ned_to_dllh
+from ins.errors import InputError
+from ins.replay import LoadedLog, feed
+from ins.rotation import euler_to_dcm
+from ins.types import SolutionBatch
+
+#: GNSS speed that counts as "moving" when finding the start of motion, m/s
+MOTION_SPEED_MPS = 1.0
+#: a reference point must lie within this of the evaluation time, s
+REF_TOLERANCE_S = 0.3
+#: stop each run this long after its window (the pipeline holds samples for its fix latency)
+RUN_MARGIN_S = 2.0
+
+
+@dataclass
+class Reference:
+    """Reference positions (GPS s, rad, rad, m) and whether they are antenna points."""
+
+    t_s: np.ndarray
+    lat_rad: np.ndarray
+    lon_rad: np.ndarray
+    h_m: np.ndarray
+    antenna: bool
+    kind: str  # "truth" | "fixes"
+
+
+def reference_of(loaded: LoadedLog) -> Reference:
+    tr = loaded.truth
+    if tr is not None and len(tr):
+        has_att = bool(np.all(np.isfinite(tr.rpy_rad)))
+        return Reference(tr.t_s, tr.lat_rad, tr.lon_rad, tr.h_m, antenna=not has_att, kind="truth")
+    fx = [f for f in loaded.fixes if f.usable]
+    if not fx:
+        raise InputError(f"{loaded.path}: no usable GNSS fixes and no /truth: nothing to measure drift against")
+    return Reference(np.array([f.t_s for f in fx]), np.array([f.lat_rad for f in fx]),
+                     np.array([f.lon_rad for f in fx]), np.array([f.h_m for f in fx]), True, "fixes")
+
+
+def motion_start_s(loaded: LoadedLog) -> float:
+    """GPS time at which the vehicle starts moving: the first GNSS epoch at ≥ 1 m/s that stays
+    ≥ 1 m/s for 1 s (speed from the fixes' velocity, else from their positions)."""
+    fx = [f for f in loaded.fixes if f.usable]
+    if len(fx) < 3:
+        return float(loaded.imu.t_s[0])
+    t = np.array([f.t_s for f in fx])
+    v = np.array([f.v_ned_mps for f in fx])
+    if np.all(np.isfinite(v[:, :2])):
+        spd = np.hypot(v[:, 0], v[:, 1])
+    else:
+        ned = geodetic_to_ned(np.array([f.lat_rad for f in fx]), np.array([f.lon_rad for f in fx]),
+                              np.array([f.h_m for f in fx]), fx[0].lat_rad, fx[0].lon_rad, fx[0].h_m)
+        spd = np.r_[0.0, np.hypot(*np.diff(ned[:, :2], axis=0).T) / np.diff(t)]
+    moving = spd >= MOTION_SPEED_MPS
+    for i in np.nonzero(moving)[0]:
+        j = np.searchsorted(t, t[i] + 1.0)
+        if np.all(moving[i:j]):
+            return float(t[i])
+    return float(t[0])
+
+
+def plan_starts(loaded: LoadedLog, ref: Reference, lengths: list[float], every_s: float | None,
+                start_s: float | None, count: int | None = None) -> list[float]:
+    """Window starts in seconds from the first IMU sample: ``start_s`` (default 60 s after the
+    start of motion), then every ``every_s`` while the longest window still ends on reference."""
+    t0_imu = float(loaded.imu.t_s[0])
+    if start_s is None:
+        start_s = motion_start_s(loaded) - t0_imu + 60.0
+    t_end = min(float(ref.t_s[-1]), float(loaded.imu.t_s[-1])) - REF_TOLERANCE_S
+    lmax = max(lengths)
+    starts = []
+    s = float(start_s)
+    while t0_imu + s + lmax <= t_end + 1e-9:
+        starts.append(s)
+        if not every_s or (count is not None and len(starts) >= count):
+            break
+        s += every_s
+    if not starts:
+        raise InputError(f"{loaded.path}: no {lmax:g} s window fits: the first would start {start_s:.1f} s "
+                         f"after the first IMU sample, the reference ends at {t_end - t0_imu:.1f} s")
+    return starts
+
+
+@dataclass
+class WindowRun:
+    start_s: float  # from the first IMU sample
+    t0_gps_s: float
+    curve_t_s: np.ndarray  # time since outage start at each reference point in the window
+    curve_h_m: np.ndarray  # horizontal error there
+    curve_v_m: np.ndarray  # vertical error (absolute)
+    curve_sigma_h_m: np.ndarray  # predicted horizontal 1σ, √(σN² + σE²)
+    events: list = field(default_factory=list)
+
+
+def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, antenna: bool):
+    """Solution position (antenna point if asked) and σ_N, σ_E at times t (linear in time for
+    position, nearest epoch for attitude and σ)."""
+    lat = np.interp(t, sol.t_s, sol.lat_rad)
+    lon = np.interp(t, sol.t_s, sol.lon_rad)
+    h = np.interp(t, sol.t_s, sol.h_m)
+    k = np.clip(np.searchsorted(sol.t_s, t), 0, len(sol) - 1)
+    if antenna and np.any(lever_b_m != 0):
+        dn = np.array([euler_to_dcm(*sol.rpy_rad[i]) @ lever_b_m for i in k])
+        dllh = dpos_ned_to_dllh(lat, h, dn.T)
+        lat, lon, h = lat + dllh[0], lon + dllh[1], h + dllh[2]
+    return lat, lon, h, sol.sigma[k, 0], sol.sigma[k, 1]
+
+
+def evaluate_window(sol: SolutionBatch, ref: Reference, t0: float, t1: float, lever_b_m) -> tuple:
+    """Errors of the solution against the reference points in [t0, t1] (GPS s)."""
+    # up to t1 (+1 ms, the withheld window's own margin): the next fix is fused again
+    sel = (ref.t_s >= t0) & (ref.t_s <= t1 + 1e-3)
+    if len(sol) < 2:
+        e = np.zeros(0)
+        return e, e, e, e
+    sel &= (ref.t_s >= sol.t_s[0]) & (ref.t_s <= sol.t_s[-1])
+    t = ref.t_s[sel]
+    if len(t) == 0:
+        e = np.zeros(0)
+        return e, e, e, e
+    lat, lon, h, sn, se = _solution_at(sol, t, np.asarray(lever_b_m, float), ref.antenna)
+    rl, ro, rh = ref.lat_rad[sel], ref.lon_rad[sel], ref.h_m[sel]
+    # both in one local NED frame at the window's first reference point: over a few km the
+    # frame's curvature changes a difference by < 1e-3 of itself
+    err = (geodetic_to_ned(lat, lon, h, rl[0], ro[0], rh[0])
+           - geodetic_to_ned(rl, ro, rh, rl[0], ro[0], rh[0]))
+    return t - t0, np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2]), np.hypot(sn, se)
+
+
+# --- running ---------------------------------------------------------------------------------
+_SHARED: dict = {}  # what forked workers inherit (the log is not pickled per window)
+
+
+def _run_one(args) -> WindowRun:
+    start_s, lmax = args
+    loaded: LoadedLog = _SHARED["loaded"]
+    cfg_kw = _SHARED["cfg_kw"]
+    ref: Reference = _SHARED["ref"]
+    from ins.replay import pipeline_config
+
+    t0 = float(loaded.imu.t_s[0]) + start_s
+    t1 = t0 + lmax
+    # +1 ms: the fix exactly at t0 + lmax is withheld too (windows are [a, b) in the pipeline)
+    cfg = pipeline_config(loaded.profiles, withheld=[(t0, t1 + 1e-3)], source=loaded.path, **cfg_kw)
+    out = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t1 + RUN_MARGIN_S)
+    lever = mounting(cfg.mounting_profile).lever_arm_b_m
+    sol = out.solution
+    sol = sol[(sol.t_s >= t0 - 1.0) & (sol.t_s <= t1 + 1.0)]
+    ct, ch, cv, cs = evaluate_window(sol, ref, t0, t1, lever)
+    return WindowRun(start_s, t0, ct, ch, cv, cs,
+                     [e for e in out.events if t0 - 1 <= e.t_s <= t1 + 1])
+
+
+def run_drills(loaded: LoadedLog, lengths: list[float], starts: list[float], *, jobs: int = 1,
+               cfg_kw: dict | None = None, ref: Reference | None = None) -> list[WindowRun]:
+    ref = ref or reference_of(loaded)
+    _SHARED.update(loaded=loaded, cfg_kw=cfg_kw or {}, ref=ref)
+    tasks = [(s, max(lengths)) for s in starts]
+    jobs = max(1, min(jobs, len(tasks)))
+    if jobs == 1:
+        return [_run_one(t) for t in tasks]
+    # fork: workers inherit the decoded log instead of unpickling it per window
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+        return list(ex.map(_run_one, tasks))
+
+
+def results(runs: list[WindowRun], lengths: list[float]) -> list[dict]:
+    """One entry per (window, length), the error at the reference point nearest start + length."""
+    rows = []
+    for w in runs:
+        for L in lengths:
+            if len(w.curve_t_s) == 0:
+                continue
+            j = int(np.argmin(np.abs(w.curve_t_s - L)))
+            if abs(w.curve_t_s[j] - L) > REF_TOLERANCE_S:
+                continue
+            rows.append({"start_s": round(w.start_s, 3), "length_s": float(L),
+                         "horizontal_error_m": round(float(w.curve_h_m[j]), 4),
+                         "vertical_error_m": round(float(w.curve_v_m[j]), 4),
+                         "predicted_horizontal_sigma_m": round(float(w.curve_sigma_h_m[j]), 4)})
+    return rows
+
+
+def length_key(L: float) -> str:
+    return f"{L:g}"
+
+
+def summarize(rows: list[dict], lengths: list[float]) -> dict:
+    out = {}
+    for L in lengths:
+        r = [x for x in rows if x["length_s"] == float(L)]
+        if not r:
+            continue
+        h = np.array([x["horizontal_error_m"] for x in r])
+        s = np.array([x["predicted_horizontal_sigma_m"] for x in r])
+        out[length_key(L)] = {"mean_horizontal_m": round(float(h.mean()), 4),
+                              "median_horizontal_m": round(float(np.median(h)), 4),
+                              "max_horizontal_m": round(float(h.max()), 4),
+                              "rms_horizontal_m": round(float(np.sqrt(np.mean(h**2))), 4),
+                              "within_3sigma_fraction": round(float(np.mean(h <= 3 * s)), 4)}
+    return out
+
+
+def write_json(path, rows: list[dict], summary: dict) -> None:
+    Path(path).write_text(json.dumps({"outages": rows, "summary": summary}, indent=1) + "\n")
+
+
+def format_table(rows: list[dict], summary: dict, ref_kind: str) -> str:
+    lines = [f"GNSS outage drills (reference: {'/truth' if ref_kind == 'truth' else 'the withheld fixes'}; "
+             "errors at the window's end)",
+             f"{'start_s':>8} {'length_s':>8} {'horiz_m':>9} {'vert_m':>8} {'pred_1σ_h_m':>11} {'err/σ':>6}"]
+    for r in rows:
+        ratio = r["horizontal_error_m"] / r["predicted_horizontal_sigma_m"] if r["predicted_horizontal_sigma_m"] > 0 else math.inf
+        lines.append(f"{r['start_s']:8.1f} {r['length_s']:8g} {r['horizontal_error_m']:9.2f} "
+                     f"{r['vertical_error_m']:8.2f} {r['predicted_horizontal_sigma_m']:11.2f} {ratio:6.1f}")
+    lines.append(f"{'length_s':>8} {'n':>3} {'mean_m':>8} {'median_m':>8} {'max_m':>8} {'rms_m':>8} {'≤3σ':>5}")
+    for k, s in summary.items():
+        n = sum(1 for r in rows if length_key(r["length_s"]) == k)
+        lines.append(f"{k:>8} {n:3d} {s['mean_horizontal_m']:8.2f} {s['median_horizontal_m']:8.2f} "
+                     f"{s['max_horizontal_m']:8.2f} {s['rms_horizontal_m']:8.2f} {s['within_3sigma_fraction']:5.2f}")
+    return "\n".join(lines)
+
+
+def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = "") -> None:
+    """Horizontal error against time since the outage began, one curve per window, each with its
+    predicted 3σ envelope (dashed); log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    cmap = plt.get_cmap("tab10")
+    for i, w in enumerate(runs):
+        if len(w.curve_t_s) == 0:
+            continue
+        c = cmap(i % 10)
+        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=c, lw=1.6, label=f"start {w.start_s:.0f} s")
+        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=c, lw=1.0, ls="--")
+    for L in lengths:
+        ax.axvline(L, color="0.6", lw=0.8, ls=":")
+    ax.set_yscale("log")
+    ax.set_xlabel("time since GNSS was withheld (s)")
+    ax.set_ylabel("horizontal error (m); dashed: predicted 3σ")
+    ax.set_title(title or "GNSS outage drills: error growth")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def default_jobs(n_tasks: int) -> int:
+    return max(1, min(n_tasks, os.cpu_count() or 1, 2))
+
+
+def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = None,
+          start_s: float | None = None, count: int | None = None, jobs: int | None = None,
+          cfg_kw: dict | None = None, out_dir=None, rrd: str | None = None) -> dict:
+    """Plan, run, evaluate and write a drill; returns {"rows", "summary", "runs", "table", ...}."""
+    ref = reference_of(loaded)
+    lengths = sorted(set(float(x) for x in lengths))
+    starts = plan_starts(loaded, ref, lengths, every_s, start_s, count)
+    runs = run_drills(loaded, lengths, starts, jobs=jobs or default_jobs(len(starts)),
+                      cfg_kw=cfg_kw, ref=ref)
+    rows = results(runs, lengths)
+    summ = summarize(rows, lengths)
+    table = format_table(rows, summ, ref.kind)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        write_json(out_dir / "outages.json", rows, summ)
+        plot_growth(out_dir / "outages.png", runs, lengths,
+                    f"{Path(loaded.path).name}: GNSS withheld {', '.join(f'{x:g}' for x in lengths)} s")
+    if rrd:
+        write_drill_rrd(rrd, loaded, starts, max(lengths), cfg_kw or {})
+    return {"rows": rows, "summary": summ, "runs": runs, "table": table, "starts": starts,
+            "reference": ref.kind}
+
+
+def write_drill_rrd(path, loaded: LoadedLog, starts: list[float], length_s: float, cfg_kw: dict) -> None:
+    """One run with every window withheld at once (when they do not overlap), for the viewer."""
+    from ins import viewer as V
+    from ins.replay import pipeline_config
+
+    t0 = float(loaded.imu.t_s[0])
+    wins = []
+    for s in starts:
+        a, b = t0 + s, t0 + s + length_s
+        if wins and a < wins[-1][1] + 5.0:
+            continue  # overlapping (or no time to re-converge): keep the earlier one
+        wins.append((a, b))
+    cfg = pipeline_config(loaded.profiles, withheld=wins, source=loaded.path, **cfg_kw)
+    out = feed(cfg, loaded.imu, loaded.fixes)
+    gate = float(cfg.filter_profile.get("gnss.gate_prob", 0.9999))
+    V.write_rrd(path, out.solution, loaded.fixes, out.innovations, out.events, outages=wins,
+                truth=loaded.truth, gate_prob=gate, recording_name=f"{Path(loaded.path).name} drill")
