@@ -51,9 +51,14 @@ XYZ_COLORS = [(230, 60, 60), (60, 180, 75), (60, 120, 230)]
 TRACK_COLOR = (30, 144, 255)  # solution with GNSS
 OUTAGE_COLOR = (255, 140, 0)  # solution while GNSS is withheld: the drift to look at
 TRUTH_COLOR = (160, 160, 160)
-FIX_USED_COLOR = (40, 200, 80)
-FIX_WITHHELD_COLOR = (150, 150, 150)
+# Fixes come at 4-10 Hz along the whole track: used ones are small and pale so the track stays
+# visible under them; withheld (the drill's reference) and bad ones stand out.
+FIX_USED_COLOR = (225, 225, 225)
+FIX_WITHHELD_COLOR = (220, 60, 220)
 FIX_BAD_COLOR = (230, 40, 40)  # rejected by the gate, or unusable (no 3D fix, not valid)
+FIX_RADII_UI = {"used": -1.0, "withheld": -1.5, "bad": -3.5}  # negative = screen points
+#: Event kinds with more rows than this are left out of write_rrd's default event view.
+EVENT_VIEW_MAX = 50
 
 _LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR"}
 _COMPONENT_NAMES = {
@@ -155,12 +160,14 @@ class RerunSink:
     frame of the 3D view; default the first usable fix, else the first solution epoch.
     ``t0_s`` (GPS s) is zero of the ``elapsed`` timeline; default the first time logged.
     ``gate_prob`` is the filter's NIS gate probability (filter.toml ``gnss.gate_prob``), drawn as
-    the gate line on the NIS plot.
+    the gate line on the NIS plot. ``scene``, ``hidden_event_kinds`` and ``time_span_s`` go to
+    :func:`blueprint`.
     """
 
     def __init__(self, mode: str = "none", target: str | None = None, app_id: str = "ins", *,
                  origin=None, t0_s: float | None = None, gate_prob: float = 0.9999,
-                 has_truth: bool = False, recording_name: str | None = None):
+                 has_truth: bool = False, recording_name: str | None = None, scene: tuple | None = None,
+                 hidden_event_kinds=(), time_span_s: tuple[float, float] | None = None):
         if mode not in MODES:
             raise InsError(f"rerun sink: unknown mode {mode!r} (one of {', '.join(MODES)})")
         self.mode = mode
@@ -182,7 +189,7 @@ class RerunSink:
         self._rec: rr.RecordingStream | None = None
         if mode == "none":
             return
-        bp = blueprint(has_truth=has_truth)
+        bp = blueprint(has_truth=has_truth, scene=scene, hidden_event_kinds=hidden_event_kinds, time_span_s=time_span_s)
         self._rec = rr.RecordingStream(app_id)
         if mode == "save":
             if not target:
@@ -379,12 +386,17 @@ class RerunSink:
         self._maybe_relog()
 
     def log_events(self, events: list[Event]) -> None:
+        """Events as TextLog rows under ``events/<kind>``: one entity per kind, so the viewer
+        can hide a chatty kind (per-sample IMU warnings) without losing "aligned" or "reconnect"."""
         if not self.enabled or not events:
             return
-        t = np.array([e.t_s for e in events], dtype=float)
-        self._rec.send_columns(vb.EVENTS, indexes=self._idx(t), columns=rr.TextLog.columns(
-            text=[f"[{e.kind}] {e.text}" for e in events],
-            level=[_LEVELS.get(str(e.level).lower(), "INFO") for e in events]))
+        by_kind: dict[str, list[Event]] = {}
+        for e in events:
+            by_kind.setdefault(str(e.kind), []).append(e)
+        for kind, evs in by_kind.items():
+            t = np.array([e.t_s for e in evs], dtype=float)
+            self._rec.send_columns(f"{vb.EVENTS}/{escape(kind)}", indexes=self._idx(t), columns=rr.TextLog.columns(
+                text=[e.text for e in evs], level=[_LEVELS.get(str(e.level).lower(), "INFO") for e in evs]))
 
     def mark_outage(self, t0_s: float, t1_s: float) -> None:
         """A GNSS outage window [t0, t1] (GPS s): a 0/1 step series, two log lines, and the
@@ -402,8 +414,8 @@ class RerunSink:
             ts, vals = [self._t0_s] + ts, [0.0] + vals
         self._series(vb.OUTAGE, np.array(ts), np.array(vals))
         length = t1_s - t0_s
-        self._rec.send_columns(vb.EVENTS, indexes=self._idx(np.array([t0_s, t1_s])), columns=rr.TextLog.columns(
-            text=[f"[outage] GNSS withheld for {length:.1f} s", f"[outage] GNSS back after {length:.1f} s"],
+        self._rec.send_columns(vb.EVENTS + "/outage", indexes=self._idx(np.array([t0_s, t1_s])), columns=rr.TextLog.columns(
+            text=[f"GNSS withheld for {length:.1f} s", f"GNSS back after {length:.1f} s"],
             level=["WARN", "INFO"]))
         self._dirty = True
 
@@ -446,15 +458,16 @@ class RerunSink:
             withheld = _in_windows(fx[:, 0], self._outages)
             rejected = _near_any(fx[:, 0], np.array(self._rejected_fix_t), tol_s=1e-3)
             col = np.tile(np.array(FIX_USED_COLOR, dtype=np.uint8), (len(fx), 1))
-            col[withheld] = FIX_WITHHELD_COLOR
-            col[rejected | ~usable] = FIX_BAD_COLOR
+            rad = np.full(len(fx), FIX_RADII_UI["used"], dtype=np.float32)
+            col[withheld], rad[withheld] = FIX_WITHHELD_COLOR, FIX_RADII_UI["withheld"]
+            bad = rejected | ~usable
+            col[bad], rad[bad] = FIX_BAD_COLOR, FIX_RADII_UI["bad"]
             ned = self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
-            rec.log(vb.WORLD_GNSS, rr.Points3D(ned, colors=col, radii=[-1.5]), static=True)
-            rec.log(vb.MAP_GNSS, rr.GeoPoints(lat_lon=np.degrees(fx[:, 1:3]), colors=col, radii=[-1.5]), static=True)
+            rec.log(vb.WORLD_GNSS, rr.Points3D(ned, colors=col, radii=rad), static=True)
+            rec.log(vb.MAP_GNSS, rr.GeoPoints(lat_lon=np.degrees(fx[:, 1:3]), colors=col, radii=rad), static=True)
         # Body axes long enough to see at the scale of the drive, short enough not to hide it.
         length = float(np.clip(extent / 40.0, 2.0, 50.0))
-        rec.log(vb.WORLD_BODY_AXES, rr.Arrows3D(vectors=np.eye(3) * length, colors=XYZ_COLORS,
-                                                 labels=["x fwd", "y right", "z down"], radii=[-2.0]), static=True)
+        rec.log(vb.WORLD_BODY_AXES, rr.Arrows3D(vectors=np.eye(3) * length, colors=XYZ_COLORS, radii=[-2.0]), static=True)
 
 
 def _in_windows(t_s: np.ndarray, windows) -> np.ndarray:
@@ -486,15 +499,35 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
               *, gate_prob: float = 0.9999, app_id: str = "ins", recording_name: str | None = None):
     """Write a whole run (replay or drill) to an .rrd with the default blueprint; returns path.
 
-    ``origin`` (lat_rad, lon_rad, h_m) of the 3D view's NED frame, default the first usable fix.
-    ``outages`` are [(t0_s, t1_s)] GPS-time windows in which GNSS was withheld.
+    ``origin`` (lat_rad, lon_rad, h_m) of the 3D view's NED frame, default the first usable fix
+    (else the first placed solution epoch). ``outages`` are [(t0_s, t1_s)] GPS-time windows in
+    which GNSS was withheld. Knowing the whole run, it also aims the 3D eye at the whole track
+    and leaves event kinds with more than EVENT_VIEW_MAX rows out of the default event view
+    (saying so in one ``events/viewer`` line).
     """
+    solution = solution if solution is not None else SolutionBatch.empty()
     times = [float(np.min(s.t_s)) for s in (solution, truth) if s is not None and len(s)]
     times += [float(f.t_s) for f in fixes] + [float(e.t_s) for e in events]
     times = [t for t in times if np.isfinite(t)]
     t0 = min(times) if times else None
+    t_end = max([float(np.max(s.t_s)) for s in (solution, truth) if s is not None and len(s)] + times, default=None)
+    if origin is None:
+        origin = _default_origin(solution, fixes, truth)
+    scene = None
+    placed = np.isfinite(solution.lat_rad) & np.isfinite(solution.lon_rad) & np.isfinite(solution.h_m)
+    if origin is not None and np.any(placed):
+        keep = np.flatnonzero(placed)[:: max(1, int(np.sum(placed)) // 5000)]
+        ned = geodetic_to_ned(solution.lat_rad[keep], solution.lon_rad[keep], solution.h_m[keep], *origin)
+        lo, hi = ned.min(axis=0), ned.max(axis=0)
+        scene = (0.5 * (lo + hi), float(np.max(hi[:2] - lo[:2])))
+    counts: dict[str, int] = {}
+    for e in events:
+        counts[str(e.kind)] = counts.get(str(e.kind), 0) + 1
+    hidden = sorted(k for k, c in counts.items() if c > EVENT_VIEW_MAX)
     sink = RerunSink("save", str(path), app_id, origin=origin, t0_s=t0, gate_prob=gate_prob,
-                     has_truth=truth is not None, recording_name=recording_name)
+                     has_truth=truth is not None, recording_name=recording_name, scene=scene,
+                     hidden_event_kinds=[escape(k) for k in hidden],
+                     time_span_s=(t0, t_end) if t0 is not None else None)
     with sink:
         if truth is not None:
             sink.log_truth(truth)
@@ -502,6 +535,23 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
         sink.log_solution(solution)
         sink.log_innovations(list(innovations))
         sink.log_events(list(events))
+        if hidden and t0 is not None:
+            note = "; ".join(f"{k}: {counts[k]} events" for k in hidden)
+            sink.log_events([Event(t0, "viewer", f"left out of this view, still in the file under events/<kind>: {note}")])
         for t0_s, t1_s in outages:
             sink.mark_outage(t0_s, t1_s)
     return path
+
+
+def _default_origin(solution: SolutionBatch, fixes: list[GnssFix], truth: SolutionBatch | None):
+    for f in fixes:
+        if f.usable and np.isfinite(f.h_m):
+            return (float(f.lat_rad), float(f.lon_rad), float(f.h_m))
+    for s in (solution, truth):
+        if s is None:
+            continue
+        ok = np.flatnonzero(np.isfinite(s.lat_rad) & np.isfinite(s.lon_rad) & np.isfinite(s.h_m))
+        if len(ok):
+            i = ok[0]
+            return (float(s.lat_rad[i]), float(s.lon_rad[i]), float(s.h_m[i]))
+    return None

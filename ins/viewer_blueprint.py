@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
+from gnss.gpstime import GPS_UNIX_OFFSET_S
+
 TIMELINE = "time"
 ELAPSED = "elapsed"
 
@@ -42,38 +44,68 @@ ERROR = "plots/error"  # with truth: position error N, E, D (m) and horizontal e
 INNOVATION = "plots/innovation"  # /<kind>: innovation components z (SI)
 NIS = "plots/nis"  # /<kind>/accepted, /<kind>/rejected, /<kind>/gate
 OUTAGE = "plots/outage"  # 1 while GNSS is withheld (drill) or lost, else 0
-EVENTS = "events"  # TextLog
+EVENTS = "events"  # /<kind>: TextLog (aligned, fix_rejected, fix_lost, reconnect, outage, ...)
 
 
-def _time_series(origin: str, name: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True))
+def _time_series(origin: str, name: str, span_unix_s: tuple[float, float] | None) -> rrb.TimeSeriesView:
+    # With the run's span known, the x axis starts on the whole run: without it rerun 0.41 opens
+    # a file on a ~1 min window at the cursor (checked on screenshots). The span is absolute on
+    # the "time" timeline; on "elapsed" a double click on a plot resets its zoom.
+    axis = None
+    if span_unix_s is not None:
+        axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=span_unix_s[0]),
+                                                     end=rrb.TimeRangeBoundary.absolute(seconds=span_unix_s[1])))
+    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+                              axis_x=axis)
 
 
-def blueprint(has_truth: bool = False) -> rrb.Blueprint:
+def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_event_kinds=(),
+              time_span_s: tuple[float, float] | None = None) -> rrb.Blueprint:
     """Default layout: 3D and map on the left, navigation plots in the middle, filter health
-    (NIS, innovations, biases, outages, events) on the right."""
+    (NIS, innovations, biases, outages, events) on the right.
+
+    ``scene`` = (center_ned_m (3,), extent_m) places the 3D eye above the whole track, looking
+    down at it from the south (north up on screen); without it rerun frames the data itself.
+    ``hidden_event_kinds`` are left out of the default event view (they stay in the file under
+    ``events/<kind>``): a replay emits hundreds of per-sample IMU warnings that would bury
+    "aligned" and "outage". ``time_span_s`` = (t0, t1) GPS s: the plots open on it (a file);
+    without it (live) rerun chooses.
+    """
+    span = None
+    if time_span_s is not None and time_span_s[1] > time_span_s[0]:
+        pad = 0.01 * (time_span_s[1] - time_span_s[0])
+        span = (time_span_s[0] - pad + GPS_UNIX_OFFSET_S, time_span_s[1] + pad + GPS_UNIX_OFFSET_S)
+    ts = lambda origin, name: _time_series(origin, name, span)
+    eye = None
+    if scene is not None:
+        (cn, ce, cd), ext = scene
+        ext = max(float(ext), 10.0)
+        # above (−z is up in NED) and a little south of the centre: a tilted map-like overview
+        eye = rrb.EyeControls3D(kind="Orbital", position=[cn - 0.6 * ext, ce, cd - 1.4 * ext],
+                                look_target=[cn, ce, cd], eye_up=[0.0, 0.0, -1.0])
     nav_tabs = [
-        _time_series(SIGMA_POS, "σ position (m)"),
-        _time_series(SIGMA_VEL, "σ velocity (m/s)"),
-        _time_series(SIGMA_ATT, "σ attitude (°)"),
+        ts(SIGMA_POS, "σ position (m)"),
+        ts(SIGMA_VEL, "σ velocity (m/s)"),
+        ts(SIGMA_ATT, "σ attitude (°)"),
     ]
     if has_truth:
-        nav_tabs.insert(0, _time_series(ERROR, "error vs truth (m)"))
+        nav_tabs.insert(0, ts(ERROR, "error vs truth (m)"))
+    events_contents = ["+ $origin/**"] + [f"- $origin/{k}" for k in hidden_event_kinds]
     left = rrb.Vertical(
-        rrb.Spatial3DView(origin=WORLD, name="track, local NED (m)"),
+        rrb.Spatial3DView(origin=WORLD, name="track, local NED (m)", eye_controls=eye),
         rrb.MapView(origin=MAP, name="map", zoom=15.0),
         row_shares=[1, 1],
     )
     middle = rrb.Vertical(
-        _time_series(ATTITUDE, "attitude (°)"),
-        _time_series(VELOCITY, "velocity NED (m/s)"),
+        ts(ATTITUDE, "attitude (°)"),
+        ts(VELOCITY, "velocity NED (m/s)"),
         rrb.Tabs(*nav_tabs),
     )
     right = rrb.Vertical(
-        rrb.Tabs(_time_series(NIS, "NIS and gate"), _time_series(INNOVATION, "innovations (SI)")),
-        rrb.Tabs(_time_series(BIAS_ACCEL, "accel bias (mg)"), _time_series(BIAS_GYRO, "gyro bias (°/h)")),
-        _time_series(OUTAGE, "GNSS outage (1 = withheld)"),
-        rrb.TextLogView(origin=EVENTS, name="events"),
+        rrb.Tabs(ts(NIS, "NIS and gate"), ts(INNOVATION, "innovations (SI)")),
+        rrb.Tabs(ts(BIAS_ACCEL, "accel bias (mg)"), ts(BIAS_GYRO, "gyro bias (°/h)")),
+        ts(OUTAGE, "GNSS outage (1 = withheld)"),
+        rrb.TextLogView(origin=EVENTS, name="events", contents=events_contents),
         row_shares=[3, 3, 1, 2],
     )
     return rrb.Blueprint(

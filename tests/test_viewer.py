@@ -104,7 +104,9 @@ def test_rrd_has_every_entity_with_one_row_per_epoch(bulk):
     assert rows["/plots/nis/gnss_pos/gate"] == n_pos
     assert rows["/plots/innovation/gnss_vel"] == len(inn) - n_pos
     assert "/plots/nis/gnss_vel/rejected" not in rows
-    assert rows["/" + vb.EVENTS] == len(ev) + 2  # + "withheld" and "back" of the outage
+    for e in ev:  # one entity per kind, one row per event
+        assert rows[f"/{vb.EVENTS}/{e.kind}"] == 1, e.kind
+    assert rows[f"/{vb.EVENTS}/outage"] == 2  # "withheld" and "back"
     assert rows["/" + vb.OUTAGE] == 3  # 0 at the start, 1 at t0, 0 at t1
     for ent in (vb.WORLD, vb.WORLD_TRACK, vb.WORLD_TRUTH, vb.WORLD_GNSS, vb.WORLD_BODY_AXES,
                 vb.MAP_TRACK, vb.MAP_TRUTH, vb.MAP_GNSS):
@@ -186,7 +188,8 @@ def test_incremental_sink_gives_the_same_rows_as_the_bulk_write(tmp_path, bulk):
         sink.mark_outage(*OUTAGE)
     rows, static, chunks = read_rrd(path)
     brows = bulk[1][0]
-    for ent in ("/" + vb.ATTITUDE + "/nav", "/" + vb.WORLD_BODY, "/plots/nis/gnss_pos/accepted", "/" + vb.EVENTS):
+    for ent in ("/" + vb.ATTITUDE + "/nav", "/" + vb.WORLD_BODY, "/plots/nis/gnss_pos/accepted", "/events/aligned",
+                "/events/outage"):
         assert rows[ent] == brows[ent], ent
     # The 10 Hz decimation continues across batch edges: same track vertices as the bulk file.
     strips = static_instances(chunks, "/" + vb.WORLD_TRACK, "strips")
@@ -265,3 +268,16 @@ def test_blueprint_builds_with_and_without_truth():
 
     assert isinstance(blueprint(), rrb.Blueprint)
     assert isinstance(blueprint(has_truth=True), rrb.Blueprint)
+
+
+def test_chatty_event_kinds_stay_in_the_file_but_out_of_the_default_view(tmp_path):
+    from ins.viewer import EVENT_VIEW_MAX
+
+    sol = circle_drive()[0]
+    ev = [Event(sol.t_s[i], "imu_bad", f"{i} IMU sample(s) flagged", "warning") for i in range(EVENT_VIEW_MAX + 10)]
+    ev.append(Event(sol.t_s[5], "aligned", "aligned"))
+    rows, _, chunks = read_rrd(write_rrd(tmp_path / "ev.rrd", sol, [], [], ev))
+    assert rows["/events/imu_bad"] == EVENT_VIEW_MAX + 10  # nothing dropped from the file
+    assert rows["/events/aligned"] == 1
+    note = column(chunks, "/events/viewer", False, "text")
+    assert note == [[f"left out of this view, still in the file under events/<kind>: imu_bad: {EVENT_VIEW_MAX + 10} events"]]
