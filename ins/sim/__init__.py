@@ -5,7 +5,8 @@
 """
 _EXPORTS = {
     "Trajectory": "ins.sim.trajectory", "SimResult": "ins.sim.trajectory", "ideal_imu": "ins.sim.trajectory",
-    "simulate": "ins.sim.trajectory", "simulate_drive": "ins.sim.trajectory",
+    "simulate": "ins.sim.trajectory", "simulate_drive": "ins.sim.trajectory", "ideal_imu_at": "ins.sim.trajectory",
+    "iter_ideal_imu": "ins.sim.trajectory", "body_to_imu_axes": "ins.sim.trajectory",
     "simulate_fixes": "ins.sim.gnss", "scenario": "ins.sim.scenarios", "SCENARIOS": "ins.sim.scenarios",
 }
 

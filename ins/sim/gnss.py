@@ -15,6 +15,8 @@ same σ; velocity noise stays white.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from gnss.gpstime import gps_s_to_week_tow
@@ -112,3 +114,28 @@ def simulate_fixes(traj, rate_hz: float, rng: np.random.Generator, *, sigma_h_m:
                              s_acc_mps=float(s_acc[k]), fix_type=FIX_3D, num_sv=int(sv[k]), gps_week=week,
                              tow_s=tow, valid=True, carrier=CARRIER_NONE, device_time_s=float(t[k]), source="sim"))
     return fixes
+
+
+def apply_outliers(traj, fixes: list[GnssFix], outliers) -> list[GnssFix]:
+    """Copy of ``fixes`` with the fix nearest each outlier time displaced by (dN, dE, dD) m.
+
+    ``outliers``: (t, offset_ned_m) pairs, t in GPS seconds or seconds from the start (< 1e8).
+    The reported accuracy is left as it was: a blunder the receiver does not know about.
+    """
+    out = list(fixes)
+    if not out:
+        return out
+    t = np.array([f.t_s for f in out])
+    for when, off in outliers:
+        when = float(when) + (traj.t0_s if float(when) < _RELATIVE_LIMIT_S else 0.0)
+        k = int(np.argmin(np.abs(t - when)))
+        if abs(t[k] - when) > 1.0:
+            raise ValueError(f"GNSS outlier at {when - traj.t0_s:.3f} s from the start: no fix within 1 s "
+                             "(an outage, or beyond the end)")
+        d = np.asarray(off, dtype=float).reshape(3)
+        f = out[k]
+        R_N, R_E = earth.radii(f.lat_rad)
+        out[k] = dataclasses.replace(f, lat_rad=f.lat_rad + d[0] / (R_N + f.h_m),
+                                     lon_rad=f.lon_rad + d[1] / ((R_E + f.h_m) * np.cos(f.lat_rad)),
+                                     h_m=f.h_m - d[2], v_ned_mps=f.v_ned_mps.copy())
+    return out

@@ -586,25 +586,50 @@ def ideal_imu(traj: Trajectory, rate_hz: float, *, gl_points: int = 3, chunk: in
     k1 = n_all if k1 is None else min(int(k1), n_all)
     k0 = max(0, int(k0))
     n = max(0, k1 - k0)
-    if _is_static(traj):
-        s = traj._sample_tau(np.array([0.0]))
-        omega = np.repeat(s.omega_ib_b_rps, n, axis=0)
-        force = np.repeat(s.f_ib_b_mps2, n, axis=0)
-    else:
-        x, w = np.polynomial.legendre.leggauss(gl_points)
-        w = 0.5 * w  # mean over the interval
-        omega = np.empty((n, 3))
-        force = np.empty((n, 3))
-        for a in range(0, n, chunk):
-            b = min(n, a + chunk)
-            start = np.arange(k0 + a, k0 + b) * dt
-            nodes = (start[:, None] + 0.5 * dt * (x[None, :] + 1.0)).ravel()
-            s = traj._sample_tau(nodes)
-            omega[a:b] = np.einsum("nqi,q->ni", s.omega_ib_b_rps.reshape(-1, gl_points, 3), w)
-            force[a:b] = np.einsum("nqi,q->ni", s.f_ib_b_mps2.reshape(-1, gl_points, 3), w)
     k = np.arange(k0 + 1, k1 + 1)
+    omega, force = _mean_rates(traj, (k - 1) * dt, np.full(n, dt), gl_points, chunk)
     return ImuBatch(t_s=traj.t0_s + k * dt, dt_s=np.full(n, dt), omega_ib_b_rps=omega, f_ib_b_mps2=force,
                     seq=k.astype(np.int64), flags=np.full(n, FLAG_NEW_DATA, dtype=np.uint16))
+
+
+def _mean_rates(traj: Trajectory, tau_start, dt, gl_points: int = 3, chunk: int = 50_000):
+    """Mean ω_ib^b and f_ib^b over the intervals [tau_start, tau_start + dt] (relative time)."""
+    n = len(tau_start)
+    if _is_static(traj):
+        s = traj._sample_tau(np.array([0.0]))
+        return np.repeat(s.omega_ib_b_rps, n, axis=0), np.repeat(s.f_ib_b_mps2, n, axis=0)
+    x, w = np.polynomial.legendre.leggauss(gl_points)
+    w = 0.5 * w  # mean over the interval
+    omega = np.empty((n, 3))
+    force = np.empty((n, 3))
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        nodes = (tau_start[a:b, None] + 0.5 * dt[a:b, None] * (x[None, :] + 1.0)).ravel()
+        s = traj._sample_tau(nodes)
+        omega[a:b] = np.einsum("nqi,q->ni", s.omega_ib_b_rps.reshape(-1, gl_points, 3), w)
+        force[a:b] = np.einsum("nqi,q->ni", s.f_ib_b_mps2.reshape(-1, gl_points, 3), w)
+    return omega, force
+
+
+def ideal_imu_at(traj: Trajectory, t_s, *, gl_points: int = 3) -> ImuBatch:
+    """Exact ideal IMU for arbitrary increasing sample end times ``t_s`` (GPS s): sample k covers
+    (t_{k−1}, t_k], the first one from the trajectory start. For jittery IMUs (drive-0708's
+    dt is 8–11 ms) and for resampling; :func:`ideal_imu` is the uniform case. GPS seconds
+    resolve 2.4e-7 s near 1.4e9 s, which bounds how exactly interval ends can be given here;
+    ``simulate`` passes relative times (``tau_s``) and is not limited by it."""
+    return _ideal_imu_tau(traj, traj._tau(t_s), gl_points)
+
+
+def _ideal_imu_tau(traj: Trajectory, tau, gl_points: int = 3) -> ImuBatch:
+    start = np.concatenate([[0.0], tau[:-1]])
+    dt = tau - start
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0))
+        raise ValueError(f"ideal_imu_at(): sample times must increase (sample {k}, {tau[k]:.6f} s from the start)")
+    omega, force = _mean_rates(traj, start, dt, gl_points)
+    n = len(tau)
+    return ImuBatch(t_s=traj.t0_s + tau, dt_s=dt, omega_ib_b_rps=omega, f_ib_b_mps2=force,
+                    seq=np.arange(1, n + 1, dtype=np.int64), flags=np.full(n, FLAG_NEW_DATA, dtype=np.uint16))
 
 
 def imu_sample_count(traj: Trajectory, rate_hz: float) -> int:
@@ -667,7 +692,7 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
              gnss_sigma_h_m: float = 1.5, gnss_sigma_v_m: float = 2.5, gnss_sigma_vel_mps: float = 0.1,
              gnss_corr_time_s: float = 0.0, lever_arm_b_m=(0.0, 0.0, 0.0), outages=(),
              gyro_range_dps: float | None = None, accel_range_g: float | None = None,
-             turn_on_bias: bool = True) -> SimResult:
+             turn_on_bias: bool = True, imu_jitter_s: float = 0.0, gnss_outliers=()) -> SimResult:
     """Simulate IMU (exact ideal + seeded sensor errors) and GNSS (noise, lever arm, outages).
 
     ``noise`` None gives an error-free IMU; a NoiseModel, an IMU Profile or a profile name
@@ -675,12 +700,27 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
     ``bias_model`` ("gauss_markov": the filter's own bias model; "flicker": IEEE-952). Random
     streams for IMU and GNSS are independent children of ``seed`` (changing the GNSS settings
     leaves the IMU noise unchanged). See :func:`ins.sim.gnss.simulate_fixes` for the GNSS part.
+
+    ``imu_jitter_s``: sample end times scattered uniformly by ±jitter about the nominal grid
+    (< half a period; dt then varies, exact increments over each true interval; the noise is
+    generated at the nominal rate). ``gnss_outliers``: (t, (dN, dE, dD) m) — the fix nearest t
+    (GPS s, or s from the start below 1e8) is displaced, its reported accuracy unchanged: a
+    multipath blunder for gate tests.
     """
-    from ins.sim.gnss import simulate_fixes
+    from ins.sim.gnss import apply_outliers, simulate_fixes
     from ins.sim.imu_errors import SensorErrors, apply_imu_errors
 
-    ss_imu, ss_gnss = np.random.SeedSequence(seed).spawn(2)
-    ideal = ideal_imu(traj, imu_rate_hz)
+    ss_imu, ss_gnss, ss_time = np.random.SeedSequence(seed).spawn(3)
+    if imu_jitter_s:
+        if not 0.0 < imu_jitter_s < 0.5 / imu_rate_hz:
+            raise ValueError(f"imu_jitter_s must be in (0, half the sample period {0.5 / imu_rate_hz:g} s), "
+                             f"got {imu_jitter_s!r}")
+        n0 = imu_sample_count(traj, imu_rate_hz)
+        tau = np.arange(1, n0 + 1) / float(imu_rate_hz)
+        tau[:-1] += np.random.default_rng(ss_time).uniform(-imu_jitter_s, imu_jitter_s, n0 - 1)
+        ideal = _ideal_imu_tau(traj, tau)
+    else:
+        ideal = ideal_imu(traj, imu_rate_hz)
     n = len(ideal)
     nm = _noise_arg(noise)
     flags = np.full(n, FLAG_NEW_DATA, dtype=np.uint16)
@@ -708,12 +748,15 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
     fixes = simulate_fixes(traj, gnss_rate_hz, np.random.default_rng(ss_gnss), sigma_h_m=gnss_sigma_h_m,
                            sigma_v_m=gnss_sigma_v_m, sigma_vel_mps=gnss_sigma_vel_mps, corr_time_s=gnss_corr_time_s,
                            lever_arm_b_m=lever_arm_b_m, outages=outages)
+    if gnss_outliers:
+        fixes = apply_outliers(traj, fixes, gnss_outliers)
     truth = traj.truth(imu.t_s, b_a_mps2=errors.accel_bias_mps2, b_g_rps=errors.gyro_bias_rps)
     meta = {"trajectory": traj.name, "description": traj.description, "seed": str(seed),
             "imu_rate_hz": repr(float(imu_rate_hz)), "gnss_rate_hz": repr(float(gnss_rate_hz)),
             "noise": "none" if nm is None else (noise if isinstance(noise, str) else "custom"),
             "bias_model": bias_model, "lever_arm_b_m": repr([float(x) for x in lever_arm_b_m]),
-            "outages_s": repr([(float(a), float(b)) for a, b in outages])}
+            "outages_s": repr([(float(a), float(b)) for a, b in outages]),
+            "imu_jitter_s": repr(float(imu_jitter_s)), "gnss_outliers": repr(list(gnss_outliers))}
     return SimResult(imu=imu, imu_ideal=ideal, fixes=fixes, truth=truth, errors=errors, trajectory=traj, meta=meta)
 
 
@@ -730,5 +773,5 @@ def simulate_drive(duration_s: float = 600.0, imu_rate_hz: float = 100.0, gnss_r
     return simulate(traj, imu_rate_hz, gnss_rate_hz, seed, noise, **kw)
 
 
-__all__ = ["Trajectory", "TrajectorySample", "SimResult", "ideal_imu", "iter_ideal_imu", "imu_sample_count",
+__all__ = ["Trajectory", "TrajectorySample", "SimResult", "ideal_imu", "ideal_imu_at", "iter_ideal_imu", "imu_sample_count",
            "body_to_imu_axes", "simulate", "simulate_drive", "ramp_profile", "DEFAULT_T0_S"]
