@@ -218,7 +218,9 @@ def _blocks(t_s: np.ndarray, t0: float, block_s: float) -> list[np.ndarray]:
     if n_full < 1:
         return [np.arange(len(t_s))]
     k = np.minimum(k, n_full - 1)  # the last samples of a 98 %-full window join the last block
-    return [np.flatnonzero(k == i) for i in range(n_full) if np.any(k == i)]
+    # t_s is increasing, so k is too: block boundaries by binary search, O(N + M log N).
+    edges = np.searchsorted(k, np.arange(n_full + 1), side="left")
+    return [np.arange(a, c) for a, c in zip(edges[:-1], edges[1:]) if c > a]
 
 
 def _series_stats(vals_rad: np.ndarray) -> dict:
@@ -275,7 +277,7 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
         & np.all(np.isfinite(batch_body.f_ib_b_mps2), axis=1)
     if use.sum() < 2:
         raise InputError("alignment window has no usable IMU samples (all flagged or non-finite)")
-    b = batch_body[np.flatnonzero(use)]
+    b = batch_body if use.all() else batch_body[np.flatnonzero(use)]
     t = b.t_s
     dt = b.dt_s
     t0 = float(t[0] - (dt[0] if np.isfinite(dt[0]) else 0.0))

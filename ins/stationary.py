@@ -71,23 +71,43 @@ def moving_std(x: np.ndarray, w: int) -> np.ndarray:
     """(N,k) standard deviation over a window of ``w`` samples centred on each sample.
 
     Windows are clipped at the ends (fewer samples there). Cumulative sums of the de-meaned data
-    keep the difference of large sums accurate for long records.
+    keep the difference of large sums accurate for long records; full windows are differences of
+    shifted slices (no fancy indexing: 3 M samples × 3 axes in well under a second).
     """
     x = np.asarray(x, dtype=float)
     n = len(x)
     if n == 0:
         return np.zeros_like(x)
     x = x - x.mean(axis=0)
-    c1 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
-    c2 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x * x, axis=0)])
-    i = np.arange(n)
-    lo = np.clip(i - w // 2, 0, n)
-    hi = np.clip(i - w // 2 + w, 0, n)
-    cnt = (hi - lo).astype(float)[:, None]
-    s1 = c1[hi] - c1[lo]
-    s2 = c2[hi] - c2[lo]
-    var = (s2 - s1 * s1 / cnt) / np.maximum(cnt - 1.0, 1.0)
-    return np.sqrt(np.clip(var, 0.0, None))
+    k = x.shape[1]
+    w = max(int(w), 2)
+    c1 = np.empty((n + 1, k))
+    c2 = np.empty((n + 1, k))
+    c1[0] = 0.0
+    c2[0] = 0.0
+    np.cumsum(x, axis=0, out=c1[1:])
+    np.cumsum(x * x, axis=0, out=c2[1:])
+    h = w // 2
+    out = np.empty_like(x)
+    if n >= w:
+        # sample i has the window [i − h, i − h + w); full for h ≤ i ≤ n − w + h
+        s1 = c1[w:] - c1[:-w]
+        s2 = c2[w:] - c2[:-w]
+        s2 -= s1 * s1 / w
+        s2 /= (w - 1)
+        out[h:n - w + h + 1] = s2
+        edge = np.r_[np.arange(0, h), np.arange(n - w + h + 1, n)]
+    else:
+        edge = np.arange(n)
+    if len(edge):
+        lo = np.clip(edge - h, 0, n)
+        hi = np.clip(edge - h + w, 0, n)
+        cnt = (hi - lo).astype(float)[:, None]
+        e1 = c1[hi] - c1[lo]
+        e2 = c2[hi] - c2[lo]
+        out[edge] = (e2 - e1 * e1 / cnt) / np.maximum(cnt - 1.0, 1.0)
+    np.clip(out, 0.0, None, out=out)
+    return np.sqrt(out, out=out)
 
 
 def chi2_ratio_quantile(k_sigma: float, dof: int) -> float:
