@@ -72,3 +72,24 @@ def test_imu_fault_injectors(drive):
         faults.with_nan(b, [1000])
     with pytest.raises(IndexError, match="no predecessor"):
         faults.with_backward_time(b, [0])
+
+
+def test_vibration_while_moving_only():
+    """0.5 m/s² and 0.5 °/s RMS in 10–30 Hz at ≥ 10 m/s, nothing at rest (idle ratio 0): the
+    per-axis RMS of (measured − ideal) at 15 m/s is within 5 % (the record is normalized to its
+    own RMS over the whole run; the fast part is 80 % of it), exactly 0 at rest, and > 90 % of the
+    power lies in the band."""
+    tr = Trajectory.straight(120.0, 15.0, static_s=20.0, accel_time_s=5.0)
+    r = simulate(tr, 200.0, 0.0, seed=1, vib_accel_rms_mps2=0.5, vib_gyro_rms_dps=0.5)
+    da = r.imu.f_ib_b_mps2 - r.imu_ideal.f_ib_b_mps2
+    dg = r.imu.omega_ib_b_rps - r.imu_ideal.omega_ib_b_rps
+    speed = np.linalg.norm(tr.velocity_ned(r.imu.t_s), axis=1)
+    rest, fast = speed == 0.0, speed > 10.0
+    assert rest.sum() > 3000 and np.all(da[rest] == 0) and np.all(dg[rest] == 0)
+    np.testing.assert_allclose(np.sqrt(np.mean(da[fast] ** 2, axis=0)), 0.5, rtol=0.05)
+    np.testing.assert_allclose(np.degrees(np.sqrt(np.mean(dg[fast] ** 2, axis=0))), 0.5, rtol=0.05)
+    f = np.fft.rfftfreq(fast.sum(), 1 / 200.0)
+    p = np.abs(np.fft.rfft(da[fast, 0])) ** 2
+    assert p[(f >= 9.0) & (f <= 31.0)].sum() / p.sum() > 0.9
+    with pytest.raises(ValueError, match="Nyquist"):
+        simulate(tr, 40.0, 0.0, vib_accel_rms_mps2=0.5)

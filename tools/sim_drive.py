@@ -2,7 +2,8 @@
 
     PYTHONPATH=. .venv/bin/python tools/sim_drive.py OUT.mcap [--duration 600] [--imu-rate 100]
         [--gnss-rate 1] [--seed 0] [--noise adis16354|none|PROFILE.toml] [--mounting default]
-        [--scenario drive] [--outage T0:T1 ...] [--truth-rate 10] [--compress]
+        [--scenario drive] [--outage T0:T1 ...] [--vibration 0.5 0.5] [--jitter 0.0015]
+        [--truth-rate 10] [--compress]
     PYTHONPATH=. .venv/bin/python tools/sim_drive.py --bench [--duration 3600] [--imu-rate 200]
     PYTHONPATH=. .venv/bin/python tools/sim_drive.py --verify [--duration 3600] [--imu-rate 200]
 
@@ -122,7 +123,8 @@ def write(a) -> int:
     c0 = _cpu()
     r = simulate(tr, a.imu_rate, a.gnss_rate, a.seed, nm, lever_arm_b_m=mnt.lever_arm_b_m, outages=a.outage,
                  gyro_range_dps=prof["imu"].get("gyro.range_dps") if nm else None,
-                 accel_range_g=prof["imu"].get("accel.range_g") if nm else None)
+                 accel_range_g=prof["imu"].get("accel.range_g") if nm else None,
+                 vib_accel_rms_mps2=a.vibration[0], vib_gyro_rms_dps=a.vibration[1], imu_jitter_s=a.jitter)
     c1 = _cpu()
     # body → IMU axes: f_imu = C_b_imuᵀ f_b (the pipeline applies C_b_imu on replay)
     r.imu.temp_c[:] = 25.0
@@ -163,6 +165,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mounting", default="default")
     ap.add_argument("--filter-profile", default="filter")
     ap.add_argument("--outage", type=_outage, action="append", default=[], metavar="T0:T1")
+    ap.add_argument("--vibration", type=float, nargs=2, default=(0.0, 0.0), metavar=("ACC_MPS2", "GYRO_DPS"),
+                    help="band-limited (10-30 Hz) vibration RMS while moving, e.g. 0.5 0.5")
+    ap.add_argument("--jitter", type=float, default=0.0, help="IMU sample-time jitter, ±s (e.g. 0.0015)")
     ap.add_argument("--truth-rate", type=float, default=10.0, help="Hz of /truth (0: every IMU sample)")
     ap.add_argument("--compress", action="store_true", help="zstd chunks (smaller, not crash-safe)")
     ap.add_argument("--bench", action="store_true")

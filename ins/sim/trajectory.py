@@ -692,7 +692,9 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
              gnss_sigma_h_m: float = 1.5, gnss_sigma_v_m: float = 2.5, gnss_sigma_vel_mps: float = 0.1,
              gnss_corr_time_s: float = 0.0, lever_arm_b_m=(0.0, 0.0, 0.0), outages=(),
              gyro_range_dps: float | None = None, accel_range_g: float | None = None,
-             turn_on_bias: bool = True, imu_jitter_s: float = 0.0, gnss_outliers=()) -> SimResult:
+             turn_on_bias: bool = True, imu_jitter_s: float = 0.0, gnss_outliers=(),
+             vib_accel_rms_mps2: float = 0.0, vib_gyro_rms_dps: float = 0.0, vib_band_hz=(10.0, 30.0),
+             vib_idle_ratio: float = 0.0) -> SimResult:
     """Simulate IMU (exact ideal + seeded sensor errors) and GNSS (noise, lever arm, outages).
 
     ``noise`` None gives an error-free IMU; a NoiseModel, an IMU Profile or a profile name
@@ -705,12 +707,14 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
     (< half a period; dt then varies, exact increments over each true interval; the noise is
     generated at the nominal rate). ``gnss_outliers``: (t, (dN, dE, dD) m) — the fix nearest t
     (GPS s, or s from the start below 1e8) is displaced, its reported accuracy unchanged: a
-    multipath blunder for gate tests.
+    multipath blunder for gate tests. ``vib_*``: band-limited vibration while moving (RMS per
+    axis at ≥ 10 m/s, ``vib_idle_ratio`` of it at rest), see :mod:`ins.sim.vibration`; it is
+    added before the range clipping and is not part of the truth.
     """
     from ins.sim.gnss import apply_outliers, simulate_fixes
     from ins.sim.imu_errors import SensorErrors, apply_imu_errors
 
-    ss_imu, ss_gnss, ss_time = np.random.SeedSequence(seed).spawn(3)
+    ss_imu, ss_gnss, ss_time, ss_vib = np.random.SeedSequence(seed).spawn(4)
     if imu_jitter_s:
         if not 0.0 < imu_jitter_s < 0.5 / imu_rate_hz:
             raise ValueError(f"imu_jitter_s must be in (0, half the sample period {0.5 / imu_rate_hz:g} s), "
@@ -724,8 +728,16 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
     n = len(ideal)
     nm = _noise_arg(noise)
     flags = np.full(n, FLAG_NEW_DATA, dtype=np.uint16)
+    w_in, f_in = ideal.omega_ib_b_rps, ideal.f_ib_b_mps2
+    if vib_accel_rms_mps2 > 0 or vib_gyro_rms_dps > 0:
+        from ins.sim.vibration import vibration
+
+        speed = np.linalg.norm(traj.velocity_ned(ideal.t_s), axis=1)
+        vg, va = vibration(speed, float(imu_rate_hz), np.random.default_rng(ss_vib), accel_rms_mps2=vib_accel_rms_mps2,
+                           gyro_rms_rps=np.radians(vib_gyro_rms_dps), band_hz=vib_band_hz, idle_ratio=vib_idle_ratio)
+        w_in, f_in = w_in + vg, f_in + va
     if nm is None:
-        gyro, acc = ideal.omega_ib_b_rps.copy(), ideal.f_ib_b_mps2.copy()
+        gyro, acc = w_in.copy(), f_in.copy()
         sat = np.zeros(n, dtype=bool)
         if gyro_range_dps is not None:
             r = np.radians(gyro_range_dps)
@@ -738,7 +750,7 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
         errors = SensorErrors(np.zeros((n, 3)), np.zeros((n, 3)), sat)
     else:
         gyro, acc, errors = apply_imu_errors(
-            ideal.omega_ib_b_rps, ideal.f_ib_b_mps2, float(imu_rate_hz), nm, np.random.default_rng(ss_imu),
+            w_in, f_in, float(imu_rate_hz), nm, np.random.default_rng(ss_imu),
             bias_model=bias_model, turn_on_bias=turn_on_bias,
             gyro_range_rps=None if gyro_range_dps is None else np.radians(gyro_range_dps),
             accel_range_mps2=None if accel_range_g is None else accel_range_g * earth.G0_MPS2)
@@ -756,7 +768,9 @@ def simulate(traj: Trajectory, imu_rate_hz: float = 100.0, gnss_rate_hz: float =
             "noise": "none" if nm is None else (noise if isinstance(noise, str) else "custom"),
             "bias_model": bias_model, "lever_arm_b_m": repr([float(x) for x in lever_arm_b_m]),
             "outages_s": repr([(float(a), float(b)) for a, b in outages]),
-            "imu_jitter_s": repr(float(imu_jitter_s)), "gnss_outliers": repr(list(gnss_outliers))}
+            "imu_jitter_s": repr(float(imu_jitter_s)), "gnss_outliers": repr(list(gnss_outliers)),
+            "vibration": repr({"accel_rms_mps2": vib_accel_rms_mps2, "gyro_rms_dps": vib_gyro_rms_dps,
+                               "band_hz": list(vib_band_hz), "idle_ratio": vib_idle_ratio})}
     return SimResult(imu=imu, imu_ideal=ideal, fixes=fixes, truth=truth, errors=errors, trajectory=traj, meta=meta)
 
 
