@@ -348,6 +348,8 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     idx = _blocks(t, t0, block_s)
     r_b, p_b, y_b = [], [], []
     for ii in idx:
+        # block start on the block grid from the window start (a knock may empty a block's head)
+        kb = int(np.floor((t[ii[0]] - t0) / block_s + 1e-9)) if len(idx) > 1 else 0
         fm, wm = f[ii].mean(axis=0), w[ii].mean(axis=0)
         r, p = level(fm)
         y = float(wrap_pi(gyrocompass(wm, r, p))) if feasible else None
@@ -355,7 +357,7 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
         p_b.append(p)
         if y is not None:
             y_b.append(y)
-        blocks.append({"t0_s": float(t[ii[0]] - t0), "roll_deg": r * _R2D, "pitch_deg": p * _R2D,
+        blocks.append({"t0_s": kb * float(block_s), "roll_deg": r * _R2D, "pitch_deg": p * _R2D,
                        "yaw_deg": None if y is None else y * _R2D})
     blk_s = [math.nan, math.nan]
     if len(idx) >= 2:
