@@ -176,6 +176,8 @@ class RerunSink:
         self._origin = None if origin is None else tuple(float(v) for v in origin)
         self._t0_s = t0_s
         self._closed = False
+        #: set by close() when the viewer could not be reached (the caller prints it)
+        self.warning = ""
         self._dirty = False
         self._last_relog = time.monotonic()
         # decimated track (GPS s, lat rad, lon rad, h m) as lists of chunks
@@ -323,6 +325,10 @@ class RerunSink:
         solution and subtracted from it on the error plot. Log it before the solution."""
         if not self.enabled or truth is None or len(truth) == 0:
             return
+        ok = np.isfinite(truth.t_s) & np.isfinite(truth.lat_rad) & np.isfinite(truth.lon_rad) & np.isfinite(truth.h_m)
+        if not np.any(ok):
+            return
+        truth = truth if np.all(ok) else truth[ok]
         t = np.asarray(truth.t_s, dtype=float)
         self._truth = truth
         self._set_origin(truth.lat_rad[0], truth.lon_rad[0], truth.h_m[0])
@@ -423,9 +429,15 @@ class RerunSink:
         if self._closed:
             return
         if self._rec is not None:
-            self._relog_static()
-            self._rec.flush()
-            self._rec.disconnect()
+            try:
+                self._relog_static()
+                self._rec.flush()
+            except RuntimeError as e:  # e.g. "gRPC has been unable to connect for 6s"
+                # A viewer that went away must not fail a replay whose log and CSV are written:
+                # say so in .warning for the command to print, and drop the viewer's data.
+                self.warning = f"rerun {self.mode} {self.target or ''}: {e}; the viewer's data were dropped".replace("  ", " ")
+            finally:
+                self._rec.disconnect()
         self._closed = True
 
     # -- static entities ------------------------------------------------------------------------

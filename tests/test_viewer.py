@@ -281,3 +281,16 @@ def test_chatty_event_kinds_stay_in_the_file_but_out_of_the_default_view(tmp_pat
     assert rows["/events/aligned"] == 1
     note = column(chunks, "/events/viewer", False, "text")
     assert note == [[f"left out of this view, still in the file under events/<kind>: imu_bad: {EVENT_VIEW_MAX + 10} events"]]
+
+
+def test_unreachable_viewer_is_a_warning_not_a_crash():
+    # Port 9 (discard) on loopback: nothing listens, nothing leaves the machine. rerun gives up
+    # after its own ~6 s connect timeout plus 5 s at shutdown; the sink must return, not raise.
+    sol, fixes, inn, ev = circle_drive()
+    sink = RerunSink("connect", "rerun+http://127.0.0.1:9/proxy")
+    sink.log_fixes(fixes[:5])
+    sink.log_solution(sol[:200])
+    sink.log_events(ev)
+    sink.close()
+    assert "unable to connect" in sink.warning and "127.0.0.1:9" in sink.warning
+    sink.close()  # idempotent
