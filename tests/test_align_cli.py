@@ -60,7 +60,7 @@ def test_csv_window_start_duration(tmp_path):
 def test_mcap_log_tactical_gyrocompass_with_latitude_from_fixes(tmp_path):
     from ins.log import LogWriter
 
-    b = sim("tactical", 3.0, -2.0, 123.0, 45.0, 300.0, 20.0, 3)
+    b = sim("tactical", 3.0, -2.0, 123.0, 45.0, 300.0, 5.0, 3)
     path = tmp_path / "static.mcap"
     profs = {"imu": load_profile(config_path("imu/tactical.toml")),
              "mounting": load_profile(config_path("mounting/default.toml")),
