@@ -148,6 +148,8 @@ class UbxFramer:
         self._off = start_offset  # stream offset of _buf[0]
         self._run_start = -1
         self._run_reason = ""
+        alts = [re.escape(SYNC)] + ([rb"\$"] if skip_nmea else []) + ([rb"\xd3"] if skip_rtcm else [])
+        self._start_re = re.compile(b"|".join(alts))
 
     def _drop(self, n: int, reason: str) -> None:
         if self._run_start < 0:
@@ -175,17 +177,10 @@ class UbxFramer:
         self._close_run()
 
     def _next_start(self) -> int:
-        """Index of the next byte that may begin a frame of any protocol we know."""
-        buf = self._buf
-        cands = [buf.find(SYNC)]
-        if self.skip_nmea:
-            cands.append(buf.find(b"$"))
-        if self.skip_rtcm:
-            cands.append(buf.find(b"\xd3"))
-        cands = [c for c in cands if c >= 0]
-        if not cands:
-            return -1
-        return min(cands)
+        """Index of the next byte that may begin a frame of any protocol we know (one regex
+        search: this runs once per frame and per discarded byte run)."""
+        m = self._start_re.search(self._buf)
+        return m.start() if m else -1
 
     def feed(self, data: bytes) -> list[UbxFrame]:
         self.stats.bytes_in += len(data)

@@ -69,7 +69,7 @@ def mutate(rnd, data: bytes, syncs: tuple[bytes, ...], refit) -> bytes:
     for _ in range(rnd.randrange(1, 5)):
         op = rnd.randrange(9)
         if not b:
-            b += bytes(rnd.randrange(256) for _ in range(rnd.randrange(1, 20)))
+            b += rnd.randbytes(rnd.randrange(1, 20))
             continue
         k = rnd.randrange(len(b))
         if op == 0:  # bit flip
@@ -77,13 +77,13 @@ def mutate(rnd, data: bytes, syncs: tuple[bytes, ...], refit) -> bytes:
         elif op == 1:  # byte replace
             b[k] = rnd.randrange(256)
         elif op == 2:  # insert garbage
-            b[k:k] = bytes(rnd.randrange(256) for _ in range(rnd.randrange(1, 40)))
+            b[k:k] = rnd.randbytes(rnd.randrange(1, 40))
         elif op == 3:  # delete a run (a cut frame)
             del b[k : k + rnd.randrange(1, 40)]
         elif op == 4:  # duplicate a run
             b[k:k] = b[k : k + rnd.randrange(1, 60)]
         elif op == 5:  # a stray sync, maybe with a header
-            b[k:k] = rnd.choice(syncs) + bytes(rnd.randrange(256) for _ in range(rnd.randrange(0, 5)))
+            b[k:k] = rnd.choice(syncs) + rnd.randbytes(rnd.randrange(0, 5))
         elif op == 6:  # extreme length bytes after some sync
             j = max(b.find(rnd.choice(syncs), k), 0)
             if j + 6 <= len(b):
@@ -98,7 +98,7 @@ def mutate(rnd, data: bytes, syncs: tuple[bytes, ...], refit) -> bytes:
 
 def random_stream(rnd, syncs) -> bytes:
     n = rnd.randrange(0, 160)
-    b = bytearray(rnd.getrandbits(8) for _ in range(n))
+    b = bytearray(rnd.randbytes(n))
     for _ in range(rnd.randrange(0, 4)):  # random data rarely holds a sync: plant some
         k = rnd.randrange(len(b) + 1)
         b[k:k] = rnd.choice(syncs)
@@ -106,12 +106,12 @@ def random_stream(rnd, syncs) -> bytes:
 
 
 def feed_in_pieces(rnd, data, fn):
+    """Feed in pieces of one random size per stream: byte by byte for 1 stream in 64 (slow;
+    the stream-vector tests split every way too), else 5, 17, 64 or everything at once."""
+    n = 1 if rnd.random() < 1 / 64 else rnd.choice((5, 17, 64, 1 << 20))
     out = []
-    k = 0
-    while k < len(data):
-        n = rnd.choice((1, 3, 17, 64, 1000))
+    for k in range(0, len(data), n):
         out += fn(data[k : k + n])
-        k += n
     return out
 
 
