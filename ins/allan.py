@@ -478,7 +478,9 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
                         raise InputError(f"{name}: sample 1: time does not advance (t = {t[0]!r} s)")
                     tau0 = float(b.dt_s[0]) if np.isfinite(b.dt_s[0]) and b.dt_s[0] > 0 else None
                 else:
-                    tau0 = float(np.median(d))
+                    # 10 significant digits: timestamps like 1000 + k/50 give 0.0199999999999818,
+                    # which would put τ = 1 s at 0.99999999999909 s
+                    tau0 = float(f"{float(np.median(d)):.10g}")
                 if tau0 is None:
                     raise InputError(f"{name}: cannot tell the sample period from one sample")
             rep = check_sampling(t, tau0, gap_factor, start_index=n_in, prev_t_s=prev_t)

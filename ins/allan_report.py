@@ -282,8 +282,9 @@ def plot_png(path: str | Path, an: Analysis) -> None:
         ax.set_xlabel("τ, s")
     axs[0, 0].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"Allan deviation — {an.label} ({an.duration_s / 3600:.3g} h, τ ≤ {an.tau_cap_s:g} s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # fixed margins: tight_layout costs seconds on six log-log panels
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.07, top=0.93, wspace=0.22, hspace=0.15)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
