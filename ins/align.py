@@ -295,7 +295,10 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     vib_g = vib_g if vibration_gyro_rps is None else vibration_gyro_rps
     vib_a = vib_a if vibration_accel_mps2 is None else vibration_accel_mps2
     noise_b = _noise_in_body(noise, C_b_imu)
-    fs = 1.0 / float(np.median(dt[np.isfinite(dt) & (dt > 0)]))
+    good_dt = dt[np.isfinite(dt) & (dt > 0)]
+    if good_dt.size == 0:
+        raise InputError("alignment window has no positive sample interval (dt_s): time stamps do not advance")
+    fs = 1.0 / float(np.median(good_dt))
     k_family = family_sigma(threshold_sigma, 6.0 * len(t) / max(window_s * fs, 1.0))
     st = stationary_test(w, f, dt, noise_b, window_s, k_family,
                          vibration_gyro_rps=vib_g, vibration_accel_mps2=vib_a)
@@ -325,8 +328,9 @@ def align_static(batch_body: ImuBatch, noise: NoiseModel, lat_rad: float | None,
     f_lim = threshold_sigma * math.sqrt(float(np.sum(accel_mean_var(noise, T) + noise.accel_bias_sigma0_mps2**2))) \
         + float(np.max(noise.accel_sf_ratio)) * g * threshold_sigma + (0.0 if lat_rad is not None else 0.03)
     if abs(np.linalg.norm(f_mean) - g) > f_lim:
+        units = (" — is the input in g instead of m/s²?" if abs(np.linalg.norm(f_mean) - 1.0) < 0.1 else "")
         reasons.append(f"mean specific force {np.linalg.norm(f_mean):.3f} m/s² differs from gravity "
-                       f"{g:.3f} m/s² by more than {f_lim:.3f} m/s² (sustained acceleration)")
+                       f"{g:.3f} m/s² by more than {f_lim:.3f} m/s² (sustained acceleration){units}")
     stationary = not reasons
 
     roll, pitch = level(f_mean)

@@ -254,3 +254,10 @@ def test_zero_specific_force_is_refused_not_a_crash():
     res = align_static(b, ADIS, D(45), yaw_sigma_limit_rad=LIMIT)
     assert not res.stationary and "differs from gravity" in res.verdict
     assert res.yaw_rad is None and res.pitch_sigma_rad > 1.0  # σ huge, not an exception
+
+
+def test_accelerometer_in_g_gets_a_units_hint():
+    b = sim_batch(ADIS, 0.0, 0.0, 0.0, D(45), 5.0, 100.0, np.random.default_rng(6))
+    b.f_ib_b_mps2 /= 9.80665  # a CSV written in g
+    res = align_static(b, ADIS, D(45), yaw_sigma_limit_rad=LIMIT)
+    assert not res.stationary and "in g instead of m/s²" in res.verdict
