@@ -16,6 +16,7 @@ strapdown = pytest.importorskip("ins.strapdown")
 
 
 def _errors(tr, sol):
+    sol = sol[9::10]  # every 10th epoch: the errors are smooth, and 720 k truth samples cost 1 GB
     s = tr.sample(sol.t_s)
     o = (s.lat_rad[0], s.lon_rad[0], s.h_m[0])
     d = geodetic_to_ned(sol.lat_rad, sol.lon_rad, sol.h_m, *o) - geodetic_to_ned(s.lat_rad, s.lon_rad, s.h_m, *o)
@@ -37,7 +38,7 @@ def test_reference_integration_of_the_1h_drive_is_exact(drive_1h):
     from ins.sim.reference import attitude_error_rad, integrate_increments
 
     tr, imu = drive_1h
-    t, lat, lon, h, v, q = integrate_increments(tr.nav_state(tr.t0_s), imu)
+    t, lat, lon, h, v, q = (x[9::10] for x in integrate_increments(tr.nav_state(tr.t0_s), imu))
     s = tr.sample(t)
     o = (s.lat_rad[0], s.lon_rad[0], s.h_m[0])
     e = np.linalg.norm(geodetic_to_ned(lat, lon, h, *o) - geodetic_to_ned(s.lat_rad, s.lon_rad, s.h_m, *o), axis=1)
