@@ -261,3 +261,18 @@ def test_accelerometer_in_g_gets_a_units_hint():
     b.f_ib_b_mps2 /= 9.80665  # a CSV written in g
     res = align_static(b, ADIS, D(45), yaw_sigma_limit_rad=LIMIT)
     assert not res.stationary and "in g instead of m/s²" in res.verdict
+
+
+@pytest.mark.parametrize("T_s", [60.0, 600.0])
+def test_gyrocompass_arw_term_scales_with_window(T_s):
+    """White gyro noise only (ARW 0.05 °/√h, no bias): σ_yaw = N/√T / (ω_e cos L), so the
+    window-length term of the budget is tested on its own (0.66° at 600 s, 2.1° at 60 s)."""
+    import dataclasses
+    nm = dataclasses.replace(TACT, gyro_arw_rad_sqrt_s=np.full(3, D(0.05) / 60.0), gyro_bi_rps=np.zeros(3),
+                             gyro_bias_sigma0_rps=np.zeros(3))
+    rng = np.random.default_rng(int(T_s))
+    e, s = _gc_runs(nm, D(45), 120, T_s, 2.0, rng, limit=D(30))
+    expect = D(0.05) / 60.0 / math.sqrt(T_s) / (7.292115e-5 * math.cos(D(45)))
+    assert abs(s.mean() / expect - 1) < 0.01  # the tilt term (accelerometer) adds < 1 %
+    ratio = np.sqrt(np.mean(e**2)) / np.sqrt(np.mean(s**2))
+    assert 0.8 < ratio < 1.2, ratio  # 120 runs: ±6.5 % on the std
