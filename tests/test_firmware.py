@@ -1,5 +1,6 @@
-"""The bridge firmware's framing/CRC code (drivers/firmware/adis_frame.c) compiled with the host
-gcc and run on the shared vectors, exactly as ``make -C drivers/firmware test`` does."""
+"""The bridge firmware, host-compiled, exactly as ``make -C drivers/firmware test`` runs it: the
+framing/CRC code (adis_frame.c) on the shared vectors, and the sketch itself (adis_bridge.ino
+with host stand-ins for the Arduino core) against a simulated ADIS16354."""
 import shutil
 import subprocess
 from pathlib import Path
@@ -10,7 +11,8 @@ REPO = Path(__file__).resolve().parents[1]
 FW = REPO / "drivers" / "firmware"
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None, reason="gcc/make not installed")
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None or shutil.which("make") is None,
+                    reason="gcc/g++/make not installed")
 def test_firmware_make_test(tmp_path):
     # build into tmp_path so the test leaves nothing in the checkout
     r = subprocess.run(["make", "-C", str(FW), "test", "CC=gcc", f"BUILD={tmp_path}"],
@@ -21,9 +23,12 @@ def test_firmware_make_test(tmp_path):
     n_vectors = int(line.split()[1])
     n_json = sum(1 for x in (REPO / "tests/vectors/adis_frames.json").read_text().splitlines() if '"kind": ' in x)
     assert n_vectors == n_json and line.endswith(" 0 failures")
+    sketch = [x for x in r.stdout.splitlines() if x.startswith("adis_bridge sketch:")]
+    assert sketch and sketch[-1].endswith(" 0 failures")
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("g++") is None or shutil.which("make") is None,
+                    reason="gcc/g++/make not installed")
 def test_firmware_detects_a_wrong_vector(tmp_path):
     """The C test can fail: a vector with one wrong expected count makes it exit non-zero."""
     good = (REPO / "tests/vectors/adis_frames.json").read_text()

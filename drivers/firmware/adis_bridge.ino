@@ -106,7 +106,7 @@ static void send_sample(uint32_t clock_us) {
     xfer16((uint16_t)REG_FIRST_OUT << 8);
     for (uint8_t i = 0; i < ADIS_N_WORDS; i++) {
         uint8_t next = (uint8_t)(REG_FIRST_OUT + 2 * (i + 1));
-        words[i] = xfer16(i + 1 < ADIS_N_WORDS ? (uint16_t)next << 8 : 0);
+        words[i] = xfer16((unsigned)i + 1u < ADIS_N_WORDS ? (uint16_t)((uint16_t)next << 8) : 0);
         any |= words[i];
     }
     uint16_t diag = (any & EA_BIT) ? read_reg(REG_DIAG_STAT) : 0;
