@@ -18,12 +18,15 @@ platform at rest shows on top of sensor noise and that Allan analysis does not s
 line averages out at τ = 1 s). Example: drive-0708's car at engine idle shows 2.7 °/s rms on the
 pitch gyro (a 31 Hz line) against 0.43 °/s from its own 1 s Allan value. The defaults depend on
 the platform: :data:`VIBRATION_ALLOWANCE` (bench "other": none beyond noise; "wheeled": engine
-running). The accelerometer channel is what separates a car at idle from a car driving: motion
-raises its 0.5 s variance to ≥ 0.4 m/s² rms on some axis, idle stays below ~0.25 m/s².
+running). The accelerometer channel is what separates a car at idle from a car driving: driving
+raises its 0.5 s std to ≥ 0.8 m/s² on some axis in most windows, idle stays at 0.05–0.14 m/s²,
+people moving in the car reach 0.35 m/s² and a door 0.49 m/s² (:func:`ins.align.align_static`
+drops such sub-second knocks).
 
 Known blind spot of any variance test: a perfectly smooth motion (constant rate, constant
-acceleration) does not raise the variance. :func:`ins.align.align_static` adds a check of the
-mean rate against Earth rate plus the gyro's turn-on bias for that case.
+acceleration) does not raise the variance. :func:`ins.align.align_static` adds checks of the
+mean rate (against Earth rate plus the gyro's turn-on bias) and of the mean specific-force
+magnitude (against gravity) for that case.
 """
 from __future__ import annotations
 
@@ -35,8 +38,9 @@ import numpy as np
 from ins.config import NoiseModel
 
 #: Vibration allowance per platform type: (gyro rms rad/s, accel rms m/s²). "wheeled" is sized
-#: on drive-0708's engine idle (2.7 °/s and 0.13 m/s² rms at rest, 0.25 m/s² peaks while people
-#: move in the car); "other" is a bench or a tripod.
+#: on drive-0708's engine idle (pitch gyro 2.7 °/s, accelerometers ≤ 0.14 m/s² rms at rest, up to
+#: 0.35 m/s² while people move in the car, where the threshold ends near 0.43 m/s²);
+#: "other" is a bench or a tripod.
 VIBRATION_ALLOWANCE: dict[str, tuple[float, float]] = {
     "other": (0.0, 0.0),
     "wheeled": (math.radians(4.0), 0.25),
