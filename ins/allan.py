@@ -356,16 +356,18 @@ class SamplingReport:
     def uniform(self) -> bool:
         return not (self.gaps or self.repeats or self.backwards)
 
-    def describe(self, name: str, row_offset: int = 0, limit: int = 3) -> str:
+    def describe(self, name: str, row_offset: int = 0, limit: int = 3, label: str = "sample") -> str:
+        """One sentence; positions are 0-based sample indices (+ ``row_offset``, e.g. 2 for
+        the line of a CSV with one header line and no comments)."""
         parts = []
         if self.gaps:
-            ex = ", ".join(f"row {i + row_offset} ({miss:g} samples missing)" for i, miss in self.gaps[:limit])
+            ex = ", ".join(f"{label} {i + row_offset} ({miss:g} samples missing)" for i, miss in self.gaps[:limit])
             parts.append(f"{len(self.gaps)} time gap(s) > 1.5 τ0 (τ0 = {self.tau0_s:.6g} s), first at {ex}")
         if self.repeats:
-            ex = ", ".join(f"row {i + row_offset}" for i in self.repeats[:limit])
+            ex = ", ".join(f"{label} {i + row_offset}" for i in self.repeats[:limit])
             parts.append(f"{len(self.repeats)} repeated timestamp(s), first at {ex}")
         if self.backwards:
-            ex = ", ".join(f"row {i + row_offset}" for i in self.backwards[:limit])
+            ex = ", ".join(f"{label} {i + row_offset}" for i in self.backwards[:limit])
             parts.append(f"{len(self.backwards)} backward time step(s), first at {ex}")
         return f"{name}: non-uniform sampling: " + "; ".join(parts)
 
@@ -432,14 +434,15 @@ class Spool:
 
 
 def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor: float = 1.5,
-              progress=None) -> Spool:
+              progress=None, csv: bool = False) -> Spool:
     """Check the sampling of an IMU stream chunk by chunk and spool it to ``workdir``.
 
     ``gaps``: ``"error"`` (default) raises :class:`InputError` naming the first bad rows;
     ``"split"`` drops repeated timestamps and cuts segments at gaps (pooled later: no term
     straddles a gap); ``"fill"`` drops repeats and fills each gap with samples linearly
     interpolated between its neighbours (for short gaps; the count is reported). A backward time
-    step is always an error. Rows in messages are 0-based sample indices of the input.
+    step is always an error. Positions in messages are 0-based sample indices of the input;
+    ``csv=True`` also gives the file line (sample + 2: one header line, no comment lines).
     """
     import os
 
@@ -493,7 +496,8 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
                 raise InputError(rep.describe(name) + f" (sample {i}: time goes backwards; "
                                  "sort or repair the record)")
             if gaps == "error" and (rep.gaps or rep.repeats):
-                raise InputError(rep.describe(name) + "; choose --gaps split (analyse the uniform "
+                where = rep.describe(name) if not csv else rep.describe(name, 2, label="line")
+                raise InputError(where + "; choose --gaps split (analyse the uniform "
                                  "segments and pool them) or --gaps fill (interpolate short gaps)")
             keep = np.ones(len(t), dtype=bool)
             if rep.repeats:

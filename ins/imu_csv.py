@@ -39,52 +39,18 @@ def _parse_header(path: Path, line: str, lineno: int) -> list[int]:
     return [names.index(c) for c in COLUMNS]
 
 
-def read_imu_csv(path: str | Path) -> ImuBatch:
-    """Read an IMU CSV file into an :class:`ImuBatch` (IMU axes, SI).
-
-    ``dt_s`` is the spacing to the previous sample; the first sample gets the median spacing.
-    Raises :class:`InputError` naming the file and line for any defect.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as e:
-        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"{path}: byte {e.start}: not UTF-8 text; expected a CSV with header "
-                         f"{','.join(COLUMNS)}") from None
-
-    lines = text.splitlines()
-    order = None
-    header_no = 0
-    data_lines: list[str] = []
-    line_nos: list[int] = []
-    for i, raw in enumerate(lines, start=1):
-        s = raw.strip()
-        if not s or s.startswith("#"):
-            continue
-        if order is None:
-            order = _parse_header(path, s, i)
-            header_no = i
-            continue
-        data_lines.append(s)
-        line_nos.append(i)
-    if order is None:
-        raise InputError(f"{path}: empty file: no header {','.join(COLUMNS)}")
-    if not data_lines:
-        raise InputError(f"{path}: no data rows after the header (line {header_no})")
-
+def _parse_block(path: Path, lines: list[str], line_nos: list[int], order: list[int]) -> np.ndarray:
+    """(n, 7) float array of data lines in COLUMNS order; InputError naming the bad line."""
     ncol = len(COLUMNS)
-    line_no = np.asarray(line_nos, dtype=np.int64)
     try:
         # Fast path: the whole block at once; on any failure fall back to the row-by-row scan
         # that finds and names the offending line.
-        arr = np.loadtxt(io.StringIO("\n".join(data_lines)), delimiter=",", dtype=np.float64, ndmin=2)
+        arr = np.loadtxt(io.StringIO("\n".join(lines)), delimiter=",", dtype=np.float64, ndmin=2)
         if arr.shape[1] != ncol:
             raise ValueError
     except ValueError:
-        arr = np.empty((len(data_lines), ncol))
-        for k, s in enumerate(data_lines):
+        arr = np.empty((len(lines), ncol))
+        for k, s in enumerate(lines):
             fields = s.split(",")
             if len(fields) != ncol:
                 raise InputError(f"{path}: line {line_nos[k]}: {len(fields)} fields, expected {ncol} "
@@ -96,25 +62,96 @@ def read_imu_csv(path: str | Path) -> ImuBatch:
                     raise InputError(f"{path}: line {line_nos[k]}: field {j + 1} is not a number: "
                                      f"{f.strip()!r}") from None
     arr = arr[:, order]
-
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         cols = [COLUMNS[j] for j in range(ncol) if not np.isfinite(arr[k, j])]
-        raise InputError(f"{path}: line {line_no[k]}: NaN or infinite value in {', '.join(cols)} "
-                         f"({int(bad.sum())} such row(s) in the file); drop or repair them")
+        raise InputError(f"{path}: line {line_nos[k]}: NaN or infinite value in {', '.join(cols)}; "
+                         f"drop or repair the row")
+    return arr
 
-    t = arr[:, 0]
-    if len(t) > 1:
-        d = np.diff(t)
+
+def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
+    """Stream an IMU CSV file as :class:`ImuBatch` chunks of about ``chunk_rows`` samples.
+
+    Memory stays at one chunk whatever the file size (a 24 h, 100 Hz record is 8.64 M rows).
+    Each chunk's ``dt_s`` continues from the previous chunk. Same checks and messages as
+    :func:`read_imu_csv`.
+    """
+    path = Path(path)
+    try:
+        fh = open(path, "r", encoding="utf-8-sig", newline=None)
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    order = None
+    header_no = 0
+    prev_t = None
+    prev_line = 0
+    n_rows = 0
+    dt0 = None
+
+    def flush(lines, nos):
+        nonlocal prev_t, prev_line, dt0
+        arr = _parse_block(path, lines, nos, order)
+        t = arr[:, 0]
+        tt = t if prev_t is None else np.concatenate([[prev_t], t])
+        d = np.diff(tt)
         nonmono = np.flatnonzero(d <= 0)
         if nonmono.size:
-            k = int(nonmono[0]) + 1
-            what = "repeats" if d[k - 1] == 0 else "goes backwards from"
-            raise InputError(f"{path}: line {line_no[k]}: time t={float(t[k])!r} s {what} the previous row's "
-                             f"t={float(t[k - 1])!r} s (line {line_no[k - 1]}); time must increase "
-                             f"({nonmono.size} such row(s))")
-    return ImuBatch.from_rates(t, arr[:, 1:4], arr[:, 4:7])
+            i = int(nonmono[0])  # index in tt of the previous sample
+            k = i + 1 if prev_t is None else i  # index in this block of the offending sample
+            what = "repeats" if d[i] == 0 else "goes backwards from"
+            pl = nos[k - 1] if k >= 1 else prev_line
+            raise InputError(f"{path}: line {nos[k]}: time t={float(tt[i + 1])!r} s {what} the previous row's "
+                             f"t={float(tt[i])!r} s (line {pl}); time must increase")
+        if prev_t is None:
+            dt0 = float(np.median(d)) if len(d) else 0.0
+            dt = np.diff(t, prepend=t[0] - dt0)
+        else:
+            dt = np.diff(tt)
+        prev_t = float(t[-1])
+        prev_line = nos[-1]
+        return ImuBatch(t_s=t, dt_s=dt, omega_ib_b_rps=arr[:, 1:4], f_ib_b_mps2=arr[:, 4:7])
+
+    try:
+        lines: list[str] = []
+        nos: list[int] = []
+        try:
+            for i, raw in enumerate(fh, start=1):
+                s = raw.strip()
+                if not s or s.startswith("#"):
+                    continue
+                if order is None:
+                    order = _parse_header(path, s, i)
+                    header_no = i
+                    continue
+                lines.append(s)
+                nos.append(i)
+                if len(lines) >= chunk_rows:
+                    n_rows += len(lines)
+                    yield flush(lines, nos)
+                    lines, nos = [], []
+        except UnicodeDecodeError as e:
+            raise InputError(f"{path}: byte {e.start} of a line: not UTF-8 text; expected a CSV with header "
+                             f"{','.join(COLUMNS)}") from None
+        if order is None:
+            raise InputError(f"{path}: empty file: no header {','.join(COLUMNS)}")
+        if lines:
+            n_rows += len(lines)
+            yield flush(lines, nos)
+        if n_rows == 0:
+            raise InputError(f"{path}: no data rows after the header (line {header_no})")
+    finally:
+        fh.close()
+
+
+def read_imu_csv(path: str | Path) -> ImuBatch:
+    """Read an IMU CSV file into an :class:`ImuBatch` (IMU axes, SI).
+
+    ``dt_s`` is the spacing to the previous sample; the first sample gets the median spacing.
+    Raises :class:`InputError` naming the file and line for any defect.
+    """
+    return ImuBatch.concat(list(iter_imu_csv(path)))
 
 
 def write_imu_csv(path: str | Path, batch: ImuBatch) -> None:

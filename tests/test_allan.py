@@ -135,7 +135,8 @@ def test_check_sampling_finds_gap_repeat_backwards():
     t2 = t.copy()
     t2[14] = t2[13] - 0.001
     assert check_sampling(t2).backwards == [14]
-    assert "row 5 (3 samples missing)" in rep.describe("x.csv")
+    assert "sample 5 (3 samples missing)" in rep.describe("x.csv")
+    assert "line 7 (3 samples missing)" in rep.describe("x.csv", 2, label="line")
 
 
 def _batch_chunks(t, y, chunk=1000):
@@ -152,7 +153,7 @@ def test_spool_gap_policies(tmp_path):
     keep = np.ones(n, dtype=bool)
     keep[4000:4010] = False  # 10 lost samples
     tg, yg = t[keep], y[keep]
-    with pytest.raises(InputError, match=r"log\.mcap: non-uniform sampling: 1 time gap.*row 4000 \(10 samples "
+    with pytest.raises(InputError, match=r"log\.mcap: non-uniform sampling: 1 time gap.*sample 4000 \(10 samples "
                                          r"missing\).*--gaps split"):
         spool_imu(_batch_chunks(tg, yg), str(tmp_path), "log.mcap")
     sp = spool_imu(_batch_chunks(tg, yg, 777), str(tmp_path), "log.mcap", gaps="split")

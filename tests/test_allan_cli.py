@@ -159,7 +159,7 @@ def test_bad_time_gap_is_named_and_split_works(tmp_path, capsys):
     write_imu_csv(p, b[np.flatnonzero(keep)])
     assert main([str(p), "--out", str(tmp_path / "o"), "-q"]) == 2
     err = capsys.readouterr().err
-    assert "gap.csv: non-uniform sampling: 1 time gap" in err and "row 12000 (50 samples missing)" in err
+    assert "gap.csv: non-uniform sampling: 1 time gap" in err and "line 12002 (50 samples missing)" in err
     assert "--gaps split" in err
     assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-plot", "--gaps", "split"]) == 0
     j = json.loads((tmp_path / "o" / "allan.json").read_text())

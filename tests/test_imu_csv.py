@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from ins.errors import InputError
-from ins.imu_csv import load_imu_input, read_imu_csv, write_imu_csv
+from ins.imu_csv import iter_imu_csv, load_imu_input, read_imu_csv, write_imu_csv
 from ins.types import ImuBatch
 
 HEADER = "t,gx,gy,gz,ax,ay,az\n"
@@ -88,3 +88,26 @@ def test_empty_and_headerless(tmp_path):
 def test_load_imu_input_csv(tmp_path):
     p = _write(tmp_path, HEADER + "0,1,2,3,4,5,6\n0.01,1,2,3,4,5,6\n")
     assert len(load_imu_input(p)) == 2
+
+
+def test_streaming_chunks_equal_whole_file(tmp_path):
+    rng = np.random.default_rng(2)
+    t = np.arange(1000) * 0.01
+    b = ImuBatch.from_rates(t, rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3)))
+    p = tmp_path / "x.csv"
+    write_imu_csv(p, b)
+    chunks = list(iter_imu_csv(p, chunk_rows=333))
+    assert [len(c) for c in chunks] == [333, 333, 333, 1]
+    whole = ImuBatch.concat(chunks)
+    assert np.array_equal(whole.t_s, t) and np.array_equal(whole.omega_ib_b_rps, b.omega_ib_b_rps)
+    assert np.allclose(whole.dt_s, 0.01)  # dt continues across chunk boundaries
+
+
+def test_streaming_names_the_line_across_a_chunk_boundary(tmp_path):
+    rows = [f"{i * 0.01},0,0,0,0,0,0" for i in range(10)]
+    rows[5] = "0.035,0,0,0,0,0,0"  # line 7 (header is line 1) goes back from line 6
+    p = _write(tmp_path, HEADER + "\n".join(rows) + "\n")
+    with pytest.raises(InputError, match=r"line 7: time t=0.035 s goes backwards .*t=0.04 s \(line 6\)"):
+        list(iter_imu_csv(p, chunk_rows=5))  # first chunk ends at line 6
+    with pytest.raises(InputError, match=r"line 7: time t=0.035 s goes backwards"):
+        list(iter_imu_csv(p, chunk_rows=3))

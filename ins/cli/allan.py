@@ -25,7 +25,7 @@ from ins.noisefit import fit_noise
 
 def _batches(path: Path, chunk: int):
     """IMU batches of one input, and the sample count when known (for the progress bar)."""
-    from ins.imu_csv import read_imu_csv
+    from ins.imu_csv import iter_imu_csv
 
     with open(path, "rb") as fh:
         head = fh.read(8)
@@ -37,8 +37,7 @@ def _batches(path: Path, chunk: int):
         if n == 0:
             raise InputError(f"{path}: MCAP log has no /imu samples")
         return r.iter_imu(chunk), n
-    b = read_imu_csv(path)
-    return (b[i:i + chunk] for i in range(0, len(b), chunk)), len(b)
+    return iter_imu_csv(path, chunk), None  # streamed: one chunk in memory
 
 
 def _progress(total, desc, quiet):
@@ -94,7 +93,7 @@ def _main(argv=None):
             batches, n = _batches(x, a.chunk)
             bar, upd = _progress(n, x.name, a.quiet)
             try:
-                spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd))
+                spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd, csv=n is None))
             finally:
                 if bar is not None:
                     bar.close()
