@@ -58,6 +58,7 @@ class DecodeStats:
     epochs: int = 0
     invalid_fixes: int = 0
     late_messages: int = 0  # a message for an epoch already emitted
+    build_errors: int = 0  # epochs whose messages could not be turned into a fix
     by_identity: Counter = field(default_factory=Counter)
 
     def as_dict(self) -> dict:
@@ -152,7 +153,13 @@ class UbxEpochAssembler:
         if self._itow is None or not self._msgs:
             self._itow = None
             return []
-        fix = self._build(self._itow, self._msgs, self._host_t)
+        try:
+            fix = self._build(self._itow, self._msgs, self._host_t)
+        except (AttributeError, TypeError, ValueError, OverflowError):
+            # a message version whose fields pyubx2 names differently, or values that make no
+            # sense: the epoch is dropped and counted, the stream goes on
+            self.stats.build_errors += 1
+            fix = None
         self._emitted.append(self._itow)
         del self._emitted[:-8]
         self._itow, self._msgs, self._host_t = None, {}, math.nan

@@ -267,12 +267,23 @@ class UbxFramer:
 
     def _try_rtcm(self):
         buf = self._buf
-        if len(buf) < 3:
+        if len(buf) < 5:
             return None
         if buf[1] & 0xFC:  # 6 reserved bits are zero
             self._drop(1, "no sync")
             return True
         n = ((buf[1] & 0x03) << 8) | buf[2]
+        if n < 2:
+            self._drop(1, "no sync")
+            return True
+        if len(buf) >= 5:
+            # the 12-bit message number: 1001-1230 (RTCM 3.x messages), 4001-4095 (proprietary);
+            # together with the 6 zero bits this rejects nearly every stray 0xD3 before it can
+            # hold up the stream while a false length fills
+            mtype = (buf[3] << 4) | (buf[4] >> 4)
+            if not (1001 <= mtype <= 1230 or 4001 <= mtype <= 4095):
+                self._drop(1, "no sync")
+                return True
         total = 3 + n + 3
         if len(buf) < total:
             return None

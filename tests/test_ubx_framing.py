@@ -129,3 +129,12 @@ def test_corrupt_pyubx2_files_keep_every_intact_frame():
         frames, fr = frame_bytes(data)
         assert len(frames) >= pyubx2_count(data, parse=True), name
         assert fr.stats.garbage_bytes > 0 and len(fr.discards) >= min_lost, name
+
+
+def test_stray_rtcm_preamble_does_not_hold_up_the_stream():
+    """A garbage 0xD3 whose next bytes read as an RTCM length of 255 must not make a live
+    stream wait 261 bytes for a frame that is already complete behind it."""
+    a = ubx_frame(0x01, 0x03, bytes(16))
+    f = UbxFramer()
+    assert [x.raw for x in f.feed(b"\xd3\x00\xff" + a)] == [a]
+    assert f.stats.garbage_bytes == 3 and f.stats.rtcm_frames == 0
