@@ -1,0 +1,152 @@
+"""Benchmark of the ADEV core against allantools.oadev, and optional studies. Prints figures.
+
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py            # 8.64 M samples, ~96 τ, one axis
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --no-allantools
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --cli      # full 6-axis 24 h ins-allan on a CSV/MCAP
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --study 6  # B/N/K scatter of the fit over seeds
+
+Wall time excludes numba's one-off compile (cached on disk after the first run; printed
+separately). Peak memory is traced with tracemalloc (numpy allocations, which is where both
+implementations keep their arrays) and cross-checked with the process RSS high-water mark.
+allantools is a benchmark-only extra, not a dependency of the package.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ins.allan import allan_deviation, avar_sums, phase_from_rate  # noqa: E402
+
+FS = 100.0
+N_DAY = 8_640_000
+
+
+def log_m(n: int, k_target: int = 96, max_frac: float = 0.1) -> np.ndarray:
+    """About ``k_target`` unique log-spaced averaging factors from 1 to max_frac·n."""
+    hi = math.log10(max_frac * n)
+    k = k_target
+    while True:
+        m = np.unique(np.round(np.logspace(0, hi, k)).astype(np.int64))
+        if len(m) >= k_target or k > 4 * k_target:
+            return m
+        k += 1
+
+
+def rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def traced(fn):
+    tracemalloc.start()
+    t = time.perf_counter()
+    out = fn()
+    wall = time.perf_counter() - t
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return out, wall, peak / 1e6
+
+
+def bench(n: int, with_allantools: bool, seed: int = 1) -> None:
+    rng = np.random.default_rng(seed)
+    y = 1e-3 * rng.standard_normal(n) + np.cumsum(rng.standard_normal(n)) * 1e-7 + 0.01
+    axis_mb = y.nbytes / 1e6
+    m = log_m(n)
+    print(f"data: {n} samples ({n / FS / 3600:.3g} h at {FS:g} Hz), one axis = {axis_mb:.1f} MB; {len(m)} τ "
+          f"from {m[0] / FS:g} s to {m[-1] / FS:g} s")
+    t = time.perf_counter()
+    avar_sums(phase_from_rate(y[:1000], 1 / FS), np.array([1, 2]))
+    print(f"numba warm-up (compile or load from cache): {time.perf_counter() - t:.2f} s")
+
+    r, wall, peak = traced(lambda: allan_deviation(y, 1 / FS, m))
+    print(f"ours      : {wall:6.3f} s wall, peak traced {peak:7.1f} MB ({peak / axis_mb:.2f}× one axis), "
+          f"RSS high-water {rss_mb():.0f} MB")
+    if not with_allantools:
+        return
+    try:
+        import allantools
+    except ImportError:
+        print("allantools not installed: skipped (pip install allantools, a benchmark-only extra)")
+        return
+    (taus, ad, _, ns), wall_a, peak_a = traced(
+        lambda: allantools.oadev(y, rate=FS, data_type="freq", taus=m / FS))
+    print(f"allantools: {wall_a:6.3f} s wall, peak traced {peak_a:7.1f} MB ({peak_a / axis_mb:.2f}× one axis)")
+    same = np.array_equal(np.round(taus * FS).astype(np.int64), m)
+    rel = np.max(np.abs(r.adev / ad - 1)) if same else float("nan")
+    print(f"ratio     : {wall_a / wall:.1f}× faster, {peak_a / max(peak, 1e-9):.1f}× less memory; "
+          f"max relative difference {rel:.2e} over {len(m)} τ (same τ list: {same})")
+
+
+def bench_cli(n: int, tmp: Path, fmt: str) -> None:
+    """Full 6-axis analysis of an n-sample record through the command."""
+    from ins.cli.allan import main
+    from ins.imu_csv import write_imu_csv
+    from ins.types import ImuBatch
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    src = tmp / f"bench_{n}.{fmt}"
+    if not src.exists():
+        print(f"writing {src} ...", flush=True)
+        rng = np.random.default_rng(5)
+        t = 1e6 + np.arange(n) / FS
+        b = ImuBatch.from_rates(t, 1e-3 * rng.standard_normal((n, 3)), 4e-3 * rng.standard_normal((n, 3)) - [0, 0, 9.8])
+        if fmt == "csv":
+            write_imu_csv(src, b)
+        else:
+            from ins.log import LogWriter
+
+            with LogWriter(src) as w:
+                for i in range(0, n, 100_000):
+                    w.write_imu(b[i:i + 100_000])
+        del b
+    t = time.perf_counter()
+    rc = main([str(src), "--out", str(tmp / "out"), "-q"])
+    print(f"ins-allan 6 axes, {n} samples from {fmt}: {time.perf_counter() - t:.2f} s wall (rc {rc}), "
+          f"RSS high-water {rss_mb():.0f} MB (one axis {n * 8 / 1e6:.0f} MB)")
+
+
+def study(seeds: int) -> None:
+    """Scatter of the fitted N, B, K on the 24 h synthetic record of tests/test_allan_fit.py."""
+    from ins.noisefit import fit_noise
+    from ins.sim.imu_errors import flicker, random_walk, white
+
+    d2r = math.pi / 180
+    N, B, K = 5.8 * d2r / 60, 0.013 * d2r, 45.0 * d2r / 3600 / 60
+    one = lambda v: np.array([v, 0.0, 0.0])  # noqa: E731
+    errs = []
+    for s in range(seeds):
+        rng = np.random.default_rng(s)
+        y = (white(N_DAY, FS, one(N), rng)[:, 0] + flicker(N_DAY, FS, one(B), rng)[:, 0]
+             + random_walk(N_DAY, FS, one(K), rng)[:, 0])
+        f = fit_noise(allan_deviation(y, 1 / FS))
+        k = f.coef("rate_random_walk")
+        errs.append((f.value[1] / N - 1, f.value[2] / B - 1))
+        print(f"seed {s}: N {100 * errs[-1][0]:+.2f} %, B {100 * errs[-1][1]:+.1f} %, "
+              f"K {'n.i.' if k is None else f'{k / K:.2f}×'}", flush=True)
+    e = np.array(errs)
+    print(f"over {seeds} seeds: N error max |{100 * np.abs(e[:, 0]).max():.2f}| %, "
+          f"B error {100 * e[:, 1].min():+.1f} … {100 * e[:, 1].max():+.1f} % (rms {100 * np.sqrt((e[:, 1] ** 2).mean()):.1f} %)")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("-n", type=int, default=N_DAY, help="samples (default 8.64 M = 24 h at 100 Hz)")
+    ap.add_argument("--no-allantools", action="store_true")
+    ap.add_argument("--cli", choices=("csv", "mcap"), help="also time the full 6-axis command on such a file")
+    ap.add_argument("--tmp", default="/tmp/bench_allan", help="where --cli keeps its input file")
+    ap.add_argument("--study", type=int, metavar="SEEDS", help="fit scatter over SEEDS seeds instead")
+    a = ap.parse_args()
+    if a.study:
+        study(a.study)
+    else:
+        bench(a.n, not a.no_allantools)
+        if a.cli:
+            bench_cli(a.n, Path(a.tmp), a.cli)
