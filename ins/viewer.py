@@ -320,6 +320,36 @@ class RerunSink:
         self._series(vb.ERROR + "/horizontal_m", t[m], np.hypot(err[:, 0], err[:, 1]))
         self._series(vb.ERROR + "/horizontal_3sigma_m", t[m], 3.0 * sig_h)
 
+    def log_gnss_errors(self, sol: SolutionBatch, fixes: list[GnssFix]) -> None:
+        """Horizontal distance from the solution (interpolated to each usable fix's time) to the
+        fix, with the filter's 3σ: during a drill the drift against the withheld fixes, elsewhere
+        the residual to the fused ones. The solution is the IMU's position and the fix the
+        antenna's: a lever arm of L m shows as up to L m here (5 cm on drive-0708)."""
+        if not self.enabled or sol is None or len(sol) < 2 or not fixes:
+            return
+        ok = np.isfinite(sol.lat_rad) & np.isfinite(sol.lon_rad) & np.isfinite(sol.h_m) & np.isfinite(sol.t_s)
+        if np.sum(ok) < 2:
+            return
+        sol = sol[ok]
+        order = np.argsort(sol.t_s, kind="stable")
+        ts = np.asarray(sol.t_s, dtype=float)[order]
+        fx = np.array([(f.t_s, f.lat_rad, f.lon_rad, f.h_m) for f in fixes if f.usable and np.isfinite(f.h_m)])
+        if len(fx) == 0:
+            return
+        fx = fx[(fx[:, 0] >= ts[0]) & (fx[:, 0] <= ts[-1])]
+        if len(fx) == 0:
+            return
+        self._set_origin(fx[0, 1], fx[0, 2], fx[0, 3])
+        at = lambda a: np.interp(fx[:, 0], ts, np.asarray(a, dtype=float)[order])
+        err = self._ned(at(sol.lat_rad), at(sol.lon_rad), at(sol.h_m)) - self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
+        sig_h = np.hypot(at(sol.sigma[:, 0]), at(sol.sigma[:, 1]))
+        self._style(vb.ERROR + "/gnss_horizontal_m", rr.SeriesPoints(names=["horizontal distance to GNSS fix"],
+                                                                      colors=[FIX_WITHHELD_COLOR], marker_sizes=[1.5]))
+        self._style(vb.ERROR + "/gnss_horizontal_3sigma_m", rr.SeriesLines(names=["3σ horizontal (filter)"],
+                                                                            colors=[OUTAGE_COLOR], widths=[1.5]))
+        self._series(vb.ERROR + "/gnss_horizontal_m", fx[:, 0], np.hypot(err[:, 0], err[:, 1]))
+        self._series(vb.ERROR + "/gnss_horizontal_3sigma_m", fx[:, 0], 3.0 * sig_h)
+
     def log_truth(self, truth: SolutionBatch) -> None:
         """A reference trajectory (/truth of a log, or the simulator's): drawn in grey beside the
         solution and subtracted from it on the error plot. Log it before the solution."""
@@ -337,7 +367,7 @@ class RerunSink:
         self._style(vb.VELOCITY + "/truth", rr.SeriesLines(names=["vN truth", "vE truth", "vD truth"],
                                                            colors=[(240, 150, 150), (150, 220, 160), (150, 180, 240)], widths=[1.0] * 3))
         self._style(vb.ERROR + "/ned_m", rr.SeriesLines(names=["error N", "error E", "error D"], colors=XYZ_COLORS))
-        self._style(vb.ERROR + "/horizontal_m", rr.SeriesLines(names=["horizontal error"], colors=[(0, 0, 0)], widths=[2.0]))
+        self._style(vb.ERROR + "/horizontal_m", rr.SeriesLines(names=["horizontal error vs truth"], colors=[(235, 235, 235)], widths=[2.0]))
         self._style(vb.ERROR + "/horizontal_3sigma_m", rr.SeriesLines(names=["3σ horizontal (filter)"], colors=[OUTAGE_COLOR], widths=[1.5]))
         self._series(vb.ATTITUDE + "/truth", t, np.degrees(truth.rpy_rad))
         self._series(vb.VELOCITY + "/truth", t, truth.v_ned_mps)
@@ -537,7 +567,7 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
         counts[str(e.kind)] = counts.get(str(e.kind), 0) + 1
     hidden = sorted(k for k, c in counts.items() if c > EVENT_VIEW_MAX)
     sink = RerunSink("save", str(path), app_id, origin=origin, t0_s=t0, gate_prob=gate_prob,
-                     has_truth=truth is not None, recording_name=recording_name, scene=scene,
+                     has_truth=truth is not None or any(f.usable for f in fixes), recording_name=recording_name, scene=scene,
                      hidden_event_kinds=[escape(k) for k in hidden],
                      time_span_s=(t0, t_end) if t0 is not None else None)
     with sink:
@@ -545,6 +575,7 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
             sink.log_truth(truth)
         sink.log_fixes(list(fixes))
         sink.log_solution(solution)
+        sink.log_gnss_errors(solution, list(fixes))
         sink.log_innovations(list(innovations))
         sink.log_events(list(events))
         if hidden and t0 is not None:

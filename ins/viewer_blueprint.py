@@ -40,7 +40,7 @@ BIAS_GYRO = "plots/bias/gyro_dph"  # body x, y, z, °/h
 SIGMA_POS = "plots/sigma/position_m"  # 1σ N, E, D
 SIGMA_VEL = "plots/sigma/velocity_mps"  # 1σ vN, vE, vD
 SIGMA_ATT = "plots/sigma/attitude_deg"  # 1σ φN, φE, φD (tilt about N, E; heading about D)
-ERROR = "plots/error"  # with truth: position error N, E, D (m) and horizontal error vs 3σ
+ERROR = "plots/error"  # horizontal error vs truth and vs GNSS fixes (m) beside the filter's 3σ; N, E, D vs truth
 INNOVATION = "plots/innovation"  # /<kind>: innovation components z (SI)
 NIS = "plots/nis"  # /<kind>/accepted, /<kind>/rejected, /<kind>/gate
 OUTAGE = "plots/outage"  # 1 while GNSS is withheld (drill) or lost, else 0
@@ -62,7 +62,8 @@ def _time_series(origin: str, name: str, span_unix_s: tuple[float, float] | None
 def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_event_kinds=(),
               time_span_s: tuple[float, float] | None = None) -> rrb.Blueprint:
     """Default layout: 3D and map on the left, navigation plots in the middle, filter health
-    (NIS, innovations, biases, outages, events) on the right.
+    (NIS, innovations, biases, outages, events) on the right. ``has_truth``: open the σ tabs on
+    the error plot (truth or GNSS reference present).
 
     ``scene`` = (center_ned_m (3,), extent_m) places the 3D eye above the whole track, looking
     down at it from the south (north up on screen); without it rerun frames the data itself.
@@ -89,7 +90,7 @@ def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_eve
         ts(SIGMA_ATT, "σ attitude (°)"),
     ]
     if has_truth:
-        nav_tabs.insert(0, ts(ERROR, "error vs truth (m)"))
+        nav_tabs.insert(0, ts(ERROR, "error vs truth / GNSS (m)"))
     events_contents = ["+ $origin/**"] + [f"- $origin/{k}" for k in hidden_event_kinds]
     left = rrb.Vertical(
         rrb.Spatial3DView(origin=WORLD, name="track, local NED (m)", eye_controls=eye),

@@ -294,3 +294,22 @@ def test_unreachable_viewer_is_a_warning_not_a_crash():
     sink.close()
     assert "unable to connect" in sink.warning and "127.0.0.1:9" in sink.warning
     sink.close()  # idempotent
+
+
+def test_distance_to_gnss_fixes_shows_the_drift_in_an_outage(tmp_path):
+    sol, fixes, _, _ = circle_drive()
+    inside = (sol.t_s >= OUTAGE[0]) & (sol.t_s <= OUTAGE[1])
+    sol.lon_rad = sol.lon_rad.copy()
+    sol.lon_rad[inside] += 3.0 / (6378137.0 * math.cos(LAT0))  # the solution 3 m east while withheld
+    rows, _, chunks = read_rrd(write_rrd(tmp_path / "drift.rrd", sol, fixes, [], [], outages=[OUTAGE]))
+    usable = [f for f in fixes if f.usable]
+    assert rows["/plots/error/gnss_horizontal_m"] == len(usable)
+    d = np.array(column(chunks, "/plots/error/gnss_horizontal_m", False, "scalars")).ravel()
+    t = np.array([f.t_s for f in usable])
+    in_win = (t >= OUTAGE[0]) & (t <= OUTAGE[1])
+    # 3 m east on a sphere of radius a vs WGS-84's prime-vertical radius (0.3 % larger at 40°N):
+    # 1 cm. Outside the window the fixes lie on the solution epochs: interpolation is exact.
+    np.testing.assert_allclose(d[in_win], 3.0, atol=0.02)
+    assert np.max(d[~in_win]) < 1e-6
+    s3 = np.array(column(chunks, "/plots/error/gnss_horizontal_3sigma_m", False, "scalars")).ravel()
+    np.testing.assert_allclose(s3, 3 * math.hypot(0.3, 0.3), rtol=1e-9)
