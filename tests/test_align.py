@@ -115,7 +115,8 @@ def test_block_sigma_paper_figure_vrw_only():
 def test_level_sigma_shrinks_with_window_and_stops_at_floor():
     f = np.array([0.0, 0.0, -9.8])
     s10 = predict_level_sigma(ADIS, 10.0, f)[0]
-    s1000 = predict_level_sigma(ADIS, 1000.0, f)[0]
+    # 1e5 s: the white (VRW/√T) part is then < 5 % of the 0.05 mg flicker floor, so σ → floor
+    s1000 = predict_level_sigma(ADIS, 1e5, f)[0]
     floor = 0.664 * ADIS.accel_bi_mps2[1] / 9.8
     assert s10 > s1000 > floor * 0.999 and s1000 < floor * 1.05  # white part gone, floor stays
     tot = predict_level_sigma(ADIS, 360.0, f, turn_on=True)[0]
