@@ -33,7 +33,7 @@ from numba import njit
 
 from ins.config import NoiseModel
 from ins.earth import A_M, OMEGA_IE_RPS
-from ins.strapdown import gravity_down, mech_step, omega_in, quat_dcm, quat_mul, radii_nb, rotvec_quat
+from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
 # --- kernel parameter vector (float64) --------------------------------------------------------
 P_COV_STEP = 0
@@ -108,8 +108,7 @@ def error_model(nom, C, f_b, par, F, Qc):
     vn, ve, vd = nom[3], nom[4], nom[5]
     F[:, :] = 0.0
     Qc[:, :] = 0.0
-    w = np.empty(3)
-    omega_in(lat, h, vn, ve, w)
+    w = omega_in3(lat, h, vn, ve)
     wie0 = OMEGA_IE_RPS * math.cos(lat)
     wie2 = -OMEGA_IE_RPS * math.sin(lat)
     # 2ω_ie + ω_en = ω_in + ω_ie
@@ -164,16 +163,58 @@ def error_model(nom, C, f_b, par, F, Qc):
 
 
 @njit(cache=True)
-def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi):
-    """P ← Φ P Φᵀ + Q_d over dt (second-order Φ, trapezoidal Q_d)."""
+def _sparse_mm(A, B, out):
+    """out = A @ B for 15×15 matrices, skipping the zeros of A (Φ and F are ~35 % dense)."""
+    n = A.shape[0]
+    m = B.shape[1]
+    for i in range(n):
+        for k in range(m):
+            out[i, k] = 0.0
+        for j in range(n):
+            a = A[i, j]
+            if a != 0.0:
+                for k in range(m):
+                    out[i, k] += a * B[j, k]
+
+
+@njit(cache=True)
+def _sparse_mmT(B, A, out):
+    """out = B @ Aᵀ, skipping the zeros of A."""
+    n = A.shape[0]
+    m = B.shape[0]
+    for i in range(m):
+        for k in range(n):
+            out[i, k] = 0.0
+    for k in range(n):
+        for j in range(n):
+            a = A[k, j]
+            if a != 0.0:
+                for i in range(m):
+                    out[i, k] += B[i, j] * a
+
+
+@njit(cache=True)
+def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
+    """P ← Φ P Φᵀ + Q_d over dt (second-order Φ, trapezoidal Q_d); W1, W2 are 15×15 scratch."""
     error_model(nom, C, f_b, par, F, Qc)
-    Fdt = F * dt
-    Phi[:, :] = Fdt + 0.5 * (Fdt @ Fdt)
     for i in range(15):
+        for j in range(15):
+            F[i, j] *= dt
+    _sparse_mm(F, F, W1)
+    for i in range(15):
+        for j in range(15):
+            Phi[i, j] = F[i, j] + 0.5 * W1[i, j]
         Phi[i, i] += 1.0
-    PhiT = Phi.T.copy()
-    Qd = 0.5 * dt * (Phi @ Qc @ PhiT + Qc)
-    P[:, :] = Phi @ P @ PhiT + Qd
+    # W2 = Φ Qc Φᵀ
+    _sparse_mm(Phi, Qc, W1)
+    _sparse_mmT(W1, Phi, W2)
+    # P = Φ P Φᵀ + ½(Φ Qc Φᵀ + Qc) dt
+    _sparse_mm(Phi, P, W1)
+    _sparse_mmT(W1, Phi, P)
+    h = 0.5 * dt
+    for i in range(15):
+        for j in range(15):
+            P[i, j] += h * (W2[i, j] + Qc[i, j])
 
 
 @njit(cache=True)
@@ -234,34 +275,116 @@ def inject(nom, dx):
 
 
 @njit(cache=True)
+def _inv_small(S, out):
+    """Inverse of an m×m SPD matrix (m ≤ 6) by Gauss–Jordan with partial pivoting; False if singular."""
+    m = S.shape[0]
+    A = S.copy()
+    for i in range(m):
+        for j in range(m):
+            out[i, j] = 1.0 if i == j else 0.0
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if not (abs(A[p, c]) > 0.0):
+            return False
+        if p != c:
+            for j in range(m):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+                out[c, j], out[p, j] = out[p, j], out[c, j]
+        d = 1.0 / A[c, c]
+        for j in range(m):
+            A[c, j] *= d
+            out[c, j] *= d
+        for r in range(m):
+            if r != c:
+                f = A[r, c]
+                if f != 0.0:
+                    for j in range(m):
+                        A[r, j] -= f * A[c, j]
+                        out[r, j] -= f * out[c, j]
+    return True
+
+
+@njit(cache=True)
 def kf_update(nom, P, dz, H, R, gate, force):
     """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
 
     ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
-    consecutive rejections). An accepted update is fed back into ``nom`` at once.
+    consecutive rejections). An accepted update is fed back into ``nom`` at once. Explicit loops
+    (no BLAS): for m ≤ 3 rows this is ~10× faster than small-matrix BLAS calls.
     """
-    PHt = P @ H.T
-    S = H @ PHt + R
-    Sinv = np.linalg.inv(S)
-    y = Sinv @ dz
+    m = dz.shape[0]
+    n = 15
+    PHt = np.zeros((n, m))
+    for i in range(n):
+        for j in range(n):
+            pij = P[i, j]
+            for r in range(m):
+                h = H[r, j]
+                if h != 0.0:
+                    PHt[i, r] += pij * h
+    S = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = R[a, b]
+            for j in range(n):
+                h = H[a, j]
+                if h != 0.0:
+                    acc += h * PHt[j, b]
+            S[a, b] = acc
+    Sinv = np.empty((m, m))
+    if not _inv_small(S, Sinv):
+        return math.inf, False
     nis = 0.0
-    for i in range(dz.shape[0]):
-        nis += dz[i] * y[i]
+    for a in range(m):
+        for b in range(m):
+            nis += dz[a] * Sinv[a, b] * dz[b]
     if not math.isfinite(nis):
         return nis, False
     if gate > 0.0 and nis > gate and not force:
         return nis, False
-    K = PHt @ Sinv
-    dx = K @ dz
-    IKH = -(K @ H)
-    for i in range(15):
-        IKH[i, i] += 1.0
-    P[:, :] = IKH @ P @ IKH.T + K @ R @ K.T
-    for i in range(15):
-        for j in range(i + 1, 15):
-            a = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = a
-            P[j, i] = a
+    K = np.zeros((n, m))
+    for i in range(n):
+        for b in range(m):
+            acc = 0.0
+            for a in range(m):
+                acc += PHt[i, a] * Sinv[a, b]
+            K[i, b] = acc
+    dx = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += K[i, a] * dz[a]
+        dx[i] = acc
+    # Joseph: P = (I−KH) P (I−KH)ᵀ + K R Kᵀ
+    IKH = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 1.0 if i == j else 0.0
+            for a in range(m):
+                acc -= K[i, a] * H[a, j]
+            IKH[i, j] = acc
+    W = np.empty((n, n))
+    for i in range(n):
+        for k in range(n):
+            W[i, k] = 0.0
+        for j in range(n):
+            a = IKH[i, j]
+            if a != 0.0:
+                for k in range(n):
+                    W[i, k] += a * P[j, k]
+    for i in range(n):
+        for k in range(i, n):
+            acc = 0.0
+            for j in range(n):
+                acc += W[i, j] * IKH[k, j]
+            for a in range(m):
+                for b in range(m):
+                    acc += K[i, a] * R[a, b] * K[k, b]
+            P[i, k] = acc
+            P[k, i] = acc
     inject(nom, dx)
     return nis, True
 
@@ -338,16 +461,14 @@ def _zupt_update(nom, P, C, par, acc, stats):
 
 
 @njit(cache=True)
-def flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats):
-    """Propagate P over the time accumulated since the last propagation."""
+def flush_cov(nom, P, acc, par, C, S, stats):
+    """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch)."""
     T = acc[A_DT]
     if T <= 0.0:
         return
-    fb = np.empty(3)
-    for i in range(3):
-        fb[i] = acc[A_DV + i] / T
+    fb = (acc[A_DV] / T, acc[A_DV + 1] / T, acc[A_DV + 2] / T)
     quat_dcm(nom[6:10], C)
-    propagate_cov(P, nom, C, fb, T, par, F, Qc, Phi)
+    propagate_cov(P, nom, C, fb, T, par, S[0], S[1], S[2], S[3], S[4])
     check_repair_cov(P, stats)
     acc[A_DT] = 0.0
     for i in range(6):
@@ -363,9 +484,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     ``out_nom``/``out_sig`` (in order). Returns the number of rows written.
     """
     C = np.empty((3, 3))
-    F = np.empty((15, 15))
-    Qc = np.empty((15, 15))
-    Phi = np.empty((15, 15))
+    S = np.empty((5, 15, 15))
     coning = par[P_CONING] > 0.5
     cov_step = par[P_COV_STEP]
     n_out = 0
@@ -389,7 +508,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
             acc[A_NHC_T] += d
             acc[A_ZUPT_T] += d
             if acc[A_DT] >= cov_step - 0.25 * d:
-                flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+                flush_cov(nom, P, acc, par, C, S, stats)
             if zupt[k]:
                 acc[A_ZARU_W] += dtheta[k, 0]
                 acc[A_ZARU_W + 1] += dtheta[k, 1]
@@ -398,7 +517,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
                 sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
                 if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
                         and sp <= par[P_ZUPT_MAX_SPEED]):
-                    flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+                    flush_cov(nom, P, acc, par, C, S, stats)
                     quat_dcm(nom[6:10], C)
                     _zupt_update(nom, P, C, par, acc, stats)
                     acc[A_ZUPT_T] = 0.0
@@ -411,7 +530,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
                 if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
                     sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
                     if sp >= par[P_NHC_MIN_SPEED]:
-                        flush_cov(nom, P, acc, par, C, F, Qc, Phi, stats)
+                        flush_cov(nom, P, acc, par, C, S, stats)
                         quat_dcm(nom[6:10], C)
                         _nhc_update(nom, P, C, par, stats)
                     acc[A_NHC_T] = 0.0
@@ -425,4 +544,4 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 
 def flush(nom, P, acc, par, stats):
     """Python entry: bring P to the current time before an external (GNSS) update."""
-    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((15, 15)), np.empty((15, 15)), np.empty((15, 15)), stats)
+    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, 15, 15)), stats)

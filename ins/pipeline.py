@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from ins import eskf
 from ins.config import Profile, mounting, noise_model
@@ -144,6 +145,8 @@ class Navigator:
         self._nz = 0
         self._hist_w = np.zeros((0, 3))  # tail of processed samples for the detector window
         self._hist_f = np.zeros((0, 3))
+        self._hist_parts: list = []
+        self._hist_n = 0
         self._last_t = -math.inf  # last accepted IMU time
         self._last_good_w = None
         self._last_good_f = None
@@ -176,7 +179,7 @@ class Navigator:
         self._sol: list[SolutionBatch] = []
         self._inn: list[Innovation] = []
         self._ev: list[Event] = []
-        self._next_out_t = -math.inf
+        self._last_bin = -math.inf
         self._last_fused_t = math.nan
         self._fix_lost = False
         self._rej_since = math.nan
@@ -297,11 +300,12 @@ class Navigator:
         upto = n if final else int(np.searchsorted(self._bt, limit, side="right"))
         if upto <= self._nz:
             return
-        W = np.vstack([self._hist_w, self._bw])
-        Fb = np.vstack([self._hist_f, self._bf])
-        h = len(self._hist_w)
         pos = self._bdt[self._bdt > 0]
         med = float(np.median(pos)) if len(pos) else 0.01
+        hw, hf = self._history(int(self.zupt_window / med) + 4)
+        W = np.vstack([hw, self._bw])
+        Fb = np.vstack([hf, self._bf])
+        h = len(hw)
         dt = np.full(len(W), med)
         kw = dict(vibration_gyro_rps=self.vib[0], vibration_accel_mps2=self.vib[1])
         try:
@@ -321,33 +325,35 @@ class Navigator:
             thr_w = 5.0 * float(np.max(self.noise.gyro_arw_rad_sqrt_s)) / math.sqrt(T) + math.radians(0.05)
             # the reference survives flickers of the variance test: it is reset only after the
             # test has said "moving" for REST_RESET_S without a break
-            for i in range(len(z)):
-                if not z[i]:
-                    self._off_T += med
-                    if self._off_T > self.REST_RESET_S:
-                        self._rest_ref = None
-                    continue
-                self._off_T = 0.0
-                if self._rest_ref is None:
-                    self._rest_ref = (mf[i].copy(), mw[i].copy(), True)
-                rf, rw, ok = self._rest_ref
-                if ok and (np.linalg.norm(mf[i] - rf) > thr_f or np.linalg.norm(mw[i] - rw) > thr_w):
-                    ok = False
-                    self._rest_ref = (rf, rw, False)
-                z[i] = ok
+            st = np.zeros(8)
+            if self._rest_ref is not None:
+                st[0] = 1.0
+                st[1:4], st[4:7], st[7] = self._rest_ref[0], self._rest_ref[1], 1.0 if self._rest_ref[2] else 0.0
+            off = np.array([self._off_T])
+            _rest_reference(z, mf, mw, thr_f, thr_w, med, self.REST_RESET_S, st, off)
+            self._off_T = float(off[0])
+            self._rest_ref = (st[1:4].copy(), st[4:7].copy(), st[7] > 0.5) if st[0] > 0.5 else None
             self._bz[self._nz:upto] = z
         self._nz = upto
 
     def _consume(self, k: int) -> None:
-        """Drop the first k buffered samples (processed) and keep a detector history tail."""
+        """Drop the first k buffered samples (processed); keep them as detector history."""
         if k <= 0:
             return
-        keep_hist = max(int(self.zupt_window / max(np.median(self._bdt[:k]) if k else 0.01, 1e-4)) + 2, 4)
-        self._hist_w = np.vstack([self._hist_w, self._bw[:k]])[-keep_hist:]
-        self._hist_f = np.vstack([self._hist_f, self._bf[:k]])[-keep_hist:]
+        self._hist_parts.append((self._bw[:k], self._bf[:k]))
+        self._hist_n += k
         self._bt, self._bdt = self._bt[k:], self._bdt[k:]
         self._bw, self._bf, self._bz, self._ba = self._bw[k:], self._bf[k:], self._bz[k:], self._ba[k:]
         self._nz = max(self._nz - k, 0)
+
+    def _history(self, need: int):
+        """The last ``need`` processed samples (body rates, specific forces)."""
+        if self._hist_parts:
+            w = np.vstack([self._hist_w] + [p[0] for p in self._hist_parts])
+            f = np.vstack([self._hist_f] + [p[1] for p in self._hist_parts])
+            self._hist_w, self._hist_f = w[-need:], f[-need:]
+            self._hist_parts = []
+        return self._hist_w, self._hist_f
 
     # --- fixes ------------------------------------------------------------------------------
     def _in_withheld(self, t: float) -> bool:
@@ -447,25 +453,23 @@ class Navigator:
         self._events_after(self.t)
 
     def _out_mask(self, ts: np.ndarray, last_is_split: bool) -> np.ndarray:
+        """Which samples go to the output: all IMU epochs, or the first of each 1/rate bin."""
         n = len(ts)
-        if self.cfg.output_rate_hz is None or self.cfg.output_rate_hz <= 0:
-            m = np.ones(n, dtype=bool)
-        else:
-            m = np.zeros(n, dtype=bool)
-            per = 1.0 / self.cfg.output_rate_hz
-            nxt = self._next_out_t
-            for i in range(n):
-                if ts[i] >= nxt - 1e-9:
-                    m[i] = True
-                    nxt = (math.floor(ts[i] / per + 1e-9) + 1) * per
-            if last_is_split and m[-1]:
-                m[-1] = False  # the split remainder is not an IMU epoch
-                nxt = self._next_out_t if not m[:-1].any() else nxt
-            self._next_out_t = nxt
-            return m
+        m = np.ones(n, dtype=bool)
         if last_is_split:
-            m[-1] = False
-        return m
+            m[-1] = False  # the split remainder is not an IMU epoch
+        rate = self.cfg.output_rate_hz
+        if rate is None or rate <= 0:
+            return m
+        ci = np.nonzero(m)[0]
+        out = np.zeros(n, dtype=bool)
+        if len(ci) == 0:
+            return out
+        b = np.floor(ts[ci] * rate + 1e-9)
+        first = np.r_[True, b[1:] != b[:-1]] & (b > self._last_bin)
+        out[ci[first]] = True
+        self._last_bin = max(self._last_bin, float(b[-1]))
+        return out
 
     def _run_kernel(self, ts, dt, dth, dvv, zm, out_mask) -> None:
         n = len(dt)
@@ -479,7 +483,7 @@ class Navigator:
                          np.ascontiguousarray(dt), np.ascontiguousarray(zm, dtype=np.bool_),
                          np.ascontiguousarray(out_mask, dtype=np.bool_), self.par, self.stats, out_nom, out_sig)
         if n_out:
-            self._sol.append(nom_to_solution(ts[out_mask], out_nom[:n_out], out_sig[:n_out].copy()))
+            self._sol.append((ts[out_mask], out_nom[:n_out], out_sig[:n_out]))
         if not np.all(np.isfinite(self.nom)) or self.stats[eskf.S_COV_FAIL] > self._stats_seen[eskf.S_COV_FAIL]:
             self._ev_add(ts[-1], "cov_failure", "covariance or state became non-finite: filter restarts "
                          "alignment", "error")
@@ -773,9 +777,39 @@ class Navigator:
 
     # --- output ---------------------------------------------------------------------------------
     def _collect(self) -> PipelineOutput:
-        out = PipelineOutput(SolutionBatch.concat(self._sol), self._inn, sorted(self._ev, key=lambda e: e.t_s))
+        if self._sol:
+            sol = nom_to_solution(np.concatenate([p[0] for p in self._sol]), np.vstack([p[1] for p in self._sol]),
+                                  np.vstack([p[2] for p in self._sol]))
+        else:
+            sol = SolutionBatch.empty()
+        out = PipelineOutput(sol, self._inn, sorted(self._ev, key=lambda e: e.t_s))
         self._sol, self._inn, self._ev = [], [], []
         return out
+
+
+@njit(cache=True)
+def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, st, off):
+    """Break the rest mask z in place where the window-mean specific force (mf) or rate (mw)
+    leaves its value at the start of the rest. ``st`` = [have, ref_f(3), ref_w(3), ok] and
+    ``off`` = [time the test has said moving] carry the state across calls."""
+    for i in range(z.shape[0]):
+        if not z[i]:
+            off[0] += dt
+            if off[0] > reset_s:
+                st[0] = 0.0
+            continue
+        off[0] = 0.0
+        if st[0] < 0.5:
+            st[0] = 1.0
+            st[1:4] = mf[i]
+            st[4:7] = mw[i]
+            st[7] = 1.0
+        if st[7] > 0.5:
+            df = math.sqrt((mf[i, 0] - st[1]) ** 2 + (mf[i, 1] - st[2]) ** 2 + (mf[i, 2] - st[3]) ** 2)
+            dw = math.sqrt((mw[i, 0] - st[4]) ** 2 + (mw[i, 1] - st[5]) ** 2 + (mw[i, 2] - st[6]) ** 2)
+            if df > thr_f or dw > thr_w:
+                st[7] = 0.0
+        z[i] = st[7] > 0.5
 
 
 def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
@@ -806,19 +840,23 @@ def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix]) -> PipelineOut
     fx = sorted(fixes, key=lambda f: f.t_s)
     # fix times on the IMU's clock (the pipeline shifts IMU time by the mounting offset)
     ft = np.array([f.t_s for f in fx]) - nav.t_offset
-    cuts = np.searchsorted(t_imu, ft, side="right")
+    # IMU in chunks of ~chunk_s; every fix is pushed before the chunk its time falls in (a
+    # fix may arrive early, never later than hold_s after its time)
+    chunk_s = 10.0
+    n = len(imu)
+    j = 0
     i0 = 0
-    # keep chunks ≤ ~1 s so the hold buffer never has to hold more
-    good = imu.dt_s[:200][np.isfinite(imu.dt_s[:200]) & (imu.dt_s[:200] > 0)]
-    step = max(int(1.0 / max(float(np.median(good)) if len(good) else 0.01, 1e-4)), 1)
-    for f, c in zip(fx, cuts):
-        if c > i0:
-            for a in range(i0, c, step):
-                outs.append(nav.push_imu(imu[a:min(a + step, c)]))
-            i0 = c
-        outs.append(nav.push_fix(f))
-    step = 1000
-    for a in range(i0, len(imu), step):
-        outs.append(nav.push_imu(imu[a:a + step]))
+    while i0 < n:
+        i1 = int(np.searchsorted(t_imu, t_imu[i0] + chunk_s, side="right"))
+        i1 = max(i1, i0 + 1)
+        t_last = t_imu[i1 - 1]
+        while j < len(fx) and ft[j] <= t_last:
+            outs.append(nav.push_fix(fx[j]))
+            j += 1
+        outs.append(nav.push_imu(imu[i0:i1]))
+        i0 = i1
+    while j < len(fx):
+        outs.append(nav.push_fix(fx[j]))
+        j += 1
     outs.append(nav.finish())
     return _merge(outs)

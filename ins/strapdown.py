@@ -32,7 +32,7 @@ from ins.types import ImuBatch, NavState, SolutionBatch
 NOM_LEN = 16
 # Kernel memory of the previous step (float64[9]): 0:3 Δθ_{k−1}, 3:6 Δv_{k−1}, 6:9 v^n at k−1's start
 # (for the midpoint extrapolation), and a flag whether the previous increments are valid.
-MEM_LEN = 10
+MEM_LEN = 22  # 10:22 scratch for the step's quaternions (no allocation in the hot loop)
 
 
 @njit(cache=True, fastmath=False)
@@ -94,13 +94,19 @@ def quat_dcm(q, C):
 
 @njit(cache=True)
 def omega_in(lat: float, h: float, vn: float, ve: float, out):
-    """ω_in^n = ω_ie^n + ω_en^n (NED, rad/s)."""
+    """ω_in^n = ω_ie^n + ω_en^n (NED, rad/s) into ``out``."""
+    w0, w1, w2 = omega_in3(lat, h, vn, ve)
+    out[0] = w0
+    out[1] = w1
+    out[2] = w2
+
+
+@njit(cache=True)
+def omega_in3(lat: float, h: float, vn: float, ve: float):
     RN, RE = radii_nb(lat)
     cl = math.cos(lat)
     sl = math.sin(lat)
-    out[0] = OMEGA_IE_RPS * cl + ve / (RE + h)
-    out[1] = -vn / (RN + h)
-    out[2] = -OMEGA_IE_RPS * sl - ve * sl / cl / (RE + h)
+    return (OMEGA_IE_RPS * cl + ve / (RE + h), -vn / (RN + h), -OMEGA_IE_RPS * sl - ve * sl / cl / (RE + h))
 
 
 @njit(cache=True)
@@ -125,13 +131,12 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     RN, RE = radii_nb(lat)
     lat_m = lat + 0.5 * dt * vmn / (RN + h)
     h_m = h - 0.5 * dt * vmd
-    w = np.empty(3)
-    omega_in(lat_m, h_m, vmn, vme, w)
-    z0, z1, z2 = w[0] * dt, w[1] * dt, w[2] * dt
+    w0, w1, w2 = omega_in3(lat_m, h_m, vmn, vme)
+    z0, z1, z2 = w0 * dt, w1 * dt, w2 * dt
     wie_n = OMEGA_IE_RPS * math.cos(lat_m)
     wie_d = -OMEGA_IE_RPS * math.sin(lat_m)
     # Coriolis: (2ω_ie + ω_en) = ω_in + ω_ie
-    c0, c1, c2 = w[0] + wie_n, w[1], w[2] + wie_d
+    c0, c1, c2 = w0 + wie_n, w1, w2 + wie_d
     g = gravity_down(lat_m, h_m)
 
     # --- velocity (Savage rotation + sculling) ---
@@ -179,12 +184,12 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
         r1 += (p2 * dth0 - p0 * dth2) / 12.0
         r2 += (p0 * dth1 - p1 * dth0) / 12.0
     # navigation-frame rotation re-evaluated at the updated midpoint
-    omega_in(latm, hm, avn, ave, w)
-    qb = np.empty(4)
-    qn = np.empty(4)
-    tmp = np.empty(4)
+    w0, w1, w2 = omega_in3(latm, hm, avn, ave)
+    qb = mem[10:14]
+    qn = mem[14:18]
+    tmp = mem[18:22]
     rotvec_quat(r0, r1, r2, qb)
-    rotvec_quat(-w[0] * dt, -w[1] * dt, -w[2] * dt, qn)
+    rotvec_quat(-w0 * dt, -w1 * dt, -w2 * dt, qn)
     quat_mul(q, qb, tmp)
     quat_mul(qn, tmp, q)
     nrm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
