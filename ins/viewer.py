@@ -33,7 +33,7 @@ from ins.states import ATT, POS, VEL
 from ins.types import Event, GnssFix, Innovation, SolutionBatch
 from ins.viewer_blueprint import blueprint
 
-__all__ = ["RerunSink", "write_rrd", "blueprint", "rpy_to_quat_xyzw", "split_by_windows", "MODES"]
+__all__ = ["RerunSink", "write_rrd", "send_run", "blueprint", "rpy_to_quat_xyzw", "split_by_windows", "MODES"]
 
 MODES = ("spawn", "connect", "save", "none")
 
@@ -543,9 +543,24 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
 
     ``origin`` (lat_rad, lon_rad, h_m) of the 3D view's NED frame, default the first usable fix
     (else the first placed solution epoch). ``outages`` are [(t0_s, t1_s)] GPS-time windows in
-    which GNSS was withheld. Knowing the whole run, it also aims the 3D eye at the whole track
-    and leaves event kinds with more than EVENT_VIEW_MAX rows out of the default event view
-    (saying so in one ``events/viewer`` line).
+    which GNSS was withheld. See :func:`send_run`.
+    """
+    send_run("save", str(path), solution, fixes, innovations, events, outages, truth, origin,
+             gate_prob=gate_prob, app_id=app_id, recording_name=recording_name)
+    return path
+
+
+def send_run(mode: str, target: str | None, solution: SolutionBatch, fixes: list[GnssFix],
+             innovations: list[Innovation], events: list[Event], outages=(), truth: SolutionBatch | None = None,
+             origin=None, *, gate_prob: float = 0.9999, app_id: str = "ins",
+             recording_name: str | None = None) -> RerunSink:
+    """A whole run to any sink mode ("save" = :func:`write_rrd`, "spawn" for ``--viewer``).
+
+    Knowing the whole run, it aims the 3D eye at the whole track, opens the plots on the whole
+    run, adds the distance to every GNSS fix (:meth:`RerunSink.log_gnss_errors`), and leaves
+    event kinds with more than EVENT_VIEW_MAX rows out of the default event view (saying so in
+    one ``events/viewer`` line). Returns the closed sink: its ``.warning`` says whether a viewer
+    could not be reached.
     """
     solution = solution if solution is not None else SolutionBatch.empty()
     times = [float(np.min(s.t_s)) for s in (solution, truth) if s is not None and len(s)]
@@ -566,9 +581,9 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
     for e in events:
         counts[str(e.kind)] = counts.get(str(e.kind), 0) + 1
     hidden = sorted(k for k, c in counts.items() if c > EVENT_VIEW_MAX)
-    sink = RerunSink("save", str(path), app_id, origin=origin, t0_s=t0, gate_prob=gate_prob,
-                     has_truth=truth is not None or any(f.usable for f in fixes), recording_name=recording_name, scene=scene,
-                     hidden_event_kinds=[escape(k) for k in hidden],
+    sink = RerunSink(mode, target, app_id, origin=origin, t0_s=t0, gate_prob=gate_prob,
+                     has_truth=truth is not None or any(f.usable for f in fixes), recording_name=recording_name,
+                     scene=scene, hidden_event_kinds=[escape(k) for k in hidden],
                      time_span_s=(t0, t_end) if t0 is not None else None)
     with sink:
         if truth is not None:
@@ -583,7 +598,7 @@ def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: 
             sink.log_events([Event(t0, "viewer", f"left out of this view, still in the file under events/<kind>: {note}")])
         for t0_s, t1_s in outages:
             sink.mark_outage(t0_s, t1_s)
-    return path
+    return sink
 
 
 def _default_origin(solution: SolutionBatch, fixes: list[GnssFix], truth: SolutionBatch | None):
