@@ -318,6 +318,9 @@ def report_md(an: Analysis, sessions: list[Analysis], ref: Profile | None) -> st
              f"χ² intervals from the equivalent degrees of freedom; fit = IEEE-952 weighted NNLS "
              f"(± 1σ, correlation-inflated); read-off = classic graph reading with the ADEV interval at its τ. "
              f"n.i. = not identifiable from this record (bound given).")
+    if ref is not None:
+        L.append("")
+        L.append(f"Reference columns (paper, datasheet) from the IMU profile `{ref.name}` ({ref.path}).")
     L.append("")
     for note in an.notes:
         L.append(f"- {note}")
@@ -373,5 +376,9 @@ def report_md(an: Analysis, sessions: list[Analysis], ref: Profile | None) -> st
         ids = ", ".join(t for j, t in enumerate(TERMS) if f.identifiable[j]) or "none"
         L.append(f"| {c} | {f.chi2_red:.2f} | {f.tau_min_s:.4g} | {ids} |")
     L.append("")
-    L.append("Correlation time of the Gauss–Markov bias model: " + an.channels["gx"].fit.corr_time_note + ".")
+    L.append("Correlation time τ_c of the Gauss–Markov bias model (noise.toml): τ at the Allan minimum / 1.89 "
+             "(a first-order Gauss–Markov process has its ADEV peak at 1.89 τ_c, IEEE 952 C.6).")
+    edge = [c for c in CHANNELS if an.channels[c].fit.tau_min_s >= an.tau_cap_s * (1 - 1e-9)]
+    if edge:
+        L.append(f"For {', '.join(edge)} the minimum is at the longest τ analysed: τ_c there is a lower bound.")
     return "\n".join(L) + "\n"

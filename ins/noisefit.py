@@ -17,9 +17,12 @@ standard error and it supplies at least 20 % of the model variance somewhere in 
 range. Otherwise it is reported as not identifiable (``None``) with an upper bound, never as a
 number the filter could mistake for a measurement (K from a short record is the usual case).
 
-Standard errors come from the weighted normal equations, scaled by the reduced χ² when that
-exceeds one and by a correlation factor: neighbouring τ of an overlapping ADEV are strongly
-correlated, which the normal equations ignore (see :func:`fit_noise`). The read-offs' intervals
+Standard errors come from the weighted normal equations, scaled by a correlation factor
+(neighbouring τ of an overlapping ADEV are strongly correlated, which the normal equations
+ignore, see :func:`fit_noise`); identifiability is judged on these statistical errors. The
+reported σ and upper bounds are further scaled by √χ²_red when the model misfits (a real
+sensor's bumps from temperature control or filters are not IEEE terms, and would otherwise make
+every term look unidentifiable wherever the misfit is). The read-offs' intervals
 (from the ADEV's own χ² interval at one τ) are given beside them.
 """
 from __future__ import annotations
@@ -162,8 +165,9 @@ def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: floa
     scale[scale == 0] = 1.0
     An = A / scale
     cov = np.linalg.pinv(An.T @ An, rcond=1e-12) / np.outer(scale, scale)
-    cov *= max(chi2_red, 1.0) * inflate
-    return c, np.sqrt(np.maximum(np.diag(cov), 0.0)), model, r, chi2_red
+    cov *= inflate
+    sig_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return c, sig_stat, sig_stat * math.sqrt(max(chi2_red, 1.0)), model, r, chi2_red
 
 
 def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int = 4,
@@ -208,14 +212,14 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
     share = np.zeros(5)
     ident = np.zeros(5, dtype=bool)
     while True:
-        c, sig_c2, model, r, chi2_red = _fit_terms(res, use, iterations, inflate, model_floor)
+        c, sig_c2, sig_rep, model, r, chi2_red = _fit_terms(res, use, iterations, inflate, model_floor)
         frac = (basis(tau)[:, use] * c[None, :]) / model[:, None]
         idx = np.flatnonzero(use)
         for k, j in enumerate(idx):
             value[j] = math.sqrt(c[k])
             # σ of the coefficient from σ of its square: d√c = dc/(2√c); at c = 0 use √σ_c.
-            sigma[j] = sig_c2[k] / (2.0 * value[j]) if value[j] > 0 else math.sqrt(sig_c2[k])
-            upper[j] = math.sqrt(c[k] + 2.0 * sig_c2[k])
+            sigma[j] = sig_rep[k] / (2.0 * value[j]) if value[j] > 0 else math.sqrt(sig_rep[k])
+            upper[j] = math.sqrt(c[k] + 2.0 * sig_rep[k])
             share[j] = float(frac[:, k].max())
             ident[j] = c[k] > 2.0 * sig_c2[k] and share[j] >= min_share
         bad = [k for k, j in enumerate(idx) if not ident[j]]
