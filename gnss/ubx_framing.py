@@ -116,6 +116,7 @@ class UbxStats:
     garbage_bytes: int = 0  # bytes in discarded runs
     oversize: int = 0  # headers claiming a length above the cap or a fixed-length mismatch
     bad_headers: int = 0  # sync followed by an unknown class
+    cut_frames: int = 0  # headers given up early: a complete frame lay inside their claimed span
     discarded_runs: int = 0
     nmea_sentences: int = 0
     rtcm_frames: int = 0
@@ -148,6 +149,7 @@ class UbxFramer:
         self._off = start_offset  # stream offset of _buf[0]
         self._run_start = -1
         self._run_reason = ""
+        self._scan_key, self._scan_pos = -1, 2  # _complete_frame_inside's resume point
         alts = [re.escape(SYNC)] + ([rb"\$"] if skip_nmea else []) + ([rb"\xd3"] if skip_rtcm else [])
         self._start_re = re.compile(b"|".join(alts))
 
@@ -232,6 +234,13 @@ class UbxFramer:
             return True
         total = HEADER_LEN + n + 2
         if len(buf) < total:
+            if self._complete_frame_inside(total):
+                # a checksummed frame sits inside the span this header claims: the header
+                # belongs to a frame cut short (a USB drop), so give up on it now instead of
+                # holding the stream until the claimed length has arrived
+                self.stats.cut_frames += 1
+                self._drop(1, "cut frame")
+                return True
             return None
         ck = ubx_checksum(memoryview(buf)[2 : total - 2])
         if ck != (buf[total - 2], buf[total - 1]):
@@ -245,6 +254,27 @@ class UbxFramer:
         del buf[:total]
         self._off += total
         return True
+
+    def _complete_frame_inside(self, claimed_total: int) -> bool:
+        """Is there a complete UBX frame with a good checksum starting inside buf[2:claimed]?
+        A real payload holds such a thing with odds of about 2^-32 per position (sync, plausible
+        header and both checksum bytes). The scan resumes where the last call stopped."""
+        buf = self._buf
+        key = self._off
+        start = self._scan_pos if self._scan_key == key else 2
+        j = buf.find(SYNC, start)
+        while 0 <= j < claimed_total and j + 8 <= len(buf):
+            n = buf[j + 4] | (buf[j + 5] << 8)
+            end = j + HEADER_LEN + n + 2
+            if end > len(buf):
+                break  # this candidate is not complete yet: look again when more bytes came
+            fixed = FIXED_LEN.get((buf[j + 2], buf[j + 3]))
+            if buf[j + 2] in KNOWN_CLASSES and n <= self.max_payload and (fixed is None or n in fixed) \
+                    and ubx_checksum(memoryview(buf)[j + 2 : end - 2]) == (buf[end - 2], buf[end - 1]):
+                return True
+            j = buf.find(SYNC, j + 1)
+        self._scan_key, self._scan_pos = key, (j if j >= 0 else max(2, len(buf) - 1))
+        return False
 
     def _try_nmea(self):
         buf = self._buf

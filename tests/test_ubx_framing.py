@@ -138,3 +138,20 @@ def test_stray_rtcm_preamble_does_not_hold_up_the_stream():
     f = UbxFramer()
     assert [x.raw for x in f.feed(b"\xd3\x00\xff" + a)] == [a]
     assert f.stats.garbage_bytes == 3 and f.stats.rtcm_frames == 0
+
+
+def test_cut_long_frame_does_not_hold_up_what_follows():
+    """A 1 KiB MON/RXM-style frame cut after its header (USB drop): the NAV frame that follows is
+    returned at once, not after 1 KiB of later traffic has filled the claimed length."""
+    long_frame = ubx_frame(0x02, 0x15, bytes(range(256)) * 4)
+    nav = ubx_frame(0x01, 0x03, bytes(16))
+    f = UbxFramer()
+    got = f.feed(long_frame[:40] + nav)
+    assert [x.raw for x in got] == [nav] and f.stats.cut_frames == 1
+    assert got[0].offset == 40 and f.discards[0].length == 40
+    # an intact long frame arriving in small pieces is still assembled whole
+    f2 = UbxFramer()
+    out = []
+    for k in range(0, len(long_frame + nav), 7):
+        out += f2.feed((long_frame + nav)[k : k + 7])
+    assert [x.raw for x in out] == [long_frame, nav] and f2.stats.cut_frames == 0
