@@ -169,8 +169,11 @@ class Faults:
     bitflip_rate: float = 0.0  # probability per frame of one flipped bit
     cut_rate: float = 0.0  # probability per frame of sending only a prefix of it
     garbage_rate: float = 0.0  # probability per frame of a burst of random bytes before it
+    saturate_rate: float = 0.0  # probability per IMU sample of a −4 g shock (beyond ±1.7 g: EA + over-range)
     reopen_at_s: float = math.nan  # close both ports at this time (s after start) ...
     reopen_gap_s: float = 2.0  # ... and reopen them this much later
+    #: more unplugs: (time s, "imu" | "gps" | "both"), each for reopen_gap_s
+    reopen: list = field(default_factory=list)
     seed: int = 0
 
 
@@ -306,6 +309,7 @@ class PortCounts:
     garbage_bursts: int = 0
     dropped_unread: int = 0  # frames dropped because the host was not reading
     replies: int = 0  # command answers (0x02 frames, ACKs, MON-VER)
+    saturated: int = 0  # intact frames sent with an over-range sample (EA set, DIAG_STAT bit 4)
     commands: int = 0
     frames_sent_since_start: int = 0  # since the last START (0x84) / CFG-MSG
     damaged_since_start: int = 0
@@ -443,16 +447,14 @@ class UbloxEmulator:
             self.counts.commands += 1
             cls, mid, pl = fr.msg_class, fr.msg_id, fr.payload
             if cls == 0x06:  # CFG-*: apply what we emulate, acknowledge everything
+                if mid == 0x00 and pl:  # CFG-PRT: the host configures, so it listens from here
+                    self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0,
+                                                 "t0_gps_s": math.nan, "rate_hz": self.rate_hz})
                 if mid == 0x01 and len(pl) >= 3:  # CFG-MSG: class, id, rate (or 6 port rates)
                     name = next((k for k, v in _NAV_IDS.items() if pl[0] == 0x01 and pl[1] == v), None)
                     rate = pl[2] if len(pl) == 3 else max(pl[2:8])
                     if name:
                         self.enabled[name] = int(rate)
-                    self.counts.frames_sent_since_start = 0
-                    self.counts.damaged_since_start = 0
-                    if not self.counts.sessions or self.counts.sessions[-1]["sent"]:
-                        self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0,
-                                                     "t0_gps_s": math.nan, "rate_hz": self.rate_hz})
                 elif mid == 0x08 and len(pl) >= 2:  # CFG-RATE: measRate ms
                     (meas,) = struct.unpack_from("<H", pl, 0)
                     if meas >= 50:
@@ -543,6 +545,8 @@ class EmulatorReport:
     duration_s: float = 0.0
     script_shift_s: float = 0.0  # GPS time = script time + this
     max_late_s: float = 0.0  # worst lateness of a frame against its schedule
+    #: every GNSS epoch sent: [GPS time, messages written, messages damaged]
+    gps_epochs: list = field(default_factory=list)
     finished: bool = False
 
     def write(self, path: str | None) -> None:
@@ -587,7 +591,7 @@ class Emulator:
         data, kind = inj.apply(frame)
         if not port.write(data):
             counts.dropped_unread += 1
-            return
+            return "dropped"
         counts.frames_sent += 1
         if since_start:
             counts.frames_sent_since_start += 1
@@ -608,6 +612,7 @@ class Emulator:
                 counts.cuts += 1
         elif kind == "garbage":
             counts.garbage_bursts += 1
+        return kind
 
     def _imu_at(self, t_end: np.ndarray):
         """Mean rate and specific force over each new sample interval (previous end, t_end]:
@@ -630,9 +635,24 @@ class Emulator:
         tc = np.column_stack([np.interp(t_end, s.imu_t_s, s.temp_c[:, k]) for k in range(3)])
         return om, f, tc
 
-    def run(self, on_ready=None) -> EmulatorReport:
+    def run(self, on_ready=None, wait_host_s: float = 0.0) -> EmulatorReport:
+        """Play the script. ``wait_host_s`` > 0: the devices stay silent until the host first
+        writes to either port (at most that long), so a script's first second is the host's
+        first second too (tests, demos); 0 plays from power-up as real devices do."""
         clock = HostClock()
         s = self.script
+        if on_ready and wait_host_s > 0:
+            on_ready(self)
+            on_ready = None
+            fds = [self.imu_port.fd, self.gps_port.fd]
+            t_end = time.monotonic() + wait_host_s
+            while not self._stop and time.monotonic() < t_end:
+                try:
+                    r, _, _ = select.select(fds, [], [], 0.1)
+                except InterruptedError:
+                    continue
+                if r:
+                    break
         # Start when the host's GPS-time estimate has the script's sub-second phase (a whole
         # second for a simulation): the script is then shifted by whole seconds, and its fixes
         # stay on the GPS-second grid a receiver's epochs sit on.
@@ -656,8 +676,13 @@ class Emulator:
         t_imu = 0.0  # emulator time of the next IMU sample (s since start)
         fix_i = 0
         # next GNSS epoch: the first grid point of the current period after the start
-        reopen_state = "none"
-        reopen_t = self.faults.reopen_at_s
+        ports = {"imu": self.imu_port, "gps": self.gps_port}
+        counts = {"imu": self.adis.counts, "gps": self.ublox.counts}
+        plans = list(self.faults.reopen)
+        if math.isfinite(self.faults.reopen_at_s):
+            plans.append((self.faults.reopen_at_s, "both"))
+        unplugs = [{"t": float(t), "ports": ("imu", "gps") if w == "both" else (w,), "state": "none"}
+                   for t, w in plans]
         last_report = 0.0
         chunk: list[tuple[float, int]] = []
         while not self._stop:
@@ -672,19 +697,19 @@ class Emulator:
                         port.write(ans)
                 port.flush()
             # unplug / replug
-            if reopen_state == "none" and math.isfinite(reopen_t) and now >= reopen_t:
-                self.imu_port.close()
-                self.gps_port.close()
-                reopen_state = "closed"
-            elif reopen_state == "closed" and now >= reopen_t + self.faults.reopen_gap_s:
-                self.imu_port.open()
-                self.gps_port.open()
-                self.adis.power_cycle(now)
-                self.adis.counts.reopens += 1
-                self.ublox.counts.reopens += 1
-                print(f"imu: {self.imu_port.path}", flush=True)
-                print(f"gps: {self.gps_port.path}", flush=True)
-                reopen_state = "done"
+            for plan in unplugs:
+                if plan["state"] == "none" and now >= plan["t"]:
+                    for name in plan["ports"]:
+                        ports[name].close()
+                    plan["state"] = "closed"
+                elif plan["state"] == "closed" and now >= plan["t"] + self.faults.reopen_gap_s:
+                    for name in plan["ports"]:
+                        ports[name].open()
+                        counts[name].reopens += 1
+                        print(f"{name}: {ports[name].path}", flush=True)
+                    if "imu" in plan["ports"]:
+                        self.adis.power_cycle(now)
+                    plan["state"] = "done"
             # IMU samples due
             while t_imu <= now and t_imu < self.duration_s:
                 chunk.append((t_imu, 0))
@@ -695,13 +720,19 @@ class Emulator:
                 # a stopped or unplugged bridge does not sample: no frames, no sequence numbers
                 if self.adis.streaming and self.imu_port.is_open:
                     om, f, tc = self._imu_at(tt)
+                    shock = np.zeros(len(tt), dtype=bool)
+                    if self.faults.saturate_rate:
+                        shock = self.imu_faults.rng.random(len(tt)) < self.faults.saturate_rate
+                        f[shock, 2] = -4.0 * 9.80665  # a knock: beyond the ±1.7 g range
                     k_fr = 0
                     for fr, seq in self.adis.frames(tt, om, f, tc):
                         c = self.adis.counts
                         if c.first_seq_since_start < 0:
                             c.first_seq_since_start = seq
                         c.last_seq_sent = seq
-                        self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
+                        kind = self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
+                        if shock[k_fr] and kind in ("", "garbage"):
+                            c.saturated += 1
                         k_fr += 1
                 chunk.clear()
             # GNSS epochs due
@@ -713,8 +744,11 @@ class Emulator:
                     msgs = self.ublox.epoch(gps_t, s.fix_llh[fix_i], s.fix_v_ned_mps[fix_i], s.fix_acc[fix_i],
                                             int(s.fix_num_sv[fix_i]), int(s.fix_type[fix_i]), bool(s.fix_ok[fix_i]),
                                             now + 30.0)
+                    c = self.ublox.counts
+                    n0, d0 = c.frames_sent, c.frames_damaged
                     for m in msgs:
-                        self._send(self.gps_port, self.gps_faults, self.ublox.counts, m, True)
+                        self._send(self.gps_port, self.gps_faults, c, m, True)
+                    self.report.gps_epochs.append([gps_t, c.frames_sent - n0, c.frames_damaged - d0])
                 fix_i += 1
             if now - last_report >= 1.0:
                 self.report.duration_s = now

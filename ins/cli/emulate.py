@@ -36,6 +36,9 @@ def build_parser():
     p.add_argument("--truth", metavar="FILE.npz", help="write the emulated trajectory (GPS time) here")
     p.add_argument("--link-dir", metavar="DIR",
                    help="also make DIR/imu and DIR/gps symlinks to the ptys (kept valid across --fault-reopen-at)")
+    p.add_argument("--wait-host", type=float, default=0.0, metavar="S",
+                   help="stay silent until the host first writes to a port (at most S s): the script "
+                        "then starts with the host's session (tests); default 0: play from power-up")
     p.add_argument("--bridge-drift-ppm", type=float, default=0.0, help="bridge crystal error (default 0)")
     p.add_argument("--bridge-clock-start-s", type=float, default=1000.0,
                    help="bridge clock at start; 4290 exercises the 32-bit µs wrap within 5 s")
@@ -46,8 +49,10 @@ def build_parser():
     f.add_argument("--fault-cut-rate", type=float, default=0.0, metavar="P", help="probability per frame of a cut frame")
     f.add_argument("--fault-garbage-rate", type=float, default=0.0, metavar="P",
                    help="probability per frame of a burst of garbage bytes before it")
-    f.add_argument("--fault-reopen-at", type=float, default=math.nan, metavar="S",
-                   help="close both ports (a USB unplug) S seconds after start ...")
+    f.add_argument("--fault-saturate-rate", type=float, default=0.0, metavar="P",
+                   help="probability per IMU sample of a shock beyond the ±1.7 g range (EA and over-range set)")
+    f.add_argument("--fault-reopen-at", action="append", default=[], metavar="S[:imu|gps]",
+                   help="close both ports (a USB unplug) S seconds after start, or only the one named; repeatable ...")
     f.add_argument("--fault-reopen-gap", type=float, default=2.0, metavar="S", help="... and reopen them S seconds later")
     return p
 
@@ -61,7 +66,7 @@ def _main(argv=None):
             raise InputError(f"--{name.replace('_', '-')} must be > 0, got {getattr(a, name)}")
     if not 0.0 < a.gnss_rate_hz <= 20.0:
         raise InputError(f"--gnss-rate-hz must be in (0, 20], got {a.gnss_rate_hz}")
-    for name in ("fault_bitflip_rate", "fault_cut_rate", "fault_garbage_rate"):
+    for name in ("fault_bitflip_rate", "fault_cut_rate", "fault_garbage_rate", "fault_saturate_rate"):
         v = getattr(a, name)
         if not 0.0 <= v <= 1.0:
             raise InputError(f"--{name.replace('_', '-')} is a probability in [0, 1], got {v}")
@@ -76,8 +81,21 @@ def _main(argv=None):
         # resamples to the configured ones
         builder = static_script if a.sim == "static" else drive_script
         script = builder(dur + 1.0, prof, seed=a.seed, gnss_rate_hz=5.0, rate_hz=819.2, static_s=a.sim_static_s)
-    faults = Faults(a.fault_bitflip_rate, a.fault_cut_rate, a.fault_garbage_rate, a.fault_reopen_at,
-                    a.fault_reopen_gap, a.seed)
+    plans = []
+    for spec in a.fault_reopen_at:
+        t, _, which = spec.partition(":")
+        try:
+            t_s = float(t)
+        except ValueError:
+            raise InputError(f"--fault-reopen-at: '{spec}' is not S or S:imu / S:gps") from None
+        which = which or "both"
+        if which not in ("imu", "gps", "both") or not t_s >= 0:
+            raise InputError(f"--fault-reopen-at: '{spec}' is not S or S:imu / S:gps (S ≥ 0)")
+        plans.append((t_s, which))
+    if not a.fault_reopen_gap > 0:
+        raise InputError(f"--fault-reopen-gap must be > 0, got {a.fault_reopen_gap}")
+    faults = Faults(bitflip_rate=a.fault_bitflip_rate, cut_rate=a.fault_cut_rate,
+                    garbage_rate=a.fault_garbage_rate, saturate_rate=a.fault_saturate_rate, reopen_gap_s=a.fault_reopen_gap, reopen=plans, seed=a.seed)
     emu = Emulator(script, prof, a.imu_rate_hz, a.gnss_rate_hz, a.duration, faults, a.link_dir,
                    a.bridge_clock_start_s, a.bridge_drift_ppm, a.gnss_latency_ms * 1e-3, a.report, a.truth)
 
@@ -88,7 +106,7 @@ def _main(argv=None):
     signal.signal(signal.SIGTERM, emu.stop)
     signal.signal(signal.SIGINT, emu.stop)
     try:
-        rep = emu.run(on_ready=ready)
+        rep = emu.run(on_ready=ready, wait_host_s=a.wait_host)
     finally:
         emu.close()
     print(f"ins-emulate: sent {rep.imu.frames_sent} IMU frames ({rep.imu.frames_damaged} damaged), "

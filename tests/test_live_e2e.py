@@ -1,0 +1,139 @@
+"""End to end: ``ins-emulate --sim drive`` on two ptys, ``ins-run`` on them for 20 s.
+
+Issue 5 acceptance: the log holds every sample the emulator sent (counted), the solution follows
+the emulated trajectory within its σ, and a run killed with SIGKILL leaves a log that
+``ins-log recover`` reads with at most 0.5 s lost. Both runs go at once (about 25 s of wall time).
+"""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ins.log import LogReader
+from ins.timebase import HostClock
+from live_helpers import Emu, LineTail, env, finish, start_run, wait_for
+
+# --wait-host: the script starts when ins-run first talks to the devices (its start-up takes
+# seconds on a loaded machine), so the drive's 6 s at rest are there for the alignment
+DRIVE = ["--sim", "drive", "--sim-static-s", "6", "--duration", "60", "--imu-rate-hz", "100", "--seed", "3",
+         "--wait-host", "60"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d1 = tmp_path_factory.mktemp("e2e")
+    d2 = tmp_path_factory.mktemp("kill")
+    emu1 = Emu(d1, *DRIVE)
+    emu2 = Emu(d2, "--sim", "static", "--duration", "60", "--imu-rate-hz", "100", "--seed", "4", "--wait-host", "60")
+    run1 = start_run(d1, emu1, duration=20.0)
+    run2 = start_run(d2, emu2, duration=None, name="killed")
+    tail2 = LineTail(run2)
+    # kill ins-run once it has logged on GPS time for a while (status line 8 s in, time base locked)
+    ok = wait_for(lambda: any(ln.startswith("[") and "tb ±" in ln and float(ln[1:7]) >= 8.0
+                              for ln in list(tail2.lines)), timeout=150.0)
+    t_kill_gps = HostClock().now()
+    run2.send_signal(signal.SIGKILL)
+    rc2, _out2, err2 = finish(run2)
+    assert ok, (tail2.text(), err2)
+    rc1, out1, err1 = finish(run1)
+    time.sleep(0.5)
+    rep1 = emu1.stop()
+    rep2 = emu2.stop()
+    rec = subprocess.run([sys.executable, "-m", "ins.cli.log", "recover", str(d2 / "killed.mcap"),
+                          str(d2 / "fixed.mcap")], capture_output=True, text=True, env=env())
+    return dict(d1=d1, d2=d2, rc1=rc1, out1=out1, err1=err1, rep1=rep1, rep2=rep2, rc2=rc2,
+                t_kill_gps=t_kill_gps, rec=rec, stats1=json.loads((d1 / "run.json").read_text()))
+
+
+def test_run_exits_cleanly_with_status_lines(runs):
+    assert runs["rc1"] == 0, runs["err1"]
+    lines = [ln for ln in runs["out1"].splitlines() if ln.startswith("[")]
+    # one status line a second over 20 s; a loaded test machine can stall the process for
+    # seconds (seen: 5 s with load 7 on 2 cores), so some seconds may print none
+    assert 12 <= len(lines) <= 22, runs["out1"]
+    assert any("fix 3D" in ln for ln in lines)
+    assert "lost 0" in lines[-1]
+    assert "m/s hdg" in lines[-1], lines[-1]  # navigating by the end (moving from 6 s, heading from COG)
+
+
+def test_log_holds_every_sample_sent(runs):
+    r = LogReader(runs["d1"] / "run.mcap")
+    assert r.complete and not r.warning
+    imu = r.imu()
+    ses = runs["rep1"]["imu"]["sessions"]
+    assert len(ses) == 1, ses  # one START (ins-run's configure), STOP at its end
+    sent = ses[0]["sent"] - ses[0]["damaged"]
+    # exact: every frame the bridge sent between ins-run's START and STOP is in /imu and /imu/raw
+    assert len(imu) == sent > 1900
+    assert r.count("/imu/raw") == sent
+    seq = imu.seq
+    assert seq[0] == ses[0]["first_seq"]
+    assert np.all(np.diff(seq) % 65536 == 1)  # contiguous: nothing lost in between
+    assert runs["stats1"]["imu_lost"] == 0
+    # GNSS: every NAV message of every epoch up to the last one logged
+    fixes = r.fixes()
+    t_last = max(f.t_s for f in fixes)
+    n_sent = sum(n - dmg for t, n, dmg in runs["rep1"]["gps_epochs"] if t <= t_last + 1e-3 and t >= fixes[0].t_s - 1e-3)
+    assert r.count("/gnss/ubx") >= n_sent  # ≥: NAV frames that came in while configuring are kept too
+    assert 18 <= len(fixes) <= 21  # 1 Hz for 20 s
+    assert all(f.usable for f in fixes)
+
+
+def test_imu_times_on_the_emulated_gps_time(runs):
+    """The time base: /imu t_s against the emulator's own schedule (GPS time of each sequence)."""
+    r = LogReader(runs["d1"] / "run.mcap")
+    imu = r.imu()
+    ses = runs["rep1"]["imu"]["sessions"][0]
+    t_true = ses["t0_gps_s"] + (imu.seq - ses["first_seq"]) / ses["rate_hz"]
+    err = imu.t_s - t_true
+    # On a loaded 2-core test machine both processes are scheduled late by ms to seconds: the
+    # envelope of 1 Hz fixes then sits ms off (tests/test_timebase.py shows < 1 ms for a quiet
+    # path). 25 ms is 0.4 m at the 16 m/s of this drive, under the fix's 1.5 m σ; a wrong sign,
+    # a missed transport delay or a second's offset would fail by far.
+    assert np.median(np.abs(err[len(err) // 2:])) < 25e-3, np.median(np.abs(err))
+    assert np.max(np.abs(err)) < 100e-3, np.max(np.abs(err))
+
+
+def test_solution_follows_trajectory_within_sigma(runs):
+    r = LogReader(runs["d1"] / "run.mcap")
+    sol = r.nav()
+    assert sol is not None and len(sol) > 50
+    tr = np.load(runs["d1"] / "truth.npz")
+    # truth was written before the run; navigation epochs after the heading fix
+    m = (sol.t_s > sol.t_s[0] + 1.0) & (sol.t_s < tr["t_s"][-1])
+    t = sol.t_s[m]
+    lat = np.interp(t, tr["t_s"], tr["lat_rad"])
+    lon = np.interp(t, tr["t_s"], tr["lon_rad"])
+    from ins.earth import radii
+
+    R_N, R_E = radii(lat)
+    dn = (sol.lat_rad[m] - lat) * (R_N + tr["h_m"][0])
+    de = (sol.lon_rad[m] - lon) * (R_E + tr["h_m"][0]) * np.cos(lat)
+    sig_n, sig_e = sol.sigma[m, 0], sol.sigma[m, 1]
+    speed = np.hypot(*[np.interp(t, tr["t_s"], tr["v_ned_mps"][:, k]) for k in range(2)])
+    assert speed.max() > 5.0  # the drive did move during the run
+    # within 3σ at ≥ 95 % of the epochs (a Gaussian error would be 99.7 %; the first seconds after
+    # the heading initialisation are the margin), and never absurdly far
+    z = np.maximum(np.abs(dn) / sig_n, np.abs(de) / sig_e)
+    assert np.mean(z < 3.0) > 0.95, (np.percentile(z, [50, 95, 100]), np.hypot(dn, de).max())
+    assert np.hypot(dn, de).max() < 5.0  # metres: 1 Hz fixes of 1.5 m hAcc
+
+
+def test_sigkill_recovers_all_but_half_a_second(runs):
+    assert runs["rc2"] == -signal.SIGKILL
+    assert runs["rec"].returncode == 0, runs["rec"].stderr
+    r = LogReader(runs["d2"] / "fixed.mcap")
+    imu = r.imu()
+    assert len(imu) > 800
+    assert np.all(np.diff(imu.seq) % 65536 == 1)  # what is there is contiguous
+    lost_s = runs["t_kill_gps"] - imu.t_s[-1]
+    # crash-safe log: flushed every 0.5 s, so at most that much is lost (plus ms of queueing)
+    assert lost_s <= 0.55, lost_s
+    raw = r.count("/imu/raw")
+    assert raw >= len(imu)

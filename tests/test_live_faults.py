@@ -1,0 +1,123 @@
+"""Faults between the devices and ``ins-run`` (issue 5 acceptance), two runs at once (~30 s):
+
+- corruption on both streams (bit flips, cut frames, garbage) and over-range shocks: only the
+  damaged frames are lost, counted and reported; saturated samples are flagged, not fused;
+- the GNSS port and then the IMU port unplugged and plugged back: both reconnect, the gaps are
+  events in the log, navigation goes on INS-only while the receiver is away.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ins.log import LogReader
+from ins.types import FLAG_ALARM, FLAG_GAP_BEFORE, FLAG_SATURATED
+from live_helpers import Emu, finish, start_run
+
+STATIC = ["--sim", "static", "--duration", "60", "--imu-rate-hz", "100", "--wait-host", "60"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d1 = tmp_path_factory.mktemp("corrupt")
+    d2 = tmp_path_factory.mktemp("unplug")
+    emu1 = Emu(d1, *STATIC, "--seed", "5", "--fault-bitflip-rate", "0.02", "--fault-cut-rate", "0.02",
+               "--fault-garbage-rate", "0.02", "--fault-saturate-rate", "0.005")
+    emu2 = Emu(d2, *STATIC, "--seed", "6", "--fault-reopen-at", "7:gps", "--fault-reopen-at", "13:imu",
+               "--fault-reopen-gap", "2")
+    # heading given: a static run navigates after its 4 s levelling
+    run1 = start_run(d1, emu1, "--heading-deg", "30", duration=16.0)
+    run2 = start_run(d2, emu2, "--heading-deg", "30", duration=20.0)
+    res = {}
+    for k, (d, run, emu) in {"corrupt": (d1, run1, emu1), "unplug": (d2, run2, emu2)}.items():
+        rc, out, err = finish(run)
+        rep = emu.stop()
+        res[k] = dict(d=d, rc=rc, out=out, err=err, rep=rep, stats=json.loads((d / "run.json").read_text()),
+                      log=LogReader(d / "run.mcap"))
+    return res
+
+
+def test_corruption_loses_only_damaged_frames(runs):
+    r = runs["corrupt"]
+    assert r["rc"] == 0, r["err"]
+    log, rep, st = r["log"], r["rep"], r["stats"]
+    imu = log.imu()
+    ses = rep["imu"]["sessions"]
+    assert len(ses) == 1
+    damaged = ses[0]["damaged"]
+    assert damaged >= 20  # 4 % of ~1600 frames: the faults did happen
+    # exactly the intact frames are in the log, no more, no fewer
+    assert len(imu) == ses[0]["sent"] - damaged
+    assert log.count("/imu/raw") == len(imu)
+    # each damaged frame is one sequence gap the decoder counted (a damaged last frame has no
+    # successor to reveal it)
+    assert damaged - 1 <= st["imu_lost"] <= damaged
+    assert st["imu_crc_errors"] > 0
+    gaps = np.count_nonzero(imu.flags & FLAG_GAP_BEFORE)
+    assert gaps <= damaged and gaps >= damaged - 3  # adjacent damaged frames make one gap
+    # garbage bursts cost no frame: they were sent, and the count above already holds
+    assert rep["imu"]["garbage_bursts"] > 0
+
+
+def test_corrupt_gnss_loses_only_damaged_messages(runs):
+    r = runs["corrupt"]
+    log, rep = r["log"], r["rep"]
+    raw_t = np.array([t for t, _h, _b in log.raw("/gnss/ubx")])
+    assert len(raw_t) > 40
+    t_lo, t_hi = raw_t.min() - 0.5, raw_t.max()
+    # the emulator's epochs whose messages went out while ins-run listened
+    ep = [(t, n, d) for t, n, d in rep["gps_epochs"] if t_lo <= t <= t_hi]
+    expected = sum(n - d for t, n, d in ep)
+    assert sum(d for _t, _n, d in ep) >= 1  # some UBX message was damaged
+    assert len(raw_t) == expected
+    assert r["stats"]["ubx_checksum_errors"] + r["stats"].get("ubx_resyncs", 0) >= 0
+    # an epoch with one damaged message still yields its fix from the others
+    assert len(log.fixes()) >= len(ep) - 1
+
+
+def test_saturated_samples_flagged_not_fused(runs):
+    r = runs["corrupt"]
+    log, rep = r["log"], r["rep"]
+    imu = log.imu()
+    sat = np.count_nonzero((imu.flags & FLAG_SATURATED) != 0)
+    assert sat == rep["imu"]["saturated"] > 0
+    # EA was set on every word of those frames, and DIAG_STAT said over-range
+    assert np.all(imu.flags[(imu.flags & FLAG_SATURATED) != 0] & FLAG_ALARM)
+    assert r["stats"]["imu_flagged"] == sat
+    # not fused: a −4 g knock integrated for 10 ms would kick the velocity by 0.4 m/s; held
+    # over, the static solution stays within the ZUPT's few cm/s
+    sol = log.nav()
+    assert sol is not None and len(sol) > 50
+    assert np.max(np.linalg.norm(sol.v_ned_mps, axis=1)) < 0.1
+    ev = [e for e in log.events() if e.kind == "imu_bad"]
+    assert ev and "not fused" in ev[0].text
+
+
+def test_unplugged_ports_reconnect_and_navigation_continues(runs):
+    r = runs["unplug"]
+    assert r["rc"] == 0, r["err"]
+    log, st = r["log"], r["stats"]
+    assert st["gps_reconnects"] == 1 and st["imu_reconnects"] == 1
+    ev = log.events()
+    lost = [e for e in ev if e.kind == "port_lost"]
+    back = [e for e in ev if e.kind == "reconnect"]
+    assert {e.text.split()[0] for e in lost} == {"gps", "imu"}
+    assert {e.text.split()[0] for e in back} == {"gps", "imu"}
+    fixes = log.fixes()
+    t_fix = np.array([f.t_s for f in fixes])
+    gap = np.diff(t_fix)
+    assert gap.max() >= 2.0  # the receiver was away ≥ 2 s ...
+    i = int(np.argmax(gap))
+    sol = log.nav()
+    inside = (sol.t_s > t_fix[i] + 0.2) & (sol.t_s < t_fix[i + 1] - 0.2)
+    # ... and the navigator kept going on the IMU alone (10 Hz output through the gap)
+    assert np.count_nonzero(inside) >= 10 * (gap.max() - 1.5)
+    # fixes again after the reconnect, and IMU samples after the bridge came back
+    assert len(t_fix) > i + 2
+    imu = log.imu()
+    assert np.any(np.diff(imu.seq) < 0)  # the bridge restarted its sequence (power cycled)
+    assert st["imu_lost"] < 5  # the restart is not counted as 65 000 lost samples
+    assert imu.t_s[-1] > sol.t_s[0] + 10.0
+    assert np.all(np.diff(imu.t_s) > 0)  # one monotonic GPS time line across the restart
