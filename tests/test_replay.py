@@ -37,13 +37,15 @@ def short_log(tmp_path_factory):
 
 
 def test_feed_is_pipeline_run(short_log):
-    """The replay's feeding loop is the pipeline's own run(): identical numbers, not just close."""
+    """Replay (with its progress hook) is the pipeline's own run(): identical numbers."""
     from ins.pipeline import run
 
     L = load_log(short_log)
     cfg = pipeline_config(L.profiles)
-    a = feed(cfg, L.imu, L.fixes)
+    seen = []
+    a = feed(cfg, L.imu, L.fixes, progress=seen.append)
     b = run(cfg, L.imu, L.fixes)
+    assert sum(seen) == len(L.imu)
     assert len(a.solution) == len(b.solution) > 1000
     for k in ("t_s", "lat_rad", "lon_rad", "h_m", "v_ned_mps", "rpy_rad", "sigma"):
         np.testing.assert_array_equal(getattr(a.solution, k), getattr(b.solution, k))
