@@ -1,0 +1,105 @@
+"""Measurement models: every H checked against a numerical derivative of its own ŷ.
+
+With x the error (computed − true) and δz = ŷ − z, a correct H satisfies
+ŷ(true ⊕ x) − ŷ(true) = H x + O(|x|²). Errors of 1e-4 (rad, m/s...) leave a second-order residual
+of ~1e-7 relative: the tolerance 1e-3·|Hx| + 1e-9 catches any wrong sign, frame or missing term.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from ins import eskf
+from ins.measurements import gnss_position, gnss_velocity, nhc, zaru, zupt
+from ins.rotation import dcm_to_quat, euler_to_dcm, mounting_dcm
+from ins.strapdown import NOM_LEN
+from ins.types import GnssFix
+
+
+def _nominal(rng):
+    nom = np.zeros(NOM_LEN)
+    nom[0], nom[1], nom[2] = math.radians(40.0), math.radians(-105.0), 1600.0
+    nom[3:6] = rng.normal(0, 8, 3)
+    nom[6:10] = dcm_to_quat(euler_to_dcm(*rng.uniform(-0.4, 0.4, 2), rng.uniform(-3, 3)))
+    nom[10:13] = rng.normal(0, 0.05, 3)
+    nom[13:16] = rng.normal(0, 1e-3, 3)
+    return nom
+
+
+def _with_error(true, x):
+    nom = true.copy()
+    eskf.inject(nom, -x)  # inject subtracts its argument: true − (−x) = true ⊕ x
+    return nom
+
+
+def _check(f, seed=0, scale=1e-4):
+    rng = np.random.default_rng(seed)
+    true = _nominal(rng)
+    for _ in range(5):
+        x = rng.normal(0, scale, 15)
+        x[0:6] *= 100.0  # metres and m/s: larger errors, same linearity
+        y0, H, _ = f(true, np.zeros(15))
+        y1, _, _ = f(_with_error(true, x), x)
+        d = y1 - y0
+        assert np.allclose(d, H @ x, rtol=1e-3, atol=1e-9), (d, H @ x)
+
+
+FIX = GnssFix(t_s=0.0, lat_rad=math.radians(40.0) + 1e-6, lon_rad=math.radians(-105.0) - 1e-6, h_m=1601.0,
+              v_ned_mps=np.array([1.0, 2.0, 0.1]), h_acc_m=0.5, v_acc_m=0.8, s_acc_mps=0.05)
+LEVER = np.array([0.8, -0.3, -1.2])
+
+
+def test_gnss_position_jacobian_with_lever_arm():
+    _check(lambda nom, x: gnss_position(nom, FIX, LEVER))
+
+
+def test_gnss_velocity_jacobian_with_lever_arm_rotation():
+    omega_true = np.array([0.3, -0.2, 0.5])  # rad/s, true body rate
+    # the filter uses the bias-corrected rate ω̂ = ω_raw − b̂_g = ω − δb_g
+    _check(lambda nom, x: gnss_velocity(nom, FIX, LEVER, omega_true - x[12:15]))
+
+
+def test_zupt_zaru_nhc_jacobians():
+    _check(lambda nom, x: zupt(nom, 0.02))
+    w_raw = np.array([1e-3, -2e-3, 5e-4])
+    _check(lambda nom, x: zaru(nom, w_raw, 1e-4))
+    C_vb = mounting_dcm([0.0, 1.5, -2.0])
+    _check(lambda nom, x: nhc(nom, C_vb, 0.1, 0.1))
+
+
+def test_position_measurement_value_and_R():
+    rng = np.random.default_rng(3)
+    nom = _nominal(rng)
+    fix = GnssFix(0.0, nom[0], nom[1], nom[2], h_acc_m=0.01, v_acc_m=0.02)
+    dz, H, R = gnss_position(nom, fix, np.zeros(3), sigma_floor_m=0.05)
+    assert np.allclose(dz, 0.0, atol=1e-9)
+    assert np.allclose(np.diag(R), [0.05**2, 0.05**2, 0.05**2])  # floor applied per axis
+    dz, _, _ = gnss_position(nom, fix, LEVER)
+    from ins.rotation import quat_to_dcm
+    assert np.allclose(dz, quat_to_dcm(nom[6:10]) @ LEVER, atol=1e-9)  # antenna = IMU + C l
+
+
+def test_inloop_nhc_matches_measurement_module():
+    # The numba loop has its own copy of the NHC model for speed: it must give the same update.
+    rng = np.random.default_rng(5)
+    nom = _nominal(rng)
+    P = np.diag(rng.uniform(0.01, 1.0, 15) ** 2)
+    C_vb = mounting_dcm([0.0, 2.0, 1.0])
+    par = np.zeros(eskf.N_PAR)
+    par[eskf.P_NHC_SIG_LAT], par[eskf.P_NHC_SIG_VERT] = 0.1, 0.05
+    par[eskf.P_C_VB:eskf.P_C_VB + 9] = C_vb.ravel()
+    n1, P1 = nom.copy(), P.copy()
+    dz, H, R = nhc(n1, C_vb, 0.1, 0.05)
+    eskf.kf_update(n1, P1, dz, H, R, 0.0, False)
+    n2, P2 = nom.copy(), P.copy()
+    from ins.rotation import quat_to_dcm
+    eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64))
+    assert np.allclose(n1, n2, atol=1e-12)
+    assert np.allclose(P1, P2, atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", ["nan_acc", "zero_floor"])
+def test_non_finite_accuracy_floored_or_flagged(bad):
+    fix = GnssFix(0.0, 0.7, 0.1, 10.0, h_acc_m=np.nan if bad == "nan_acc" else 0.0, v_acc_m=1.0)
+    _, _, R = gnss_position(_nominal(np.random.default_rng(1)), fix, np.zeros(3), sigma_floor_m=0.02)
+    assert np.all(np.isfinite(R)) and np.all(np.diag(R) >= 0.02**2)
