@@ -282,8 +282,11 @@ def decode_bytes(data: bytes, source: str = "ubx") -> tuple[list[GnssFix], dict]
     return fixes, stats
 
 
-def decode_file(path: str | Path) -> tuple[list[GnssFix], dict]:
-    """Decode a raw UBX log (a receiver capture; leading ``#`` comment lines are skipped)."""
+def decode_file(path: str | Path, require_frames: bool = True) -> tuple[list[GnssFix], dict]:
+    """Decode a raw UBX log (a receiver capture; leading ``#`` comment lines are skipped).
+
+    With ``require_frames`` a file holding no UBX frame at all (empty, or another format) is an
+    :class:`InputError` naming the file, rather than an empty result."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -291,4 +294,32 @@ def decode_file(path: str | Path) -> tuple[list[GnssFix], dict]:
         raise InputError(f"{p}: cannot read UBX log ({e.strerror})") from None
     fixes, stats = decode_bytes(data)
     stats["path"] = str(p)
+    if require_frames and stats["frames"] == 0:
+        what = "it is empty" if not data else (f"none in its {len(data)} bytes; it starts with "
+                                              f"{data[:16]!r}, is it a UBX capture?")
+        raise InputError(f"{p}: no UBX frame found: {what}")
     return fixes, stats
+
+
+def main(argv=None) -> int:
+    """``python -m gnss.ubx_decode LOG.ubx``: print the framing and decoding counters as JSON."""
+    import argparse
+    import json
+
+    from ins.cli.common import run_main
+
+    def run(args) -> int:
+        fixes, stats = decode_file(args.log)
+        stats["fixes"] = len(fixes)
+        stats["fixes_valid"] = sum(f.valid for f in fixes)
+        stats["discards"] = stats["discards"][:20]
+        print(json.dumps(stats, indent=1))
+        return 0
+
+    ap = argparse.ArgumentParser(prog="python -m gnss.ubx_decode", description=main.__doc__)
+    ap.add_argument("log", help="raw UBX capture")
+    return run_main(lambda a: run(ap.parse_args(a)), argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -174,3 +174,27 @@ def test_gpsd_reference_total():
     if not GPSD:
         pytest.skip("shared gpsd data absent")
     assert total >= 800
+
+
+def test_not_a_ubx_file_is_an_input_error(tmp_path):
+    txt = tmp_path / "notes.txt"
+    txt.write_text("lat,lon\n53.1,-2.2\n" * 20)
+    with pytest.raises(InputError, match=r"notes\.txt: no UBX frame found: none in its 360 bytes"):
+        decode_file(txt)
+    empty = tmp_path / "empty.ubx"
+    empty.write_bytes(b"")
+    with pytest.raises(InputError, match="empty.ubx: no UBX frame found: it is empty"):
+        decode_file(empty)
+    assert decode_file(empty, require_frames=False)[0] == []
+
+
+def test_module_cli(tmp_path, capsys):
+    from gnss.ubx_decode import main
+
+    assert main([str(shared_file("ubx/pyubx2/pygpsdata-MIXED3BADCK.log"))]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fixes"] == 1 and out["framing"]["checksum_errors"] == 1 and out["discards"][0][0] == 230
+    bad = tmp_path / "x.txt"
+    bad.write_text("hello")
+    assert main([str(bad)]) == 2
+    assert "x.txt: no UBX frame found" in capsys.readouterr().err
