@@ -313,3 +313,19 @@ def test_distance_to_gnss_fixes_shows_the_drift_in_an_outage(tmp_path):
     assert np.max(d[~in_win]) < 1e-6
     s3 = np.array(column(chunks, "/plots/error/gnss_horizontal_3sigma_m", False, "scalars")).ravel()
     np.testing.assert_allclose(s3, 3 * math.hypot(0.3, 0.3), rtol=1e-9)
+
+
+def test_live_sink_resends_the_growing_track(tmp_path, monkeypatch):
+    import ins.viewer as V
+
+    monkeypatch.setitem(V.RELOG_INTERVAL_S, "save", 0.0)  # as spawn/connect, without the 1 s wait
+    sol, fixes, _, _ = circle_drive()
+    path = tmp_path / "grow.rrd"
+    with RerunSink("save", str(path)) as sink:
+        for k in range(0, 1500, 500):
+            sink.log_solution(sol[k:k + 500])
+    _, static, chunks = read_rrd(path)
+    # three batches + close: the track sent 4 times, each time the whole track so far
+    assert static["/" + vb.WORLD_TRACK] == 4
+    sizes = [sum(len(s) for s in row) for row in column(chunks, "/" + vb.WORLD_TRACK, True, "strips")]
+    assert sizes == [100, 200, 300, 300]  # 10 s of 50 Hz per batch at 10 Hz
