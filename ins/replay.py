@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -304,14 +305,7 @@ def _to_rerun(cfg, loaded: LoadedLog, out, rrd: str | None, viewer: bool, outage
         V.write_rrd(rrd, out.solution, loaded.fixes, out.innovations, out.events, outages=outages,
                     truth=loaded.truth, gate_prob=gate, recording_name=name)
     if viewer:
-        sink = V.RerunSink("spawn", None, "ins", gate_prob=gate, has_truth=loaded.truth is not None,
-                           recording_name=name)
-        with sink:
-            if loaded.truth is not None:
-                sink.log_truth(loaded.truth)
-            sink.log_fixes(loaded.fixes)
-            sink.log_solution(out.solution)
-            sink.log_innovations(out.innovations)
-            sink.log_events(out.events)
-            for a, b in outages:
-                sink.mark_outage(a, b)
+        sink = V.send_run("spawn", None, out.solution, loaded.fixes, out.innovations, out.events,
+                          outages=outages, truth=loaded.truth, gate_prob=gate, recording_name=name)
+        if getattr(sink, "warning", ""):
+            print(f"ins-replay: warning: {sink.warning}", file=sys.stderr)

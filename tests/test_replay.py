@@ -52,13 +52,19 @@ def test_feed_is_pipeline_run(short_log):
     assert [i.nis for i in a.innovations] == [i.nis for i in b.innovations]
 
 
-def test_replay_cli_outputs_and_determinism(short_log, tmp_path, capsys):
+def test_replay_cli_outputs_and_determinism(short_log, tmp_path, capsys, monkeypatch):
     d1, d2 = tmp_path / "r1", tmp_path / "r2"
     rrd = tmp_path / "r.rrd"
     assert replay_main([str(short_log), "--out", str(d1), "--rrd", str(rrd)]) == 0
     out = capsys.readouterr().out
     assert "GNSS fixes:" in out and "final 1σ" in out and "× the filter alone" in out
-    assert replay_main([str(short_log), "--out", str(d2), "--no-mcap"]) == 0
+    # --viewer hands the whole run to the viewer's send_run("spawn", ...) (no GUI in tests)
+    import ins.viewer
+
+    sent = []
+    monkeypatch.setattr(ins.viewer, "send_run", lambda mode, target, sol, fixes, *a, **k: sent.append((mode, len(sol), len(fixes))))
+    assert replay_main([str(short_log), "--out", str(d2), "--no-mcap", "--viewer"]) == 0
+    assert sent and sent[0][0] == "spawn" and sent[0][1] > 1000
     # same log, same profiles → byte-identical trajectory
     assert (d1 / "trajectory.csv").read_bytes() == (d2 / "trajectory.csv").read_bytes()
     lines = (d1 / "trajectory.csv").read_text().splitlines()
