@@ -449,8 +449,12 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
     if gaps not in GAP_POLICIES:
         raise ValueError(f"gaps must be one of {GAP_POLICIES}")
     os.makedirs(workdir, exist_ok=True)
-    files = [os.path.join(workdir, f"{abs(hash(name)) & 0xffffff:06x}_{c}.f64") for c in CHANNELS]
-    fhs = [open(f, "wb") for f in files]
+    import tempfile
+
+    # unique names: the same input given twice must not share spool files
+    fhs = [tempfile.NamedTemporaryFile(mode="wb", dir=workdir, prefix=f"{c}_", suffix=".f64", delete=False)
+           for c in CHANNELS]
+    files = [fh.name for fh in fhs]
     tau0 = None
     n_in = 0  # input samples seen
     n_out = 0  # samples written
