@@ -39,9 +39,9 @@ def test_day_record_fit_recovers_paper_levels(day_record):
     f = fit_noise(r)
     # N: ~8 million samples pin the white level to ≪ 1 %; ±2 % is the acceptance tolerance.
     assert f.coef("white") == pytest.approx(N, rel=0.02)
-    # B: the flicker floor spans 100–3000 s, where the EDF is 50–1000; a study over 6 seeds
-    # (tools/bench_allan.py --study) put the fitted B within −5…+15 % (one seed in six beyond
-    # 10 %: a flicker realization 12 % high at 300 s). This seed: within the ±10 % acceptance.
+    # B: the flicker floor spans 100–3000 s, where the EDF is 50–1000. A study over 6 seeds
+    # (tools/bench_allan.py --study 6) put the fitted B at +0.6…+9.2 % (rms 4.4 %; high when K
+    # is not identified and its rise goes into B). This seed gives +4.8 %: ±10 % acceptance.
     assert f.coef("bias_instability") == pytest.approx(B, rel=0.10)
     # K is seen only in the last ~half decade (EDF 7–30): within a factor 2, or not identifiable.
     k = f.coef("rate_random_walk")
