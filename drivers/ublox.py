@@ -17,7 +17,6 @@ every raw byte read is offered to ``on_bytes`` (the logger's ``/gnss/ubx`` topic
 """
 from __future__ import annotations
 
-import math
 import struct
 import time
 

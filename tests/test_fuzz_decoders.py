@@ -7,7 +7,6 @@ import random
 import signal
 import struct
 
-import numpy as np
 import pytest
 
 from drivers import adis16354 as adis
