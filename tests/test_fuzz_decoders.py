@@ -14,7 +14,7 @@ from gnss import ubx_decode
 from gnss.ubx_encode import ack, encode_epoch, mon_ver
 from gnss.ubx_framing import UbxFramer, crc24q, ubx_checksum
 from ins.config import resolve_profile
-from tests.test_ubx_decode import T0, make_fix
+from test_ubx_decode import T0, make_fix
 
 N_STREAMS = 100_000
 SEED = 20261213

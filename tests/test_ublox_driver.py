@@ -11,7 +11,7 @@ from drivers.ublox import NAV_SET, UbloxReceiver, cfg_msg, cfg_rate, parse_mon_v
 from gnss.ubx_encode import ack, encode_epoch, mon_ver, nak
 from gnss.ubx_framing import UbxFramer
 from ins.errors import DeviceError, InputError
-from tests.test_ubx_decode import T0, make_fix
+from test_ubx_decode import T0, make_fix
 
 
 class FakeReceiver(threading.Thread):

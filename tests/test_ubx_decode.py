@@ -13,7 +13,7 @@ from gnss.ubx_encode import LEA6_SET, encode_epoch
 from gnss.ubx_framing import UbxFramer, ubx_frame
 from ins.errors import InputError
 from ins.types import FIX_2D, FIX_3D, GnssFix
-from tests.conftest import SHARED_DATA, shared_file
+from conftest import SHARED_DATA, shared_file
 
 EARTH_R_M = 6.371e6
 GPSD = sorted(p.name for p in (SHARED_DATA / "ubx" / "gpsd").glob("*.log")) if SHARED_DATA.exists() else []

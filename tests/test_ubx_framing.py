@@ -7,7 +7,7 @@ import pytest
 from pyubx2 import UBXReader
 
 from gnss.ubx_framing import MAX_PAYLOAD, UbxFramer, crc24q, frame_bytes, ubx_checksum, ubx_frame
-from tests.conftest import SHARED_DATA, shared_file
+from conftest import SHARED_DATA, shared_file
 
 CLEAN_PYUBX2 = ["pygpsdata-ALL.log", "pygpsdata-MIXED.log", "pygpsdata-MIXED3.log", "pygpsdata-NAV.log",
                 "pygpsdata-NAV-ZED-X20P.log", "pygpsdata-SF-calibration.log"]
