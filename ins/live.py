@@ -477,7 +477,9 @@ class LiveSession:
         if not fix.usable:
             self._event(Event(fix.t_s, "fix_invalid", f"GNSS fix type {fix.fix_type}, valid={fix.valid}, "
                               f"{fix.num_sv} SV: logged, not fused", "debug"))
-        if not self._locked and self.tb.gps_locked:
+        # lock on the third fix: the least delayed of three receive times, not whatever delay the
+        # first one had (start-up is when a host is busiest)
+        if not self._locked and self.tb.gps_locked and self.tb.gnss.n_samples >= 3:
             self._locked = True
             self._lock_host_t = self.clock.now()
             st = self.tb.status()

@@ -11,11 +11,12 @@ cleanly with the log finished. A port that vanishes is reopened when it comes ba
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import signal
 
 from ins.cli.common import parser, run_main
 from ins.config import resolve_profile
-from ins.errors import InputError
+from ins.errors import DeviceError, InputError
 
 VIEWER_MODES = ("spawn", "connect", "save", "none")
 
@@ -61,8 +62,6 @@ def _viewer(args: list[str]) -> tuple[str, str | None]:
 
 
 def _main(argv=None):
-    from ins.live import LiveConfig, LiveSession
-
     a = build_parser().parse_args(argv)
     mode, target = _viewer(a.viewer)
     if a.duration is not None and not a.duration > 0:
@@ -71,7 +70,15 @@ def _main(argv=None):
         v = getattr(a, name)
         if v is not None and not v > 0:
             raise InputError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    for flag, port in (("--imu", a.imu), ("--gps", a.gps)):
+        # a port missing at start is a typo or an unplugged device: say so before the slow start-up
+        # (one that vanishes later is waited for)
+        if "://" not in port and not os.path.exists(port):
+            raise DeviceError(f"{port}: cannot open serial port ({flag}: no such device); is the device "
+                              "plugged in, and is the path right?")
     record = a.record or _dt.datetime.now().strftime("ins-%Y%m%d-%H%M%S.mcap")
+    from ins.live import LiveConfig
+
     cfg = LiveConfig(
         imu_port=a.imu, gps_port=a.gps,
         imu_profile=resolve_profile(a.imu_profile, "imu"), gnss_profile=resolve_profile(a.gnss_profile, "gnss"),
@@ -84,6 +91,8 @@ def _main(argv=None):
         open(record, "ab").close()
     except OSError as e:
         raise InputError(f"{record}: cannot create the log ({e.strerror})") from None
+    from ins.live import LiveSession
+
     sess = LiveSession(cfg)
     signal.signal(signal.SIGINT, sess.stop)
     signal.signal(signal.SIGTERM, sess.stop)
