@@ -2,7 +2,8 @@
 
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py            # 8.64 M samples, ~96 τ, one axis
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py --no-allantools
-    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --cli      # full 6-axis 24 h ins-allan on a CSV/MCAP
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --six      # + 6-axis spool/ADEV/fit path, 24 h
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --cli mcap # + the full command on a written file
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py --study 6  # B/N/K scatter of the fit over seeds
 
 Wall time excludes numba's one-off compile (cached on disk after the first run; printed
@@ -113,6 +114,44 @@ def bench_cli(n: int, tmp: Path, fmt: str) -> None:
           f"RSS high-water {rss_mb():.0f} MB (one axis {n * 8 / 1e6:.0f} MB)")
 
 
+def bench_six(n: int, tmp: Path, chunk: int = 262_144) -> None:
+    """The command's own path for a 6-axis record (spool, per-axis ADEV, fit) fed by a generator,
+    so the source itself holds one chunk: what the analysis costs, readers aside."""
+    import tempfile
+
+    from ins.allan import CHANNELS, combine_sums, spool_imu, spool_parts, tau_grid
+    from ins.noisefit import fit_noise
+    from ins.types import ImuBatch
+
+    def chunks():
+        rng = np.random.default_rng(7)
+        for i in range(0, n, chunk):
+            k = min(chunk, n - i)
+            t = 1e6 + (i + np.arange(k)) / FS
+            yield ImuBatch(t_s=t, dt_s=np.full(k, 1 / FS), omega_ib_b_rps=1e-3 * rng.standard_normal((k, 3)),
+                           f_ib_b_mps2=4e-3 * rng.standard_normal((k, 3)) - [0, 0, 9.8])
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    work = tempfile.mkdtemp(dir=tmp)
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    sp = spool_imu(chunks(), work, "generator")
+    t1 = time.perf_counter()
+    m = tau_grid(sp.n, sp.tau0_s)
+    for c in range(6):
+        r = combine_sums(m, sp.tau0_s, spool_parts(sp, c, m), float(m[-1] * sp.tau0_s))
+        fit_noise(r)
+    t2 = time.perf_counter()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    for f in sp.files:
+        Path(f).unlink()
+    axis = n * 8 / 1e6
+    print(f"6-axis analysis of {n} samples ({len(m)} τ): spool {t1 - t0:.2f} s (incl. generating the data), "
+          f"ADEV + fit {t2 - t1:.2f} s; peak traced {peak / 1e6:.1f} MB = {peak / 1e6 / axis:.2f}× one axis "
+          f"({axis:.1f} MB; chunk {chunk * 7 * 8 / 1e6:.1f} MB)")
+
+
 def study(seeds: int) -> None:
     """Scatter of the fitted N, B, K on the 24 h synthetic record of tests/test_allan_fit.py."""
     from ins.noisefit import fit_noise
@@ -143,10 +182,13 @@ if __name__ == "__main__":
     ap.add_argument("--cli", choices=("csv", "mcap"), help="also time the full 6-axis command on such a file")
     ap.add_argument("--tmp", default="/tmp/bench_allan", help="where --cli keeps its input file")
     ap.add_argument("--study", type=int, metavar="SEEDS", help="fit scatter over SEEDS seeds instead")
+    ap.add_argument("--six", action="store_true", help="also time the 6-axis analysis path on generated chunks")
     a = ap.parse_args()
     if a.study:
         study(a.study)
     else:
         bench(a.n, not a.no_allantools)
+        if a.six:
+            bench_six(a.n, Path(a.tmp))
         if a.cli:
             bench_cli(a.n, Path(a.tmp), a.cli)
