@@ -241,3 +241,13 @@ def test_body_to_imu_axes_inverts_the_mounting():
     axes = body_to_imu_axes(imu, C)
     np.testing.assert_allclose(axes.f_ib_b_mps2 @ C.T, imu.f_ib_b_mps2, atol=1e-12)
     assert not np.allclose(axes.f_ib_b_mps2, imu.f_ib_b_mps2)
+
+
+def test_every_drive_seed_fits_its_duration():
+    """Manoeuvres are planned to leave room for braking: for 25 seeds of a short (150 s) drive
+    none fails and every one is at rest over its last 10 s (the first version failed on seed 0
+    and did not stop in time on seed 21)."""
+    for seed in range(25):
+        tr = Trajectory.drive(150.0, seed)
+        t = tr.t0_s + np.arange(140.0, 150.0, 0.5)
+        assert tr.stationary(t).all(), seed

@@ -504,22 +504,34 @@ class Trajectory:
         speed_ramps, yaw_ramps, pitch_ramps = [], [], []
         t, v = float(static_s), 0.0
 
-        def accel_to(v_new, a):
+        def ramp_s(dv, a):  # smoothstep ramp length for a peak acceleration a
+            return max(1.0, SMOOTHSTEP_PEAK * abs(dv) / a)
+
+        brake_a = 2.0  # m/s², the final stop
+
+        def latest(v_after):  # a manoeuvre must end by then to leave room for the final braking
+            return t_end - (ramp_s(v_after, brake_a) if v_after > 0 else 0.0)
+
+        def accel_to(v_new, D):
             nonlocal t, v
-            D = max(1.0, SMOOTHSTEP_PEAK * abs(v_new - v) / a)
             speed_ramps.append((t, D, v_new - v))
             t += D
             v = v_new
+
+        def pause(gap):  # cruise or wait, never into the final braking
+            nonlocal t
+            t = max(t, min(t + gap, latest(v)))
+
+        # Every manoeuvre is drawn, then committed only if it and the final braking fit before
+        # the final rest; the first that does not fit ends the drive (then brake and rest).
         while True:
-            remaining = t_end - t
             if v == 0.0:
-                if remaining < 40.0:
+                v_new = rng.uniform(0.4, 1.0) * max_speed_mps
+                D = ramp_s(v_new, rng.uniform(1.0, 2.5))
+                if t + D + 10.0 > latest(v_new):
                     break
-                accel_to(rng.uniform(0.4, 1.0) * max_speed_mps, rng.uniform(1.0, 2.5))
+                accel_to(v_new, D)
                 continue
-            stop_D = max(1.0, SMOOTHSTEP_PEAK * v / 2.0)
-            if remaining < stop_D + 30.0:
-                break
             u = rng.uniform()
             if u < 0.45:  # turn at constant speed
                 dpsi = np.radians(rng.uniform(20.0, 120.0)) * rng.choice([-1.0, 1.0])
@@ -529,19 +541,34 @@ class Trajectory:
                 hold = abs(dpsi) / r_peak - ramp  # ∫ψ̇ = r_peak·(ramp + hold) = |Δψ|
                 if hold < 0:  # short turn: lower the rate so ∫ = Δψ with no hold
                     hold, r_peak = 0.0, abs(dpsi) / ramp
+                gap = rng.uniform(3.0, 20.0)
+                if t + 2 * ramp + hold > latest(v):
+                    break
                 r = np.sign(dpsi) * r_peak
                 yaw_ramps += [(t, ramp, np.degrees(r)), (t + ramp + hold, ramp, -np.degrees(r))]
-                t += 2 * ramp + hold + rng.uniform(3.0, 20.0)
+                t += 2 * ramp + hold
+                pause(gap)
             elif u < 0.75:  # change speed
-                accel_to(float(np.clip(v + rng.uniform(-8.0, 8.0), 4.0, max_speed_mps)), rng.uniform(0.5, 2.0))
-                t += rng.uniform(3.0, 15.0)
+                v_new = float(np.clip(v + rng.uniform(-8.0, 8.0), 4.0, max_speed_mps))
+                D = ramp_s(v_new - v, rng.uniform(0.5, 2.0))
+                gap = rng.uniform(3.0, 15.0)
+                if t + D > latest(v_new):
+                    break
+                accel_to(v_new, D)
+                pause(gap)
             elif u < 0.9:  # stop, wait, (restart next loop)
-                accel_to(0.0, rng.uniform(1.5, 3.0))
-                t += rng.uniform(5.0, 20.0)
+                D = ramp_s(v, rng.uniform(1.5, 3.0))
+                wait = rng.uniform(5.0, 20.0)
+                if t + D > t_end:
+                    break
+                accel_to(0.0, D)
+                pause(wait)
             else:
-                t += rng.uniform(5.0, 30.0)  # cruise
+                pause(rng.uniform(5.0, 30.0))  # cruise
+                if t >= latest(v):
+                    break
         if v != 0.0:
-            accel_to(0.0, 2.0)
+            accel_to(0.0, ramp_s(v, brake_a))
         if t > T:
             raise ValueError(f"drive(): duration {T:g} s too short for the rest phases")
         # Hills: independent grade changes over the moving part (a parked car may stand on one).
