@@ -115,23 +115,40 @@ TRAJECTORY_COLUMNS = (
      "sigma_bg_x_deg_h", "sigma_bg_y_deg_h", "sigma_bg_z_deg_h"])
 
 
+#: decimals written per column group: 10 µs, 1e-10° (≈ 11 µm), 0.1 mm, 10 µm/s, 1e-5°, σ 1 µm /
+#: 1 µm/s / 1e-6°, accel bias 1e-7 m/s² (0.01 µg), gyro bias 1e-4 °/h
+_CSV_DECIMALS = [5, 10, 10, 4] + [5] * 3 + [5] * 3 + [6] * 9 + [7] * 3 + [4] * 3 + [7] * 3 + [4] * 3
+
+
 def write_trajectory_csv(path, sol: SolutionBatch) -> None:
     """The solution as CSV (one row per epoch; header :data:`TRAJECTORY_COLUMNS`).
 
     σ of attitude are those of the error-state tilt about N, E, D (rad → °); for a level vehicle
-    the D one is the yaw σ. Gyro biases and their σ in °/h, accelerometer in m/s².
+    the D one is the yaw σ. Gyro biases and their σ in °/h, accelerometer in m/s². Values are
+    rounded to :data:`_CSV_DECIMALS` and printed shortest-exact; pyarrow's C++ writer does it
+    in a third of numpy's time (the CSV was a quarter of a replay's CPU).
     """
     s = sol.sigma
     dph = _R2D * 3600.0
     M = np.column_stack([
         sol.t_s, sol.lat_rad * _R2D, sol.lon_rad * _R2D, sol.h_m, sol.v_ned_mps, sol.rpy_rad * _R2D,
         s[:, POS], s[:, VEL], s[:, ATT] * _R2D, sol.b_a_mps2, sol.b_g_rps * dph, s[:, BA], s[:, BG] * dph])
-    fmt = (["%.4f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.5f"] * 3 + ["%.5g"] * 9
-           + ["%.6g"] * 6 + ["%.5g"] * 6)
-    # one %-format per block of rows: the same text as np.savetxt, 25 % less CPU
-    row = ",".join(fmt) + "\n"
+    header = (",".join(TRAJECTORY_COLUMNS) + "\n").encode()
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+    except ImportError:  # pragma: no cover - pyarrow comes with rerun-sdk
+        pa = None
+    if pa is not None:
+        t = pa.table([pa.array(np.round(M[:, k], d)) for k, d in enumerate(_CSV_DECIMALS)],
+                     names=TRAJECTORY_COLUMNS)
+        with pa.OSFile(str(path), "wb") as f:
+            f.write(header)
+            pcsv.write_csv(t, f, write_options=pcsv.WriteOptions(include_header=False))
+        return
+    row = ",".join(f"%.{d}f" for d in _CSV_DECIMALS) + "\n"
     with open(path, "w") as f:
-        f.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        f.write(header.decode())
         for i in range(0, len(M), 4096):
             blk = M[i:i + 4096]
             f.write((row * len(blk)) % tuple(blk.ravel().tolist()))
@@ -147,9 +164,9 @@ def decimate(sol: SolutionBatch, rate_hz: float | None) -> SolutionBatch:
 
 
 #: /nav/* rate in the replay's MCAP: the generic CDR encoder and the mcap writer cost about
-#: 150 µs a solution epoch, more than the filter's own 100 µs, so the log gets 10 Hz (for
-#: Foxglove and rerun) and trajectory.csv every epoch.
-NAV_MCAP_RATE_HZ = 10.0
+#: 125 µs a solution epoch (two messages), three times the filter's own 40 µs a sample, so the
+#: log gets 5 Hz (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
+NAV_MCAP_RATE_HZ = 5.0
 
 
 def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] | None = None,

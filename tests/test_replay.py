@@ -86,10 +86,10 @@ def test_replay_cli_outputs_and_determinism(short_log, tmp_path, capsys, monkeyp
                           np.zeros(sel.sum()), 0, 0, 0)
     horiz = np.hypot(*(ned - ref)[:, :2].T)
     assert np.percentile(horiz, 95) < 0.5, np.percentile(horiz, [50, 95, 100])
-    # /nav/* written back at 10 Hz
+    # /nav/* written back at 5 Hz
     r = LogReader(d1 / "nav.mcap")
     nav = r.nav()
-    assert len(nav) == pytest.approx(10 * (M[-1, 0] - M[0, 0]), abs=3)
+    assert len(nav) == pytest.approx(5 * (M[-1, 0] - M[0, 0]), abs=3)
     assert r.count("/nav/innovation") > 0 and r.count("/events") > 0
     assert r.metadata["config"]["source_log"] == str(short_log)
     # the rerun recording exists and holds the track and the fixes

@@ -29,8 +29,8 @@ def _main(argv=None):
     p.add_argument("--mounting", help="override the log's mounting profile")
     p.add_argument("--gnss-profile", help="override the log's GNSS profile")
     p.add_argument("--rate", type=float, metavar="HZ", help="solution output rate (default: every IMU sample)")
-    p.add_argument("--mcap-rate", type=float, default=10.0, metavar="HZ",
-                   help="/nav/* rate in DIR/nav.mcap (default 10; 0 = every epoch, about 150 µs each)")
+    p.add_argument("--mcap-rate", type=float, default=5.0, metavar="HZ",
+                   help="/nav/* rate in DIR/nav.mcap (default 5; 0 = every epoch, about 125 µs each)")
     p.add_argument("--no-mcap", action="store_true", help="do not write DIR/nav.mcap")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
