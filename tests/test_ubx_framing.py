@@ -155,3 +155,16 @@ def test_cut_long_frame_does_not_hold_up_what_follows():
     for k in range(0, len(long_frame + nav), 7):
         out += f2.feed((long_frame + nav)[k : k + 7])
     assert [x.raw for x in out] == [long_frame, nav] and f2.stats.cut_frames == 0
+
+
+@pytest.mark.parametrize("name,runs", [
+    ("BADCK2", [(758, 532)]),  # one NAV frame (532 bytes as its header claims) with a bad checksum
+    ("BADHDR", [(352, 100)]),  # one 100-byte NAV-PVT whose sync reads B5 77
+    ("MIXED3BADCK", [(230, 100), (404, 10)]),  # a bad-checksum NAV-PVT, then a headless tail at EOF
+])
+def test_corrupt_files_lose_exactly_the_broken_frame(name, runs):
+    data = shared_file(f"ubx/pyubx2/pygpsdata-{name}.log").read_bytes()
+    frames, fr = frame_bytes(data)
+    assert [(d.offset, d.length) for d in fr.discards] == runs
+    # and everything else is a frame: no byte lost beyond the broken ones and NMEA skipped
+    assert sum(len(f.raw) for f in frames) + fr.stats.other_protocol_bytes + sum(n for _, n in runs) == len(data)
