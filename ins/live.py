@@ -99,7 +99,7 @@ class _Reader(threading.Thread):
         first = True
         while not self.live.stopping.is_set():
             try:
-                self.ser = open_port(self.st.path, self.baud, timeout_s=0.02, exclusive=False)
+                self.ser = open_port(self.st.path, self.baud, timeout_s=0.02)
             except DeviceError as e:
                 self.st.error = str(e)
                 if first:

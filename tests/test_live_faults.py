@@ -3,7 +3,8 @@
 - corruption on both streams (bit flips, cut frames, garbage) and over-range shocks: only the
   damaged frames are lost, counted and reported; saturated samples are flagged, not fused;
 - the GNSS port and then the IMU port unplugged and plugged back: both reconnect, the gaps are
-  events in the log, navigation goes on INS-only while the receiver is away.
+  events in the log, navigation goes on INS-only while the receiver is away (that run also
+  streams to rerun with ``--viewer save``).
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def runs(tmp_path_factory):
                "--fault-reopen-gap", "2")
     # heading given: a static run navigates after its 4 s levelling
     run1 = start_run(d1, emu1, "--heading-deg", "30", duration=16.0)
-    run2 = start_run(d2, emu2, "--heading-deg", "30", duration=20.0)
+    run2 = start_run(d2, emu2, "--heading-deg", "30", "--viewer", "save", str(d2 / "live.rrd"), duration=20.0)
     res = {}
     for k, (d, run, emu) in {"corrupt": (d1, run1, emu1), "unplug": (d2, run2, emu2)}.items():
         rc, out, err = finish(run)
@@ -121,3 +122,9 @@ def test_unplugged_ports_reconnect_and_navigation_continues(runs):
     assert st["imu_lost"] < 5  # the restart is not counted as 65 000 lost samples
     assert imu.t_s[-1] > sol.t_s[0] + 10.0
     assert np.all(np.diff(imu.t_s) > 0)  # one monotonic GPS time line across the restart
+
+
+def test_viewer_stream_saved_alongside(runs):
+    # the same run streamed to rerun (--viewer save): the recording exists and holds the track
+    rrd = runs["unplug"]["d"] / "live.rrd"
+    assert rrd.exists() and rrd.stat().st_size > 20_000
