@@ -626,6 +626,9 @@ class AdisBridge:
                 "rate_hz": smpl_prd_rate_hz(int(smpl_prd), p)}
 
     def start(self) -> None:
+        """Resume streaming. The bridge's sequence counts every data-ready edge, also those
+        while stopped, so the decoder is told the stream restarts (no false loss)."""
+        self.decoder.reset_sequence()
         self._write(encode_command(CMD_START))
 
     def stop(self) -> None:

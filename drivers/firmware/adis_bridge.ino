@@ -35,12 +35,16 @@ static const uint16_t STALL_US = 10;
 static SPISettings spi_cfg(1000000, MSBFIRST, SPI_MODE3);
 static volatile bool data_ready = false;
 static volatile uint32_t edge_clock_us = 0;
+/* Counts every data-ready edge, sent or not: the frame's sequence number is the count at its
+ * edge, so a sample the loop could not keep up with (or that fell during a stop) shows up at the
+ * host as a sequence gap instead of vanishing. */
+static volatile uint16_t edge_count = 0;
 static bool streaming = true;
-static uint16_t seq = 0;
 static adis_parser_t parser;
 
 static void on_data_ready() {
     edge_clock_us = micros();
+    edge_count++;
     data_ready = true;
 }
 
@@ -99,7 +103,7 @@ void setup() {
     attachInterrupt(digitalPinToInterrupt(PIN_DATA_READY), on_data_ready, RISING);
 }
 
-static void send_sample(uint32_t clock_us) {
+static void send_sample(uint16_t seq, uint32_t clock_us) {
     uint16_t words[ADIS_N_WORDS];
     uint16_t any = 0;
     /* pipelined reads: each transfer sends the next address and returns the previous one */
@@ -111,8 +115,7 @@ static void send_sample(uint32_t clock_us) {
     }
     uint16_t diag = (any & EA_BIT) ? read_reg(REG_DIAG_STAT) : 0;
     uint8_t frame[ADIS_DATA_FRAME_LEN];
-    size_t n = adis_encode_data(seq++, clock_us, words, diag, frame);
-    /* only samples sent advance seq, so a stop/start shows no gap to the host */
+    size_t n = adis_encode_data(seq, clock_us, words, diag, frame);
     Serial.write(frame, n);
 }
 
@@ -124,8 +127,9 @@ void loop() {
     if (data_ready) {
         noInterrupts();
         uint32_t t = edge_clock_us;
+        uint16_t seq = (uint16_t)(edge_count - 1u); /* the latest edge: its registers are current */
         data_ready = false;
         interrupts();
-        if (streaming) send_sample(t);
+        if (streaming) send_sample(seq, t);
     }
 }

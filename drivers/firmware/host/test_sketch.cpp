@@ -1,7 +1,8 @@
 /* Runs adis_bridge.ino on the host against a simulated ADIS16354 SPI slave: data-ready edges
  * produce frames whose words, clock and sequence are what the "sensor" held; register writes
  * arrive as two byte writes; reads are answered; stop/start work; a corrupt command is ignored
- * and the next good one obeyed. The frames are checked with the host-side parser. */
+ * and the next good one obeyed; a missed data-ready edge shows as a sequence gap. The frames are
+ * checked with the host-side parser. */
 #include <stdio.h>
 #include <string.h>
 #include <vector>
@@ -149,7 +150,20 @@ int main() {
     CHECK(r.size() == 1 && r[0].type == ADIS_T_READ_REPLY && r[0].address == 0x38 && r[0].value == 0x0102,
           "read reply wrong (%zu frames)", r.size());
 
-    /* stop: data-ready edges send nothing; start: the sequence carries on without a gap */
+    /* two edges before the loop gets to them (it was busy): one frame, the latest sample, and a
+     * sequence gap of one that tells the host a sample was lost */
+    now_us += 1221;
+    isr();
+    sample(40, 0);
+    now_us += 1221;
+    uint32_t t_second = now_us;
+    isr();
+    loop();
+    std::vector<adis_frame_t> g = drain();
+    CHECK(g.size() == 1 && g[0].seq == 11 && g[0].clock_us == t_second, "missed edge: %zu frames, seq %u", g.size(),
+          g.empty() ? 0 : g[0].seq);
+
+    /* stop: data-ready edges send nothing; start: the sequence shows the edges that fell meanwhile */
     n = adis_encode(ADIS_T_STOP, nullptr, 0, buf);
     send(buf, n);
     for (int k = 0; k < 3; k++) { sample(20 + k, 0); edge(); }
@@ -159,7 +173,7 @@ int main() {
     sample(30, 0);
     edge();
     std::vector<adis_frame_t> f = drain();
-    CHECK(f.size() == 1 && f[0].seq == 10, "after start: %zu frames, seq %u", f.size(), f.empty() ? 0 : f[0].seq);
+    CHECK(f.size() == 1 && f[0].seq == 15, "after start: %zu frames, seq %u", f.size(), f.empty() ? 0 : f[0].seq);
 
     printf("adis_bridge sketch: %d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;
