@@ -1,13 +1,15 @@
 """Make the README screenshot of the rerun viewer from a real replay (docs/img/replay.png).
 
     PYTHONPATH=. .venv/bin/python tools/screenshot_rerun.py [--rrd FILE | --log LOG.mcap]
-        [--withhold START_S,LENGTH_S] [--out docs/img/replay.png] [--size 1920x1080]
+        [--via replay|outage|pipeline] [--withhold START_S,LENGTH_S]
+        [--out docs/img/replay.png] [--size 1920x1080] [--keep-rrd FILE]
 
-Without ``--rrd`` it replays ``--log`` (default examples/drive-0708.mcap) through the pipeline
-(``ins.pipeline.run``, the code path of ``ins-replay``), GNSS withheld for one window (default
-150 s after the first IMU sample, 30 s long, so an outage shows in the picture), and writes the
-.rrd with :func:`ins.viewer.write_rrd`. With ``--rrd`` it shows that file (e.g. one written by
-``ins-replay LOG --rrd FILE``).
+Without ``--rrd`` it makes the .rrd from ``--log`` (default examples/drive-0708.mcap):
+``--via replay`` (default) runs ``ins-replay LOG --rrd FILE``; ``--via outage`` runs
+``ins-outage LOG --length 30 --every 90 --rrd FILE`` (every 30 s window withheld in one run); ``--via
+pipeline`` calls ``ins.pipeline.run`` + :func:`ins.viewer.write_rrd` itself with GNSS withheld
+for ``--withhold`` (default 150 s after the first IMU sample, 30 s). With ``--rrd`` it shows
+that file.
 
 The picture is the real rerun viewer (``rerun FILE --screenshot-to PNG``) on a virtual X server
 with Mesa's software Vulkan (llvmpipe). Needs, outside the venv: ``Xvfb`` and
@@ -50,6 +52,21 @@ def replay_to_rrd(log: Path, rrd: Path, withhold: tuple[float, float] | None) ->
               gate_prob=gate, recording_name=log.stem)
     print(f"replayed {log}: {len(imu)} IMU samples, {len(fixes)} fixes -> {len(out.solution)} epochs, "
           f"{len(out.innovations)} innovations, {len(out.events)} events in {time.perf_counter() - t:.1f} s -> {rrd}")
+
+
+def cli_to_rrd(via: str, log: Path, rrd: Path, work: Path) -> None:
+    """The .rrd exactly as a user makes it, through the command's own CLI."""
+    mod = {"replay": "ins.cli.replay", "outage": "ins.cli.outage"}[via]
+    cmd = [sys.executable, "-m", mod, str(log), "--out", str(work / via), "--rrd", str(rrd)]
+    if via == "outage":
+        cmd[4:4] = ["--length", "30", "--every", "90"]
+    env = dict(os.environ, PYTHONPATH=str(REPO), RERUN_ANALYTICS="0")
+    t = time.perf_counter()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if r.returncode != 0 or not rrd.exists():
+        raise SystemExit(f"screenshot: {' '.join(cmd[2:])} failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    shown = " ".join(["ins-" + via] + cmd[4:])
+    print(f"{shown}: {time.perf_counter() - t:.0f} s\n{r.stdout.strip()[-1500:]}")
 
 
 def free_display() -> int:
@@ -108,7 +125,9 @@ def main(argv=None) -> None:
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--rrd", type=Path, help="an existing .rrd to show")
     src.add_argument("--log", type=Path, default=REPO / "examples" / "drive-0708.mcap", help="an MCAP log to replay")
-    ap.add_argument("--withhold", default="150,30", help="START_S,LENGTH_S of GNSS withheld ('' for none)")
+    ap.add_argument("--via", choices=("replay", "outage", "pipeline"), default="replay",
+                    help="how to make the .rrd from --log (default: ins-replay LOG --rrd FILE)")
+    ap.add_argument("--withhold", default="150,30", help="--via pipeline: START_S,LENGTH_S of GNSS withheld ('' for none)")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "img" / "replay.png")
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--keep-rrd", type=Path, help="also keep the replay's .rrd here")
@@ -120,7 +139,10 @@ def main(argv=None) -> None:
     withhold = tuple(float(v) for v in a.withhold.split(",")) if a.withhold else None
     with tempfile.TemporaryDirectory() as d:
         rrd = a.keep_rrd or Path(d) / "replay.rrd"
-        replay_to_rrd(a.log, rrd, withhold)
+        if a.via == "pipeline":
+            replay_to_rrd(a.log, rrd, withhold)
+        else:
+            cli_to_rrd(a.via, a.log.resolve(), rrd.resolve(), Path(d))
         screenshot(rrd, a.out, a.size)
 
 
