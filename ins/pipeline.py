@@ -590,47 +590,59 @@ class Navigator:
         """Consume buffered samples while aligning; True when the phase changed (keep going)."""
         n = min(self._nz, len(self._bt))
         k_lim = int(np.searchsorted(self._bt[:n], until, side="right")) if not final else n
-        # while levelling, fixes only give the latest position (and the latitude)
-        if self._static is None and k_lim:
-            t_lim = self._bt[k_lim - 1]
-            while self._meas and self._meas[0][0] <= t_lim:
-                _, _, kind, fix = self._meas.pop(0)
-                if kind == "pos":
-                    self._last_fix = fix
-                    if self._lat_guess is None:
-                        self._lat_guess = fix.lat_rad
         if k_lim == 0:
             return False
         if self._static is None:
             z = self._ba[:k_lim]
-            # accumulate the current stationary stretch
             i = 0
             while i < k_lim:
                 if z[i]:
                     j = i
                     while j < k_lim and z[j]:
                         j += 1
+                    # stop exactly where the stretch reaches the alignment window (the same
+                    # sample however the stream was chunked)
+                    cs = self._st_T + np.cumsum(self._bdt[i:j])
+                    if cs[-1] >= self.align_window:
+                        j = i + int(np.argmax(cs >= self.align_window)) + 1
                     self._st_w.append(self._bw[i:j])
                     self._st_f.append(self._bf[i:j])
                     self._st_T += float(np.sum(self._bdt[i:j]))
-                    if j < k_lim:  # motion starts at j
-                        if self._st_T >= min(5.0, self.align_window):
-                            self._finish_level(self._bt[j - 1])
-                            self._consume(j)
-                            return True
-                        self._st_w, self._st_f, self._st_T = [], [], 0.0
-                    elif self._st_T >= self.align_window:
-                        self._finish_level(self._bt[j - 1])
+                    self._st_tend = float(self._bt[j - 1])
+                    if self._st_T >= self.align_window:
+                        self._pop_fixes_while_levelling(j)
+                        self._finish_level(self._st_tend)
                         self._consume(j)
                         return True
                     i = j
-                else:
-                    self._moved = True
-                    i += 1
+                    continue
+                # motion: a long enough stretch before it levels, a short one is dropped
+                if self._st_T > 0.0:
+                    if self._st_T >= min(5.0, self.align_window):
+                        self._pop_fixes_while_levelling(i)
+                        self._finish_level(self._st_tend)
+                        self._consume(i)
+                        return True
+                    self._st_w, self._st_f, self._st_T = [], [], 0.0
+                self._moved = True
+                i += 1
+            self._pop_fixes_while_levelling(k_lim)
             self._consume(k_lim)
             return False
         # levelled: wait for a heading (and a position)
         return self._heading_step(k_lim)
+
+    def _pop_fixes_while_levelling(self, k: int) -> None:
+        """Fixes up to the last consumed sample only give the latest position (and latitude)."""
+        if k <= 0:
+            return
+        t_lim = self._bt[k - 1]
+        while self._meas and self._meas[0][0] <= t_lim:
+            _, _, kind, fix = self._meas.pop(0)
+            if kind == "pos":
+                self._last_fix = fix
+                if self._lat_guess is None:
+                    self._lat_guess = fix.lat_rad
 
     def _finish_level(self, t: float) -> None:
         w = np.vstack(self._st_w)
@@ -828,8 +840,9 @@ def _merge(outs: list[PipelineOutput]) -> PipelineOutput:
                           sorted([e for o in outs for e in o.events], key=lambda e: e.t_s))
 
 
-def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix]) -> PipelineOutput:
+def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], progress=None) -> PipelineOutput:
     """Replay two complete streams through one :class:`Navigator`, time-merged as live pushes.
+    ``progress(n)`` (optional) is called with the number of IMU samples after each push.
 
     Each fix is pushed before the IMU samples that follow its time (what a receiver with less
     latency than ``cfg.hold_s`` produces live), IMU in chunks between fixes.
@@ -854,6 +867,8 @@ def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix]) -> PipelineOut
             outs.append(nav.push_fix(fx[j]))
             j += 1
         outs.append(nav.push_imu(imu[i0:i1]))
+        if progress is not None:
+            progress(i1 - i0)
         i0 = i1
     while j < len(fx):
         outs.append(nav.push_fix(fx[j]))
