@@ -146,3 +146,22 @@ def test_outage_cli_errors(short_log, tmp_path, capsys):
     assert "positive" in capsys.readouterr().err
     assert outage_main([str(short_log), "--length", "60", "--start", "100", "--out", str(tmp_path)]) == 2
     assert "no 60 s window fits" in capsys.readouterr().err
+
+
+def test_drive0708_drill_protocol_and_peer_anchor(tmp_path):
+    """The navigation issue's protocol on the whole bundled drive: 10/30/60 s windows every 90 s
+    from 60 s after the start of motion → 5 windows a length. The bound is the C++ 21-state
+    filter's mean drift on the same windows (../shared/data/README.md: 5.9, 75, 372 m); the
+    issue's own targets (1, 3, 12 m, ≥ 90 % inside 3σ) are the navigation core's to meet and
+    are printed by `make run`, not asserted here."""
+    from ins.outage import drill
+
+    L = load_log(EXAMPLE)
+    res = drill(L, [10, 30, 60], every_s=90.0, out_dir=tmp_path)
+    assert res["reference"] == "fixes"
+    # the drive starts moving about 36 s after the first IMU sample (38 s parked, README)
+    assert res["starts"][0] == pytest.approx(96.3, abs=3.0)
+    assert len(res["starts"]) == 5 and np.diff(res["starts"]) == pytest.approx(np.full(4, 90.0))
+    summ = json.loads((tmp_path / "outages.json").read_text())["summary"]
+    for key, peer in (("10", 5.9), ("30", 75.0), ("60", 372.0)):
+        assert summ[key]["mean_horizontal_m"] < peer, (key, summ[key])
