@@ -86,6 +86,16 @@ def _avar_plain_sums(x, ms):  # pragma: no cover - compiled
     return sums, counts
 
 
+def _mean(y: np.ndarray) -> float:
+    """Mean to remove before integrating; exactly the value for a constant channel, so that a
+    dead axis gives an Allan deviation of exactly 0, not rounding noise."""
+    if len(y) == 0:
+        return 0.0
+    if y.min() == y.max():
+        return float(y[0])
+    return float(y.mean())
+
+
 def phase_from_rate(y: np.ndarray, tau0_s: float, out: np.ndarray | None = None) -> np.ndarray:
     """Integral of mean-removed rate samples: (N+1,) with x[0] = 0 (SP 1065 eq. 4 analogue).
 
@@ -96,7 +106,7 @@ def phase_from_rate(y: np.ndarray, tau0_s: float, out: np.ndarray | None = None)
     if out is None:
         out = np.empty(n + 1)
     out[0] = 0.0
-    np.subtract(y, y.mean() if n else 0.0, out=out[1:])
+    np.subtract(y, _mean(y), out=out[1:])
     np.cumsum(out[1:], out=out[1:])
     out[1:] *= tau0_s
     return out
@@ -107,7 +117,7 @@ def phase_from_increments(d: np.ndarray) -> np.ndarray:
     d = np.asarray(d, dtype=np.float64)
     x = np.empty(len(d) + 1)
     x[0] = 0.0
-    np.subtract(d, d.mean() if len(d) else 0.0, out=x[1:])
+    np.subtract(d, _mean(d), out=x[1:])
     np.cumsum(x[1:], out=x[1:])
     return x
 
@@ -562,7 +572,7 @@ def spool_parts(spool: Spool, c: int, m: np.ndarray, overlapping: bool = True,
         x = np.empty(n + 1)
         spool.read_channel(c, a, z, x[1:])
         x[0] = 0.0
-        x[1:] -= x[1:].mean()
+        x[1:] -= _mean(x[1:])
         np.cumsum(x[1:], out=x[1:])
         if kind == "rate":
             x[1:] *= spool.tau0_s

@@ -256,6 +256,9 @@ def plot_png(path: str | Path, an: Analysis) -> None:
         unit = "°/h" if ch.is_gyro else "mg"
         r, f = ch.res, ch.fit
         t = r.tau_s
+        if not np.any(r.adev > 0):
+            ax.set_title(f"{c}: {f.note or 'zero Allan deviation'}", fontsize=9)
+            continue
         ax.fill_between(t, r.adev_lo * k, r.adev_hi * k, color="C0", alpha=0.25, lw=0, label="68 % CI")
         ax.loglog(t, r.adev * k, "o-", ms=3, color="C0", label="overlapping ADEV")
         tt = np.logspace(np.log10(t[0]), np.log10(t[-1]), 200)
@@ -270,7 +273,8 @@ def plot_png(path: str | Path, an: Analysis) -> None:
             ax.loglog(tt, w.value / np.sqrt(tt) * k, color="C2", lw=0.7, alpha=0.7)
             ax.plot([1.0], [w.value * k], "s", color="C2", label="N at 1 s (−½ line)")
         b = ro["bias_instability"]
-        ax.plot([b.tau_s], [b.value * FLICKER_FLOOR * k], "v", color="C3", label="σ_min (B = σ_min/0.664)")
+        if b.value is not None:
+            ax.plot([b.tau_s], [b.value * FLICKER_FLOOR * k], "v", color="C3", label="σ_min (B = σ_min/0.664)")
         kk = ro["rate_random_walk"]
         if kk.value is not None:
             ax.loglog(tt, kk.value * np.sqrt(tt / 3.0) * k, color="C4", lw=0.7, alpha=0.7)

@@ -96,6 +96,7 @@ class NoiseFit:
     corr_time_note: str
     readoffs: dict[str, ReadOff] = field(default_factory=dict)
     alpha: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # noise type per τ
+    note: str = ""  # why there is no fit, if there is none
 
     def coef(self, term: str) -> float | None:
         """The coefficient of ``term`` if identifiable, else None."""
@@ -122,6 +123,7 @@ class NoiseFit:
             "correlation_time_s": self.corr_time_s,
             "correlation_time_note": self.corr_time_note,
             "readoff": {k: v.as_dict() for k, v in self.readoffs.items()},
+            "note": self.note,
         })
         return d
 
@@ -144,15 +146,18 @@ def _weights(edf: np.ndarray, model: np.ndarray, floor: float) -> np.ndarray:
 def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: float, floor: float):
     """IRLS fit with the terms in ``use``; returns (c², σ(c²), model, result with α, χ²_red)."""
     tau = res.tau_s
-    s2 = res.adev ** 2
+    # Work in units of the median σ²: a gyro's 1e-12 rad²/s² squared in the weights would
+    # underflow. Scale back at the end.
+    s_ref = float(np.median(res.adev ** 2))
+    s2 = res.adev ** 2 / s_ref
     Phi_u = basis(tau)[:, use]
     r = res
-    model = s2.copy()
+    model = np.maximum(s2, 1e-12)
     c = np.zeros(use.sum())
     for _ in range(iterations):
         w = _weights(r.edf, model, floor)
         c = _wnnls(Phi_u, s2, w)
-        model = np.maximum(Phi_u @ c, 1e-300)
+        model = np.maximum(Phi_u @ c, 1e-12)
         dom = np.argmax(Phi_u * c[None, :], axis=1)
         r = r.with_alpha(TERM_ALPHA[use][dom])
     w = _weights(r.edf, model, floor)
@@ -166,8 +171,8 @@ def _fit_terms(res: AllanResult, use: np.ndarray, iterations: int, inflate: floa
     An = A / scale
     cov = np.linalg.pinv(An.T @ An, rcond=1e-12) / np.outer(scale, scale)
     cov *= inflate
-    sig_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return c, sig_stat, sig_stat * math.sqrt(max(chi2_red, 1.0)), model, r, chi2_red
+    sig_stat = np.sqrt(np.maximum(np.diag(cov), 0.0)) * s_ref
+    return c * s_ref, sig_stat, sig_stat * math.sqrt(max(chi2_red, 1.0)), model * s_ref, r, chi2_red
 
 
 def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int = 4,
@@ -197,6 +202,12 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
     """
     full = res
     t_lo = 10.0 * res.tau0_s if tau_min_s is None else tau_min_s
+    ok = np.isfinite(res.adev) & (res.adev > 0)
+    if ok.sum() < 3:
+        return _no_fit(res, "fewer than 3 τ with a nonzero Allan deviation (a constant or dead channel)")
+    if not ok.all():
+        res = _subset(res, ok)
+        full = res
     sel = res.tau_s >= t_lo * (1 - 1e-9)
     if sel.sum() >= 3:
         res = _subset(res, sel)
@@ -246,6 +257,18 @@ def _subset(res: AllanResult, sel: np.ndarray) -> AllanResult:
     return replace(res, tau_s=res.tau_s[sel], m=res.m[sel], adev=res.adev[sel], adev_lo=res.adev_lo[sel],
                    adev_hi=res.adev_hi[sel], n_terms=res.n_terms[sel], edf=res.edf[sel], alpha=res.alpha[sel],
                    sums=res.sums[sel] if len(res.sums) == len(sel) else res.sums)
+
+
+def _no_fit(res: AllanResult, why: str) -> NoiseFit:
+    """A fit that identifies nothing (all coefficients 0, not identifiable), saying why."""
+    z = np.zeros(5)
+    fit = NoiseFit(z.copy(), np.full(5, np.inf), np.zeros(5, dtype=bool), z.copy(), z.copy(), res.tau_s,
+                   float("nan"), float("nan"), 0.0, 0.0, f"no fit: {why}",
+                   readoffs={t: ReadOff(None, None, None, None, why) for t in ("white", "bias_instability",
+                                                                             "rate_random_walk")},
+                   alpha=res.alpha)
+    fit.note = why
+    return fit
 
 
 def _alpha_full(res: AllanResult, value: np.ndarray) -> np.ndarray:

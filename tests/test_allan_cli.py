@@ -178,3 +178,19 @@ def test_bad_record_too_short_for_tau(tmp_path, capsys):
 def test_missing_file(tmp_path, capsys):
     assert main([str(tmp_path / "nope.csv"), "--out", str(tmp_path / "o")]) == 2
     assert "nope.csv: no such file" in capsys.readouterr().err
+
+
+def test_dead_channel_is_reported_not_a_traceback(tmp_path, capsys):
+    b = _record(10_000)
+    b.f_ib_b_mps2[:, 0] = 0.0  # a dead accelerometer axis
+    b.f_ib_b_mps2[:, 2] = -9.80665  # and one stuck at a constant
+    p = tmp_path / "dead.csv"
+    write_imu_csv(p, b)
+    assert main([str(p), "--out", str(tmp_path / "o"), "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "channel ax: fewer than 3 τ with a nonzero Allan deviation" in err and "channel az" in err
+    j = json.loads((tmp_path / "o" / "allan.json").read_text())
+    assert j["ax"]["fit"]["white"] is None and max(j["az"]["adev"]) == 0.0
+    assert j["gx"]["fit"]["white"] == pytest.approx(N_G, rel=0.1)  # the live axes still fitted
+    nm = noise_model(load_profile(tmp_path / "o" / "noise.toml", "imu"))
+    assert nm.accel_vrw_mps_sqrt_s[0] == 0.0 and nm.accel_vrw_mps_sqrt_s[1] > 0

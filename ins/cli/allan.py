@@ -130,8 +130,10 @@ def _main(argv=None):
                 if len(r.tau_s) < 3:
                     raise InputError(f"{label}: record too short for an Allan analysis: {len(r.tau_s)} τ below "
                                      f"the cap {cap_s:g} s (need ≥ 3)")
-                chans[c] = ChannelResult(c, r, fit_noise(r))
-                chans[c].res = chans[c].res.with_alpha(chans[c].fit.alpha)
+                f = fit_noise(r)
+                if len(f.alpha) == len(r.tau_s):  # intervals for the noise type the fit found
+                    r = r.with_alpha(f.alpha)
+                chans[c] = ChannelResult(c, r, f)
             sampling, notes = [], []
             for s in ss:
                 sr = s.sampling
@@ -144,6 +146,9 @@ def _main(argv=None):
                 if sr.jitter_rel > 0.05:
                     notes.append(f"{s.name}: sample spacing jitters by {100 * sr.jitter_rel:.1f} % of τ0: the ADEV "
                                  f"assumes uniform sampling")
+            for c in CHANNELS:
+                if chans[c].fit.note:
+                    notes.append(f"{label}: channel {c}: {chans[c].fit.note}; its profile values are 0")
             n = sum(s.n for s in ss)
             return Analysis(label, [s.name for s in ss], tau0, n, n * tau0, cap_s, chans, sampling, notes)
 
