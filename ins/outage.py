@@ -295,6 +295,10 @@ def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = No
     rows = results(runs, lengths)
     summ = summarize(rows, lengths)
     table = format_table(rows, summ, ref.kind)
+    missing = [w.start_s for w in runs if len(w.curve_t_s) == 0]
+    if missing:
+        table += ("\nno solution in the window(s) starting at " + ", ".join(f"{x:.1f}" for x in missing)
+                  + " s (the filter was not navigating yet, or no reference there): left out")
     if out_dir is not None:
         out_dir = Path(out_dir)
         write_json(out_dir / "outages.json", rows, summ)

@@ -163,3 +163,20 @@ def test_ins_import_rtklib_shared_drive(tmp_path, shared, capsys):
     assert r2.count("/gnss/solution") == 0 and r2.count("/truth/state") == 2197
     tr = r2.truth()
     assert tr.h_m[0] == pytest.approx(1601.474 - 21.39, abs=1e-6)
+
+
+def test_ins_import_csv_end_to_end(tmp_path, capsys):
+    from ins.log import LogReader
+
+    imu = tmp_path / "imu.csv"
+    rows = ["t,gx,gy,gz,ax,ay,az"] + [f"{1000 + 0.01 * k:.2f},0.001,0,0,0,0,-9.8" for k in range(300)]
+    imu.write_text("\n".join(rows) + "\n")
+    g = tmp_path / "g.csv"
+    g.write_text("t,lat_deg,lon_deg,h_m,h_acc_m,v_acc_m\n1000.5,40,-105,1500,0.5,0.8\n1001.5,40,-105,1500,0.5,0.8\n")
+    out = tmp_path / "c.mcap"
+    assert import_main(["csv", "--imu", str(imu), "--gnss", str(g), "--out", str(out), "--lever-arm-m", "0,0,-1"]) == 0
+    r = LogReader(out)
+    assert r.count("/imu") == 300 and r.count("/gnss/solution") == 2
+    assert r.profiles["mounting"].get("antenna.lever_arm_b_m") == [0.0, 0.0, -1.0]
+    f = r.fixes()[0]
+    assert f.h_acc_m == 0.5 and f.lat_rad == pytest.approx(math.radians(40))

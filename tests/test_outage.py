@@ -165,3 +165,23 @@ def test_drive0708_drill_protocol_and_peer_anchor(tmp_path):
     summ = json.loads((tmp_path / "outages.json").read_text())["summary"]
     for key, peer in (("10", 5.9), ("30", 75.0), ("60", 372.0)):
         assert summ[key]["mean_horizontal_m"] < peer, (key, summ[key])
+
+
+def test_reference_kind_from_truth_attitude():
+    from ins.outage import reference_of
+
+    t = np.arange(5.0)
+    z = np.zeros(5)
+    imu = ImuBatch.from_rates(t, np.zeros((5, 3)), np.zeros((5, 3)))
+    fx = [GnssFix(t_s=1.0, lat_rad=LAT0, lon_rad=LON0, h_m=H0, h_acc_m=1, v_acc_m=1)]
+    kf = SolutionBatch(t, z + LAT0, z + LON0, z + H0, np.zeros((5, 3)), np.zeros((5, 3)))
+    r = reference_of(LoadedLog("x", imu, fx, kf, {}))
+    assert r.kind == "truth" and not r.antenna  # KF-GINS truth: IMU point with attitude
+    pos = SolutionBatch(t, z + LAT0, z + LON0, z + H0, np.zeros((5, 3)), np.full((5, 3), np.nan))
+    assert reference_of(LoadedLog("x", imu, fx, pos, {})).antenna  # a .pos imported --as-truth
+    r = reference_of(LoadedLog("x", imu, fx, None, {}))
+    assert r.kind == "fixes" and r.antenna and len(r.t_s) == 1
+    from ins.errors import InputError
+
+    with pytest.raises(InputError, match="nothing to measure drift against"):
+        reference_of(LoadedLog("x", imu, [], None, {}))
