@@ -251,3 +251,25 @@ def test_every_drive_seed_fits_its_duration():
         tr = Trajectory.drive(150.0, seed)
         t = tr.t0_s + np.arange(140.0, 150.0, 0.5)
         assert tr.stationary(t).all(), seed
+
+
+def test_from_a_recorded_rtk_track():
+    """drive-0708's 4 Hz RTK track (2 197 fixes, 4 km) as a path at 8 m/s: the simulated car
+    stays near the track — median 1.3 m, 95 % within 5 m, corners cut by ≤ 11 m (observed;
+    bounds 2 m / 6 m / 15 m) — and stops within 5 m of where the track ends."""
+    from conftest import shared_file
+    from scipy.spatial import cKDTree
+
+    from ins.importers.rtklib import read_pos
+
+    fixes = read_pos(shared_file("drive-0708/gnss_1934_sf.pos"))
+    tr = Trajectory.from_waypoints(fixes, 8.0, static_s=30.0, lat_accel_mps2=3.0)
+    o = (fixes[0].lat_rad, fixes[0].lon_rad, fixes[0].h_m)
+    trk = geodetic_to_ned(np.array([f.lat_rad for f in fixes]), np.array([f.lon_rad for f in fixes]),
+                          np.array([f.h_m for f in fixes]), *o)
+    s = tr.sample(tr.t0_s + np.arange(0.0, tr.duration_s, 0.1))
+    path = geodetic_to_ned(s.lat_rad, s.lon_rad, s.h_m, *o)
+    dist, _ = cKDTree(path[:, :2]).query(trk[:, :2])
+    assert np.median(dist) < 2.0 and np.percentile(dist, 95) < 6.0 and dist.max() < 15.0
+    end = tr.sample([tr.t1_s])
+    assert np.hypot(*(geodetic_to_ned(end.lat_rad, end.lon_rad, end.h_m, *o)[0, :2] - trk[-1, :2])) < 5.0

@@ -31,6 +31,7 @@ precision; the public API takes and returns GPS seconds.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,6 +52,8 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
 
 # Septic smoothstep, ascending coefficients: S(u) = 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷.
 _SMOOTHSTEP = np.array([0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0])
+# S_j·C(j, m) for the expansion of S(c + a·s) in powers of s (zero for j < m)
+_SMOOTHSTEP_BINOM = _SMOOTHSTEP[:, None] * np.array([[float(math.comb(j, m)) for m in range(8)] for j in range(8)])
 #: Peak of S'(u) = 140u³(1−u)³ (at u = ½): a ramp's peak rate is 35/16 × its mean rate.
 SMOOTHSTEP_PEAK = 35.0 / 16.0
 
@@ -68,17 +71,30 @@ def ramp_profile(duration_s: float, x0: float, ramps) -> PPoly:
         bps.update(x for x in (a, a + d) if 0.0 < x < duration_s)
     b = np.array(sorted(bps))
     m = len(b) - 1
-    coef = np.zeros((8, m))  # ascending powers of s = τ − b_i, transposed to PPoly order below
-    coef[0, :] = x0
-    for a, d, dx in ramps:
-        done = b[:-1] >= a + d
-        coef[0, done] += dx
-        active = np.nonzero((b[:-1] >= a) & (b[1:] <= a + d))[0]
-        for i in active:
-            # S(u) with u = (s + b_i − a)/d, expanded in powers of s
-            p = np.polynomial.Polynomial(_SMOOTHSTEP)(np.polynomial.Polynomial([(b[i] - a) / d, 1.0 / d]))
-            c = p.coef * dx
-            coef[: len(c), i] += c
+    coef = np.zeros((m, 8))  # ascending powers of s = τ − b_i
+    coef[:, 0] = x0
+    if ramps:
+        A, Dur, DX = (np.array(x) for x in zip(*ramps))
+        E = A + Dur  # computed as when the breakpoints were made: exact matches
+        # ramps already complete at an interval's start: a step of dx from there on
+        done0 = np.searchsorted(b[:-1], E, side="left")
+        steps = np.zeros(m + 1)
+        np.add.at(steps, done0, DX)
+        coef[:, 0] += np.cumsum(steps)[:m]
+        # intervals a ramp covers (b_i ≥ a and b_{i+1} ≤ a + d): Δx·S(u), u = (s + b_i − a)/d
+        i0 = np.searchsorted(b[:-1], A, side="left")
+        i1 = np.searchsorted(b[1:], E, side="right")
+        cnt = np.maximum(i1 - i0, 0)
+        r = np.repeat(np.arange(len(A)), cnt)
+        i = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+        c = (b[i] - A[r]) / Dur[r]
+        inv = 1.0 / Dur[r]
+        # S(c + inv·s) = Σ_m s^m inv^m Σ_{j≥m} S_j·C(j, m)·c^(j−m)
+        j = np.arange(8)
+        cp = c[:, None, None] ** np.clip(j[:, None] - j[None, :], 0, None)[None, :, :]  # [p, j, m]
+        pair = np.einsum("jm,pjm->pm", _SMOOTHSTEP_BINOM, cp) * (inv[:, None] ** j[None, :]) * DX[r][:, None]
+        np.add.at(coef, i, pair)
+    coef = coef.T
     return PPoly(coef[::-1].copy(), b, extrapolate=True)
 
 
@@ -419,14 +435,18 @@ class Trajectory:
 
     @classmethod
     def from_waypoints(cls, points, speed_mps: float = 10.0, *, static_s: float = 0.0, accel_time_s: float = 5.0,
-                       lat_accel_mps2: float = 2.0, stop: bool = True, t0_s=DEFAULT_T0_S) -> "Trajectory":
+                       lat_accel_mps2: float = 2.0, stop: bool = True, min_spacing_m: float | None = None,
+                       t0_s=DEFAULT_T0_S) -> "Trajectory":
         """Follow a polyline: (lat_deg, lon_deg[, h_m]) tuples, an (N,2|3) array in degrees, or a
         list of :class:`GnssFix` (a recorded track; radians inside). Legs are driven at
         ``speed_mps`` with smooth turns (peak lateral acceleration ``lat_accel_mps2``) centred
-        on each corner, so the path cuts corners by a few metres, as a car does."""
+        on each corner, so the path cuts corners by a few metres, as a car does. Points closer
+        than ``min_spacing_m`` to the last kept one are skipped (default 0.5 m for waypoints,
+        15 m for a GNSS track, whose dense, noisy points would otherwise be a zig-zag)."""
         from gnss.geodesy import geodetic_to_ned
 
-        if len(points) and isinstance(points[0], GnssFix):
+        is_track = bool(len(points)) and isinstance(points[0], GnssFix)
+        if is_track:
             pts = np.array([[np.degrees(f.lat_rad), np.degrees(f.lon_rad), f.h_m] for f in points if np.isfinite(f.lat_rad)])
         else:
             pts = np.asarray(points, dtype=float)
@@ -436,9 +456,17 @@ class Trajectory:
                 pts = np.column_stack([pts, np.full(len(pts), DEFAULT_H_M)])
         ned = geodetic_to_ned(np.radians(pts[:, 0]), np.radians(pts[:, 1]), pts[:, 2], np.radians(pts[0, 0]),
                               np.radians(pts[0, 1]), pts[0, 2])
+        spacing = (15.0 if is_track else 0.5) if min_spacing_m is None else float(min_spacing_m)
+        kept = [0]
+        for i in range(1, len(ned)):  # greedy: a few thousand points at most
+            if np.hypot(*(ned[i, :2] - ned[kept[-1], :2])) >= spacing:
+                kept.append(i)
+        if is_track and kept[-1] != len(ned) - 1 and len(kept) > 1:
+            kept[-1] = len(ned) - 1  # end where the track ends
+        ned = ned[kept]
         d = np.diff(ned, axis=0)
         L = np.hypot(d[:, 0], d[:, 1])
-        keep = L > 0.5  # drop duplicate points (a parked GNSS track)
+        keep = L > 0.0
         d, L = d[keep], L[keep]
         if len(L) == 0:
             raise ValueError("from_waypoints(): need at least two distinct points (> 0.5 m apart)")
@@ -467,20 +495,34 @@ class Trajectory:
         dist = speed.antiderivative()
         tt = np.linspace(0.0, T, max(2, int(T * 20)))
         corner_t = np.interp(s_corner, dist(tt), tt)
+        r_max, ramp = lat_accel_mps2 / speed_mps, 1.0
+        dpsi_all = np.diff(heading)
+        gaps = np.diff(corner_t)
+        # spacing of each corner to its nearer neighbour (∞ for a lone corner)
+        h_near = np.minimum(np.concatenate([[np.inf], gaps]), np.concatenate([gaps, [np.inf]]))
         yaw_ramps, pitch_ramps = [], []
-        for k, tc in enumerate(corner_t):
-            dpsi = heading[k + 1] - heading[k]
-            if abs(dpsi) > 1e-6:
-                # a near-circular arc centred on the corner: yaw rate ramps up over 1 s to
+        for tc, dpsi, hk in zip(corner_t, dpsi_all, h_near):
+            if abs(dpsi) <= 1e-6:
+                continue
+            arc = ramp + max(ramp, abs(dpsi) / r_max)  # duration of an a_lat-limited arc
+            if arc <= hk:
+                # an isolated corner: near-circular arc, yaw rate ramps up over 1 s to
                 # r = a_lat/v, holds, ramps down (∫ψ̇ = r·(ramp + hold) = Δψ)
-                r, ramp = lat_accel_mps2 / speed_mps, 1.0
-                hold = abs(dpsi) / r - ramp
+                up, hold = ramp, abs(dpsi) / r_max - ramp
                 if hold < 0:
-                    hold, r = 0.0, abs(dpsi) / ramp
-                a = max(0.0, tc - ramp - 0.5 * hold)
-                r = float(np.sign(dpsi) * r)
-                yaw_ramps += [(a, ramp, r), (a + ramp + hold, ramp, -r)]
-            dg = grade[k + 1] - grade[k]
+                    hold = 0.0
+                r = abs(dpsi) / (up + hold)
+            else:
+                # dense corners (a recorded track): a rate bump of width 2h about each point —
+                # bumps of width 2h spaced h sum to a near-constant rate, the track's own
+                # curvature — widened where its peak 2Δψ/width would exceed a_lat/v
+                width = max(2.0 * hk, 2.0 * abs(dpsi) / r_max)
+                up, hold = 0.5 * width, 0.0
+                r = abs(dpsi) / up
+            a = max(0.0, tc - up - 0.5 * hold)
+            r = float(np.sign(dpsi) * r)
+            yaw_ramps += [(a, up, r), (a + up + hold, up, -r)]
+        for tc, dg in zip(corner_t, np.diff(grade)):
             if abs(dg) > 1e-7:
                 pitch_ramps.append((max(0.0, tc - 1.0), 2.0, dg))
         yaw = _with_offset(ramp_profile(T, 0.0, yaw_ramps).antiderivative(), heading[0])
