@@ -170,12 +170,73 @@ def test_run_bad_input_is_one_clear_error(tmp_path, args, msg, capsys):
     assert msg in err and "Traceback" not in err
 
 
-def test_run_port_vanishing_at_start_is_a_clear_error(tmp_path):
-    """A port that exists but fails to open (not a tty) ends with one message, no traceback."""
+def test_run_port_that_cannot_be_opened_is_a_clear_error(tmp_path, capsys):
+    """A path that exists but is no serial port ends the run with one message naming it, and a
+    finished (readable) log."""
+    from ins.cli.run import main
+    from ins.log import LogReader
+
     bogus = tmp_path / "not-a-tty"
     bogus.write_text("x")
-    r = subprocess.run([sys.executable, "-m", "ins.cli.run", "--imu", str(bogus), "--gps", str(bogus),
-                        "--record", str(tmp_path / "x.mcap"), "--duration", "5"], capture_output=True, text=True,
-                       env=env(), timeout=180, cwd=tmp_path)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    assert "not-a-tty" in r.stderr and "Traceback" not in r.stderr
+    assert main(["--imu", str(bogus), "--gps", str(bogus), "--record", str(tmp_path / "x.mcap"),
+                 "--duration", "5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "not-a-tty" in err and "Traceback" not in err
+    assert LogReader(tmp_path / "x.mcap").complete
+
+
+def test_plays_a_log_at_real_rate_on_the_grid(tmp_path):
+    """--log: a recorded log's samples and fixes come out at real rate, shifted by whole
+    seconds to now (fixes stay on the GPS-second grid)."""
+    import threading
+    import time
+
+    from drivers.emulator import Emulator, log_script
+    from ins.log import LogWriter
+    from ins.types import GnssFix, ImuBatch
+
+    n, rate = 400, 100.0
+    t = 1_300_000_000.25 + np.arange(n) / rate
+    b = ImuBatch.from_rates(t, np.tile([0.01, -0.02, 0.03], (n, 1)), np.tile([0.1, 0.2, -9.8], (n, 1)))
+    path = tmp_path / "in.mcap"
+    with LogWriter(path) as w:
+        w.write_imu(b)
+        for k in range(1, 4):
+            w.write_fix(GnssFix(t_s=1_300_000_000.0 + k, lat_rad=0.9, lon_rad=0.3, h_m=50.0,
+                                v_ned_mps=np.zeros(3), h_acc_m=1.0, v_acc_m=2.0, s_acc_mps=0.1, num_sv=8))
+    s = log_script(str(path))
+    assert s.t0_gps_s == pytest.approx(t[0]) and len(s.fix_t_s) == 3
+    emu = Emulator(s, IMU, imu_rate_hz=rate, gnss_rate_hz=1.0, duration_s=3.0)
+    fd = os.open(emu.imu_port.path, os.O_RDWR | os.O_NOCTTY)
+    gfd = os.open(emu.gps_port.path, os.O_RDWR | os.O_NOCTTY)
+    th = threading.Thread(target=emu.run)
+    th.start()
+    dec, fr, asm = adis.AdisDecoder(IMU), UbxFramer(), UbxEpochAssembler()
+    frames, fixes = [], []
+    os.set_blocking(fd, False)
+    os.set_blocking(gfd, False)
+    t_end = time.monotonic() + 3.5
+    while time.monotonic() < t_end:
+        for f, sink in ((fd, "imu"), (gfd, "gps")):
+            try:
+                data = os.read(f, 65536)
+            except BlockingIOError:
+                continue
+            if sink == "imu":
+                frames += dec.feed(data, time.monotonic())
+            else:
+                for u in fr.feed(data):
+                    fixes += asm.feed(u, 0.0)
+        time.sleep(0.01)
+    th.join()
+    os.close(fd)
+    os.close(gfd)
+    emu.close()
+    # 3 s at 100 /s, played in real time (± the 0.2-1.2 s start-up phase alignment)
+    assert 180 <= len(frames) <= 301
+    host = np.array([f.host_time_s for f in frames])
+    assert (host[-1] - host[0]) == pytest.approx((len(frames) - 1) / rate, abs=0.1)
+    rates = adis.frames_to_batch(frames, IMU).omega_ib_b_rps
+    assert np.allclose(rates.mean(axis=0), [0.01, -0.02, 0.03], atol=1.3e-3)  # one LSB is 1.28e-3 rad/s
+    assert fixes and all(abs(f.t_s - round(f.t_s)) < 1e-6 for f in fixes)
+    assert abs(emu.report.script_shift_s - (emu.report.t_start_gps_s)) < 1e-9

@@ -94,10 +94,13 @@ def _main(argv=None):
     from ins.live import LiveSession
 
     sess = LiveSession(cfg)
-    signal.signal(signal.SIGINT, sess.stop)
-    signal.signal(signal.SIGTERM, sess.stop)
+    old = {s: signal.signal(s, sess.stop) for s in (signal.SIGINT, signal.SIGTERM)}
     print(f"ins-run: recording to {record}", flush=True)
-    rc = sess.run()
+    try:
+        rc = sess.run()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
     s = sess.summary()
     print(f"ins-run: {s['imu_samples']} IMU samples ({s['imu_lost']} lost, {s['imu_flagged']} flagged), "
           f"{s['fixes']} fixes; log finished: {record}", flush=True)
