@@ -319,10 +319,20 @@ class Trajectory:
                         v_ned_mps=s.v_ned_mps[0].copy(), C_bn=s.C_bn[0].copy())
 
     def truth(self, t_s, b_a_mps2=None, b_g_rps=None) -> SolutionBatch:
-        """Truth as a SolutionBatch at GPS times t_s (σ NaN; biases if given)."""
-        s = self.sample(t_s)
-        return SolutionBatch(t_s=s.t_s, lat_rad=s.lat_rad, lon_rad=s.lon_rad, h_m=s.h_m, v_ned_mps=s.v_ned_mps,
-                             rpy_rad=s.rpy_rad, b_a_mps2=b_a_mps2, b_g_rps=b_g_rps)
+        """Truth as a SolutionBatch at GPS times t_s (σ NaN; biases if given). Sampled in chunks
+        so that 1 h at 200 Hz does not hold every intermediate (C_bn, rates) at once."""
+        tau = self._tau(t_s)
+        n = len(tau)
+        lat, lon, h, rpy, v = np.empty(n), np.empty(n), np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        for a in range(0, n, 100_000):
+            b = min(n, a + 100_000)
+            _, _, psi, _, th, _, ph, _ = self._profiles(tau[a:b])
+            lat[a:b], lon[a:b], h[a:b] = self._position(tau[a:b])
+            v[a:b] = self._vel_acc(tau[a:b])[0]
+            rpy[a:b] = np.stack([ph, th, np.pi - np.mod(np.pi - psi, 2 * np.pi)], -1)
+        t_out = np.atleast_1d(np.asarray(t_s, dtype=float)).copy()  # the caller's stamps, bit for bit
+        return SolutionBatch(t_s=t_out, lat_rad=lat, lon_rad=lon, h_m=h, v_ned_mps=v, rpy_rad=rpy,
+                             b_a_mps2=b_a_mps2, b_g_rps=b_g_rps)
 
     def stationary(self, t_s, speed_mps: float = 1e-6, rate_rps: float = 1e-9) -> np.ndarray:
         """True where the vehicle is at rest (speed and attitude rates ~0) at t_s."""
