@@ -46,11 +46,18 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def traced(fn):
+CPU = {}
+
+
+def traced(fn, key=None):
+    """(result, wall s, traced peak MB); CPU seconds (all threads) go to CPU[key]: on a shared,
+    loaded machine wall time inflates, CPU time much less."""
     tracemalloc.start()
     t = time.perf_counter()
+    c = time.process_time()
     out = fn()
     wall = time.perf_counter() - t
+    CPU[key] = time.process_time() - c
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return out, wall, peak / 1e6
@@ -61,14 +68,15 @@ def bench(n: int, with_allantools: bool, seed: int = 1) -> None:
     y = 1e-3 * rng.standard_normal(n) + np.cumsum(rng.standard_normal(n)) * 1e-7 + 0.01
     axis_mb = y.nbytes / 1e6
     m = log_m(n)
+    print(f"load average now: {' '.join(f'{v:.1f}' for v in __import__('os').getloadavg())} on {__import__('os').cpu_count()} cores")
     print(f"data: {n} samples ({n / FS / 3600:.3g} h at {FS:g} Hz), one axis = {axis_mb:.1f} MB; {len(m)} τ "
           f"from {m[0] / FS:g} s to {m[-1] / FS:g} s")
     t = time.perf_counter()
     avar_sums(phase_from_rate(y[:1000], 1 / FS), np.array([1, 2]))
     print(f"numba warm-up (compile or load from cache): {time.perf_counter() - t:.2f} s")
 
-    r, wall, peak = traced(lambda: allan_deviation(y, 1 / FS, m))
-    print(f"ours      : {wall:6.3f} s wall, peak traced {peak:7.1f} MB ({peak / axis_mb:.2f}× one axis), "
+    r, wall, peak = traced(lambda: allan_deviation(y, 1 / FS, m), "ours")
+    print(f"ours      : {wall:6.3f} s wall ({CPU['ours']:.3f} s CPU), peak traced {peak:7.1f} MB ({peak / axis_mb:.2f}× one axis), "
           f"RSS high-water {rss_mb():.0f} MB")
     if not with_allantools:
         return
@@ -78,11 +86,11 @@ def bench(n: int, with_allantools: bool, seed: int = 1) -> None:
         print("allantools not installed: skipped (pip install allantools, a benchmark-only extra)")
         return
     (taus, ad, _, ns), wall_a, peak_a = traced(
-        lambda: allantools.oadev(y, rate=FS, data_type="freq", taus=m / FS))
-    print(f"allantools: {wall_a:6.3f} s wall, peak traced {peak_a:7.1f} MB ({peak_a / axis_mb:.2f}× one axis)")
+        lambda: allantools.oadev(y, rate=FS, data_type="freq", taus=m / FS), "at")
+    print(f"allantools: {wall_a:6.3f} s wall ({CPU['at']:.3f} s CPU), peak traced {peak_a:7.1f} MB ({peak_a / axis_mb:.2f}× one axis)")
     same = np.array_equal(np.round(taus * FS).astype(np.int64), m)
     rel = np.max(np.abs(r.adev / ad - 1)) if same else float("nan")
-    print(f"ratio     : {wall_a / wall:.1f}× faster, {peak_a / max(peak, 1e-9):.1f}× less memory; "
+    print(f"ratio     : {wall_a / wall:.1f}× faster by wall time ({CPU['at'] / CPU['ours']:.1f}× by CPU time), {peak_a / max(peak, 1e-9):.1f}× less memory; "
           f"max relative difference {rel:.2e} over {len(m)} τ (same τ list: {same})")
 
 
@@ -137,18 +145,20 @@ def bench_six(n: int, tmp: Path, chunk: int = 262_144) -> None:
     t0 = time.perf_counter()
     sp = spool_imu(chunks(), work, "generator")
     t1 = time.perf_counter()
+    c1 = time.process_time()
     m = tau_grid(sp.n, sp.tau0_s)
     for c in range(6):
         r = combine_sums(m, sp.tau0_s, spool_parts(sp, c, m), float(m[-1] * sp.tau0_s))
         fit_noise(r)
     t2 = time.perf_counter()
+    c2 = time.process_time()
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     for f in sp.files:
         Path(f).unlink()
     axis = n * 8 / 1e6
     print(f"6-axis analysis of {n} samples ({len(m)} τ): spool {t1 - t0:.2f} s (incl. generating the data), "
-          f"ADEV + fit {t2 - t1:.2f} s; peak traced {peak / 1e6:.1f} MB = {peak / 1e6 / axis:.2f}× one axis "
+          f"ADEV + fit {t2 - t1:.2f} s wall ({c2 - c1:.2f} s CPU); peak traced {peak / 1e6:.1f} MB = {peak / 1e6 / axis:.2f}× one axis "
           f"({axis:.1f} MB; chunk {chunk * 7 * 8 / 1e6:.1f} MB)")
 
 
