@@ -116,7 +116,7 @@ class WindowRun:
     curve_t_s: np.ndarray  # time since outage start at each reference point in the window
     curve_h_m: np.ndarray  # horizontal error there
     curve_v_m: np.ndarray  # vertical error (absolute)
-    curve_sigma_h_m: np.ndarray  # predicted horizontal 1σ, √(σN² + σE²)
+    curve_sigma_h_m: np.ndarray  # predicted horizontal 1σ, √((σN² + σE²)/2)
     events: list = field(default_factory=list)
 
 
@@ -152,7 +152,10 @@ def evaluate_window(sol: SolutionBatch, ref: Reference, t0: float, t1: float, le
     # frame's curvature changes a difference by < 1e-3 of itself
     err = (geodetic_to_ned(lat, lon, h, rl[0], ro[0], rh[0])
            - geodetic_to_ned(rl, ro, rh, rl[0], ro[0], rh[0]))
-    return t - t0, np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2]), np.hypot(sn, se)
+    # per-axis RMS of the horizontal σ: a consistent filter has |e_h| ≤ 3σ with probability
+    # 1 − exp(−4.5) = 98.9 % (Rayleigh), the 2-D reading of "inside 3σ"; √(σN² + σE²) would
+    # make that 99.99 % and flatter the filter (tools/drive_study.py uses the same σ)
+    return t - t0, np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2]), np.sqrt((sn**2 + se**2) / 2)
 
 
 # --- running ---------------------------------------------------------------------------------

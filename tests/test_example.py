@@ -21,10 +21,11 @@ def test_bundled_log_is_small_licensed_and_complete():
     assert r.complete and not r.warning
     assert r.count("/imu") == 54860 and r.count("/gnss/solution") == 2197
     p = r.profiles
-    assert set(p) >= {"imu", "mounting", "filter"}
+    assert set(p) >= {"imu", "mounting", "filter", "gnss"}
+    assert p["imu"].name == "drive-0708-imu" and p["gnss"].name == "drive-0708-rtk"
     assert p["mounting"].get("imu.imu_to_body_rpy_deg") == [180.0, -6.79, 185.35]
     assert p["mounting"].get("imu.time_offset_s") == -0.265
-    assert p["filter"].get("gnss.velocity_lag_s") == 0.13
+    assert p["gnss"].get("timing.velocity_lag_s") == 0.13
     fx = r.fixes()
     # ellipsoidal heights (MSL 1601.47 m − 21.39 m) in the log, not the .pos file's MSL
     assert fx[0].h_m == pytest.approx(1580.08, abs=0.01)

@@ -70,7 +70,7 @@ def test_lever_arm_moves_the_solution_to_the_antenna():
     ct, ch, cv, cs = evaluate_window(sol, ref, 0.0, 10.0, np.array([1.0, 0.0, -0.5]))
     # first-order lever-arm shift and a flat local frame: exact to well under 1 mm over 21 m
     assert np.max(ch) < 1e-3 and np.max(cv) < 1e-3
-    assert cs == pytest.approx(np.full(len(tr), math.hypot(0.1, 0.1)))
+    assert cs == pytest.approx(np.full(len(tr), 0.1))  # per-axis RMS of σN = σE = 0.1 m
     # without the lever arm the same comparison is 1 m off horizontally, 0.5 m vertically
     ct, ch, cv, cs = evaluate_window(sol, ref, 0.0, 10.0, np.zeros(3))
     assert ch == pytest.approx(np.ones(len(tr)), abs=1e-3) and cv == pytest.approx(np.full(len(tr), 0.5), abs=1e-3)

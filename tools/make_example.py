@@ -2,8 +2,9 @@
 
     PYTHONPATH=. .venv/bin/python tools/make_example.py [--shared DIR]
 
-Runs `ins-import rtklib` with the drive-0708 mounting, the example IMU/filter profiles and the
-geoid separation, and copies the data's BSD-3 notice beside it. The bundled file uses zstd chunk
+Runs `ins-import rtklib` with the bundled drive-0708 profiles (config/mounting/drive-0708,
+config/imu/drive-0708-imu, config/gnss/drive-0708-rtk: 0.13 s velocity lag), the default filter
+and the geoid separation, and copies the data's BSD-3 notice beside it. The bundled file uses zstd chunk
 compression: uncompressed (crash-safe layout) the 9-minute, 100 Hz drive is 27 MB, compressed
 5.2 MB; a converted file needs no crash safety. Prints the sizes.
 """
@@ -30,8 +31,8 @@ def main(argv=None) -> int:
     log = out / "drive-0708.mcap"
     rc = import_main(["rtklib", "--imu", str(src / "imu_1934.csv"), "--imu-tag", str(src / "imu_1934.csv.tag"),
                       "--pos", str(src / "gnss_1934_sf.pos"), "--geoid-separation", "-21.39",
-                      "--mounting", "drive-0708", "--imu-profile", str(REPO / "examples/drive-0708-imu.toml"),
-                      "--filter-profile", str(REPO / "examples/drive-0708-filter.toml"),
+                      "--mounting", "drive-0708", "--imu-profile", "drive-0708-imu",
+                      "--gnss-profile", "drive-0708-rtk", "--filter-profile", "filter",
                       "--compress", "--out", str(log)])
     if rc:
         return rc
