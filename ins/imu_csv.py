@@ -71,34 +71,57 @@ def _parse_block(path: Path, lines: list[str], line_nos: list[int], order: list[
     return arr
 
 
+def _data_lines(block: list[str], first_line: int) -> tuple[list[str], list[int]]:
+    """The non-blank, non-comment lines of ``block`` and their 1-based file line numbers."""
+    lines, nos = [], []
+    for i, raw in enumerate(block, start=first_line):
+        s = raw.strip()
+        if s and not s.startswith("#"):
+            lines.append(s)
+            nos.append(i)
+    return lines, nos
+
+
 def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
     """Stream an IMU CSV file as :class:`ImuBatch` chunks of about ``chunk_rows`` samples.
 
     Memory stays at one chunk whatever the file size (a 24 h, 100 Hz record is 8.64 M rows).
     Each chunk's ``dt_s`` continues from the previous chunk. Same checks and messages as
-    :func:`read_imu_csv`.
+    :func:`read_imu_csv`. A clean block is parsed by numpy in one call; line numbers are worked
+    out only when a block has something to report.
     """
+    import warnings
+    from itertools import islice
+
     path = Path(path)
     try:
         fh = open(path, "r", encoding="utf-8-sig", newline=None)
     except OSError as e:
         raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    ncol = len(COLUMNS)
     order = None
     header_no = 0
     prev_t = None
     prev_line = 0
     n_rows = 0
-    dt0 = None
+    line0 = 1  # file line number of the block's first line
 
-    def flush(lines, nos):
-        nonlocal prev_t, prev_line, dt0
-        arr = _parse_block(path, lines, nos, order)
+    def check(arr, block, first):
+        """Finite values and increasing time; on failure, name the line."""
+        nonlocal prev_t, prev_line
         t = arr[:, 0]
+        bad = ~np.isfinite(arr).all(axis=1)
         tt = t if prev_t is None else np.concatenate([[prev_t], t])
         d = np.diff(tt)
-        nonmono = np.flatnonzero(d <= 0)
-        if nonmono.size:
-            i = int(nonmono[0])  # index in tt of the previous sample
+        nonmono = np.flatnonzero(~(d > 0))
+        if bad.any() or nonmono.size:
+            lines, nos = _data_lines(block, first)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                cols = [COLUMNS[j] for j in range(ncol) if not np.isfinite(arr[k, j])]
+                raise InputError(f"{path}: line {nos[k]}: NaN or infinite value in {', '.join(cols)}; "
+                                 f"drop or repair the row")
+            i = int(nonmono[0])
             k = i + 1 if prev_t is None else i  # index in this block of the offending sample
             what = "repeats" if d[i] == 0 else "goes backwards from"
             pl = nos[k - 1] if k >= 1 else prev_line
@@ -108,37 +131,54 @@ def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
             dt0 = float(np.median(d)) if len(d) else 0.0
             dt = np.diff(t, prepend=t[0] - dt0)
         else:
-            dt = np.diff(tt)
+            dt = d
         prev_t = float(t[-1])
-        prev_line = nos[-1]
         return ImuBatch(t_s=t, dt_s=dt, omega_ib_b_rps=arr[:, 1:4], f_ib_b_mps2=arr[:, 4:7])
 
     try:
-        lines: list[str] = []
-        nos: list[int] = []
-        try:
-            for i, raw in enumerate(fh, start=1):
-                s = raw.strip()
-                if not s or s.startswith("#"):
+        while True:
+            try:
+                block = list(islice(fh, chunk_rows))
+            except UnicodeDecodeError as e:
+                raise InputError(f"{path}: byte {e.start} of a line: not UTF-8 text; expected a CSV with "
+                                 f"header {','.join(COLUMNS)}") from None
+            if not block:
+                break
+            first = line0
+            line0 += len(block)
+            if order is None:
+                for j, raw in enumerate(block):
+                    s = raw.strip()
+                    if s and not s.startswith("#"):
+                        header_no = first + j
+                        order = _parse_header(path, s, header_no)
+                        block = block[j + 1:]
+                        first = header_no + 1
+                        break
+                else:
                     continue
-                if order is None:
-                    order = _parse_header(path, s, i)
-                    header_no = i
-                    continue
-                lines.append(s)
-                nos.append(i)
-                if len(lines) >= chunk_rows:
-                    n_rows += len(lines)
-                    yield flush(lines, nos)
-                    lines, nos = [], []
-        except UnicodeDecodeError as e:
-            raise InputError(f"{path}: byte {e.start} of a line: not UTF-8 text; expected a CSV with header "
-                             f"{','.join(COLUMNS)}") from None
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # "input contained no data" for a comment-only block
+                    arr = np.loadtxt(block, delimiter=",", comments="#", dtype=np.float64, ndmin=2)
+                if arr.size and arr.shape[1] != ncol:
+                    raise ValueError
+            except ValueError:
+                lines, nos = _data_lines(block, first)
+                arr = _parse_block(path, lines, nos, list(range(ncol)))  # raises naming the line
+            if arr.size == 0:
+                continue
+            arr = arr[:, order]
+            batch = check(arr, block, first)
+            for j in range(len(block) - 1, -1, -1):  # the block's last data line, for messages
+                s = block[j].strip()
+                if s and not s.startswith("#"):
+                    prev_line = first + j
+                    break
+            n_rows += len(batch)
+            yield batch
         if order is None:
             raise InputError(f"{path}: empty file: no header {','.join(COLUMNS)}")
-        if lines:
-            n_rows += len(lines)
-            yield flush(lines, nos)
         if n_rows == 0:
             raise InputError(f"{path}: no data rows after the header (line {header_no})")
     finally:

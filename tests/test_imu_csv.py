@@ -97,7 +97,7 @@ def test_streaming_chunks_equal_whole_file(tmp_path):
     p = tmp_path / "x.csv"
     write_imu_csv(p, b)
     chunks = list(iter_imu_csv(p, chunk_rows=333))
-    assert [len(c) for c in chunks] == [333, 333, 333, 1]
+    assert len(chunks) == 4 and sum(len(c) for c in chunks) == 1000  # blocks of 333 file lines
     whole = ImuBatch.concat(chunks)
     assert np.array_equal(whole.t_s, t) and np.array_equal(whole.omega_ib_b_rps, b.omega_ib_b_rps)
     assert np.allclose(whole.dt_s, 0.01)  # dt continues across chunk boundaries
@@ -111,3 +111,21 @@ def test_streaming_names_the_line_across_a_chunk_boundary(tmp_path):
         list(iter_imu_csv(p, chunk_rows=5))  # first chunk ends at line 6
     with pytest.raises(InputError, match=r"line 7: time t=0.035 s goes backwards"):
         list(iter_imu_csv(p, chunk_rows=3))
+
+
+def test_streaming_with_comments_and_bad_rows_in_later_blocks(tmp_path):
+    rows = [f"{i * 0.01},0,0,0,0,0,-9.8" for i in range(50)]
+    rows.insert(20, "# operator note")
+    rows.insert(21, "")
+    text = "# recorded on the bench\n" + HEADER + "\n".join(rows) + "\n"
+    p = _write(tmp_path, text)
+    b = ImuBatch.concat(list(iter_imu_csv(p, chunk_rows=7)))
+    assert len(b) == 50 and np.allclose(np.diff(b.t_s), 0.01)
+    rows[40] = "0.39,0,0,0,nan,0,-9.8"  # file line: 2 header lines + 2 note lines + 41
+    p = _write(tmp_path, "# recorded on the bench\n" + HEADER + "\n".join(rows) + "\n", "n.csv")
+    with pytest.raises(InputError, match=r"n\.csv: line 43: NaN or infinite value in ax"):
+        list(iter_imu_csv(p, chunk_rows=7))
+    rows[40] = "0.39,0,0,0,0,0,-9.8,1"
+    p = _write(tmp_path, "# recorded on the bench\n" + HEADER + "\n".join(rows) + "\n", "f.csv")
+    with pytest.raises(InputError, match=r"f\.csv: line 43: 8 fields, expected 7"):
+        list(iter_imu_csv(p, chunk_rows=7))
