@@ -66,7 +66,7 @@ def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_eve
     the error plot (truth or GNSS reference present).
 
     ``scene`` = (center_ned_m (3,), extent_m) places the 3D eye above the whole track, looking
-    down at it from the south (north up on screen); without it rerun frames the data itself.
+    down at it from the south (north up on screen); without it (live) rerun frames the data itself.
     ``hidden_event_kinds`` are left out of the default event view (they stay in the file under
     ``events/<kind>``): a replay emits hundreds of per-sample IMU warnings that would bury
     "aligned" and "outage". ``time_span_s`` = (t0, t1) GPS s: the plots open on it (a file);
@@ -77,7 +77,7 @@ def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_eve
         pad = 0.01 * (time_span_s[1] - time_span_s[0])
         span = (time_span_s[0] - pad + GPS_UNIX_OFFSET_S, time_span_s[1] + pad + GPS_UNIX_OFFSET_S)
     ts = lambda origin, name: _time_series(origin, name, span)
-    eye = None
+    eye = None  # live (extent unknown): rerun frames the data itself
     if scene is not None:
         (cn, ce, cd), ext = scene
         ext = max(float(ext), 10.0)
