@@ -276,7 +276,8 @@ def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = 
     ax.set_ylabel("horizontal error (m); dashed: predicted 3σ")
     ax.set_title(title or "GNSS outage drills: error growth")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    if any(len(w.curve_t_s) for w in runs):
+        ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

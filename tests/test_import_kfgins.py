@@ -1,4 +1,5 @@
 """KF-GINS and CSV readers on small hand-made files in the exact formats, and ins-import end to end."""
+import json
 import math
 
 import numpy as np
@@ -180,3 +181,37 @@ def test_ins_import_csv_end_to_end(tmp_path, capsys):
     assert r.profiles["mounting"].get("antenna.lever_arm_b_m") == [0.0, 0.0, -1.0]
     f = r.fixes()[0]
     assert f.h_acc_m == 0.5 and f.lat_rad == pytest.approx(math.radians(40))
+
+
+def test_simulated_kfgins_drive_drill_against_truth(tmp_path, capsys):
+    """A seeded simulated drive written in the KF-GINS formats, imported, drilled: the drill
+    compares with /truth (IMU point, no lever arm) and its error is that of the solution."""
+    from gnss.gpstime import SECONDS_PER_WEEK
+    from ins.cli.outage import main as outage_main
+    from ins.sim.trajectory import simulate_drive
+
+    sim = simulate_drive(150.0, imu_rate_hz=100.0, gnss_rate_hz=1.0, seed=11, noise="adis16354", static_s=40.0)
+    week = int(sim.imu.t_s[0] // SECONDS_PER_WEEK)
+    sow = lambda t: t - week * SECONDS_PER_WEEK  # noqa: E731
+    I = np.column_stack([sow(sim.imu.t_s), sim.imu.dtheta_b_rad, sim.imu.dv_b_mps])
+    np.savetxt(tmp_path / "imu.txt", I, fmt="%.9f")
+    # the 13-column variant (with NED velocity): the pipeline takes its heading from the GNSS
+    # course, which 7-column position-only files do not give it
+    G = np.array([[sow(f.t_s), math.degrees(f.lat_rad), math.degrees(f.lon_rad), f.h_m,
+                   *np.sqrt(np.diag(f.pos_cov())), *f.v_ned_mps, *np.sqrt(np.diag(f.vel_cov()))]
+                  for f in sim.fixes])
+    np.savetxt(tmp_path / "gnss.txt", G, fmt="%.10f", delimiter=",")
+    tr = sim.truth[::10]
+    T = np.column_stack([np.full(len(tr), week), sow(tr.t_s), np.degrees(tr.lat_rad), np.degrees(tr.lon_rad),
+                         tr.h_m, tr.v_ned_mps, np.degrees(tr.rpy_rad)])
+    np.savetxt(tmp_path / "truth.nav", T, fmt="%.10f")
+    log = tmp_path / "sim.mcap"
+    assert import_main(["kfgins", "--imu", str(tmp_path / "imu.txt"), "--gnss", str(tmp_path / "gnss.txt"),
+                        "--truth", str(tmp_path / "truth.nav"), "--rate", "100", "--out", str(log)]) == 0
+    out = tmp_path / "o"
+    assert outage_main([str(log), "--length", "10", "--start", "90", "--out", str(out), "--jobs", "1"]) == 0
+    assert "reference: /truth" in capsys.readouterr().out
+    row = json.loads((out / "outages.json").read_text())["outages"][0]
+    # 10 s of ADIS16354-level noise after a 1.5 m GNSS-aided start: metres, not tens of metres
+    assert 0.01 < row["horizontal_error_m"] < 20
+    assert row["predicted_horizontal_sigma_m"] > 0.3  # at least the 1.5 m fixes' σ shrunk by the filter
