@@ -97,7 +97,8 @@ def noise_section(an: Analysis) -> dict:
     method = ("ins-allan: overlapping ADEV (NIST SP 1065), IEEE-952 weighted NNLS fit of Q,N,B,K,R; "
               f"N from {'/'.join(sorted(srcs['white']))}, B from {'/'.join(sorted(srcs['bias_instability']))}, "
               f"K from {'/'.join(sorted(srcs['rate_random_walk']))} (0 = not identifiable); "
-              "bias correlation time = τ at the Allan minimum / 1.89 (first-order Gauss–Markov peak)")
+              "bias correlation time = τ at the Allan minimum (of the fitted model when K or R is identified, "
+              "else of the data) / 1.89 (first-order Gauss–Markov peak)")
     sec = {
         "source": f"ins-allan on {', '.join(an.inputs)} ({an.duration_s / 3600:.3g} h, τ0 = {an.tau0_s:g} s, "
                   f"τ ≤ {an.tau_cap_s:g} s)",
@@ -381,8 +382,9 @@ def report_md(an: Analysis, sessions: list[Analysis], ref: Profile | None) -> st
         L.append(f"| {c} | {f.chi2_red:.2f} | {f.tau_min_s:.4g} | {ids} |")
     L.append("")
     L.append("Correlation time τ_c of the Gauss–Markov bias model (noise.toml): τ at the Allan minimum / 1.89 "
-             "(a first-order Gauss–Markov process has its ADEV peak at 1.89 τ_c, IEEE 952 C.6).")
-    edge = [c for c in CHANNELS if an.channels[c].fit.tau_min_s >= an.tau_cap_s * (1 - 1e-9)]
+             "(a first-order Gauss–Markov process has its ADEV peak at 1.89 τ_c, IEEE 952 C.6); the minimum of "
+             "the fitted model when K or R is identified, else of the data.")
+    edge = [c for c in CHANNELS if "lower bound" in an.channels[c].fit.corr_time_note]
     if edge:
         L.append(f"For {', '.join(edge)} the minimum is at the longest τ analysed: τ_c there is a lower bound.")
     return "\n".join(L) + "\n"

@@ -240,13 +240,23 @@ def fit_noise(res: AllanResult, terms: tuple[str, ...] = TERMS, iterations: int 
         use[j] = False
         value[j] = 0.0
 
+    # τ of the Allan minimum: the fitted model's when it turns up inside the range (K or R
+    # identified: smoother than the data), else the data's.
     i_min = int(np.argmin(res.adev))
     tau_min = float(tau[i_min])
-    if i_min == len(tau) - 1:
+    where = "data"
+    if ident[3] or ident[4]:
+        tt = np.logspace(np.log10(tau[0]), np.log10(tau[-1]), 400)
+        c2 = np.where(ident, value, 0.0) ** 2
+        j = int(np.argmin(basis(tt) @ c2))
+        if 0 < j < len(tt) - 1:
+            tau_min, where = float(tt[j]), "fitted model"
+    if where == "data" and i_min == len(tau) - 1:
         note = (f"Allan minimum at the longest τ analysed ({tau_min:g} s): the curve never turns up, "
                 f"so τ_c = τ_min/{GM_PEAK_RATIO} is a lower bound")
     else:
-        note = f"τ at the Allan minimum ({tau_min:g} s) / {GM_PEAK_RATIO} (first-order Gauss–Markov peak, IEEE 952 C.6)"
+        note = (f"τ at the Allan minimum of the {where} ({tau_min:.4g} s) / {GM_PEAK_RATIO} "
+                f"(first-order Gauss–Markov peak, IEEE 952 C.6)")
     return NoiseFit(value, sigma, ident, upper, share, tau, chi2_red, tau_min, float(res.adev[i_min]),
                     tau_min / GM_PEAK_RATIO, note, readoffs=readoffs(full), alpha=_alpha_full(full, value))
 
