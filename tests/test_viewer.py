@@ -329,3 +329,42 @@ def test_live_sink_resends_the_growing_track(tmp_path, monkeypatch):
     assert static["/" + vb.WORLD_TRACK] == 4
     sizes = [sum(len(s) for s in row) for row in column(chunks, "/" + vb.WORLD_TRACK, True, "strips")]
     assert sizes == [100, 200, 300, 300]  # 10 s of 50 Hz per batch at 10 Hz
+
+
+def test_connect_mode_delivers_to_a_local_grpc_server():
+    import socket
+    import time
+
+    exe = Path(sys.executable).with_name("rerun")
+    if not exe.exists():
+        pytest.skip("rerun CLI not beside the interpreter")
+    with socket.socket() as s:  # a free loopback port, so parallel runs do not collide on 9876
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    # Own session: .venv/bin/rerun is a Python launcher whose child is the real server; the
+    # whole group is stopped at the end.
+    server = subprocess.Popen([str(exe), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)],
+                              env=dict(os.environ, RERUN_ANALYTICS="0"), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        for _ in range(100):  # up when it accepts a TCP connection
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        sol, fixes, inn, ev = circle_drive()
+        sink = RerunSink("connect", f"rerun+http://127.0.0.1:{port}/proxy")
+        sink.log_fixes(fixes)
+        sink.log_solution(sol)
+        sink.log_innovations(inn)
+        sink.log_events(ev)
+        t = time.perf_counter()
+        sink.close()
+        assert sink.warning == ""  # flushed to the server: no "unable to connect"
+        assert time.perf_counter() - t < 5.0  # not the 6 s + 5 s give-up path
+    finally:
+        import signal
+
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=10)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -98,11 +99,20 @@ def screenshot(rrd: Path, png: Path, size: str, timeout_s: float = 240.0) -> Non
                        http_proxy="http://127.0.0.1:9", https_proxy="http://127.0.0.1:9", NO_PROXY="")
             raw = Path(run_dir) / "raw.png"
             t = time.perf_counter()
-            r = subprocess.run([str(rerun), str(rrd), "--window-size", f"{w}x{h}", "--screenshot-to", str(raw)],
-                               env=env, capture_output=True, text=True, timeout=timeout_s)
-            if r.returncode != 0 or not raw.exists():
-                tail = "\n".join(l for l in r.stderr.splitlines() if "tile.openstreetmap" not in l)[-3000:]
-                raise SystemExit(f"screenshot: rerun exited {r.returncode} without a picture:\n{tail}")
+            # Own session: .venv/bin/rerun is a launcher whose child is the viewer; on a timeout
+            # the whole group goes, not just the launcher.
+            viewer = subprocess.Popen([str(rerun), str(rrd), "--window-size", f"{w}x{h}", "--screenshot-to", str(raw)],
+                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      start_new_session=True)
+            try:
+                _, err = viewer.communicate(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(viewer.pid, signal.SIGKILL)
+                viewer.communicate()
+                raise SystemExit(f"screenshot: the viewer did not finish within {timeout_s:.0f} s") from None
+            if viewer.returncode != 0 or not raw.exists():
+                tail = "\n".join(l for l in err.splitlines() if "tile.openstreetmap" not in l)[-3000:]
+                raise SystemExit(f"screenshot: rerun exited {viewer.returncode} without a picture:\n{tail}")
             print(f"rerun rendered in {time.perf_counter() - t:.1f} s")
         finally:
             xvfb.terminate()
