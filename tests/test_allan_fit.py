@@ -47,6 +47,12 @@ def test_day_record_fit_recovers_paper_levels(day_record):
     k = f.coef("rate_random_walk")
     assert k is None or 0.5 * K <= k <= 2.0 * K
     assert f.readoffs["white"].value == pytest.approx(N, rel=0.02)  # σ(1 s) read-off
+    # GM correlation time: τ at the minimum / 1.89 (the model's if K is identified, else the data's)
+    if k is None:
+        assert f.corr_time_s * 1.89 == pytest.approx(r.tau_s[np.argmin(r.adev)])
+    else:
+        tt = np.logspace(1, np.log10(r.tau_s[-1]), 400)
+        assert f.corr_time_s * 1.89 == pytest.approx(tt[np.argmin(f.model_adev(tt))], rel=0.03)
     # The confidence interval at 1 s is narrow (EDF ~1e5) and brackets the fitted model.
     i1 = int(np.argmin(np.abs(r.tau_s - 1.0)))
     assert r.adev_lo[i1] < r.adev[i1] < r.adev_hi[i1] and r.adev_hi[i1] / r.adev_lo[i1] < 1.01
@@ -128,3 +134,5 @@ def test_real_adis16405_gyro_in_datasheet_neighbourhood(adis16405, axis):
     assert 0 < f.sigma[1] < 0.05 * f.value[1] and 0 < f.sigma[2] < 0.5 * f.value[2]
     ro = f.readoffs["white"]
     assert ro.lo < ro.value < ro.hi and 2.0 <= ro.value / (D2R / 60) <= 3.5
+    # K is identified on this record, so τ_c comes from the model's minimum, inside the range
+    assert f.identifiable[3] and 10.0 < 1.89 * f.corr_time_s < 1000.0
