@@ -34,7 +34,7 @@ def _main(argv=None):
     p.add_argument("--every", type=float, metavar="S", help="repeat the windows every S seconds")
     p.add_argument("--start", type=float, metavar="S", help="first window, s after the first IMU sample")
     p.add_argument("--count", type=int, metavar="N", help="at most N windows")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: LOG's name + '-outage')")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: ./LOGNAME-outage)")
     p.add_argument("--jobs", type=int, default=None, metavar="N", help="parallel processes (default: min(2, cores))")
     p.add_argument("--rrd", metavar="FILE", help="also write one run with every longest window withheld, as .rrd")
     p.add_argument("--imu-profile", help="override the log's IMU profile")
@@ -47,7 +47,7 @@ def _main(argv=None):
     from ins import outage as O
     from ins.replay import load_log
 
-    out = Path(a.out) if a.out else Path(a.log).with_name(Path(a.log).stem + "-outage")
+    out = Path(a.out) if a.out else Path(Path(a.log).stem + "-outage")  # in the working directory
     out.mkdir(parents=True, exist_ok=True)
     loaded = load_log(a.log)
     if loaded.warning:

@@ -19,7 +19,7 @@ from ins.cli.common import parser, run_main
 def _main(argv=None):
     p = parser("ins-replay", __doc__)
     p.add_argument("log", metavar="LOG.mcap")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: LOG's name + '-replay')")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: ./LOGNAME-replay)")
     p.add_argument("--smooth", action="store_true", help="run the backward smoother (ins.smoother) as well")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--rrd", metavar="FILE", help="write a rerun recording")
@@ -36,7 +36,7 @@ def _main(argv=None):
     a = p.parse_args(argv)
     from ins.replay import format_summary, replay
 
-    out = Path(a.out) if a.out else Path(a.log).with_suffix("").with_name(Path(a.log).stem + "-replay")
+    out = Path(a.out) if a.out else Path(Path(a.log).stem + "-replay")  # in the working directory
     over = {"imu_profile": a.imu_profile, "filter_profile": a.filter_profile,
             "mounting_profile": a.mounting, "gnss_profile": a.gnss_profile}
     s, _ = replay(a.log, out, profiles_override=over, rrd=a.rrd, viewer=a.viewer, smooth=a.smooth,
