@@ -476,6 +476,64 @@ def flush_cov(nom, P, acc, par, C, S, stats):
 
 
 @njit(cache=True)
+def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S):
+    """One IMU sample: raw increments (Δθ, Δv) over d, ZUPT flag; see :func:`filter_loop`."""
+    if d <= 0.0:
+        return
+    coning = par[P_CONING] > 0.5
+    t0 = th0 - nom[13] * d
+    t1 = th1 - nom[14] * d
+    t2 = th2 - nom[15] * d
+    v0 = u0 - nom[10] * d
+    v1 = u1 - nom[11] * d
+    v2 = u2 - nom[12] * d
+    mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
+    acc[A_DT] += d
+    acc[A_DV] += v0
+    acc[A_DV + 1] += v1
+    acc[A_DV + 2] += v2
+    acc[A_DTH] += t0
+    acc[A_DTH + 1] += t1
+    acc[A_DTH + 2] += t2
+    acc[A_NHC_T] += d
+    acc[A_ZUPT_T] += d
+    if acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
+        flush_cov(nom, P, acc, par, C, S, stats)
+    if zflag:
+        acc[A_ZARU_W] += th0
+        acc[A_ZARU_W + 1] += th1
+        acc[A_ZARU_W + 2] += th2
+        acc[A_ZARU_T] += d
+        sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
+        if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
+                and sp <= par[P_ZUPT_MAX_SPEED]):
+            flush_cov(nom, P, acc, par, C, S, stats)
+            quat_dcm(nom[6:10], C)
+            _zupt_update(nom, P, C, par, acc, stats)
+            acc[A_ZUPT_T] = 0.0
+            acc[A_NHC_T] = 0.0
+    else:
+        acc[A_ZARU_T] = 0.0
+        acc[A_ZARU_W] = 0.0
+        acc[A_ZARU_W + 1] = 0.0
+        acc[A_ZARU_W + 2] = 0.0
+        if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
+            sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
+            if sp >= par[P_NHC_MIN_SPEED]:
+                flush_cov(nom, P, acc, par, C, S, stats)
+                quat_dcm(nom[6:10], C)
+                _nhc_update(nom, P, C, par, stats)
+            acc[A_NHC_T] = 0.0
+
+
+@njit(cache=True)
+def _write_out(nom, P, out_nom, out_sig, n_out):
+    out_nom[n_out, :] = nom
+    for i in range(15):
+        out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
+
+
+@njit(cache=True)
 def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, out_nom, out_sig):
     """Mechanize, propagate P, and apply the in-loop constraints (ZUPT/ZARU, NHC) over N samples.
 
@@ -485,60 +543,34 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     """
     C = np.empty((3, 3))
     S = np.empty((5, 15, 15))
-    coning = par[P_CONING] > 0.5
-    cov_step = par[P_COV_STEP]
     n_out = 0
     for k in range(dt.shape[0]):
-        d = dt[k]
-        if d > 0.0:
-            t0 = dtheta[k, 0] - nom[13] * d
-            t1 = dtheta[k, 1] - nom[14] * d
-            t2 = dtheta[k, 2] - nom[15] * d
-            v0 = dv[k, 0] - nom[10] * d
-            v1 = dv[k, 1] - nom[11] * d
-            v2 = dv[k, 2] - nom[12] * d
-            mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
-            acc[A_DT] += d
-            acc[A_DV] += v0
-            acc[A_DV + 1] += v1
-            acc[A_DV + 2] += v2
-            acc[A_DTH] += t0
-            acc[A_DTH + 1] += t1
-            acc[A_DTH + 2] += t2
-            acc[A_NHC_T] += d
-            acc[A_ZUPT_T] += d
-            if acc[A_DT] >= cov_step - 0.25 * d:
-                flush_cov(nom, P, acc, par, C, S, stats)
-            if zupt[k]:
-                acc[A_ZARU_W] += dtheta[k, 0]
-                acc[A_ZARU_W + 1] += dtheta[k, 1]
-                acc[A_ZARU_W + 2] += dtheta[k, 2]
-                acc[A_ZARU_T] += d
-                sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
-                if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
-                        and sp <= par[P_ZUPT_MAX_SPEED]):
-                    flush_cov(nom, P, acc, par, C, S, stats)
-                    quat_dcm(nom[6:10], C)
-                    _zupt_update(nom, P, C, par, acc, stats)
-                    acc[A_ZUPT_T] = 0.0
-                    acc[A_NHC_T] = 0.0
-            else:
-                acc[A_ZARU_T] = 0.0
-                acc[A_ZARU_W] = 0.0
-                acc[A_ZARU_W + 1] = 0.0
-                acc[A_ZARU_W + 2] = 0.0
-                if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
-                    sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
-                    if sp >= par[P_NHC_MIN_SPEED]:
-                        flush_cov(nom, P, acc, par, C, S, stats)
-                        quat_dcm(nom[6:10], C)
-                        _nhc_update(nom, P, C, par, stats)
-                    acc[A_NHC_T] = 0.0
+        _sample(nom, mem, P, acc, dtheta[k, 0], dtheta[k, 1], dtheta[k, 2], dv[k, 0], dv[k, 1], dv[k, 2],
+                dt[k], zupt[k], par, stats, C, S)
         if out_mask[k]:
-            out_nom[n_out, :] = nom
-            for i in range(15):
-                out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
+            _write_out(nom, P, out_nom, out_sig, n_out)
             n_out += 1
+    return n_out
+
+
+@njit(cache=True)
+def filter_loop_rates(nom, mem, P, acc, w, f, dt, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig):
+    """As :func:`filter_loop` on mean rates (ω, f) over samples 0…n−1, then, if ``extra_dt`` > 0,
+    the first ``extra_dt`` seconds of sample n (a fix between two samples: constant-rate split)."""
+    C = np.empty((3, 3))
+    S = np.empty((5, 15, 15))
+    n_out = 0
+    for k in range(n):
+        d = dt[k]
+        _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d, f[k, 2] * d,
+                d, zupt[k], par, stats, C, S)
+        if out_mask[k]:
+            _write_out(nom, P, out_nom, out_sig, n_out)
+            n_out += 1
+    if extra_dt > 0.0:
+        d = extra_dt
+        _sample(nom, mem, P, acc, w[n, 0] * d, w[n, 1] * d, w[n, 2] * d, f[n, 0] * d, f[n, 1] * d, f[n, 2] * d,
+                d, zupt[n], par, stats, C, S)
     return n_out
 
 

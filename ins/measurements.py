@@ -49,8 +49,8 @@ def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omeg
     l = np.asarray(lever_arm_b_m, dtype=float)
     C = quat_to_dcm_np(nom[6:10])
     w_ie = OMEGA_IE_RPS * np.array([np.cos(nom[0]), 0.0, -np.sin(nom[0])])
-    rot = C @ np.cross(omega_ib_b_rps, l)
-    dz = nom[3:6] + rot - np.cross(w_ie, C @ l) - np.asarray(fix.v_ned_mps, dtype=float)
+    rot = C @ (skew(omega_ib_b_rps) @ l)
+    dz = nom[3:6] + rot - skew(w_ie) @ (C @ l) - np.asarray(fix.v_ned_mps, dtype=float)
     H = np.zeros((3, 15))
     H[:, 3:6] = np.eye(3)
     H[:, 6:9] = skew(rot)
@@ -94,7 +94,8 @@ def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_si
 
 def _floor(R: np.ndarray, sigma_floor: float) -> np.ndarray:
     R = np.array(R, dtype=float)
-    if sigma_floor > 0:
+    d = np.diag(R)
+    if sigma_floor > 0 and not (np.all(np.isfinite(d)) and d.min() >= sigma_floor**2):
         d = np.diag(R).copy()
         bad = ~np.isfinite(d) | (d < sigma_floor**2)
         for i in np.nonzero(bad)[0]:

@@ -21,6 +21,7 @@ solution, the GNSS innovations and events. Inside:
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -380,9 +381,8 @@ class Navigator:
             self._push_meas(te, kind, fix)
 
     def _push_meas(self, t, kind, fix):
-        self._meas.append((t, self._order, kind, fix))
+        bisect.insort(self._meas, (t, self._order, kind, fix), key=lambda m: (m[0], m[1]))
         self._order += 1
-        self._meas.sort(key=lambda m: (m[0], m[1]))
 
     # --- processing ---------------------------------------------------------------------------
     def _process(self, until: float, final: bool = False) -> None:
@@ -424,31 +424,17 @@ class Navigator:
                 split = (t_end - t0) / self._bdt[k]
         if k == 0 and split is None:
             return
-        sl = slice(0, k)
-        dt = self._bdt[sl]
-        dth = self._bw[sl] * dt[:, None]
-        dvv = self._bf[sl] * dt[:, None]
-        zm = self._bz[sl]
-        ts = self._bt[sl]
+        extra = self._bdt[k] * split if split is not None else 0.0
+        ts = self._bt[:k]
+        out_mask = self._out_mask(ts, False)
+        self._run_kernel(ts, k, extra, out_mask)
         if split is not None:
-            a = split
-            dk = self._bdt[k] * a
-            dt = np.r_[dt, dk]
-            dth = np.vstack([dth, self._bw[k] * dk])
-            dvv = np.vstack([dvv, self._bf[k] * dk])
-            zm = np.r_[zm, self._bz[k]]
-            ts = np.r_[ts, t_end]
-        out_mask = self._out_mask(ts, split is not None)
-        self._run_kernel(ts, dt, dth, dvv, zm, out_mask)
-        if split is not None:
-            self._bdt[k] -= dt[-1]
+            self._bdt[k] -= extra
             self.t = float(t_end)
+            self._omega_last = self._bw[k] - self.nom[13:16]
         elif k > 0:
             self.t = float(self._bt[k - 1])
-        if k > 0:
-            self._omega_last = self._bw[k - 1].copy() - self.nom[13:16]
-        if split is not None:
-            self._omega_last = self._bw[k].copy() - self.nom[13:16]
+            self._omega_last = self._bw[k - 1] - self.nom[13:16]
         self._consume(k)
         self._events_after(self.t)
 
@@ -471,26 +457,26 @@ class Navigator:
         self._last_bin = max(self._last_bin, float(b[-1]))
         return out
 
-    def _run_kernel(self, ts, dt, dth, dvv, zm, out_mask) -> None:
-        n = len(dt)
+    def _run_kernel(self, ts, k, extra, out_mask) -> None:
+        n = k + (1 if extra > 0 else 0)
         if n == 0:
             return
-        n_out = int(out_mask.sum())
+        zm = self._bz[:n]
+        n_out = int(np.count_nonzero(out_mask))
         out_nom = np.empty((max(n_out, 1), NOM_LEN))
         out_sig = np.empty((max(n_out, 1), 15))
-        before_z = self.stats[eskf.S_ZUPT]
-        eskf.filter_loop(self.nom, self.mem, self.P, self.acc, np.ascontiguousarray(dth), np.ascontiguousarray(dvv),
-                         np.ascontiguousarray(dt), np.ascontiguousarray(zm, dtype=np.bool_),
-                         np.ascontiguousarray(out_mask, dtype=np.bool_), self.par, self.stats, out_nom, out_sig)
+        eskf.filter_loop_rates(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bz,
+                               out_mask, k, extra, self.par, self.stats, out_nom, out_sig)
         if n_out:
             self._sol.append((ts[out_mask], out_nom[:n_out], out_sig[:n_out]))
+        t_last = float(self._bt[n - 1])
         if not np.all(np.isfinite(self.nom)) or self.stats[eskf.S_COV_FAIL] > self._stats_seen[eskf.S_COV_FAIL]:
-            self._ev_add(ts[-1], "cov_failure", "covariance or state became non-finite: filter restarts "
+            self._ev_add(t_last, "cov_failure", "covariance or state became non-finite: filter restarts "
                          "alignment", "error")
             self._restart()
             return
         if self.stats[eskf.S_COV_REPAIR] > self._stats_seen[eskf.S_COV_REPAIR]:
-            self._ev_add(ts[-1], "cov_repaired", f"covariance lost positive definiteness "
+            self._ev_add(t_last, "cov_repaired", f"covariance lost positive definiteness "
                          f"{self.stats[eskf.S_COV_REPAIR] - self._stats_seen[eskf.S_COV_REPAIR]} time(s): "
                          "eigenvalues clipped", "warning")
         # zupt events on stretch transitions
@@ -499,9 +485,9 @@ class Navigator:
             edges = np.diff(np.r_[prev, zm].astype(np.int8))
             for i in np.nonzero(edges)[0]:
                 if edges[i] > 0:
-                    self._ev_add(ts[i], "zupt", "at rest: zero-velocity updates on", "debug")
+                    self._ev_add(self._bt[i], "zupt", "at rest: zero-velocity updates on", "debug")
                 else:
-                    self._ev_add(ts[i], "zupt", "moving: zero-velocity updates off", "debug")
+                    self._ev_add(self._bt[i], "zupt", "moving: zero-velocity updates off", "debug")
             self._in_zupt = bool(zm[-1])
         self._stats_seen = self.stats.copy()
 

@@ -1,0 +1,166 @@
+"""Benchmark of the navigation filter and of a whole replay from an MCAP log. Prints its figures.
+
+Figures (IMU epochs per CPU-second and per wall-second):
+- kernel: the numba loop alone (mechanization + covariance propagation + NHC/ZUPT), no GNSS;
+- filter: ``ins.pipeline.run`` on in-memory streams (everything the pipeline does);
+- replay: ``LogReader(path)`` → imu()/fixes()/profiles → ``run`` (what ``ins-replay`` does);
+on drive-0708 (../shared/data, skipped if absent) and on a 1 h simulated 200 Hz drive with 1 Hz
+GNSS. Cold start (numba compilation into an empty cache, in a child process) is reported apart.
+
+    PYTHONPATH=. .venv/bin/python tools/bench_replay.py [--no-cold] [--sim-hours 1.0]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba-cache"))
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+DRIVE = REPO.parent / "shared" / "data" / "drive-0708"
+
+
+def _timed(fn):
+    c0, w0 = time.process_time(), time.perf_counter()
+    r = fn()
+    return r, time.process_time() - c0, time.perf_counter() - w0
+
+
+def _line(name, n, cpu, wall):
+    print(f"  {name:<34s} {n:>9d} epochs  {n / cpu:>10.0f} /CPU-s  {n / wall:>10.0f} /wall-s  ({cpu:.2f} s CPU)")
+
+
+def _kernel(n=200_000, cov_step=0.01):
+    from ins import eskf
+    from ins.strapdown import MEM_LEN, NOM_LEN
+
+    rng = np.random.default_rng(0)
+    d = 0.005
+    nom = np.zeros(NOM_LEN)
+    nom[0], nom[3], nom[6] = 0.7, 10.0, 1.0
+    par = np.zeros(eskf.N_PAR)
+    par[eskf.P_COV_STEP] = cov_step
+    par[eskf.P_QC:eskf.P_QC + 12] = 1e-6
+    par[eskf.P_NHC_ON], par[eskf.P_NHC_PERIOD], par[eskf.P_NHC_SIG_LAT], par[eskf.P_NHC_SIG_VERT] = 1, 0.1, 0.1, 0.1
+    par[eskf.P_C_VB:eskf.P_C_VB + 9] = np.eye(3).ravel()
+    par[eskf.P_CONING] = 1
+    dth = rng.normal(0, 1e-4, (n, 3))
+    dv = np.tile([0.0, 0.0, -9.8 * d], (n, 1)) + rng.normal(0, 1e-3, (n, 3))
+    args = lambda m: (nom.copy(), np.zeros(MEM_LEN), np.eye(15) * 1e-4, np.zeros(eskf.N_ACC), dth[:m], dv[:m],  # noqa: E731
+                      np.full(m, d), np.zeros(m, bool), np.zeros(m, bool), par, np.zeros(eskf.N_STATS, np.int64),
+                      np.empty((1, 16)), np.empty((1, 15)))
+    eskf.filter_loop(*args(10))
+    a = args(n)
+    _, cpu, wall = _timed(lambda: eskf.filter_loop(*a))
+    return n, cpu, wall
+
+
+def _write_log(path, imu, fixes, profiles):
+    from ins.log import LogWriter
+
+    with LogWriter(path, profiles=profiles, source="bench_replay", crash_safe=False) as w:
+        w.write_imu(imu)
+        for f in fixes:
+            w.write_fix(f)
+
+
+def _replay(path, withheld=()):
+    from ins.config import resolve_profile
+    from ins.log import LogReader
+    from ins.pipeline import PipelineConfig, run
+
+    r = LogReader(path)
+    pr = r.profiles
+    imu, fixes = r.imu(), r.fixes()
+    cfg = PipelineConfig(pr["imu"], pr.get("filter") or resolve_profile("filter", "filter"), pr.get("mounting"),
+                         pr.get("gnss"), withheld=list(withheld))
+    return run(cfg, imu, fixes), len(imu)
+
+
+def bench_case(name, imu, fixes, profiles, tmp):
+    from ins.pipeline import PipelineConfig, run
+
+    print(f"{name}: {len(imu)} IMU samples, {len(fixes)} fixes")
+    cfg = PipelineConfig(profiles["imu"], profiles["filter"], profiles.get("mounting"), profiles.get("gnss"))
+    out, cpu, wall = _timed(lambda: run(cfg, imu, fixes))
+    _line("filter (pipeline.run, in memory)", len(imu), cpu, wall)
+    path = os.path.join(tmp, name.replace(" ", "_") + ".mcap")
+    _write_log(path, imu, fixes, profiles)
+    (o2, n), cpu, wall = _timed(lambda: _replay(path))
+    _line("replay (LogReader + pipeline.run)", n, cpu, wall)
+    print(f"  MCAP size {os.path.getsize(path) / 1e6:.1f} MB; solution rows {len(out.solution)}")
+
+
+def cold_start():
+    """Compile time: import + a tiny run in a child with an empty numba cache."""
+    code = ("import time; t=time.perf_counter(); import numpy as np;"
+            "from ins.sim.trajectory import simulate_drive; from ins.pipeline import PipelineConfig, run;"
+            "from ins.config import resolve_profile as r;"
+            "s=simulate_drive(60.0,100.0,1.0,seed=0,noise='adis16354',static_s=20.0);"
+            "t1=time.perf_counter();"
+            "run(PipelineConfig(r('adis16354','imu'),r('filter','filter'),r('drive-0708','mounting')),s.imu,s.fixes);"
+            "print(time.perf_counter()-t1)")
+    for label, cache in (("cold (empty cache)", tempfile.mkdtemp(prefix="numba-cold-")),
+                         ("warm (cache filled)", None)):
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        if cache:
+            env["NUMBA_CACHE_DIR"] = cache
+            warm_dir = cache
+        else:
+            env["NUMBA_CACHE_DIR"] = warm_dir
+        t = time.perf_counter()
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        if p.returncode != 0:
+            print("  cold-start run failed:", p.stderr.strip().splitlines()[-1:])
+            return
+        print(f"  {label:<22s} first 60 s replay {float(p.stdout.strip()):6.1f} s wall "
+              f"(process {time.perf_counter() - t:.1f} s)")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold-start (compilation) measurement")
+    ap.add_argument("--sim-hours", type=float, default=1.0)
+    a = ap.parse_args(argv)
+    from ins.config import resolve_profile
+
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (figures are per CPU-second)")
+    if not a.no_cold:
+        print("cold start (numba compilation, cache=True):")
+        cold_start()
+    print("kernel (numba loop, 200 Hz, NHC on):")
+    for cs in (0.005, 0.01, 0.02):
+        n, cpu, wall = _kernel(cov_step=cs)
+        _line(f"cov_step {cs * 1e3:.0f} ms", n, cpu, wall)
+    with tempfile.TemporaryDirectory() as tmp:
+        if DRIVE.exists():
+            from ins.importers.rtklib import load_drive0708
+
+            imu, fixes = load_drive0708(DRIVE)
+            prof = {"imu": resolve_profile("drive-0708-imu", "imu"), "filter": resolve_profile("filter", "filter"),
+                    "mounting": resolve_profile("drive-0708", "mounting"), "gnss": resolve_profile("drive-0708-rtk", "gnss")}
+            bench_case("drive-0708", imu, fixes, prof, tmp)
+        else:
+            print(f"drive-0708: {DRIVE} absent, skipped")
+        from ins.sim.trajectory import simulate_drive
+
+        t = time.perf_counter()
+        s = simulate_drive(3600.0 * a.sim_hours, 200.0, 1.0, seed=7, noise="adis16354")
+        print(f"(simulated {a.sim_hours:g} h drive generated in {time.perf_counter() - t:.1f} s, not timed below)")
+        prof = {"imu": resolve_profile("adis16354", "imu"), "filter": resolve_profile("filter", "filter"),
+                "mounting": resolve_profile("default", "mounting")}
+        bench_case(f"sim {a.sim_hours:g} h 200 Hz", s.imu, s.fixes, prof, tmp)
+
+
+if __name__ == "__main__":
+    main()
