@@ -1,6 +1,7 @@
 """KF-GINS and CSV readers on small hand-made files in the exact formats, and ins-import end to end."""
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -215,3 +216,28 @@ def test_simulated_kfgins_drive_drill_against_truth(tmp_path, capsys):
     # 10 s of ADIS16354-level noise after a 1.5 m GNSS-aided start: metres, not tens of metres
     assert 0.01 < row["horizontal_error_m"] < 20
     assert row["predicted_horizontal_sigma_m"] > 0.3  # at least the 1.5 m fixes' σ shrunk by the filter
+
+
+def test_kfgins_round_trip_of_the_real_drive(tmp_path):
+    """drive-0708 (bundled log) written in the KF-GINS formats and read back: the same samples."""
+    from ins.config import mounting
+    from ins.log import LogReader
+
+    r = LogReader(Path(__file__).resolve().parents[1] / "examples" / "drive-0708.mcap")
+    imu, fixes = r.imu(), r.fixes()
+    C = mounting(r.profiles["mounting"]).C_b_imu
+    kfgins.write_imu(tmp_path / "imu.txt", imu, C)
+    kfgins.write_gnss(tmp_path / "gnss.txt", fixes, with_velocity=True)
+    week = int(imu.t_s[0] // SECONDS_PER_WEEK)
+    back = kfgins.read_imu(tmp_path / "imu.txt", gps_week=week, rate_hz=100)
+    assert len(back) == len(imu)
+    # 1 µs stamps (the text's 6 decimals); body-axis increments to 13 significant digits
+    assert np.max(np.abs(back.t_s - imu.t_s)) < 1e-6
+    assert np.allclose(back.dv_b_mps, imu.dv_b_mps @ C.T, rtol=1e-11, atol=1e-15)
+    assert np.allclose(back.dtheta_b_rad, imu.dtheta_b_rad @ C.T, rtol=1e-11, atol=1e-15)
+    g = kfgins.read_gnss(tmp_path / "gnss.txt", gps_week=week)
+    assert len(g) == 2197
+    # 1e-10° of latitude ≈ 11 µm (the text's 10 decimals); heights to 0.1 mm
+    assert max(abs(a.lat_rad - b.lat_rad) for a, b in zip(g, fixes)) < math.radians(1e-10)
+    assert max(abs(a.h_m - b.h_m) for a, b in zip(g, fixes)) < 1e-4
+    assert np.allclose([a.v_ned_mps for a in g], [b.v_ned_mps for b in fixes], atol=1e-4)

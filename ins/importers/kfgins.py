@@ -86,3 +86,29 @@ def truth_week(path) -> int:
     """The GPS week of a truth file's first row."""
     v, _ = read_table(path, (11,), "week, seconds of week, lat lon °, h m, vN vE vD m/s, roll pitch yaw °")
     return int(v[0, 0])
+
+
+# --- writers: the same formats, so KF-GINS can run on a project log for comparison -----------
+def write_imu(path, imu: ImuBatch, C_b_imu: np.ndarray | None = None) -> None:
+    """KF-GINS IMU file (sow, Δθ rad, Δv m/s, FRD) from a batch; ``C_b_imu`` rotates IMU axes
+    into body axes first (KF-GINS has no mounting rotation of its own)."""
+    C = np.eye(3) if C_b_imu is None else np.asarray(C_b_imu, float)
+    sow = imu.t_s % SECONDS_PER_WEEK
+    M = np.column_stack([sow, imu.dtheta_b_rad @ C.T, imu.dv_b_mps @ C.T])
+    np.savetxt(path, M, fmt=["%.6f"] + ["%.12e"] * 6, delimiter=" ")
+
+
+def write_gnss(path, fixes: list[GnssFix], with_velocity: bool = False) -> None:
+    """KF-GINS GNSS file: 7 columns (sow, lat, lon °, h, σN σE σD), 13 with NED velocity and σ."""
+    rows = []
+    for f in fixes:
+        if not f.usable:
+            continue
+        P = np.sqrt(np.clip(np.diag(f.pos_cov()), 0, None))
+        r = [f.t_s % SECONDS_PER_WEEK, math.degrees(f.lat_rad), math.degrees(f.lon_rad), f.h_m, *P]
+        if with_velocity:
+            V = np.sqrt(np.clip(np.diag(f.vel_cov()), 0, None))
+            r += [*f.v_ned_mps, *V]
+        rows.append(r)
+    fmt = ["%.6f", "%.10f", "%.10f", "%.4f"] + ["%.4f"] * (3 if not with_velocity else 9)
+    np.savetxt(path, np.asarray(rows).reshape(len(rows), -1), fmt=fmt, delimiter=" ")
