@@ -126,7 +126,8 @@ def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, anten
     lat = np.interp(t, sol.t_s, sol.lat_rad)
     lon = np.interp(t, sol.t_s, sol.lon_rad)
     h = np.interp(t, sol.t_s, sol.h_m)
-    k = np.clip(np.searchsorted(sol.t_s, t), 0, len(sol) - 1)
+    k = np.clip(np.searchsorted(sol.t_s, t), 1, len(sol) - 1)
+    k = np.where(np.abs(sol.t_s[k - 1] - t) <= np.abs(sol.t_s[k] - t), k - 1, k)  # nearest epoch
     if antenna and np.any(lever_b_m != 0):
         dn = np.array([euler_to_dcm(*sol.rpy_rad[i]) @ lever_b_m for i in k])
         dllh = dpos_ned_to_dllh(lat, h, dn.T)
