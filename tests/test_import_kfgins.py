@@ -241,3 +241,14 @@ def test_kfgins_round_trip_of_the_real_drive(tmp_path):
     assert max(abs(a.lat_rad - b.lat_rad) for a, b in zip(g, fixes)) < math.radians(1e-10)
     assert max(abs(a.h_m - b.h_m) for a, b in zip(g, fixes)) < 1e-4
     assert np.allclose([a.v_ned_mps for a in g], [b.v_ned_mps for b in fixes], atol=1e-4)
+
+
+def test_ins_import_warns_when_imu_and_gnss_times_do_not_overlap(tmp_path, capsys):
+    _kf_files(tmp_path)
+    rc = import_main(["kfgins", "--imu", str(tmp_path / "imu.txt"), "--gnss", str(tmp_path / "gnss.txt"),
+                      "--rate", "100", "--out", str(tmp_path / "k.mcap")])
+    assert rc == 0 and "do not overlap" not in capsys.readouterr().err  # same week for both: fine
+    (tmp_path / "g2.txt").write_text("500000 30.5 114.3 20 0.02 0.03 0.05\n")
+    rc = import_main(["kfgins", "--imu", str(tmp_path / "imu.txt"), "--gnss", str(tmp_path / "g2.txt"),
+                      "--rate", "100", "--out", str(tmp_path / "k2.mcap")])
+    assert rc == 0 and "do not overlap" in capsys.readouterr().err

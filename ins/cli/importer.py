@@ -179,6 +179,12 @@ def _main(argv=None):
             config.update(imu=a.imu, gnss=a.gnss or "")
     for w in warned:
         print(f"ins-import: warning: {w.message}", file=sys.stderr)
+    ref_t = [f.t_s for f in fixes] or (list(truth.t_s) if truth is not None else [])
+    if len(imu) and ref_t and (min(ref_t) > imu.t_s[-1] or max(ref_t) < imu.t_s[0]):
+        print(f"ins-import: warning: the IMU ({imu.t_s[0]:.1f}-{imu.t_s[-1]:.1f} s) and the GNSS/truth "
+              f"({min(ref_t):.1f}-{max(ref_t):.1f} s) times do not overlap"
+              + (": without --imu-tag the IMU keeps its device clock" if a.format == "rtklib" and not a.imu_tag else
+                 ": check --gps-week" if a.format == "kfgins" else ""), file=sys.stderr)
     counts = write_log(a.out, imu, fixes, truth, profiles, source=f"ins-import {a.format}", config=config,
                        crash_safe=not a.compress)
     dur = imu.t_s[-1] - imu.t_s[0] if len(imu) else 0.0
