@@ -192,3 +192,13 @@ def test_drive0708_real_files(shared):
     assert fixes[0].h_m == pytest.approx(1601.474 - 21.39, abs=1e-6)
     # the IMU log spans the GNSS log within a few seconds (both about 9 min)
     assert abs(imu2.t_s[0] - fixes[0].t_s) < 10 and abs(imu2.t_s[-1] - fixes[-1].t_s) < 10
+
+
+def test_imu_csv_first_line_cut_inside_its_first_field(tmp_path):
+    p = tmp_path / "imu.csv"
+    # "0.119,…" cut to "19,…": still 7 numbers, but 19 g would wreck the levelling
+    p.write_text("19,0.027,1.013,-0.671,3.082,0.198,261906\n"
+                 "0.116,0.031,0.985,-0.359,0.946,0.168,261916\n0.114,0.032,1.009,0.999,-3.815,0.191,261926\n")
+    with pytest.warns(DataWarning, match="line 1: cut first line skipped"):
+        imu = read_imu_csv(p)
+    assert len(imu) == 2 and imu.f_ib_b_mps2[0, 0] == pytest.approx(0.116 * 9.80665)

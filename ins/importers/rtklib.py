@@ -186,6 +186,21 @@ def _parse_imu_lines(path: Path, raw_lines: list[bytes]):
     del bad_first, bad_last, n
     if not rows:
         raise InputError(f"{path}: no usable data rows")
+    # A first line cut inside its first field still has 7 fields ("19,0.027,…" for "0.119,…"):
+    # the recorder prints every value with fixed decimals, so a first field whose decimals differ
+    # from the next line's marks the cut.
+    if len(rows) >= 2 and keep_idx[0] == good_idx[0]:
+        first, second = good_txt[0].split(b","), good_txt[1].split(b",")
+
+        def decimals(f: bytes) -> int:
+            return len(f.split(b".", 1)[1]) if b"." in f else 0
+
+        if len(second) == 7 and decimals(first[0]) != decimals(second[0]):
+            warnings.warn(DataWarning(f"{path}: line {keep_idx[0] + 1}: cut first line skipped (first "
+                                      f"field {first[0].decode('ascii', 'replace')!r} has "
+                                      f"{decimals(first[0])} decimals, the next line {decimals(second[0])})"),
+                          stacklevel=3)
+            rows, keep_idx = rows[1:], keep_idx[1:]
     vals = np.asarray(rows, dtype=np.float64)
     idx = np.asarray(keep_idx, dtype=np.int64)
     # A cut last line that still parses (e.g. "…,8104" instead of "…,810496") shows as time
