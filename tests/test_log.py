@@ -207,3 +207,30 @@ def test_sigkill_loses_at_most_half_a_second(tmp_path):
     # samples are 200/s: 0.5 s is 100 samples; ids must be contiguous from 0 (nothing lost in between)
     assert np.array_equal(got.omega_ib_b_rps[:, 0], np.arange(len(got)))
     assert len(got) >= n_written - 100, (len(got), n_written, rep)
+
+
+@pytest.mark.parametrize("crash_safe", [True, False])
+def test_stream_imu_equals_reader_and_stops_at_damage(tmp_path, crash_safe):
+    """The bounded-memory stream (ins-allan's path for 24 h logs) yields exactly the samples the
+    in-memory reader does, in chunks, for unchunked and zstd-chunked files, and a cut file up to
+    the damage with a warning."""
+    from ins.log.stream import count_imu, stream_imu
+
+    p = tmp_path / "s.mcap"
+    a = _imu(3000, seed=5)
+    with LogWriter(p, crash_safe=crash_safe) as w:
+        for i in range(0, 3000, 700):
+            w.write_imu(a[i:i + 700])
+            w.write_fix(_fix(i // 700))
+    parts = list(stream_imu(p, chunk_size=512))
+    assert max(len(b) for b in parts) < 3000  # really chunked
+    b = ImuBatch.concat(parts)
+    for k in ("t_s", "dt_s", "omega_ib_b_rps", "f_ib_b_mps2", "device_time_s", "seq", "temp_c", "flags"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert count_imu(p) == 3000
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size * 2 // 3])
+    with pytest.warns(UserWarning, match=r"cut\.mcap: log"):
+        got = ImuBatch.concat(list(stream_imu(cut, chunk_size=512)))
+    assert 0 < len(got) < 3000
+    assert np.array_equal(got.omega_ib_b_rps, a.omega_ib_b_rps[: len(got)])

@@ -108,6 +108,22 @@ def _walk(b, start, end):  # pragma: no cover - compiled
     return ops[:k], offs[:k], lens[:k], o
 
 
+@numba.njit(cache=True)
+def gather_cols(b, off, length, cols):  # pragma: no cover - compiled
+    """(n, len(cols)) bytes of n payloads at ``off`` (lengths ``length``); a negative column
+    counts from the payload's end. The bulk-decode primitive of the high-rate topics."""
+    n = off.shape[0]
+    k = cols.shape[0]
+    out = np.empty((n, k), np.uint8)
+    for i in range(n):
+        o = off[i]
+        ln = length[i]
+        for j in range(k):
+            c = cols[j]
+            out[i, j] = b[o + (c + ln if c < 0 else c)]
+    return out
+
+
 def _str(b, o: int) -> tuple[str, int]:
     (n,) = struct.unpack_from("<I", b, o)
     o += 4
