@@ -163,6 +163,78 @@ def decimate(sol: SolutionBatch, rate_hz: float | None) -> SolutionBatch:
     return sol[keep]
 
 
+# --- vectorized CDR of /nav/state and /nav/fix (byte-identical to the generic encoder, tested):
+# the generic one costs ~100 µs a message, more than a filter step; fixed layouts make it numpy.
+_ENCAP = b"\x00\x01\x00\x00"
+
+
+def _log_ns(t_s: np.ndarray) -> np.ndarray:
+    """The writer's stamp_of(): GPST as Unix ns, same float arithmetic, non-finite → 0."""
+    from gnss.gpstime import GPS_UNIX_OFFSET_S
+
+    t = np.asarray(t_s, float)
+    ns = np.zeros(len(t), np.int64)
+    ok = np.isfinite(t)
+    ns[ok] = np.round((t[ok] + GPS_UNIX_OFFSET_S) * 1e9).astype(np.int64)
+    return np.maximum(ns, 0)
+
+
+def encode_nav_state(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
+    """ins_msgs/NavState rows: header(stamp, "ned"), t, lat, lon, h, v[3], rpy[3], b_a[3], b_g[3],
+    sigma[15] — 31 float64 that start 8-aligned right after the 16-byte header."""
+    n = len(sol)
+    ns = _log_ns(sol.t_s)
+    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"), ("f", "<f8", (31,))])
+    a = np.zeros(n, dt)
+    a["e"] = np.void(_ENCAP)
+    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
+    a["len"], a["fid"] = 4, b"ned"
+    a["f"] = np.column_stack([sol.t_s, sol.lat_rad, sol.lon_rad, sol.h_m, sol.v_ned_mps, sol.rpy_rad,
+                              sol.b_a_mps2, sol.b_g_rps, sol.sigma])
+    b = a.tobytes()
+    w = dt.itemsize
+    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
+
+
+def encode_nav_fix(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
+    """sensor_msgs/NavSatFix of the solution as the writer makes it: frame "imu", status 0 /
+    service 1, degrees, ENU diagonal covariance from σ (type 2 when σ is finite, non-finite → 0)."""
+    n = len(sol)
+    ns = _log_ns(sol.t_s)
+    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"),
+                   ("status", "i1"), ("pad", "V1"), ("service", "<u2"), ("pad2", "V4"),
+                   ("llh", "<f8", (3,)), ("cov", "<f8", (9,)), ("ctype", "u1")])
+    a = np.zeros(n, dt)
+    a["e"] = np.void(_ENCAP)
+    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
+    a["len"], a["fid"] = 4, b"imu"
+    a["service"] = 1
+    deg = np.array([math.degrees(x) for x in sol.lat_rad]), np.array([math.degrees(x) for x in sol.lon_rad])
+    a["llh"] = np.column_stack([deg[0], deg[1], sol.h_m])
+    sig = sol.sigma
+    cov = np.zeros((n, 9))
+    cov[:, 0], cov[:, 4], cov[:, 8] = sig[:, 1] ** 2, sig[:, 0] ** 2, sig[:, 2] ** 2  # NED σ → ENU
+    a["cov"] = np.where(np.isfinite(cov), cov, 0.0)
+    a["ctype"] = np.where(np.all(np.isfinite(sig[:, :3]), axis=1), 2, 0)
+    b = a.tobytes()
+    w = dt.itemsize
+    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
+
+
+def write_solution_fast(w, sol: SolutionBatch, state_topic: str = "/nav/state", fix_topic: str = "/nav/fix") -> None:
+    """LogWriter.write_nav with the vectorized encoders (falls back to write_nav without
+    LogWriter.write_encoded); the topics alternate in blocks of 50 epochs so the file stays
+    close to time order."""
+    if not hasattr(w, "write_encoded"):
+        w.write_nav(sol)
+        return
+    ns, st = encode_nav_state(sol)
+    _, fx = encode_nav_fix(sol)
+    for i in range(0, len(sol), 50):
+        w.write_encoded(state_topic, ns[i:i + 50], st[i:i + 50])
+        w.write_encoded(fix_topic, ns[i:i + 50], fx[i:i + 50])
+
+
 #: /nav/* rate in the replay's MCAP: the generic CDR encoder and the mcap writer cost about
 #: 125 µs a solution epoch (two messages), three times the filter's own 40 µs a sample, so the
 #: log gets 5 Hz (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
@@ -183,7 +255,7 @@ def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] 
     meta.update(extra_meta or {})
     with LogWriter(path, profiles={k: v for k, v in profiles.items() if v is not None},
                    config=meta, source="ins-replay", crash_safe=False) as w:
-        w.write_nav(decimate(out.solution, rate_hz))
+        write_solution_fast(w, decimate(out.solution, rate_hz))
         w.write_innovations(out.innovations)
         w.write_events(out.events)
         counts = dict(w.counts)
@@ -283,9 +355,27 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
     if smooth:
         out = _smooth(cfg, loaded, out)
     t0 = time.process_time()
-    write_trajectory_csv(out_dir / "trajectory.csv", out.solution)
-    if write_mcap:
-        write_nav_log(out_dir / "nav.mcap", loaded, cfg, out, rate_hz=mcap_rate_hz)
+    # the CSV (pyarrow's C++ writer, which drops the GIL) in a thread beside the MCAP encoding
+    # (Python): on two cores the sinks then take the longer of the two, not the sum
+    import threading
+
+    err: list[BaseException] = []
+
+    def csv_job():
+        try:
+            write_trajectory_csv(out_dir / "trajectory.csv", out.solution)
+        except BaseException as e:  # re-raised in the caller's thread
+            err.append(e)
+
+    th = threading.Thread(target=csv_job, name="trajectory.csv")
+    th.start()
+    try:
+        if write_mcap:
+            write_nav_log(out_dir / "nav.mcap", loaded, cfg, out, rate_hz=mcap_rate_hz)
+    finally:
+        th.join()
+    if err:
+        raise err[0]
     t_write = time.process_time() - t0
     timings = {"decode": loaded.decode_s, "filter": t_filter, "write": t_write}
     if rrd or viewer:

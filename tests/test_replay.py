@@ -134,3 +134,40 @@ def test_decimate_keeps_first_epoch_of_each_bin():
     d = decimate(sol, 10.0)
     assert len(d) == 10 and d.t_s == pytest.approx(100.0 + 0.1 * np.arange(10), abs=1e-9)
     assert len(decimate(sol, None)) == len(t)
+
+
+def test_fast_nav_encoders_are_byte_identical_to_the_generic_ones():
+    from ins.log import schemas as S
+    from ins.log.cdr import encoder
+    from ins.log.writer import _clean, stamp_of
+    from ins.replay import encode_nav_fix, encode_nav_state
+    from ins.types import SolutionBatch
+
+    rng = np.random.default_rng(5)
+    n = 7
+    sig = np.abs(rng.normal(size=(n, 15)))
+    sig[3, 1] = np.nan  # unknown σ: covariance type 0, NaN written as 0 like the writer does
+    sol = SolutionBatch(1.436e9 + rng.uniform(0, 500, n), rng.uniform(0.6, 0.8, n), rng.uniform(-1.9, -1.8, n),
+                        rng.uniform(1500, 1600, n), rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
+                        rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-5, sig)
+    ns, st = encode_nav_state(sol)
+    _, fx = encode_nav_fix(sol)
+    es, ef = encoder(*S.TOPICS["/nav/state"]), encoder(*S.TOPICS["/nav/fix"])
+    for k in range(n):
+        sec, nsec, lns = stamp_of(sol.t_s[k])
+        assert ns[k] == lns
+        hdr = {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "ned"}
+        ref = es({"header": hdr, "t_gps_s": float(sol.t_s[k]), "latitude_rad": float(sol.lat_rad[k]),
+                  "longitude_rad": float(sol.lon_rad[k]), "height_m": float(sol.h_m[k]),
+                  "v_ned_mps": sol.v_ned_mps[k].tolist(), "rpy_rad": sol.rpy_rad[k].tolist(),
+                  "accel_bias_mps2": sol.b_a_mps2[k].tolist(), "gyro_bias_rps": sol.b_g_rps[k].tolist(),
+                  "sigma": sol.sigma[k].tolist()})
+        assert st[k] == ref
+        s = sol.sigma[k]
+        cov = np.diag([s[1] ** 2, s[0] ** 2, s[2] ** 2])
+        ref = ef({"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "imu"},
+                  "status": {"status": 0, "service": 1}, "latitude": math.degrees(sol.lat_rad[k]),
+                  "longitude": math.degrees(sol.lon_rad[k]), "altitude": float(sol.h_m[k]),
+                  "position_covariance": _clean(cov.ravel()),
+                  "position_covariance_type": 2 if np.all(np.isfinite(s[:3])) else 0})
+        assert fx[k] == ref, k
