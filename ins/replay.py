@@ -235,9 +235,9 @@ def write_solution_fast(w, sol: SolutionBatch, state_topic: str = "/nav/state", 
         w.write_encoded(fix_topic, ns[i:i + 50], fx[i:i + 50])
 
 
-#: /nav/* rate in the replay's MCAP: the generic CDR encoder and the mcap writer cost about
-#: 125 µs a solution epoch (two messages), three times the filter's own 40 µs a sample, so the
-#: log gets 5 Hz (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
+#: /nav/* rate in the replay's MCAP: even with the numpy encoders the mcap writer costs about
+#: 50 µs a message (two per epoch), more than the filter's ~35 µs a sample, so the log gets 5 Hz
+#: (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
 NAV_MCAP_RATE_HZ = 5.0
 
 
