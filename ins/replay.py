@@ -314,9 +314,10 @@ def format_summary(s: ReplaySummary) -> str:
                      f"attitude N/E/D {fmt(f['att_ned_deg'], 3)}°, gyro bias {fmt(f['gyro_bias_deg_h'], 1)} °/h")
     t = s.timings_s
     if t:
-        ratio = t.get("total", 0) / t["filter"] if t.get("filter") else float("nan")
+        core = t.get("total", 0) - t.get("rerun", 0)  # the .rrd/viewer is an optional extra sink
+        ratio = core / t["filter"] if t.get("filter") else float("nan")
         lines.append("CPU time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items() if k != "wall")
-                     + f" ({ratio:.2f}× the filter alone); wall {t.get('wall', float('nan')):.2f} s")
+                     + f" (replay without rerun {ratio:.2f}× the filter alone); wall {t.get('wall', float('nan')):.2f} s")
     if s.warning:
         lines.append(f"warning: {s.warning}")
     return "\n".join(lines)
