@@ -255,7 +255,8 @@ class LiveStats:
     imu_flagged: int = 0
     fixes: int = 0
     fixes_usable: int = 0
-    latency_s: list = field(default_factory=list)  # frame arrival → navigator done, per batch
+    latency_s: list = field(default_factory=list)  # frame arrival → navigator done, per port read
+    proc_s: list = field(default_factory=list)  # map + record + navigator time of each batch
 
 
 class LiveSession:
@@ -453,6 +454,7 @@ class LiveSession:
 
     def _flush_imu(self) -> None:
         for batch, _host_t, arrival_t in self._pending_imu:
+            t_begin = self.clock.now()
             batch.t_s = self._map(batch)
             self._last_dev, self._last_t = float(batch.device_time_s[-1]), float(batch.t_s[-1])
             self.writer.write_imu(batch)
@@ -460,7 +462,10 @@ class LiveSession:
             done = self.clock.now()
             arr = np.atleast_1d(arrival_t)
             # samples held for the GPS lock say nothing about the live latency
-            self.stats.latency_s.extend(done - arr[arr >= self._lock_host_t])
+            live = arr >= self._lock_host_t
+            self.stats.latency_s.extend(done - arr[live])
+            if live.any():
+                self.stats.proc_s.append(done - t_begin)
             self._output(out)
         self._pending_imu.clear()
 
@@ -590,6 +595,7 @@ class LiveSession:
 
     def summary(self) -> dict:
         lat = np.asarray(self.stats.latency_s, dtype=float)
+        proc = np.asarray(self.stats.proc_s, dtype=float)
         dec = self.imu_reader.decoder.stats
         st = self.tb.status()
         return {
@@ -601,6 +607,10 @@ class LiveSession:
             "latency_p99_ms": float(np.percentile(lat, 99) * 1e3) if len(lat) else math.nan,
             "latency_max_ms": float(lat.max() * 1e3) if len(lat) else math.nan,
             "latency_batches": int(len(lat)),
+            "proc_p50_ms": float(np.percentile(proc, 50) * 1e3) if len(proc) else math.nan,
+            "proc_p99_ms": float(np.percentile(proc, 99) * 1e3) if len(proc) else math.nan,
+            "proc_batches": int(len(proc)),
+            "samples_per_batch": float(self.stats.imu_samples / max(len(proc), 1)),
             "timebase_sigma_ms": st.sigma_s * 1e3, "timebase_imu_drift_ppm": st.imu_drift_ppm,
             "phase": getattr(self.nav, "phase", ""),
         }

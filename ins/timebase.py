@@ -259,7 +259,8 @@ class TimeBase:
     """Bridge clock → host → GPS time, fitted online from receive times (see module docstring).
 
     ``add_imu(device_time_s, host_time_s)`` with the unwrapped bridge clock and the host receive
-    time of each frame (``imu_transport_s``, the frame's serial transmission time, is taken off); ``add_fix(gps_t_s, host_time_s)`` with a fix's GPS time and when it
+    time of each frame (``imu_transport_s``, the frame's serial transmission time, is taken
+    off); ``add_fix(gps_t_s, host_time_s)`` with a fix's GPS time and when it
     arrived. ``imu_to_gps(device_time_s)`` maps samples; ``host_to_gps`` maps host times (raw
     frames). Until a fix arrives, GPS time is the host clock's own estimate (``gps_locked``
     False, σ = ``unlocked_sigma_s``).

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,7 +14,6 @@ from drivers.ublox import cfg_msg, cfg_rate, mon_ver_poll, parse_mon_ver
 from gnss.ubx_decode import UbxEpochAssembler
 from gnss.ubx_framing import UbxFramer
 from ins.config import resolve_profile
-from live_helpers import env
 
 IMU = resolve_profile("adis16354", "imu")
 

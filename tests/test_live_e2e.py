@@ -137,3 +137,25 @@ def test_sigkill_recovers_all_but_half_a_second(runs):
     assert np.all(np.diff(imu.seq) % 65536 == 1)  # what is there is contiguous
     raw = r.count("/imu/raw")
     assert raw >= len(imu)
+
+
+def test_replay_of_the_live_log_gives_the_live_solution(runs):
+    """One code path: the navigator run over the recorded log (as ins-replay does) reproduces
+    what ins-run computed live, to the difference batching makes."""
+    from ins.pipeline import PipelineConfig, run
+
+    r = LogReader(runs["d1"] / "run.mcap")
+    p = r.profiles
+    out = run(PipelineConfig(p["imu"], p["filter"], p["mounting"], p["gnss"], output_rate_hz=10.0),
+              r.imu(), r.fixes())
+    live, rep = r.nav(), out.solution
+    t = np.intersect1d(np.round(live.t_s, 3), np.round(rep.t_s, 3))
+    assert len(t) > 50
+    ia = np.isin(np.round(live.t_s, 3), t)
+    ib = np.isin(np.round(rep.t_s, 3), t)
+    dn = (live.lat_rad[ia] - rep.lat_rad[ib]) * 6.37e6
+    de = (live.lon_rad[ia] - rep.lon_rad[ib]) * 6.37e6 * np.cos(live.lat_rad[ia])
+    # live pushes arrive in other batch sizes than a replay's; the same samples and fixes must
+    # still give the same track to well under the fixes' 1.5 m
+    assert np.max(np.hypot(dn, de)) < 0.5
+    assert np.max(np.abs(live.v_ned_mps[ia] - rep.v_ned_mps[ib])) < 0.2

@@ -56,8 +56,10 @@ def test_corruption_loses_only_damaged_frames(runs):
     # successor to reveal it)
     assert damaged - 1 <= st["imu_lost"] <= damaged
     assert st["imu_crc_errors"] > 0
-    gaps = np.count_nonzero(imu.flags & FLAG_GAP_BEFORE)
-    assert gaps <= damaged and gaps >= damaged - 3  # adjacent damaged frames make one gap
+    # the holes in the logged sequence are exactly the damaged frames, and each hole is flagged
+    holes = np.diff(imu.seq) % 65536 - 1
+    assert damaged - 1 <= holes.sum() <= damaged
+    assert np.count_nonzero(imu.flags & FLAG_GAP_BEFORE) == np.count_nonzero(holes)
     # garbage bursts cost no frame: they were sent, and the count above already holds
     assert rep["imu"]["garbage_bursts"] > 0
 

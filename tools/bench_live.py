@@ -83,6 +83,9 @@ def main(argv=None) -> int:
           f"({a.sim}), log {d / 'bench.mcap'} ({(d / 'bench.mcap').stat().st_size / 1e6:.1f} MB)")
     print(f"  latency arrival → navigator done: p50 {st['latency_p50_ms']:.2f} ms, p99 {st['latency_p99_ms']:.2f} ms, "
           f"max {st['latency_max_ms']:.1f} ms over {st['latency_batches']} reads (target p99 ≤ 5 ms)")
+    print(f"  of which processing (map, record, navigator) per batch: p50 {st['proc_p50_ms']:.2f} ms, "
+          f"p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} batches of {st['samples_per_batch']:.1f} samples; "
+          "the rest is waiting for a CPU and the GIL")
     print(f"  samples: sent {sent}, in the log {n_log}, lost {sent - n_log} (decoder gaps {st['imu_lost']}; target 0); "
           f"fixes {st['fixes']}")
     print(f"  CPU: ins-run {cpu_run / wall_run:.2f} core, emulator {cpu_emu / wall_run:.2f} core "

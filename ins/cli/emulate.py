@@ -8,7 +8,6 @@ plays at real rate until the script ends, ``--duration`` passes, or SIGINT/SIGTE
 """
 from __future__ import annotations
 
-import math
 import signal
 import sys
 
@@ -95,7 +94,8 @@ def _main(argv=None):
     if not a.fault_reopen_gap > 0:
         raise InputError(f"--fault-reopen-gap must be > 0, got {a.fault_reopen_gap}")
     faults = Faults(bitflip_rate=a.fault_bitflip_rate, cut_rate=a.fault_cut_rate,
-                    garbage_rate=a.fault_garbage_rate, saturate_rate=a.fault_saturate_rate, reopen_gap_s=a.fault_reopen_gap, reopen=plans, seed=a.seed)
+                    garbage_rate=a.fault_garbage_rate, saturate_rate=a.fault_saturate_rate,
+                    reopen_gap_s=a.fault_reopen_gap, reopen=plans, seed=a.seed)
     emu = Emulator(script, prof, a.imu_rate_hz, a.gnss_rate_hz, a.duration, faults, a.link_dir,
                    a.bridge_clock_start_s, a.bridge_drift_ppm, a.gnss_latency_ms * 1e-3, a.report, a.truth)
 
