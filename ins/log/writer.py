@@ -272,6 +272,14 @@ class LogWriter:
         for ev in events:
             self.write_event(ev)
 
+    def write_encoded(self, topic: str, log_ns: Iterable[int], datas: Iterable[bytes]) -> None:
+        """Messages already CDR-encoded in ``topic``'s schema, with their log times (ns): for
+        vectorized encoders of bulk topics (ins.replay encodes /nav/state and /nav/fix so)."""
+        with self._lock:
+            for ns, d in zip(log_ns, datas):
+                self._put(topic, int(ns), d)
+            self._maybe_flush()
+
     # --- end -----------------------------------------------------------------------------
     def close(self) -> None:
         """Finish the file (summary, footer) and close it. Safe to call twice."""
