@@ -202,3 +202,12 @@ def test_imu_csv_first_line_cut_inside_its_first_field(tmp_path):
     with pytest.warns(DataWarning, match="line 1: cut first line skipped"):
         imu = read_imu_csv(p)
     assert len(imu) == 2 and imu.f_ib_b_mps2[0, 0] == pytest.approx(0.116 * 9.80665)
+
+
+def test_platform_option_lands_in_the_mounting(tmp_path):
+    """--platform wheeled is stored in the log's mounting profile (alignment and NHC read it)."""
+    from ins.cli.importer import build_mounting
+
+    m = build_mounting(None, "0,0,90", None, None, "wheeled")
+    assert m.get("platform.type") == "wheeled" and m.get("imu.imu_to_body_rpy_deg") == [0.0, 0.0, 90.0]
+    assert build_mounting(None, None, None, None).get("platform.type") == "other"

@@ -36,11 +36,13 @@ def _vec3(s: str, opt: str) -> list[float]:
 
 
 def build_mounting(base: str | None, rpy_deg: str | None, lever_arm_m: str | None,
-                   time_offset_s: float | None):
+                   time_offset_s: float | None, platform: str | None = None):
     """A mounting profile: ``base`` (path or bundled name; default identity) with the CLI's
     overrides applied."""
     prof = resolve_profile(base or "default", "mounting")
     data = copy.deepcopy(prof.data)
+    if platform is not None:  # wheeled: alignment allows engine vibration, the filter uses the NHC
+        data.setdefault("platform", {})["type"] = platform
     if rpy_deg is not None:
         data.setdefault("imu", {})["imu_to_body_rpy_deg"] = _vec3(rpy_deg, "--imu-rotation-rpy-deg")
     if lever_arm_m is not None:
@@ -49,7 +51,7 @@ def build_mounting(base: str | None, rpy_deg: str | None, lever_arm_m: str | Non
         if not math.isfinite(time_offset_s):
             raise InputError(f"--time-offset-s: {time_offset_s!r} is not finite")
         data.setdefault("imu", {})["time_offset_s"] = float(time_offset_s)
-    if any(x is not None for x in (rpy_deg, lever_arm_m, time_offset_s)):
+    if any(x is not None for x in (rpy_deg, lever_arm_m, time_offset_s, platform)):
         data["name"] = f"{data.get('name', 'mounting')}+cli"
         data["source"] = f"ins-import options on top of {prof.path}"
     return loads_profile(dumps_toml(data), f"<ins-import mounting from {prof.path}>", "mounting")
@@ -99,6 +101,9 @@ def _add_common(p):
     p.add_argument("--imu-rotation-rpy-deg", metavar="R,P,Y", help="IMU → body rotation (passive, degrees)")
     p.add_argument("--lever-arm-m", metavar="X,Y,Z", help="antenna from IMU, body FRD axes, m")
     p.add_argument("--time-offset-s", type=float, metavar="T", help="add T s to the IMU time stamps in replay")
+    p.add_argument("--platform", choices=("wheeled", "other"),
+                   help="vehicle type stored in the mounting: 'wheeled' enables the non-holonomic constraint "
+                        "and the engine-vibration allowance of the stationarity test")
     p.add_argument("--compress", action="store_true",
                    help="zstd-compressed chunks (about 5x smaller; not crash-safe, which a conversion need not be)")
 
@@ -134,7 +139,7 @@ def _main(argv=None):
         v = getattr(a, opt, None)
         if v is not None and not Path(v).is_file():
             raise InputError(f"--{opt.replace('_', '-')} {v}: no such file")
-    mount = build_mounting(a.mounting, a.imu_rotation_rpy_deg, a.lever_arm_m, a.time_offset_s)
+    mount = build_mounting(a.mounting, a.imu_rotation_rpy_deg, a.lever_arm_m, a.time_offset_s, a.platform)
     profiles = {"imu": resolve_profile(a.imu_profile, "imu"), "mounting": mount,
                 "filter": resolve_profile(a.filter_profile, "filter")}
     if a.gnss_profile:
