@@ -55,7 +55,8 @@ P_GATE3 = 30  # χ² gate, 3 dof
 P_C_VB = 31  # 9, row-major
 P_ZUPT_PERIOD = 40
 P_ZUPT_MAX_SPEED = 41  # no ZUPT when the filter's own speed exceeds this (variance-test blind spot)
-N_PAR = 42
+P_SAMPLING_K = 42  # rate-sampling error: σ of the increment error per sample = k·|Δrate|·dt
+N_PAR = 43
 
 # --- kernel statistics (int64) -----------------------------------------------------------------
 S_ZUPT = 0
@@ -75,7 +76,10 @@ A_NHC_T = 7  # time since the last NHC update
 A_ZUPT_T = 8
 A_ZARU_W = 9  # 3: Σ raw Δθ over the stationary stretch (for ZARU)
 A_ZARU_T = 12
-N_ACC = 16
+A_SAMP_VAR = 13  # 6: accumulated body-axis variance of Δv (3) and Δθ (3) sampling errors
+A_PREV = 19  # 6: previous sample's rates (f (3), ω (3)); A_PREV_OK says they are set
+A_PREV_OK = 25
+N_ACC = 26
 
 
 def process_noise_psd(noise: NoiseModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -469,6 +473,17 @@ def flush_cov(nom, P, acc, par, C, S, stats):
     fb = (acc[A_DV] / T, acc[A_DV + 1] / T, acc[A_DV + 2] / T)
     quat_dcm(nom[6:10], C)
     propagate_cov(P, nom, C, fb, T, par, S[0], S[1], S[2], S[3], S[4])
+    # rate-sampling errors of the step, body axes → NED: C diag(var) Cᵀ on δv and φ
+    for blk in range(2):
+        o = 3 + 3 * blk
+        for i in range(3):
+            for j in range(3):
+                a = 0.0
+                for k in range(3):
+                    a += C[i, k] * acc[A_SAMP_VAR + 3 * blk + k] * C[j, k]
+                P[o + i, o + j] += a
+    for i in range(6):
+        acc[A_SAMP_VAR + i] = 0.0
     check_repair_cov(P, stats)
     acc[A_DT] = 0.0
     for i in range(6):
@@ -488,6 +503,20 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
     v1 = u1 - nom[11] * d
     v2 = u2 - nom[12] * d
     mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
+    ks = par[P_SAMPLING_K]
+    if ks > 0.0:
+        # A sampled-rate IMU (not an increment IMU) integrates ω·dt, f·dt: when the rate changes
+        # between samples the increment is wrong by up to ½|Δrate|·dt. Vibration (drive-0708: a
+        # bump gives ±35 °/s between samples) makes this the dominant attitude error; modelled
+        # as white, per sample, with σ = k·|Δrate|·dt.
+        if acc[A_PREV_OK] > 0.5:
+            rates = (u0 / d, u1 / d, u2 / d, th0 / d, th1 / d, th2 / d)
+            for i in range(6):
+                e = ks * (rates[i] - acc[A_PREV + i]) * d
+                acc[A_SAMP_VAR + i] += e * e
+        acc[A_PREV], acc[A_PREV + 1], acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
+        acc[A_PREV + 3], acc[A_PREV + 4], acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
+        acc[A_PREV_OK] = 1.0
     acc[A_DT] += d
     acc[A_DV] += v0
     acc[A_DV + 1] += v1

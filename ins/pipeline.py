@@ -125,6 +125,7 @@ class Navigator:
         par[eskf.P_ZUPT_SIG] = float(fp.si("zupt.sigma_mps", 0.02))
         par[eskf.P_ZUPT_PERIOD] = 0.1
         par[eskf.P_ZUPT_MAX_SPEED] = float(fp.si("zupt.max_speed_mps", 1.0))
+        par[eskf.P_SAMPLING_K] = float(fp.si("propagation.rate_sampling_noise_ratio", 0.0))
         par[eskf.P_ZARU_ON] = 1.0 if (self.zupt_on and g("zupt.zaru", True)) else 0.0
         par[eskf.P_ZARU_SIG_FLOOR] = math.radians(float(fp.get("zupt.zaru_sigma_floor_dps", 0.005)))
         par[eskf.P_GATE2] = _chi2(gate_prob, 2) if 0 < gate_prob < 1 else 0.0
