@@ -29,8 +29,11 @@ IMU = resolve_profile("adis16354", "imu")
 # too-low NEES at every stop. The filter proper (INS + GNSS + error model + Q) is what is tested;
 # the ZUPT is tested for not corrupting the state in test_pipeline.py.
 _F = resolve_profile("filter", "filter")
-FILT = loads_profile(_F.text().replace("[zupt]\nenabled = true", "[zupt]\nenabled = false"), "filter-no-zupt")
-assert FILT.get("zupt.enabled") is False
+# Rate-sampling noise off too: it models the error of integrating *sampled* rates, and the
+# simulator delivers exact increments (Gauss–Legendre means over each interval).
+FILT = loads_profile(_F.text().replace("[zupt]\nenabled = true", "[zupt]\nenabled = false")
+                     .replace("rate_sampling_noise_ratio = 0.5", "rate_sampling_noise_ratio = 0.0"), "filter-mc")
+assert FILT.get("zupt.enabled") is False and FILT.get("propagation.rate_sampling_noise_ratio") == 0.0
 
 
 def one_run(seed: int, duration_s: float = 150.0, rate_hz: float = 50.0):
