@@ -10,12 +10,38 @@ same H, and tests check the two agree.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ins.earth import OMEGA_IE_RPS, radii
+from ins.strapdown import quat_dcm, radii_nb
 from ins.rotation import skew
 from ins.rotation import quat_to_dcm as quat_to_dcm_np
 from ins.types import GnssFix
+
+
+@njit(cache=True)
+def _pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
+    """ŷ − z and H of :func:`gnss_position` (compiled: it runs at the GNSS rate from Python)."""
+    lat, lon, h = nom[0], nom[1], nom[2]
+    RN, RE = radii_nb(lat)
+    C = np.empty((3, 3))
+    quat_dcm(nom[6:10], C)
+    ln0 = C[0, 0] * l[0] + C[0, 1] * l[1] + C[0, 2] * l[2]
+    ln1 = C[1, 0] * l[0] + C[1, 1] * l[1] + C[1, 2] * l[2]
+    ln2 = C[2, 0] * l[0] + C[2, 1] * l[1] + C[2, 2] * l[2]
+    dz[0] = (lat - lat_f) * (RN + h) + ln0
+    dz[1] = (lon - lon_f) * (RE + h) * math.cos(lat) + ln1
+    dz[2] = -(h - h_f) + ln2
+    H[:, :] = 0.0
+    for i in range(3):
+        H[i, i] = 1.0
+    # [(Ĉl)×]
+    H[0, 7], H[0, 8] = -ln2, ln1
+    H[1, 6], H[1, 8] = ln2, -ln0
+    H[2, 6], H[2, 7] = -ln1, ln0
 
 
 def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m: float = 0.0,
@@ -26,17 +52,48 @@ def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigm
     (Groves eq. 14.108). ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C).
     R is the fix's own covariance (scaled by ``scale``) with a per-axis σ floor.
     """
-    lat, lon, h = nom[0], nom[1], nom[2]
-    RN, RE = radii(lat)
-    C = quat_to_dcm_np(nom[6:10])
-    l_n = C @ np.asarray(lever_arm_b_m, dtype=float)
-    dz = np.array([(lat - fix.lat_rad) * (RN + h), (lon - fix.lon_rad) * (RE + h) * np.cos(lat), -(h - fix.h_m)]) + l_n
-    H = np.zeros((3, 15))
-    H[:, 0:3] = np.eye(3)
-    H[:, 6:9] = skew(l_n)
+    dz = np.empty(3)
+    H = np.empty((3, 15))
+    _pos_model(nom, float(fix.lat_rad), float(fix.lon_rad), float(fix.h_m), np.asarray(lever_arm_b_m, dtype=float), dz, H)
     R = np.asarray(fix.pos_cov(), dtype=float) * scale
     R = _floor(R, sigma_floor_m)
     return dz, H, R
+
+
+@njit(cache=True)
+def _vel_model(nom, v_f, l, w, dz, H):
+    """ŷ − z and H of :func:`gnss_velocity` (compiled)."""
+    C = np.empty((3, 3))
+    quat_dcm(nom[6:10], C)
+    # ω×l (body), Ĉ(ω×l), Ĉl
+    wl0 = w[1] * l[2] - w[2] * l[1]
+    wl1 = w[2] * l[0] - w[0] * l[2]
+    wl2 = w[0] * l[1] - w[1] * l[0]
+    r = np.empty(3)
+    ln = np.empty(3)
+    for i in range(3):
+        r[i] = C[i, 0] * wl0 + C[i, 1] * wl1 + C[i, 2] * wl2
+        ln[i] = C[i, 0] * l[0] + C[i, 1] * l[1] + C[i, 2] * l[2]
+    we0 = OMEGA_IE_RPS * math.cos(nom[0])
+    we2 = -OMEGA_IE_RPS * math.sin(nom[0])
+    # ω_ie × (Ĉl), ω_ie = [we0, 0, we2]
+    c0 = -we2 * ln[1]
+    c1 = we2 * ln[0] - we0 * ln[2]
+    c2 = we0 * ln[1]
+    dz[0] = nom[3] + r[0] - c0 - v_f[0]
+    dz[1] = nom[4] + r[1] - c1 - v_f[1]
+    dz[2] = nom[5] + r[2] - c2 - v_f[2]
+    H[:, :] = 0.0
+    for i in range(3):
+        H[i, 3 + i] = 1.0
+    H[0, 7], H[0, 8] = -r[2], r[1]
+    H[1, 6], H[1, 8] = r[2], -r[0]
+    H[2, 6], H[2, 7] = -r[1], r[0]
+    # Ĉ[l×]
+    for i in range(3):
+        H[i, 12] = C[i, 1] * l[2] - C[i, 2] * l[1]
+        H[i, 13] = -C[i, 0] * l[2] + C[i, 2] * l[0]
+        H[i, 14] = C[i, 0] * l[1] - C[i, 1] * l[0]
 
 
 def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omega_ib_b_rps: np.ndarray,
@@ -46,15 +103,10 @@ def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omeg
     ŷ = v̂ + Ĉ (ω̂_ib × l) − ω_ie^n × (Ĉ l) (Groves eq. 14.109 in NED; ω̂_ib already bias-corrected).
     ∂ŷ/∂δv = I, ∂ŷ/∂φ = [(Ĉ(ω×l))×], ∂ŷ/∂δb_g = Ĉ[l×] (ω̂ = ω − δb_g).
     """
-    l = np.asarray(lever_arm_b_m, dtype=float)
-    C = quat_to_dcm_np(nom[6:10])
-    w_ie = OMEGA_IE_RPS * np.array([np.cos(nom[0]), 0.0, -np.sin(nom[0])])
-    rot = C @ (skew(omega_ib_b_rps) @ l)
-    dz = nom[3:6] + rot - skew(w_ie) @ (C @ l) - np.asarray(fix.v_ned_mps, dtype=float)
-    H = np.zeros((3, 15))
-    H[:, 3:6] = np.eye(3)
-    H[:, 6:9] = skew(rot)
-    H[:, 12:15] = C @ skew(l)
+    dz = np.empty(3)
+    H = np.empty((3, 15))
+    _vel_model(nom, np.asarray(fix.v_ned_mps, dtype=float), np.asarray(lever_arm_b_m, dtype=float),
+               np.asarray(omega_ib_b_rps, dtype=float), dz, H)
     R = _floor(np.asarray(fix.vel_cov(), dtype=float), sigma_floor_mps)
     return dz, H, R
 
@@ -93,13 +145,17 @@ def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_si
 
 
 def _floor(R: np.ndarray, sigma_floor: float) -> np.ndarray:
+    """R with every variance raised to at least sigma_floor² (a non-finite one replaced)."""
     R = np.array(R, dtype=float)
-    d = np.diag(R)
-    if sigma_floor > 0 and not (np.all(np.isfinite(d)) and d.min() >= sigma_floor**2):
-        d = np.diag(R).copy()
-        bad = ~np.isfinite(d) | (d < sigma_floor**2)
-        for i in np.nonzero(bad)[0]:
-            R[i, :] = 0.0 if not np.isfinite(d[i]) else R[i, :]
-            R[:, i] = 0.0 if not np.isfinite(d[i]) else R[:, i]
-            R[i, i] = sigma_floor**2
+    f2 = sigma_floor * sigma_floor
+    for i in range(3):
+        d = R[i, i]
+        if not math.isfinite(d):
+            if f2 <= 0.0:
+                continue  # no floor: leave it non-finite, the update refuses it
+            R[i, :] = 0.0
+            R[:, i] = 0.0
+            R[i, i] = f2
+        elif d < f2:
+            R[i, i] = f2
     return R

@@ -144,6 +144,7 @@ class Navigator:
         self._ba = np.zeros(0, dtype=bool)  # stationary mask for alignment (looser threshold)
         self._rest_ref = None
         self._off_T = math.inf
+        self._in_zupt = False
         self._nz = 0
         self._hist_w = np.zeros((0, 3))  # tail of processed samples for the detector window
         self._hist_f = np.zeros((0, 3))
@@ -471,9 +472,11 @@ class Navigator:
         if n_out:
             self._sol.append((ts[out_mask], out_nom[:n_out], out_sig[:n_out]))
         t_last = float(self._bt[n - 1])
-        if not np.all(np.isfinite(self.nom)) or self.stats[eskf.S_COV_FAIL] > self._stats_seen[eskf.S_COV_FAIL]:
+        st = self.stats
+        if not math.isfinite(float(self.nom.sum())) or st[eskf.S_COV_FAIL] > self._stats_seen[eskf.S_COV_FAIL]:
             self._ev_add(t_last, "cov_failure", "covariance or state became non-finite: filter restarts "
                          "alignment", "error")
+            self._stats_seen = self.stats.copy()
             self._restart()
             return
         if self.stats[eskf.S_COV_REPAIR] > self._stats_seen[eskf.S_COV_REPAIR]:
@@ -481,8 +484,8 @@ class Navigator:
                          f"{self.stats[eskf.S_COV_REPAIR] - self._stats_seen[eskf.S_COV_REPAIR]} time(s): "
                          "eigenvalues clipped", "warning")
         # zupt events on stretch transitions
-        if zm.any() or getattr(self, "_in_zupt", False):
-            prev = getattr(self, "_in_zupt", False)
+        if self._in_zupt or zm.any():
+            prev = self._in_zupt
             edges = np.diff(np.r_[prev, zm].astype(np.int8))
             for i in np.nonzero(edges)[0]:
                 if edges[i] > 0:
@@ -490,7 +493,8 @@ class Navigator:
                 else:
                     self._ev_add(self._bt[i], "zupt", "moving: zero-velocity updates off", "debug")
             self._in_zupt = bool(zm[-1])
-        self._stats_seen = self.stats.copy()
+        if st[eskf.S_COV_REPAIR] != self._stats_seen[eskf.S_COV_REPAIR]:
+            self._stats_seen = st.copy()
 
     def _restart(self) -> None:
         self.phase = "aligning"
@@ -544,10 +548,10 @@ class Navigator:
             self._zupt_gnss_t = te
 
     def _update(self, kind, te, dz, H, R, fix) -> bool:
-        if not (np.all(np.isfinite(dz)) and np.all(np.isfinite(R))):
+        if not (math.isfinite(float(dz.sum())) and math.isfinite(float(R.sum()))):
             self._ev_add(te, "fix_rejected", f"{kind}: non-finite measurement or accuracy: not fused", "warning")
             return False
-        S = H @ self.P @ H.T + R
+        S_diag = np.einsum("ij,jk,ik->i", H, self.P, H) + np.diag(R)
         force = False
         if kind == "gnss_pos" and np.isfinite(self._rej_since) and te - self._rej_since > self.REANCHOR_AFTER_S:
             # every fix gated for a while: the filter, not GNSS, is wrong. Re-open the
@@ -562,7 +566,7 @@ class Navigator:
         nis, ok = eskf.kf_update(self.nom, self.P, np.ascontiguousarray(dz, dtype=float),
                                  np.ascontiguousarray(H), np.ascontiguousarray(R, dtype=float),
                                  self.gate3, force)
-        self._inn.append(Innovation(float(te), kind, -np.asarray(dz, dtype=float), np.diag(S).copy(), float(nis), bool(ok)))
+        self._inn.append(Innovation(float(te), kind, -np.asarray(dz, dtype=float), S_diag, float(nis), bool(ok)))
         if not ok:
             self._ev_add(te, "nis_gate", f"{kind} rejected: NIS {nis:.1f} > gate {self.gate3:.1f} "
                          f"(innovation {np.linalg.norm(dz):.2f})", "warning")
