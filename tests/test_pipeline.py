@@ -92,8 +92,14 @@ def test_bad_imu_samples_never_fused(sim, clean):
     back = imu[12000:12001]
     back.t_s = back.t_s - 5.0
     imu = ImuBatch.concat([imu[:12001], back, imu[12001:]])
+    # and a 1.5 s hole in the stream (a USB stall)
+    keep = np.ones(len(imu), bool)
+    keep[15000:15150] = False
+    imu = imu[np.nonzero(keep)[0]]
+    imu.dt_s[15000] = imu.t_s[15000] - imu.t_s[14999]
     out = run(PipelineConfig(IMU, FILT, None), imu, sim.fixes)
     assert sum(e.kind == "imu_bad" for e in out.events) >= 3
+    assert any(e.kind == "imu_gap" for e in out.events)
     _, e_bad, _ = _errors(out.solution, sim.truth)
     _, e_ref, _ = _errors(clean.solution, sim.truth)
     assert np.all(np.isfinite(e_bad))
@@ -150,3 +156,13 @@ def test_ten_minute_gnss_gap_recovers():
     after = (t > t_a + 630.0) & (t < t_a + 690.0)
     # 30 s after GNSS returns the solution is back at GNSS level
     assert np.max(np.linalg.norm(e[after, :2], axis=1)) < 3.0
+
+
+def test_user_heading_starts_navigation_at_the_first_fix_after_levelling(sim):
+    yaw0 = math.degrees(sim.truth.rpy_rad[0, 2])
+    out = run(PipelineConfig(IMU, FILT, None, heading_deg=yaw0), sim.imu, sim.fixes)
+    t, e, dyaw = _errors(out.solution, sim.truth)
+    # navigation starts right after the 30 s levelling (not when the car reaches 3 m/s)
+    assert t[0] - sim.imu.t_s[0] < 32.0
+    assert abs(dyaw[0]) < 1.0  # the given heading, within the levelling/propagation error
+    assert np.sqrt(np.mean(np.sum(e[:, :2] ** 2, 1))) < 1.5
