@@ -81,6 +81,18 @@ A_PREV = 19  # 6: previous sample's rates (f (3), ω (3)); A_PREV_OK says they a
 A_PREV_OK = 25
 N_ACC = 26
 
+# --- smoother recorder (float64 rows; see ins/smoother.py) -------------------------------------
+R_T = 0  # time of the record (end of the propagation step)
+R_UPD = 1  # 1 once a measurement update was applied at this record
+R_PHI = 2  # 225: Φ from the previous record to this one
+R_PM = 227  # 225: P⁻ (after propagation, before updates)
+R_PP = 452  # 225: P⁺ (after updates)
+R_NM = 677  # 16: nominal before updates
+R_NP = 693  # 16: nominal after updates
+R_LEN = 709
+#: records merge while no update happens, up to this span (s)
+R_MERGE_S = 1.0
+
 
 def process_noise_psd(noise: NoiseModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q_c (12,), 1/τ_a (3,), 1/τ_g (3,)) from the noise model, SI.
@@ -465,8 +477,12 @@ def _zupt_update(nom, P, C, par, acc, stats):
 
 
 @njit(cache=True)
-def flush_cov(nom, P, acc, par, C, S, stats):
-    """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch)."""
+def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
+    """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch).
+
+    With a recorder (``rec_n[0]`` ≥ 1) the step is stored for the RTS smoother: a new record, or
+    merged into the last one (Φ chained) when no update happened there and it spans < 1 s.
+    """
     T = acc[A_DT]
     if T <= 0.0:
         return
@@ -488,10 +504,53 @@ def flush_cov(nom, P, acc, par, C, S, stats):
     acc[A_DT] = 0.0
     for i in range(6):
         acc[A_DV + i] = 0.0
+    if rec_n[0] >= 1 and rec_n[0] < rec.shape[0]:
+        j = rec_n[0] - 1
+        Phi = S[2]
+        if j > 0 and rec[j, R_UPD] < 0.5 and t - rec[j - 1, R_T] < R_MERGE_S:
+            # chain: Φ_j ← Φ_step Φ_j
+            W = S[3]
+            for a in range(15):
+                for b in range(15):
+                    acc2 = 0.0
+                    for c in range(15):
+                        acc2 += Phi[a, c] * rec[j, R_PHI + 15 * c + b]
+                    W[a, b] = acc2
+            for a in range(15):
+                for b in range(15):
+                    rec[j, R_PHI + 15 * a + b] = W[a, b]
+        else:
+            j += 1
+            rec_n[0] = j + 1
+            for a in range(15):
+                for b in range(15):
+                    rec[j, R_PHI + 15 * a + b] = Phi[a, b]
+            rec[j, R_UPD] = 0.0
+        rec[j, R_T] = t
+        for a in range(15):
+            for b in range(15):
+                rec[j, R_PM + 15 * a + b] = P[a, b]
+                rec[j, R_PP + 15 * a + b] = P[a, b]
+        for a in range(16):
+            rec[j, R_NM + a] = nom[a]
+            rec[j, R_NP + a] = nom[a]
 
 
 @njit(cache=True)
-def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S):
+def rec_post(nom, P, rec, rec_n):
+    """After an accepted update: the last record's posterior is the current P and nominal."""
+    if rec_n[0] >= 1 and rec_n[0] <= rec.shape[0]:
+        j = rec_n[0] - 1
+        rec[j, R_UPD] = 1.0
+        for a in range(15):
+            for b in range(15):
+                rec[j, R_PP + 15 * a + b] = P[a, b]
+        for a in range(16):
+            rec[j, R_NP + a] = nom[a]
+
+
+@njit(cache=True)
+def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S, rec, rec_n, t):
     """One IMU sample: raw increments (Δθ, Δv) over d, ZUPT flag; see :func:`filter_loop`."""
     if d <= 0.0:
         return
@@ -527,7 +586,7 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
     acc[A_NHC_T] += d
     acc[A_ZUPT_T] += d
     if acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
-        flush_cov(nom, P, acc, par, C, S, stats)
+        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
     if zflag:
         acc[A_ZARU_W] += th0
         acc[A_ZARU_W + 1] += th1
@@ -536,9 +595,10 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
         sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
         if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
                 and sp <= par[P_ZUPT_MAX_SPEED]):
-            flush_cov(nom, P, acc, par, C, S, stats)
+            flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
             quat_dcm(nom[6:10], C)
             _zupt_update(nom, P, C, par, acc, stats)
+            rec_post(nom, P, rec, rec_n)
             acc[A_ZUPT_T] = 0.0
             acc[A_NHC_T] = 0.0
     else:
@@ -549,9 +609,10 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
         if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
             sp = math.sqrt(nom[3] ** 2 + nom[4] ** 2 + nom[5] ** 2)
             if sp >= par[P_NHC_MIN_SPEED]:
-                flush_cov(nom, P, acc, par, C, S, stats)
+                flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
                 quat_dcm(nom[6:10], C)
                 _nhc_update(nom, P, C, par, stats)
+                rec_post(nom, P, rec, rec_n)
             acc[A_NHC_T] = 0.0
 
 
@@ -572,10 +633,12 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     """
     C = np.empty((3, 3))
     S = np.empty((5, 15, 15))
+    rec = np.empty((0, R_LEN))
+    rec_n = np.zeros(1, dtype=np.int64)
     n_out = 0
     for k in range(dt.shape[0]):
         _sample(nom, mem, P, acc, dtheta[k, 0], dtheta[k, 1], dtheta[k, 2], dv[k, 0], dv[k, 1], dv[k, 2],
-                dt[k], zupt[k], par, stats, C, S)
+                dt[k], zupt[k], par, stats, C, S, rec, rec_n, 0.0)
         if out_mask[k]:
             _write_out(nom, P, out_nom, out_sig, n_out)
             n_out += 1
@@ -583,26 +646,30 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 
 
 @njit(cache=True)
-def filter_loop_rates(nom, mem, P, acc, w, f, dt, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig):
+def filter_loop_rates(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig,
+                      rec, rec_n):
     """As :func:`filter_loop` on mean rates (ω, f) over samples 0…n−1, then, if ``extra_dt`` > 0,
-    the first ``extra_dt`` seconds of sample n (a fix between two samples: constant-rate split)."""
+    the first ``extra_dt`` seconds of sample n (a fix between two samples: constant-rate split).
+    ``ts`` are the sample times (for the smoother's records); ``rec``/``rec_n`` the recorder."""
     C = np.empty((3, 3))
     S = np.empty((5, 15, 15))
     n_out = 0
     for k in range(n):
         d = dt[k]
         _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d, f[k, 2] * d,
-                d, zupt[k], par, stats, C, S)
+                d, zupt[k], par, stats, C, S, rec, rec_n, ts[k])
         if out_mask[k]:
             _write_out(nom, P, out_nom, out_sig, n_out)
             n_out += 1
     if extra_dt > 0.0:
         d = extra_dt
         _sample(nom, mem, P, acc, w[n, 0] * d, w[n, 1] * d, w[n, 2] * d, f[n, 0] * d, f[n, 1] * d, f[n, 2] * d,
-                d, zupt[n], par, stats, C, S)
+                d, zupt[n], par, stats, C, S, rec, rec_n, ts[n] - dt[n] + d)
     return n_out
 
 
-def flush(nom, P, acc, par, stats):
+def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
     """Python entry: bring P to the current time before an external (GNSS) update."""
-    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, 15, 15)), stats)
+    if rec is None:
+        rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
+    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, 15, 15)), stats, rec, rec_n, float(t))

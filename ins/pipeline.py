@@ -80,8 +80,12 @@ class Navigator:
     #: the ZUPT's rest reference is forgotten after the detector says "moving" this long
     REST_RESET_S = 1.0
 
-    def __init__(self, cfg: PipelineConfig):
+    def __init__(self, cfg: PipelineConfig, record: bool = False):
+        """``record=True`` stores every propagation step and update for :mod:`ins.smoother`."""
         self.cfg = cfg
+        self._record = bool(record)
+        self._rec = np.empty((0, eskf.R_LEN))
+        self._rec_n = np.zeros(1, dtype=np.int64)  # 0: recorder off
         fp = cfg.filter_profile
         self.noise = noise_model(cfg.imu_profile)
         self.mount = mounting(cfg.mounting_profile)
@@ -467,8 +471,11 @@ class Navigator:
         n_out = int(np.count_nonzero(out_mask))
         out_nom = np.empty((max(n_out, 1), NOM_LEN))
         out_sig = np.empty((max(n_out, 1), 15))
-        eskf.filter_loop_rates(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bz,
-                               out_mask, k, extra, self.par, self.stats, out_nom, out_sig)
+        if self._rec_n[0] >= 1 and len(self._rec) - self._rec_n[0] < n + 4:
+            self._rec = np.vstack([self._rec, np.empty((max(len(self._rec), n + 64), eskf.R_LEN))])
+        eskf.filter_loop_rates(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bt,
+                               self._bz, out_mask, k, extra, self.par, self.stats, out_nom, out_sig,
+                               self._rec, self._rec_n)
         if n_out:
             self._sol.append((ts[out_mask], out_nom[:n_out], out_sig[:n_out]))
         t_last = float(self._bt[n - 1])
@@ -525,7 +532,7 @@ class Navigator:
 
     # --- GNSS update ------------------------------------------------------------------------------
     def _apply(self, kind: str, fix: GnssFix, te: float) -> None:
-        eskf.flush(self.nom, self.P, self.acc, self.par, self.stats)
+        eskf.flush(self.nom, self.P, self.acc, self.par, self.stats, self._rec, self._rec_n, te)
         if kind == "pos":
             self._last_fix = fix
             ok = True
@@ -566,6 +573,8 @@ class Navigator:
         nis, ok = eskf.kf_update(self.nom, self.P, np.ascontiguousarray(dz, dtype=float),
                                  np.ascontiguousarray(H), np.ascontiguousarray(R, dtype=float),
                                  self.gate3, force)
+        if ok and self._rec_n[0] >= 1:
+            eskf.rec_post(self.nom, self.P, self._rec, self._rec_n)
         self._inn.append(Innovation(float(te), kind, -np.asarray(dz, dtype=float), S_diag, float(nis), bool(ok)))
         if not ok:
             self._ev_add(te, "nis_gate", f"{kind} rejected: NIS {nis:.1f} > gate {self.gate3:.1f} "
@@ -767,6 +776,17 @@ class Navigator:
         self.P = np.array(P, dtype=float)
         self.t = float(s.t_s)
         self.phase = "navigating"
+        if self._record:
+            # first record: the initial state (Φ = I), marked updated so nothing merges into it
+            self._rec = np.empty((1024, eskf.R_LEN))
+            r = self._rec[0]
+            r[eskf.R_T], r[eskf.R_UPD] = self.t, 1.0
+            r[eskf.R_PHI:eskf.R_PHI + 225] = np.eye(15).ravel()
+            r[eskf.R_PM:eskf.R_PM + 225] = self.P.ravel()
+            r[eskf.R_PP:eskf.R_PP + 225] = self.P.ravel()
+            r[eskf.R_NM:eskf.R_NM + 16] = self.nom
+            r[eskf.R_NP:eskf.R_NP + 16] = self.nom
+            self._rec_n[0] = 1
         self._last_fused_t = float(s.t_s)
         self._ev_add(s.t_s, "aligned" if source == "given initial state" else "heading",
                      f"navigating from {source}: yaw {math.degrees(s.rpy_rad[2]):.2f}° "
@@ -831,14 +851,14 @@ def _merge(outs: list[PipelineOutput]) -> PipelineOutput:
                           sorted([e for o in outs for e in o.events], key=lambda e: e.t_s))
 
 
-def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], progress=None) -> PipelineOutput:
+def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], progress=None, _navigator=None) -> PipelineOutput:
     """Replay two complete streams through one :class:`Navigator`, time-merged as live pushes.
     ``progress(n)`` (optional) is called with the number of IMU samples after each push.
 
     Each fix is pushed before the IMU samples that follow its time (what a receiver with less
     latency than ``cfg.hold_s`` produces live), IMU in chunks between fixes.
     """
-    nav = Navigator(cfg)
+    nav = _navigator if _navigator is not None else Navigator(cfg)
     outs = []
     t_imu = imu.t_s
     fx = sorted(fixes, key=lambda f: f.t_s)
