@@ -112,8 +112,9 @@ class _Reader(threading.Thread):
                 self.st.reconnects += 1
                 gap = now - lost_at
                 self.st.lost_s += gap
+                # stamped at the return; the gap [lost, back] is its text and the port_lost event
                 self.live.post("event", ("reconnect", f"{self.st.name} port {self.st.path} back after {gap:.1f} s",
-                                         "warning", lost_at, now))
+                                         "warning", now, now))
             try:
                 self.connected(first)
                 self.st.connected = True

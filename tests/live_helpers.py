@@ -74,7 +74,16 @@ def start_run(d: Path, emu: Emu, *args: str, duration: float | None = 20.0, name
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=d)
 
 
-def finish(proc: subprocess.Popen, timeout: float = 180.0) -> tuple[int, str, str]:
+def finish(proc: subprocess.Popen, timeout: float = 180.0, tail: "LineTail | None" = None) -> tuple[int, str, str]:
+    """Wait for ``proc``; its (returncode, stdout, stderr). With a :class:`LineTail` reading
+    stdout, stdout comes from the tail (two readers of one pipe would split the lines)."""
+    if tail is not None:
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        return proc.returncode, tail.text(), proc.stderr.read()
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:

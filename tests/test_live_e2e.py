@@ -39,14 +39,14 @@ def runs(tmp_path_factory):
                               for ln in list(tail2.lines)), timeout=150.0)
     t_kill_gps = HostClock().now()
     run2.send_signal(signal.SIGKILL)
-    rc2, _out2, err2 = finish(run2)
+    rc2, _out2, err2 = finish(run2, tail=tail2)
     assert ok, (tail2.text(), err2)
     # the same devices, a new ins-run (the killed one left the bridge streaming), ended by Ctrl-C
     run3 = start_run(d2, emu2, duration=None, name="sigint")
     tail3 = LineTail(run3)
     ok3 = wait_for(lambda: any(ln.startswith("[") and float(ln[1:7]) >= 4.0 for ln in list(tail3.lines)), 150.0)
     run3.send_signal(signal.SIGINT)
-    rc3, _out3, err3 = finish(run3)
+    rc3, out3, err3 = finish(run3, tail=tail3)
     assert ok3, (tail3.text(), err3)
     rc1, out1, err1 = finish(run1)
     time.sleep(0.5)
@@ -55,7 +55,7 @@ def runs(tmp_path_factory):
     rec = subprocess.run([sys.executable, "-m", "ins.cli.log", "recover", str(d2 / "killed.mcap"),
                           str(d2 / "fixed.mcap")], capture_output=True, text=True, env=env())
     return dict(d1=d1, d2=d2, rc1=rc1, out1=out1, err1=err1, rep1=rep1, rep2=rep2, rc2=rc2,
-                t_kill_gps=t_kill_gps, rec=rec, rc3=rc3, err3=err3, out3=tail3.text(), stats1=json.loads((d1 / "run.json").read_text()))
+                t_kill_gps=t_kill_gps, rec=rec, rc3=rc3, err3=err3, out3=out3, stats1=json.loads((d1 / "run.json").read_text()))
 
 
 def test_run_exits_cleanly_with_status_lines(runs):

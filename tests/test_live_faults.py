@@ -26,11 +26,11 @@ def runs(tmp_path_factory):
     d2 = tmp_path_factory.mktemp("unplug")
     emu1 = Emu(d1, *STATIC, "--seed", "5", "--fault-bitflip-rate", "0.02", "--fault-cut-rate", "0.02",
                "--fault-garbage-rate", "0.02", "--fault-saturate-rate", "0.005")
-    emu2 = Emu(d2, *STATIC, "--seed", "6", "--fault-reopen-at", "7:gps", "--fault-reopen-at", "13:imu",
+    emu2 = Emu(d2, *STATIC, "--seed", "6", "--fault-reopen-at", "7:gps", "--fault-reopen-at", "11:imu",
                "--fault-reopen-gap", "2")
     # heading given: a static run navigates after its 4 s levelling
-    run1 = start_run(d1, emu1, "--heading-deg", "30", duration=16.0)
-    run2 = start_run(d2, emu2, "--heading-deg", "30", "--viewer", "save", str(d2 / "live.rrd"), duration=20.0)
+    run1 = start_run(d1, emu1, "--heading-deg", "30", duration=14.0)
+    run2 = start_run(d2, emu2, "--heading-deg", "30", "--viewer", "save", str(d2 / "live.rrd"), duration=17.0)
     res = {}
     for k, (d, run, emu) in {"corrupt": (d1, run1, emu1), "unplug": (d2, run2, emu2)}.items():
         rc, out, err = finish(run)
@@ -122,7 +122,8 @@ def test_unplugged_ports_reconnect_and_navigation_continues(runs):
     imu = log.imu()
     assert np.any(np.diff(imu.seq) < 0)  # the bridge restarted its sequence (power cycled)
     assert st["imu_lost"] < 5  # the restart is not counted as 65 000 lost samples
-    assert imu.t_s[-1] > sol.t_s[0] + 10.0
+    t_imu_back = [e.t_s for e in back if e.text.startswith("imu")][0]
+    assert np.count_nonzero(imu.t_s > t_imu_back) > 200  # ≥ 2 s of samples after the replug
     assert np.all(np.diff(imu.t_s) > 0)  # one monotonic GPS time line across the restart
 
 
