@@ -6,8 +6,9 @@ forward. The algorithm is the two-sample (previous + current increment) form of 
 "Strapdown inertial navigation integration algorithm design", Parts 1–2, as also used by Shin
 (2005, ch. 2) and KF-GINS:
 
-- velocity: Δv_f^n = (I − ½[ζ×]) C_bn(k−1) (Δv + ½ Δθ×Δv + (Δθ_{k−1}×Δv + Δv_{k−1}×Δθ)/12)
-  (rotation + sculling compensation, Savage eq. 7.2.2.2-22), plus gravity/Coriolis
+- velocity: Δv_f^n = (I − ½[ζ×]) C_bn(k−1) (Δv + ½ Δθ×Δv + ⅙ Δθ×(Δθ×Δv)
+  + (Δθ_{k−1}×Δv + Δv_{k−1}×Δθ)/12) (rotation + sculling compensation, Savage eq. 7.2.2.2-22),
+  plus gravity/Coriolis
   (g^n − (2ω_ie^n + ω_en^n)×v^n)·dt evaluated at the interval midpoint (extrapolated);
 - position: trapezoidal in velocity, curvilinear (φ, λ, h) with R_N, R_E at the midpoint;
 - attitude: q_nb(k) = q_{n(k)n(k−1)} ⊗ q_nb(k−1) ⊗ q_{b(k−1)b(k)}, body rotation vector
@@ -143,6 +144,19 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     a0 = dv0 + 0.5 * (dth1 * dv2 - dth2 * dv1)
     a1 = dv1 + 0.5 * (dth2 * dv0 - dth0 * dv2)
     a2 = dv2 + 0.5 * (dth0 * dv1 - dth1 * dv0)
+    # Rotation compensation to second order in Δθ. For a constant rate over the interval the exact
+    # body-frame integral is ∫exp([ω×]τ)f dτ = Δv + ½Δθ×Δv + ⅙Δθ×(Δθ×Δv) + O(Δθ³) (the series of
+    # Savage's exact form (1−cos α)/α²·α×υ + (1 − sin α/α)/α²·α×(α×υ), Strapdown Analytics
+    # §7.2.2.2). The two-sample form of Savage/Shin/KF-GINS stops at ½Δθ×Δv; the dropped term
+    # shortens |Δv| by ⅙|Δθ⊥|²|Δv|, a mean ~3e-9 m/s² excess of upward specific force on a drive,
+    # which the unstable vertical channel (e-folding √(R/2g) ≈ 570 s) grew to 0.30 m in 1 h at
+    # 100 Hz. With it: 3 mm (tests/test_strapdown.py).
+    x0 = dth1 * dv2 - dth2 * dv1
+    x1 = dth2 * dv0 - dth0 * dv2
+    x2 = dth0 * dv1 - dth1 * dv0
+    a0 += (dth1 * x2 - dth2 * x1) / 6.0
+    a1 += (dth2 * x0 - dth0 * x2) / 6.0
+    a2 += (dth0 * x1 - dth1 * x0) / 6.0
     if have_prev:
         p0, p1, p2 = mem[0], mem[1], mem[2]
         u0, u1, u2 = mem[3], mem[4], mem[5]

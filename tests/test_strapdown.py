@@ -39,22 +39,55 @@ def test_static_on_ellipsoid_stays_still(lat_deg, rpy_deg):
     assert np.allclose(sol.rpy_rad[-1], np.radians(rpy_deg), atol=1e-9)
 
 
-def test_exact_increments_one_hour_drive_within_0p1_m():
+def test_exact_increments_one_hour_drive_at_100hz_within_0p1_m():
     # Acceptance: an error-free simulated IMU over 1 h of driving stays within 0.1 m of truth
-    # (what KF-GINS reaches on exact increments). 200 Hz: the two-sample coning/sculling terms
-    # leave a residual that scales with dt²; measured 0.093 m at the end (vertical channel).
+    # (what KF-GINS reaches on exact increments), here at the coarser 100 Hz where dt² residuals
+    # are 4× those at 200 Hz. Without the ⅙Δθ×(Δθ×Δv) rotation term the specific force is
+    # ~3e-9 m/s² too long on average, which the vertical channel (e-folding ~570 s) blew up to
+    # 0.30 m down at 100 Hz (0.076 m at 200 Hz); with it, measured 3.2 mm max. The 2 cm bound
+    # leaves 6× margin for round-off yet fails if the term is lost or has the wrong sign.
     from ins.sim.trajectory import simulate_drive
 
-    sim = simulate_drive(3600.0, 200.0, 1.0, seed=1)
+    sim = simulate_drive(3600.0, 100.0, 1.0, seed=1)
     sol = mechanize_batch(sim.initial_state, sim.imu)
     tr = sim.truth
-    k = np.arange(0, len(tr), 2000)
+    k = np.arange(0, len(tr), 1000)
     e = np.array([geodetic_to_ned(sol.lat_rad[i:i + 1], sol.lon_rad[i:i + 1], sol.h_m[i:i + 1],
                                   tr.lat_rad[i], tr.lon_rad[i], tr.h_m[i])[0] for i in np.r_[k, len(tr) - 1]])
-    assert np.max(np.linalg.norm(e, axis=1)) < 0.1
-    assert np.max(np.abs(sol.v_ned_mps - tr.v_ned_mps)) < 1e-3
+    assert np.max(np.linalg.norm(e, axis=1)) < 0.02
+    assert np.max(np.abs(e[:, 2])) < 0.02  # the vertical channel, where the bias showed
+    assert np.max(np.abs(sol.v_ned_mps - tr.v_ned_mps)) < 1e-4  # m/s; measured ~4e-6
     dyaw = np.angle(np.exp(1j * (sol.rpy_rad[:, 2] - tr.rpy_rad[:, 2])))
     assert np.max(np.abs(dyaw)) < 1e-6  # rad: attitude integration is exact to ~1e-7 rad
+
+
+def test_velocity_rotation_second_order_term_single_interval():
+    # One interval of constant body rate and specific force, at rest on nothing (no Earth terms
+    # matter at this size): the exact Δv in the start-body frame is ∫exp([ω×]τ)f dτ. A 0.05 rad
+    # turn about x with f along z: the ½Δθ×Δv-only form overstates |Δv| by ⅙|Δθ|²|Δv| ≈ 4e-4
+    # relative; the fixed step must agree with the closed form to O(|Δθ|³) ≈ 1e-5 relative.
+    from ins.strapdown import MEM_LEN, NOM_LEN, mech_step
+
+    dt = 0.01
+    w = np.array([5.0, 0.0, 0.0])
+    f = np.array([0.0, 0.0, -10.0])
+    a = np.linalg.norm(w) * dt
+    k = w / np.linalg.norm(w)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    # ∫₀^dt exp([ω×]τ) dτ = dt·I + (1 − cos a)/|ω| K + (dt − sin a/|ω|) K²
+    W = dt * np.eye(3) + (1 - np.cos(a)) / np.linalg.norm(w) * K + (dt - np.sin(a) / np.linalg.norm(w)) * K @ K
+    dv_exact = W @ f
+    nom = np.zeros(NOM_LEN)
+    nom[0] = 0.0
+    nom[6] = 1.0
+    mem = np.zeros(MEM_LEN)
+    C = np.empty((3, 3))
+    g = gravity_down(0.0, 0.0)
+    mech_step(nom, mem, *(w * dt), *(f * dt), dt, True, C)
+    dv = nom[3:6].copy()
+    dv[2] -= g * dt  # remove gravity; the Earth-rate rotation ω_ie·dt ≈ 7e-7 rad is negligible here
+    rel = np.linalg.norm(dv - dv_exact) / np.linalg.norm(dv_exact)
+    assert rel < 3e-5, rel  # measured 4.8e-6; 4.4e-4 without the ⅙ term
 
 
 def test_coning_sculling_terms_reduce_error():
