@@ -28,8 +28,53 @@ _META_COLS = np.arange(-58, 0, dtype=np.int64)  # the fixed-size tail after the 
 
 
 def count_imu(path: str | Path) -> int:
-    """Number of /imu samples (one streaming pass; no decoding)."""
+    """Number of /imu samples: from the summary's Statistics record of a finished log (no pass
+    over the data), else one streaming pass without decoding (a cut or unfinished log)."""
+    n = _count_from_summary(path, "/imu")
+    if n is not None:
+        return n
     return sum(len(b) for b in stream_imu(path, chunk_size=1 << 20, decode=False))
+
+
+def _count_from_summary(path: str | Path, topic: str) -> int | None:
+    """Message count of ``topic`` from the summary section (Footer → Channel + Statistics
+    records, MCAP spec), or None when the file has no usable summary."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, 2)
+            size = f.tell()
+            if size < 8 + 29 + 8:
+                return None
+            f.seek(size - 8 - 29)
+            tail = f.read(29 + 8)
+            if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
+                return None
+            summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
+            if summary_start == 0 or summary_start >= size:
+                return None
+            f.seek(summary_start)
+            summ = np.frombuffer(f.read(size - 8 - 29 - summary_start), np.uint8)
+        ops, offs, lens, _ = _walk(summ, 0, len(summ))
+        ids, counts = set(), {}
+        for op, o, ln in zip(ops.tolist(), offs.tolist(), lens.tolist()):
+            body = memoryview(summ[o:o + ln])
+            if op == OP_CHANNEL:
+                cid, _ = struct.unpack_from("<HH", body, 0)
+                t, _ = _str(body, 4)
+                if t == topic:
+                    ids.add(cid)
+            elif op == 0x0B:  # Statistics
+                k = 8 + 2 + 4 + 4 + 4 + 4 + 8 + 8
+                (mlen,) = struct.unpack_from("<I", body, k)
+                k += 4
+                for j in range(mlen // 10):
+                    cid, c = struct.unpack_from("<HQ", body, k + 10 * j)
+                    counts[cid] = c
+        if not counts:
+            return None
+        return int(sum(counts.get(c, 0) for c in ids))
+    except (OSError, struct.error, ValueError):
+        return None
 
 
 def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True) -> Iterator[ImuBatch]:
