@@ -33,6 +33,7 @@ from numba import njit
 
 from ins.config import NoiseModel
 from ins.earth import A_M, OMEGA_IE_RPS
+from ins.measurements import _pos_model, _vel_model
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
 # --- kernel parameter vector (float64) --------------------------------------------------------
@@ -673,3 +674,181 @@ def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
     if rec is None:
         rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
     flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, 15, 15)), stats, rec, rec_n, float(t))
+
+
+# --- GNSS events in the compiled loop ---------------------------------------------------------------
+# The pipeline's per-fix Python (advance to the fix time, flush, measurement model, Joseph update,
+# bookkeeping) cost ~100 µs per update: at 4 Hz position + lagged velocity that halved the replay
+# speed on drive-0708. gnss_batch runs a run of queued GNSS events in one call, taking only the
+# ordinary path; anything that needs the pipeline's event logic (a rejection, a covariance repair
+# or failure, a fix-lost condition, a non-finite measurement) stops the batch there and the Python
+# path takes over at exactly that point, so results are those of the event-by-event path.
+# io layout (float64):
+IO_T = 0  # filter time (in/out)
+IO_OMEGA = 1  # 3: bias-corrected body rate of the last sample (lever-arm velocity term), in/out
+IO_LAST_FUSED = 4  # time of the last fused position fix (NaN: none), in/out
+IO_ZUPT_GNSS_T = 5  # time of the last GNSS velocity (ZUPT permission), in/out
+IO_ZUPT_ON = 6  # the profile allows ZUPT (in)
+IO_USE_POS = 7  # in
+IO_GATE3 = 8  # in
+IO_SEEN_FAIL = 9  # stats already reported (in)
+IO_SEEN_REPAIR = 10
+IO_CODE = 11  # out: 0 all done, 1 stopped after advancing for event IO_N_EV, 2 event IO_N_EV − 1 was
+#               rejected (processed), 3 stopped before event IO_N_EV without advancing
+IO_N_EV = 12  # out: events taken off the queue
+IO_B0 = 13  # out: buffered samples consumed
+IO_N_OUT = 14  # out: solution rows written
+IO_SEG0 = 15  # out: the last kernel segment: first sample, end (incl. a split sample), time of its
+IO_SEG1 = 16  #      last sample, and whether one ran at all
+IO_SEG_T = 17
+IO_SEG_RAN = 18
+N_IO = 19
+# innovation rows: 0:3 measured − predicted, 3:6 diag(HPHᵀ + R), 6 NIS, 7 accepted (1/0; −1 no update
+# because positions are not used, −2 older than the filter time: dropped)
+N_INN = 8
+
+
+@njit(cache=True)
+def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
+               ev_t, ev_kind, ev_z, ev_R, lever, io, inn):
+    """Advance through buffered samples and apply GNSS events (kind 0 position, 1 velocity).
+
+    Mirrors ``Navigator._advance_to`` + ``_apply`` + ``_update`` (see the block comment above);
+    ``dt`` is modified in place where a sample is split at an event time, as the Python path does.
+    """
+    C = np.empty((3, 3))
+    S = np.empty((5, 15, 15))
+    dz = np.empty(3)
+    H = np.empty((3, 15))
+    n_all = ts.shape[0]
+    b0 = 0
+    n_out = 0
+    io[IO_SEG_RAN] = 0.0
+    io[IO_CODE] = 0.0
+    t = io[IO_T]
+    n_ev = 0
+    for i in range(ev_t.shape[0]):
+        te = ev_t[i]
+        # --- advance (Navigator._advance_to) ---
+        kk = b0
+        while kk < n_all and ts[kk] <= te:
+            kk += 1
+        if nz < n_all and kk > nz:
+            kk = nz
+        split = -1.0
+        if kk < n_all and math.isfinite(te):
+            t1 = ts[kk]
+            t0 = t1 - dt[kk]
+            if t0 < te < t1 and kk < nz:
+                split = (te - t0) / dt[kk]
+        advanced = kk > b0 or split >= 0.0
+        if advanced:
+            extra = dt[kk] * split if split >= 0.0 else 0.0
+            C2 = C
+            for k in range(b0, kk):
+                d = dt[k]
+                _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d,
+                        f[k, 2] * d, d, zupt[k], par, stats, C2, S, rec, rec_n, ts[k])
+                if out_mask[k]:
+                    _write_out(nom, P, out_nom, out_sig, n_out)
+                    n_out += 1
+            if extra > 0.0:
+                d = extra
+                _sample(nom, mem, P, acc, w[kk, 0] * d, w[kk, 1] * d, w[kk, 2] * d, f[kk, 0] * d, f[kk, 1] * d,
+                        f[kk, 2] * d, d, zupt[kk], par, stats, C2, S, rec, rec_n, ts[kk] - dt[kk] + d)
+            seg_end = kk + (1 if extra > 0.0 else 0)
+            io[IO_SEG0] = b0
+            io[IO_SEG1] = seg_end
+            io[IO_SEG_T] = ts[seg_end - 1] if seg_end > 0 else t
+            io[IO_SEG_RAN] = 1.0
+            if split >= 0.0:
+                dt[kk] -= extra
+                t = te
+                for j in range(3):
+                    io[IO_OMEGA + j] = w[kk, j] - nom[13 + j]
+            else:
+                t = ts[kk - 1]
+                for j in range(3):
+                    io[IO_OMEGA + j] = w[kk - 1, j] - nom[13 + j]
+            b0 = kk
+            io[IO_T] = t
+            s = 0.0
+            for j in range(16):
+                s += nom[j]
+            if (not math.isfinite(s) or stats[S_COV_FAIL] > io[IO_SEEN_FAIL]
+                    or stats[S_COV_REPAIR] > io[IO_SEEN_REPAIR]):
+                io[IO_CODE] = 1.0
+                break
+            # --- Navigator._events_after: fix-lost is the Python path's; ZUPT permission here ---
+            if math.isfinite(io[IO_LAST_FUSED]) and t - io[IO_LAST_FUSED] > 2.0:
+                io[IO_CODE] = 1.0
+                break
+            if io[IO_ZUPT_ON] > 0.5 and par[P_ZUPT_ON] == 0.0 and t - io[IO_ZUPT_GNSS_T] > 2.0:
+                par[P_ZUPT_ON] = 1.0
+        if t < te - 1e-6:
+            io[IO_CODE] = 1.0 if advanced else 3.0
+            break
+        inn[i, 7] = -1.0
+        if abs(t - te) > 1e-6:
+            inn[i, 7] = -2.0
+            n_ev += 1  # older than the filter time: dropped, as the Python path does
+            continue
+        # --- Navigator._apply / _update ---
+        kind = ev_kind[i]
+        if kind == 0 and io[IO_USE_POS] < 0.5:
+            flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, te)
+            io[IO_LAST_FUSED] = te
+            n_ev += 1
+            continue
+        R = ev_R[i]
+        zf = ev_z[i]
+        om = io[IO_OMEGA:IO_OMEGA + 3]
+        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, te)
+        if kind == 0:
+            _pos_model(nom, zf[0], zf[1], zf[2], lever, dz, H)
+        else:
+            _vel_model(nom, zf, lever, om, dz, H)
+        fin = True
+        for a in range(3):
+            if not math.isfinite(dz[a]):
+                fin = False
+            for b in range(3):
+                if not math.isfinite(R[a, b]):
+                    fin = False
+        if not fin:
+            io[IO_CODE] = 1.0
+            break
+        for r in range(3):
+            acc2 = R[r, r]
+            for j in range(15):
+                hj = H[r, j]
+                if hj != 0.0:
+                    for k in range(15):
+                        acc2 += hj * P[j, k] * H[r, k]
+            inn[i, 3 + r] = acc2
+            inn[i, r] = -dz[r]
+        nis, ok = kf_update(nom, P, dz, H, R, io[IO_GATE3], False)
+        if ok and rec_n[0] >= 1:
+            rec_post(nom, P, rec, rec_n)
+        inn[i, 6] = nis
+        inn[i, 7] = 1.0 if ok else 0.0
+        n_ev += 1
+        if kind == 0:
+            if ok:
+                io[IO_LAST_FUSED] = te
+        else:
+            m = 0.0
+            for a in range(3):
+                if R[a, a] > m:
+                    m = R[a, a]
+            sig = math.sqrt(m)
+            sp = math.sqrt(zf[0] ** 2 + zf[1] ** 2 + zf[2] ** 2)
+            moving = sp > max(0.1, 3.0 * sig)
+            par[P_ZUPT_ON] = 0.0 if (moving or io[IO_ZUPT_ON] < 0.5) else 1.0
+            io[IO_ZUPT_GNSS_T] = te
+        if not ok:
+            io[IO_CODE] = 2.0
+            break
+    io[IO_N_EV] = n_ev
+    io[IO_B0] = b0
+    io[IO_N_OUT] = n_out

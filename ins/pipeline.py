@@ -31,7 +31,7 @@ from numba import njit
 from ins import eskf
 from ins.config import Profile, mounting, noise_model
 from ins.init import correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
-from ins.measurements import gnss_position, gnss_velocity
+from ins.measurements import _floor, gnss_position, gnss_velocity
 from ins.rotation import euler_to_dcm, dcm_to_quat, quat_to_dcm
 from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_state, state_to_nom
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
@@ -79,6 +79,8 @@ class Navigator:
     REANCHOR_AFTER_S = 5.0
     #: the ZUPT's rest reference is forgotten after the detector says "moving" this long
     REST_RESET_S = 1.0
+    #: run queued GNSS events through the compiled batch (False: event by event, the reference)
+    BATCH_GNSS = True
 
     def __init__(self, cfg: PipelineConfig, record: bool = False):
         """``record=True`` stores every propagation step and update for :mod:`ins.smoother`."""
@@ -402,6 +404,12 @@ class Navigator:
             nz_t = self._bt[self._nz - 1] if self._nz > 0 else -math.inf
             lim = min(until, nz_t) if not final else until
             if self._meas and self._meas[0][0] <= lim:
+                if self.BATCH_GNSS and not final:
+                    r = self._gnss_batch(lim)
+                    if r is False:
+                        return
+                    if r is True:
+                        continue
                 te = self._meas[0][0]
                 self._advance_to(te)
                 if self.phase != "navigating":
@@ -478,7 +486,11 @@ class Navigator:
                                self._rec, self._rec_n)
         if n_out:
             self._sol.append((ts[out_mask], out_nom[:n_out], out_sig[:n_out]))
-        t_last = float(self._bt[n - 1])
+        self._kernel_tail(float(self._bt[n - 1]), zm, self._bt)
+
+    def _kernel_tail(self, t_last: float, zm: np.ndarray, bt: np.ndarray) -> None:
+        """Events after a kernel segment: covariance failure/repair, ZUPT on/off (``zm`` its
+        samples' rest flags, ``bt`` their times)."""
         st = self.stats
         if not math.isfinite(float(self.nom.sum())) or st[eskf.S_COV_FAIL] > self._stats_seen[eskf.S_COV_FAIL]:
             self._ev_add(t_last, "cov_failure", "covariance or state became non-finite: filter restarts "
@@ -490,18 +502,133 @@ class Navigator:
             self._ev_add(t_last, "cov_repaired", f"covariance lost positive definiteness "
                          f"{self.stats[eskf.S_COV_REPAIR] - self._stats_seen[eskf.S_COV_REPAIR]} time(s): "
                          "eigenvalues clipped", "warning")
-        # zupt events on stretch transitions
-        if self._in_zupt or zm.any():
+        self._zupt_edges(zm, bt)
+        if st[eskf.S_COV_REPAIR] != self._stats_seen[eskf.S_COV_REPAIR]:
+            self._stats_seen = st.copy()
+
+    def _zupt_edges(self, zm: np.ndarray, bt: np.ndarray) -> None:
+        """ZUPT on/off events on stretch transitions."""
+        if len(zm) and (self._in_zupt or zm.any()):
             prev = self._in_zupt
             edges = np.diff(np.r_[prev, zm].astype(np.int8))
             for i in np.nonzero(edges)[0]:
                 if edges[i] > 0:
-                    self._ev_add(self._bt[i], "zupt", "at rest: zero-velocity updates on", "debug")
+                    self._ev_add(bt[i], "zupt", "at rest: zero-velocity updates on", "debug")
                 else:
-                    self._ev_add(self._bt[i], "zupt", "moving: zero-velocity updates off", "debug")
+                    self._ev_add(bt[i], "zupt", "moving: zero-velocity updates off", "debug")
             self._in_zupt = bool(zm[-1])
-        if st[eskf.S_COV_REPAIR] != self._stats_seen[eskf.S_COV_REPAIR]:
-            self._stats_seen = st.copy()
+
+    def _gnss_batch(self, lim: float):
+        """Run the queued GNSS events up to ``lim`` through :func:`ins.eskf.gnss_batch`.
+
+        Returns None when the ordinary event-by-event path must take the next event (fix lost,
+        a rejection streak, a drill boundary ahead), True to go on with the loop, False to wait
+        for more samples (what ``_process`` does when the samples up to a fix are missing).
+        """
+        if self._fix_lost or np.isfinite(self._rej_since) or not len(self._bt):
+            return None
+        # drill boundaries: the outage events read the state there, so stop before them
+        t_bound = math.inf
+        for (a, b), stt in zip(self._withheld, self._outage_state):
+            if stt == 0:
+                t_bound = min(t_bound, a)
+            elif stt == 1:
+                t_bound = min(t_bound, b)
+        evs = []
+        for m in self._meas:
+            if m[0] > lim or m[0] >= t_bound:
+                break
+            evs.append(m)
+        if not evs:
+            return None
+        M = len(evs)
+        ev_t = np.empty(M)
+        ev_kind = np.empty(M, dtype=np.int64)
+        ev_z = np.empty((M, 3))
+        ev_R = np.empty((M, 3, 3))
+        for i, (te, _, kind, fix) in enumerate(evs):
+            ev_t[i] = te
+            if kind == "pos":
+                ev_kind[i] = 0
+                ev_z[i] = (fix.lat_rad, fix.lon_rad, fix.h_m)
+                ev_R[i] = _floor(np.asarray(fix.pos_cov(), dtype=float) * self.pos_scale, self.pos_floor)
+            else:
+                ev_kind[i] = 1
+                ev_z[i] = fix.v_ned_mps
+                ev_R[i] = _floor(np.asarray(fix.vel_cov(), dtype=float), self.vel_floor)
+        n_all = len(self._bt)
+        n_cand = min(n_all, max(self._nz, 0) + 1)
+        last_bin0 = self._last_bin
+        out_mask = np.zeros(n_all, dtype=bool)
+        out_mask[:n_cand] = self._out_mask(self._bt[:n_cand], False)
+        n_rows = max(int(np.count_nonzero(out_mask)), 1)
+        out_nom = np.empty((n_rows, NOM_LEN))
+        out_sig = np.empty((n_rows, 15))
+        if self._rec_n[0] >= 1 and len(self._rec) - self._rec_n[0] < n_cand + 2 * M + 4:
+            self._rec = np.vstack([self._rec, np.empty((max(len(self._rec), n_cand + 2 * M + 64), eskf.R_LEN))])
+        io = np.zeros(eskf.N_IO)
+        io[eskf.IO_T] = self.t
+        io[eskf.IO_OMEGA:eskf.IO_OMEGA + 3] = self._omega_last
+        io[eskf.IO_LAST_FUSED] = self._last_fused_t
+        io[eskf.IO_ZUPT_GNSS_T] = getattr(self, "_zupt_gnss_t", -math.inf)
+        io[eskf.IO_ZUPT_ON] = 1.0 if self.zupt_on else 0.0
+        io[eskf.IO_USE_POS] = 1.0 if self.use_pos else 0.0
+        io[eskf.IO_GATE3] = self.gate3
+        io[eskf.IO_SEEN_FAIL] = self._stats_seen[eskf.S_COV_FAIL]
+        io[eskf.IO_SEEN_REPAIR] = self._stats_seen[eskf.S_COV_REPAIR]
+        inn = np.zeros((M, eskf.N_INN))
+        eskf.gnss_batch(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bt, self._bz,
+                        int(self._nz), out_mask, self.par, self.stats, out_nom, out_sig, self._rec, self._rec_n,
+                        ev_t, ev_kind, ev_z, ev_R, np.ascontiguousarray(self.lever, dtype=float), io, inn)
+        code = int(io[eskf.IO_CODE])
+        n_ev = int(io[eskf.IO_N_EV])
+        b0 = int(io[eskf.IO_B0])
+        n_out = int(io[eskf.IO_N_OUT])
+        # output rows and the output-rate bin of the samples actually consumed
+        if n_out:
+            self._sol.append((self._bt[:b0][out_mask[:b0]], out_nom[:n_out], out_sig[:n_out]))
+        rate = self.cfg.output_rate_hz
+        self._last_bin = last_bin0
+        if rate is not None and rate > 0 and b0 > 0:
+            self._last_bin = max(last_bin0, float(np.floor(self._bt[b0 - 1] * rate + 1e-9)))
+        if io[eskf.IO_SEG_RAN] > 0.5:
+            s0, s1 = int(io[eskf.IO_SEG0]), int(io[eskf.IO_SEG1])
+            self._zupt_edges(self._bz[:s0], self._bt)
+            self._kernel_tail(float(io[eskf.IO_SEG_T]), self._bz[s0:s1], self._bt[s0:])
+        self.t = float(io[eskf.IO_T])
+        self._omega_last = io[eskf.IO_OMEGA:eskf.IO_OMEGA + 3].copy()
+        self._last_fused_t = float(io[eskf.IO_LAST_FUSED])
+        if np.isfinite(io[eskf.IO_ZUPT_GNSS_T]):
+            self._zupt_gnss_t = float(io[eskf.IO_ZUPT_GNSS_T])
+        self._consume(b0)
+        for i in range(n_ev):
+            te, _, kind, fix = evs[i]
+            if kind == "pos" and inn[i, 7] > -1.5:  # -2: older than the filter time, not applied
+                self._last_fix = fix
+            if inn[i, 7] >= 0:
+                name = "gnss_pos" if kind == "pos" else "gnss_vel"
+                ok = bool(inn[i, 7] > 0.5)
+                self._inn.append(Innovation(float(te), name, inn[i, 0:3].copy(), inn[i, 3:6].copy(), float(inn[i, 6]), ok))
+                if not ok:
+                    dzn = float(np.linalg.norm(inn[i, 0:3]))
+                    self._ev_add(te, "nis_gate", f"{name} rejected: NIS {inn[i, 6]:.1f} > gate {self.gate3:.1f} "
+                                 f"(innovation {dzn:.2f})", "warning")
+                    if kind == "pos" and not np.isfinite(self._rej_since):
+                        self._rej_since = te
+        del self._meas[:n_ev]
+        if code == 1:
+            self._events_after(self.t)
+        if code in (1, 3):
+            # resume the ordinary path for this event, after its advance
+            if self.phase != "navigating":
+                return True
+            te = self._meas[0][0]
+            if self.t < te - 1e-6:
+                return False
+            _, _, kind, fix = self._meas.pop(0)
+            if abs(self.t - te) <= 1e-6:
+                self._apply(kind, fix, te)
+        return True
 
     def _restart(self) -> None:
         self.phase = "aligning"

@@ -166,3 +166,46 @@ def test_user_heading_starts_navigation_at_the_first_fix_after_levelling(sim):
     assert t[0] - sim.imu.t_s[0] < 32.0
     assert abs(dyaw[0]) < 1.0  # the given heading, within the levelling/propagation error
     assert np.sqrt(np.mean(np.sum(e[:, :2] ** 2, 1))) < 1.5
+
+
+def test_compiled_gnss_batch_equals_event_by_event_path(sim, monkeypatch):
+    # The GNSS events run in the compiled loop (Navigator.BATCH_GNSS) for speed; everything
+    # unusual hands over to the Python path. Same input with both: the solution, σ, innovations
+    # and events must be identical (bit for bit: same operations in the same order; the logged
+    # innovation variance is summed in another order, hence its 1e-12 relative tolerance).
+    # The input exercises each hand-over: a 100 m outlier (NIS gate), a fix with a non-finite
+    # height, 5 s without fixes (fix lost / regained), a drill window, a 10 Hz output rate.
+    fixes = [copy.copy(f) for f in sim.fixes]
+    for f in fixes:
+        f.t_s += 0.0037  # between IMU samples: every update splits a sample (the compiled split)
+    fixes[150].lat_rad += 100.0 / 6.37e6
+    fixes[160].h_m = math.nan
+    fixes = fixes[:170] + fixes[176:]
+    t0 = sim.fixes[190].t_s
+    cfg = PipelineConfig(IMU, FILT, None, withheld=[(t0, t0 + 12.0)], output_rate_hz=10.0)
+    from ins import eskf
+
+    taken = []
+    kernel = eskf.gnss_batch
+
+    def counting(*args):
+        kernel(*args)
+        taken.append(int(args[-2][eskf.IO_N_EV]))
+
+    monkeypatch.setattr(eskf, "gnss_batch", counting)
+    outs = {}
+    for batch in (False, True):
+        monkeypatch.setattr(Navigator, "BATCH_GNSS", batch)
+        outs[batch] = run(cfg, sim.imu, fixes)
+    a, b = outs[False], outs[True]
+    n_gnss = sum(i.kind.startswith("gnss") for i in b.innovations)
+    assert sum(taken) > 0.8 * n_gnss  # the compiled path did take the ordinary events
+    kinds = {e.kind for e in b.events}
+    assert {"nis_gate", "fix_lost", "fix_regained", "outage_start", "outage_end"} <= kinds, kinds
+    assert any("non-finite" in e.text for e in b.events)
+    for k in ("t_s", "lat_rad", "lon_rad", "h_m", "v_ned_mps", "rpy_rad", "b_a_mps2", "b_g_rps", "sigma"):
+        assert np.array_equal(getattr(a.solution, k), getattr(b.solution, k)), k
+    assert [(i.t_s, i.kind, i.accepted) for i in a.innovations] == [(i.t_s, i.kind, i.accepted) for i in b.innovations]
+    assert all(np.array_equal(x.z, y.z) and x.nis == y.nis for x, y in zip(a.innovations, b.innovations))
+    assert all(np.allclose(x.S_diag, y.S_diag, rtol=1e-12, atol=0) for x, y in zip(a.innovations, b.innovations))
+    assert [(e.t_s, e.kind, e.text) for e in a.events] == [(e.t_s, e.kind, e.text) for e in b.events]

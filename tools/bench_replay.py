@@ -93,8 +93,8 @@ def bench_case(name, imu, fixes, profiles, tmp):
     print(f"{name}: {len(imu)} IMU samples, {len(fixes)} fixes")
     cfg = PipelineConfig(profiles["imu"], profiles["filter"], profiles.get("mounting"), profiles.get("gnss"))
     # warm-up: the first call of each compiled function loads it from the numba cache (counted
-    # in the cold/warm start figures, not here)
-    n_w = min(len(imu), 6000)
+    # in the cold/warm start figures, not here); long enough to be navigating with GNSS
+    n_w = min(len(imu), 30000)
     run(cfg, imu[:n_w], [f for f in fixes if f.t_s <= imu.t_s[n_w - 1]])
     out, cpu, wall = _timed(lambda: run(cfg, imu, fixes))
     _line("filter (pipeline.run, in memory)", len(imu), cpu, wall)
