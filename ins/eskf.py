@@ -709,8 +709,26 @@ N_INN = 8
 
 
 @njit(cache=True)
+def _floor_cov(R, sigma_floor):
+    """In place, as :func:`ins.measurements._floor`: variances raised to sigma_floor², a non-finite
+    one replaced (its row and column cleared) when there is a floor."""
+    f2 = sigma_floor * sigma_floor
+    for i in range(3):
+        d = R[i, i]
+        if not math.isfinite(d):
+            if f2 <= 0.0:
+                continue
+            for j in range(3):
+                R[i, j] = 0.0
+                R[j, i] = 0.0
+            R[i, i] = f2
+        elif d < f2:
+            R[i, i] = f2
+
+
+@njit(cache=True)
 def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
-               ev_t, ev_kind, ev_z, ev_R, lever, io, inn):
+               ev_t, ev_kind, ev_z, ev_R, lever, floors, io, inn):
     """Advance through buffered samples and apply GNSS events (kind 0 position, 1 velocity).
 
     Mirrors ``Navigator._advance_to`` + ``_apply`` + ``_update`` (see the block comment above);
@@ -801,6 +819,7 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, o
             n_ev += 1
             continue
         R = ev_R[i]
+        _floor_cov(R, floors[kind])
         zf = ev_z[i]
         om = io[IO_OMEGA:IO_OMEGA + 3]
         flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, te)

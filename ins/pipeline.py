@@ -31,15 +31,16 @@ from numba import njit
 from ins import eskf
 from ins.config import Profile, mounting, noise_model
 from ins.init import correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
-from ins.measurements import _floor, gnss_position, gnss_velocity
+from ins.measurements import gnss_position, gnss_velocity
 from ins.rotation import euler_to_dcm, dcm_to_quat, quat_to_dcm
 from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_state, state_to_nom
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 try:  # the stationarity detector of the alignment module
-    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary
+    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, stationary_test
+    from ins.stationary import thresholds as stationary_thresholds
 except ImportError:  # pragma: no cover - the module ships with the project
-    detect_stationary = None
+    detect_stationary = stationary_test = stationary_thresholds = None
     VIBRATION_ALLOWANCE = {}
 
 
@@ -215,6 +216,17 @@ class Navigator:
         self._process(self._horizon())
         return self._collect()
 
+    def _queue_fix_lazy(self, fix: GnssFix) -> bool:
+        """Queue a fix and process only when that can change anything now: while navigating, with
+        every queued event past the horizon, ``push_fix``'s processing is a no-op (the filter
+        already stands at the horizon). Used by :func:`run`; what it produces is collected by the
+        next push. True when it processed."""
+        self._queue_fix(fix)
+        if self.phase == "navigating" and not (self._meas and self._meas[0][0] <= self._horizon()):
+            return False
+        self._process(self._horizon())
+        return True
+
     def finish(self) -> PipelineOutput:
         self._process(math.inf, final=True)
         return self._collect()
@@ -315,11 +327,16 @@ class Navigator:
         W = np.vstack([hw, self._bw])
         Fb = np.vstack([hf, self._bf])
         h = len(hw)
-        dt = np.full(len(W), med)
         kw = dict(vibration_gyro_rps=self.vib[0], vibration_accel_mps2=self.vib[1])
         try:
-            mz = detect_stationary(W, Fb, dt, self.noise, self.zupt_window, self.zupt_thr, **kw)
-            ma = detect_stationary(W, Fb, dt, self.noise, self.zupt_window, self.align_thr, **kw)
+            # one pass of window statistics, two thresholds (ZUPT, alignment): the same masks as
+            # two detect_stationary calls at half the cost
+            st = stationary_test(W, Fb, med, self.noise, self.zupt_window, self.zupt_thr, **kw)
+            mz = st.mask
+            g_thr, a_thr = stationary_thresholds(self.noise, 1.0 / med, st.window_samples, self.align_thr,
+                                                 self.vib[0], self.vib[1])
+            finite = np.all(np.isfinite(W), axis=1) & np.all(np.isfinite(Fb), axis=1)
+            ma = finite & np.all(st.gyro_std_rps <= g_thr, axis=1) & np.all(st.accel_std_mps2 <= a_thr, axis=1)
         except ValueError:
             mz = ma = np.zeros(len(W), dtype=bool)
         sl = slice(h + self._nz, h + upto)
@@ -389,7 +406,11 @@ class Navigator:
             self._push_meas(te, kind, fix)
 
     def _push_meas(self, t, kind, fix):
-        bisect.insort(self._meas, (t, self._order, kind, fix), key=lambda m: (m[0], m[1]))
+        m = (t, self._order, kind, fix)
+        if not self._meas or t >= self._meas[-1][0]:
+            self._meas.append(m)  # in time order (the usual case): the same place insort finds
+        else:
+            bisect.insort(self._meas, m, key=lambda m: (m[0], m[1]))
         self._order += 1
 
     # --- processing ---------------------------------------------------------------------------
@@ -551,11 +572,12 @@ class Navigator:
             if kind == "pos":
                 ev_kind[i] = 0
                 ev_z[i] = (fix.lat_rad, fix.lon_rad, fix.h_m)
-                ev_R[i] = _floor(np.asarray(fix.pos_cov(), dtype=float) * self.pos_scale, self.pos_floor)
+                ev_R[i] = fix.pos_cov()
             else:
                 ev_kind[i] = 1
                 ev_z[i] = fix.v_ned_mps
-                ev_R[i] = _floor(np.asarray(fix.vel_cov(), dtype=float), self.vel_floor)
+                ev_R[i] = fix.vel_cov()
+        ev_R[ev_kind == 0] *= self.pos_scale  # the σ floors are applied inside (measurements._floor)
         n_all = len(self._bt)
         n_cand = min(n_all, max(self._nz, 0) + 1)
         last_bin0 = self._last_bin
@@ -579,7 +601,8 @@ class Navigator:
         inn = np.zeros((M, eskf.N_INN))
         eskf.gnss_batch(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bt, self._bz,
                         int(self._nz), out_mask, self.par, self.stats, out_nom, out_sig, self._rec, self._rec_n,
-                        ev_t, ev_kind, ev_z, ev_R, np.ascontiguousarray(self.lever, dtype=float), io, inn)
+                        ev_t, ev_kind, ev_z, ev_R, np.ascontiguousarray(self.lever, dtype=float),
+                        np.array([self.pos_floor, self.vel_floor]), io, inn)
         code = int(io[eskf.IO_CODE])
         n_ev = int(io[eskf.IO_N_EV])
         b0 = int(io[eskf.IO_B0])
@@ -1002,7 +1025,7 @@ def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], progress=None,
         i1 = max(i1, i0 + 1)
         t_last = t_imu[i1 - 1]
         while j < len(fx) and ft[j] <= t_last:
-            outs.append(nav.push_fix(fx[j]))
+            nav._queue_fix_lazy(fx[j])  # its output comes with the next push's
             j += 1
         outs.append(nav.push_imu(imu[i0:i1]))
         if progress is not None:
