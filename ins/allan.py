@@ -481,9 +481,12 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
             if len(b) == 0:
                 continue
             t = b.t_s
-            data = np.column_stack([b.omega_ib_b_rps, b.f_ib_b_mps2])
-            bad = ~np.isfinite(data).all(axis=1) | ~np.isfinite(t)
-            if bad.any():
+            # channel-major (6, n): each channel's run is one contiguous write to its spool file
+            y = getattr(b, "y", None)  # ins.log.stream.ImuColumns are channel-major already
+            if y is None:
+                y = np.concatenate([b.omega_ib_b_rps.T, b.f_ib_b_mps2.T])
+            if not (np.isfinite(y).all() and np.isfinite(t).all()):
+                bad = ~np.isfinite(y).all(axis=0) | ~np.isfinite(t)
                 k = int(np.flatnonzero(bad)[0])
                 raise InputError(f"{name}: sample {n_in + k}: NaN or infinite value; drop or repair it before "
                                  f"the Allan analysis")
@@ -528,19 +531,19 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
             pieces.append((pos, len(t), None))
             for a, z, miss in pieces:
                 if miss is None:
-                    sel = data[a:z][keep[a:z]]
+                    sel = y[:, a:z] if keep[a:z].all() else y[:, a:z][:, keep[a:z]]
                     for c in range(6):
-                        fhs[c].write(np.ascontiguousarray(sel[:, c]).tobytes())
-                    n_out += len(sel)
-                    if len(sel):
-                        prev_row = sel[-1]
+                        fhs[c].write(np.ascontiguousarray(sel[c]))  # no copy when contiguous
+                    n_out += sel.shape[1]
+                    if sel.shape[1]:
+                        prev_row = sel[:, -1].copy()
                     continue
                 if gaps == "split":
                     if n_out > seg_starts[-1]:
                         seg_starts.append(n_out)
                 else:  # fill
                     k = int(miss)
-                    nxt = data[a]
+                    nxt = y[:, a]
                     lo = prev_row if prev_row is not None else nxt
                     w = (np.arange(1, k + 1) / (k + 1))[:, None]
                     ins = lo[None, :] * (1 - w) + nxt[None, :] * w

@@ -243,12 +243,14 @@ def write_json(path: str | Path, combined: Analysis, sessions: list[Analysis], t
 def plot_png(path: str | Path, an: Analysis) -> None:
     """Six log-log panels (gyro in °/h, accel in mg): ADEV with its CI band, the fitted model and
     its identified terms, the −½/+½ slope lines and the read-off points."""
-    import matplotlib
+    # Figure + Agg canvas directly: no pyplot (its import and backend machinery cost ~0.7 s)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import LogLocator, NullFormatter, NullLocator
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(2, 3, figsize=(15, 9), sharex=True)
+    fig = Figure(figsize=(15, 9))
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(2, 3, sharex=True)
     term_style = {"quantization": ":", "white": "--", "bias_instability": "-.", "rate_random_walk": (0, (5, 1, 1, 1)),
                   "rate_ramp": (0, (1, 2))}
     for ax, c in zip(axs.ravel(), CHANNELS):
@@ -282,6 +284,11 @@ def plot_png(path: str | Path, an: Analysis) -> None:
             ax.plot([3.0], [kk.value * k], "^", color="C4", label="K at 3 s (+½ line)")
         ax.set_title(c)
         ax.set_ylabel(f"σ(τ), {unit}")
+        # Minor log ticks are most of the drawing time (~100 per panel): τ gets decades only,
+        # σ gridlines at 2 and 5 per decade, enough to read a value off the graph.
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
     for ax in axs[1]:
         ax.set_xlabel("τ, s")
@@ -290,7 +297,6 @@ def plot_png(path: str | Path, an: Analysis) -> None:
     # fixed margins: tight_layout costs seconds on six log-log panels
     fig.subplots_adjust(left=0.06, right=0.99, bottom=0.07, top=0.93, wspace=0.22, hspace=0.15)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 # --- report.md ----------------------------------------------------------------------------------

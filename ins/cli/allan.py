@@ -30,13 +30,13 @@ def _batches(path: Path, chunk: int):
     with open(path, "rb") as fh:
         head = fh.read(8)
     if head.startswith(b"\x89MCAP"):
-        from ins.log.stream import count_imu, stream_imu
+        from ins.log.stream import count_imu, stream_imu_columns
 
         # streamed in windows: a 24 h log (≈ 3.9 GB) never sits in memory
         n = count_imu(path)
         if n == 0:
             raise InputError(f"{path}: MCAP log has no /imu samples")
-        return stream_imu(path, chunk), n
+        return stream_imu_columns(path, chunk), n  # times + the six channels only, channel-major
     return iter_imu_csv(path, chunk), None  # streamed: one chunk in memory
 
 

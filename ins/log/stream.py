@@ -10,21 +10,77 @@ from __future__ import annotations
 
 import struct
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
+import numba
 import numpy as np
 
 from gnss.gpstime import GPS_UNIX_OFFSET_S
 from ins.errors import InputError
-from ins.log.cdr import ImuCodec, ImuMetaCodec
-from ins.log.scan import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_MESSAGE, _decompress, _str,
-                          _u16_at, _walk, gather_cols)
+from ins.log.scan import MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, _decompress, _str, _walk
 from ins.types import ImuBatch
 
 _WINDOW = 16 << 20
-_IMU_COLS = ImuCodec.COLS.astype(np.int64)
-_META_COLS = np.arange(-58, 0, dtype=np.int64)  # the fixed-size tail after the header
+_ROWS = 65536  # samples per extraction buffer (7.5 MB for both topics)
+#: Byte layout of one extracted /imu row (56 B = 7 × f8): stamp sec i4 + nsec u4, ω (3 f8), f (3 f8).
+_IMU_ROW = 56
+#: One extracted /imu/meta row, padded to 64 B = 8 × f8 so it can be viewed as numbers in place:
+#: t_gps_s, dt_s, device_time_s (f8), seq (i8), temp_c (3 f8), flags (u2) + 6 pad bytes.
+_META_ROW = 64
+
+
+@numba.njit(cache=True)
+def _extract(b, o, end, lut, imu, n_imu, meta, n_meta):  # pragma: no cover - compiled
+    """Walk records of b[o:end] and copy the /imu and /imu/meta fields the stream needs straight
+    into the row buffers ``imu`` / ``meta`` (one pass, no per-record Python).
+
+    ``lut[channel_id]``: 1 = /imu, 2 = /imu/meta, 0 = other. Returns (offset, n_imu, n_meta,
+    status): 0 = reached ``end`` or a record cut off there, 1 = stopped at a non-message record
+    (the caller decodes it and resumes after it), 2 = a row buffer is full, 3 = a message of an
+    IMU channel too short for its type (offset points at it).
+    """
+    cap_i = imu.shape[0]
+    cap_m = meta.shape[0]
+    while o + 9 <= end:
+        ln = np.int64(0)
+        for i in range(8):
+            ln |= np.int64(b[o + 1 + i]) << np.int64(8 * i)
+        if ln < 0 or ln > end - o - 9:
+            return o, n_imu, n_meta, 0
+        if b[o] != 0x05:  # OP_MESSAGE
+            return o, n_imu, n_meta, 1
+        body = o + 9
+        if ln >= 22:
+            kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
+            p = body + 22
+            pl = ln - 22
+            if kind == 1:
+                if n_imu == cap_i:
+                    return o, n_imu, n_meta, 2
+                if pl < 4 + 8 + 37 * 8:  # CDR encapsulation, stamp, the 37 trailing f8 (ImuCodec)
+                    return o, n_imu, n_meta, 3
+                for j in range(8):
+                    imu[n_imu, j] = b[p + 4 + j]
+                q = p + pl - 24 * 8
+                for j in range(24):
+                    imu[n_imu, 8 + j] = b[q + j]
+                q = p + pl - 12 * 8
+                for j in range(24):
+                    imu[n_imu, 32 + j] = b[q + j]
+                n_imu += 1
+            elif kind == 2:
+                if n_meta == cap_m:
+                    return o, n_imu, n_meta, 2
+                if pl < 4 + 8 + 58:  # encapsulation, stamp, the fixed tail (ImuMetaCodec)
+                    return o, n_imu, n_meta, 3
+                q = p + pl - 58
+                for j in range(58):
+                    meta[n_meta, j] = b[q + j]
+                n_meta += 1
+        o = body + ln
+    return o, n_imu, n_meta, 0
 
 
 def count_imu(path: str | Path) -> int:
@@ -77,80 +133,125 @@ def _count_from_summary(path: str | Path, topic: str) -> int | None:
         return None
 
 
-def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True) -> Iterator[ImuBatch]:
-    """Yield the log's /imu samples (joined with /imu/meta) in batches of about ``chunk_size``."""
-    p = Path(path)
+def _open(p: Path):
     try:
         f = open(p, "rb")
     except OSError as e:
         raise InputError(f"{p}: cannot read log ({e.strerror})") from None
-    with f:
-        if f.read(8) != MAGIC:
-            raise InputError(f"{p}: not an MCAP file (no magic bytes)")
-        ch_imu: set[int] = set()
-        ch_meta: set[int] = set()
-        acc_imu: list[np.ndarray] = []  # gathered /imu columns (n, 56)
-        acc_meta: list[np.ndarray] = []  # /imu/meta tails (n, 58)
-        n_imu = n_meta = 0
-        pending = b""
-        file_off = 8  # file offset of pending[0]
-        done = False
+    if f.read(8) != MAGIC:
+        f.close()
+        raise InputError(f"{p}: not an MCAP file (no magic bytes)")
+    return f
 
-        def take(seg: np.ndarray, ops, offs, lens) -> None:
+
+def _walk_file(p: Path, f, lut: np.ndarray, extract, full) -> Iterator[None]:
+    """Drive a compiled extractor over the file ``f`` (positioned after the magic), window by
+    window, and over each chunk; yield after each window so the caller can emit.
+
+    ``extract(seg, o, end) -> (o, status)`` is a closure over the caller's buffers (statuses of
+    :func:`_extract`); ``full()`` is called when a buffer is full, to empty it. Channel records
+    set ``lut`` (1 /imu, 2 /imu/meta). A damaged tail warns with its byte offset and ends the walk.
+    """
+    done = False
+
+    def records(seg: np.ndarray, end: int, base) -> int:
+        nonlocal done
+        o = 0
+        while True:
+            o, st = extract(seg, o, end)
+            if st == 0:
+                return o
+            if st == 2:
+                full()
+                continue
+            if st == 3:
+                where = f"byte {base + o}" if base is not None else "a chunk"
+                raise InputError(f"{p}: log damaged at {where}: an /imu or /imu/meta message too short for its type")
+            op = int(seg[o])
+            (ln,) = struct.unpack_from("<Q", seg, o + 1)
+            body = memoryview(seg[o + 9:o + 9 + ln])
+            if op == OP_CHANNEL:
+                cid, _ = struct.unpack_from("<HH", body, 0)
+                topic, _ = _str(body, 4)
+                lut[cid] = 1 if topic == "/imu" else 2 if topic == "/imu/meta" else 0
+            elif op == OP_CHUNK:
+                _, _, usize, _ = struct.unpack_from("<QQQI", body, 0)
+                comp, q = _str(body, 28)
+                (rl,) = struct.unpack_from("<Q", body, q)
+                inner = np.frombuffer(_decompress(comp, bytes(body[q + 8:q + 8 + rl]), usize), np.uint8)
+                records(inner, len(inner), None)
+            elif op in (OP_DATA_END, OP_FOOTER):
+                done = True
+                return o
+            o += 9 + ln
+
+    # One window buffer refilled in place (no per-window concatenation): the record cut off at
+    # its end moves to the front.
+    buf = np.empty(_WINDOW, np.uint8)
+    have = 0  # valid bytes in buf
+    file_off = 8  # file offset of buf[0]
+    while not done:
+        got = f.readinto(memoryview(buf)[have:])
+        more = got > 0
+        have += got
+        if have == 0:
+            break
+        stop = records(buf, have, file_off)
+        if not more and stop < have and not done:
+            warnings.warn(f"{p}: log damaged at byte {file_off + stop}: record cut off; "
+                          f"streamed every complete sample before it")
+            break
+        if not more:
+            if not done:
+                warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
+            break
+        tail = have - stop
+        if stop == 0 and tail == len(buf):  # one record larger than the window (a big chunk)
+            buf = np.concatenate([buf, np.empty(len(buf), np.uint8)])
+        elif tail:
+            buf[:tail] = buf[stop:have].copy()
+        have = tail
+        file_off += stop
+        yield
+
+
+def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True) -> Iterator[ImuBatch]:
+    """Yield the log's /imu samples (joined with /imu/meta) in batches of about ``chunk_size``."""
+    p = Path(path)
+    with _open(p) as f:
+        lut = np.zeros(1 << 16, np.uint8)  # channel id → 1 /imu, 2 /imu/meta
+        rows_imu = np.empty((_ROWS, _IMU_ROW), np.uint8)
+        rows_meta = np.zeros((_ROWS, _META_ROW), np.uint8)
+        acc_imu: list[np.ndarray] = []  # extracted /imu rows (n, 56)
+        acc_meta: list[np.ndarray] = []  # /imu/meta rows (n, 64)
+        n_imu = n_meta = 0  # rows in the accumulators
+        k = [0, 0]  # rows in the extraction buffers (imu, meta)
+
+        def extract(seg, o, end):
+            o, k[0], k[1], st = _extract(seg, o, end, lut, rows_imu, k[0], rows_meta, k[1])
+            return o, st
+
+        def flush() -> None:
             nonlocal n_imu, n_meta
-            m = ops == OP_MESSAGE
-            if not np.any(m):
-                return
-            o, ln = offs[m], lens[m]
-            cid = _u16_at(seg, o)
-            o = o.astype(np.int64)
-            ln = ln.astype(np.int64)
-            for ids, acc, cols, kind in ((ch_imu, acc_imu, _IMU_COLS, "imu"), (ch_meta, acc_meta, _META_COLS, "meta")):
-                if not ids:
-                    continue
-                sel = np.isin(cid, list(ids))
-                if not np.any(sel):
-                    continue
-                po, pl = o[sel] + 22, ln[sel] - 22
-                rows = gather_cols(seg, po, pl, cols)
-                if kind == "imu":
-                    n_imu += len(rows)
-                else:
-                    n_meta += len(rows)
-                acc.append(rows)
-
-        def records(seg: np.ndarray, start: int, end: int):
-            """Walk seg[start:end]; handle channel/chunk records; return the stop offset."""
-            nonlocal done
-            ops, offs, lens, stop = _walk(seg, start, end)
-            for j in np.nonzero(ops != OP_MESSAGE)[0]:
-                op = int(ops[j])
-                body = memoryview(seg[int(offs[j]):int(offs[j]) + int(lens[j])])
-                if op == OP_CHANNEL:
-                    cid, _ = struct.unpack_from("<HH", body, 0)
-                    topic, _ = _str(body, 4)
-                    (ch_imu if topic == "/imu" else ch_meta if topic == "/imu/meta" else set()).add(cid)
-                elif op == OP_CHUNK:
-                    _, _, usize, _ = struct.unpack_from("<QQQI", body, 0)
-                    comp, o = _str(body, 28)
-                    (rl,) = struct.unpack_from("<Q", body, o)
-                    inner = np.frombuffer(_decompress(comp, bytes(body[o + 8:o + 8 + rl]), usize), np.uint8)
-                    records(inner, 0, len(inner))
-                elif op in (OP_DATA_END, OP_FOOTER):
-                    done = True
-                    stop = int(offs[j]) - 9
-                    ops, offs, lens = ops[:j], offs[:j], lens[:j]
-                    break
-            take(seg, ops, offs, lens)
-            return stop
+            if k[0]:
+                acc_imu.append(rows_imu[:k[0]].copy())
+                n_imu += k[0]
+            if k[1]:
+                acc_meta.append(rows_meta[:k[1]].copy())
+                n_meta += k[1]
+            k[0] = k[1] = 0
 
         def emit(final: bool):
             nonlocal acc_imu, acc_meta, n_imu, n_meta
             if not acc_imu:
                 return None
-            w = np.concatenate(acc_imu)
-            mt = np.concatenate(acc_meta) if acc_meta else np.zeros((0, 58), np.uint8)
-            n = len(w) if (final or not ch_meta) else min(len(w), len(mt))
+            has_meta = bool((lut == 2).any())
+            w = acc_imu[0] if len(acc_imu) == 1 else np.concatenate(acc_imu)
+            if acc_meta:
+                mt = acc_meta[0] if len(acc_meta) == 1 else np.concatenate(acc_meta)
+            else:
+                mt = np.zeros((0, _META_ROW), np.uint8)
+            n = len(w) if (final or not has_meta) else min(len(w), len(mt))
             n = min(n, chunk_size)
             if n == 0:
                 return None
@@ -159,42 +260,116 @@ def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True
             n_imu -= n
             n_meta -= min(n, len(mt))
             if not decode:
-                return ImuBatch.empty() if n == 0 else _Count(n)
-            ns, om, fb = ImuCodec.decode_cols(w[:n])
-            t = ns.astype(np.float64) * 1e-9 - GPS_UNIX_OFFSET_S
+                return _Count(n)
+            w = w[:n]
+            v = w.view("<f8")  # (n, 7): stamp, ω, f
+            om, fb = v[:, 1:4].copy(), v[:, 4:7].copy()
             if len(mt) >= n:
-                tm, dt, dev, seq, temp, flags = ImuMetaCodec.decode_rows(mt[:n])
-                return ImuBatch(t_s=tm, dt_s=dt, omega_ib_b_rps=om, f_ib_b_mps2=fb, device_time_s=dev, seq=seq,
-                                temp_c=temp, flags=flags)
-            return ImuBatch.from_rates(t, om, fb)
+                mt = mt[:n]
+                mf = mt.view("<f8")  # (n, 8): t, dt, device time, seq, temp ×3, flags
+                return ImuBatch(t_s=mf[:, 0].copy(), dt_s=mf[:, 1].copy(), omega_ib_b_rps=om, f_ib_b_mps2=fb,
+                                device_time_s=mf[:, 2].copy(), seq=mt.view("<i8")[:, 3].copy(),
+                                temp_c=mf[:, 4:7].copy(), flags=mt.view("<u2")[:, 28].copy())
+            ns = w.view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + w.view("<u4")[:, 1].astype(np.int64)
+            return ImuBatch.from_rates(ns.astype(np.float64) * 1e-9 - GPS_UNIX_OFFSET_S, om, fb)
 
-        while not done:
-            more = f.read(_WINDOW)
-            if not more and not pending:
-                break
-            buf = pending + more
-            seg = np.frombuffer(buf, np.uint8)
-            stop = records(seg, 0, len(seg))
-            if not more and stop < len(seg) and not done:
-                warnings.warn(f"{p}: log damaged at byte {file_off + stop}: record cut off; "
-                              f"streamed every complete sample before it")
-                break
-            pending = buf[stop:]
-            file_off += stop
-            if not more:
-                if not done:
-                    warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
-                break
-            while min(n_imu, n_meta if ch_meta else n_imu) >= chunk_size:
+        for _ in _walk_file(p, f, lut, extract, flush):
+            flush()
+            has_meta = bool((lut == 2).any())
+            while min(n_imu, n_meta if has_meta else n_imu) >= chunk_size:
                 b = emit(False)
                 if b is None:
                     break
                 yield b
+        flush()
         while True:
             b = emit(True)
             if b is None:
                 break
             yield b
+
+
+@dataclass
+class ImuColumns:
+    """/imu samples column-major, for the Allan analysis: ``y`` (6, N) = ω (rad/s), f (m/s²) in
+    the IMU's axes, one contiguous row per channel; ``t_s`` GPS s; ``dt_s`` interval (s)."""
+
+    t_s: np.ndarray
+    dt_s: np.ndarray
+    y: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def omega_ib_b_rps(self) -> np.ndarray:
+        return self.y[0:3].T
+
+    @property
+    def f_ib_b_mps2(self) -> np.ndarray:
+        return self.y[3:6].T
+
+
+def stream_imu_columns(path: str | Path, chunk_size: int = 262144) -> Iterator[ImuColumns]:
+    """The times and six channels of :func:`stream_imu`, the same values and batches, written by
+    the compiled extractor straight into per-channel arrays (no row gathering, no decode copies,
+    the meta fields other than t and dt skipped): what ``ins-allan`` spools from a 24 h log."""
+    p = Path(path)
+    C = int(chunk_size)
+    cap = C + 65536  # slack: one topic may run ahead of the other within a window
+
+    def fresh():
+        return np.empty(cap, np.int64), np.empty((6, cap)), np.empty(cap), np.empty(cap)
+
+    with _open(p) as f:
+        lut = np.zeros(1 << 16, np.uint8)
+        ns, y, t, dt = fresh()
+        k = [0, 0]
+
+        def extract(seg, o, end):
+            o, k[0], k[1], st = _extract_cols(seg, o, end, lut, ns, y, k[0], t, dt, k[1])
+            return o, st
+
+        def take(n: int) -> ImuColumns:
+            """The first n samples as a batch; the rest moves to fresh buffers."""
+            nonlocal ns, y, t, dt
+            ki, km = k
+            if km >= n:
+                tt, dd = t[:n], dt[:n]
+            else:  # no meta for these samples: times from the header stamps (as stream_imu)
+                b = ImuBatch.from_rates(ns[:n].astype(np.float64) * 1e-9 - GPS_UNIX_OFFSET_S, np.zeros((n, 3)),
+                                        np.zeros((n, 3)))
+                tt, dd = b.t_s, b.dt_s
+            out = ImuColumns(tt, dd, y[:, :n])
+            ns2, y2, t2, dt2 = fresh()
+            ns2[:ki - n], y2[:, :ki - n] = ns[n:ki], y[:, n:ki]
+            m = max(km - n, 0)
+            t2[:m], dt2[:m] = t[n:n + m], dt[n:n + m]
+            ns, y, t, dt = ns2, y2, t2, dt2
+            k[0], k[1] = ki - n, m
+            return out
+
+        def ready() -> bool:
+            return k[0] >= C and (k[1] >= C or not (lut == 2).any())
+
+        out: list[ImuColumns] = []
+
+        def full() -> None:
+            # a buffer is full: emit what is complete; a topic missing for > 65536 samples
+            # (a damaged log) emits with header-stamp times, as stream_imu does at its end
+            if k[0] == 0:
+                raise InputError(f"{p}: more than {cap} /imu/meta messages without their /imu samples: "
+                                 f"not an IMU log of this project's layout")
+            out.append(take(min(k[0], C)))
+
+        for _ in _walk_file(p, f, lut, extract, full):
+            while ready():
+                out.append(take(C))
+            yield from out
+            out.clear()
+        yield from out
+        while k[0]:
+            yield take(min(k[0], C))
 
 
 class _Count:
@@ -205,3 +380,69 @@ class _Count:
 
     def __len__(self) -> int:
         return self.n
+
+
+@numba.njit(inline="always", cache=True)
+def _u64(b, o):  # pragma: no cover - compiled
+    """Little-endian u64 at byte ``o`` of uint8 ``b`` (any alignment)."""
+    v = np.uint64(0)
+    for i in range(8):
+        v |= np.uint64(b[o + i]) << np.uint64(8 * i)
+    return v
+
+
+@numba.njit(nogil=True, cache=True)
+def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no cover - compiled
+    """Like :func:`_extract`, but writes the numbers themselves, column-major: stamp ns[k] (ns),
+    y[0:3, k] ω (rad/s), y[3:6, k] f (m/s²) of each /imu message, and t[k], dt[k] (s) of each
+    /imu/meta message, skipping the rest of the meta (the Allan analysis needs only the times).
+
+    Doubles are assembled from bytes and reinterpreted through a one-element scratch array:
+    twice as fast as a ``.view`` of each unaligned slice. Releases the GIL.
+    """
+    cap_i = ns.shape[0]
+    cap_m = t.shape[0]
+    bits = np.empty(1, np.uint64)
+    num = bits.view(np.float64)
+    lo32 = np.uint64(0xFFFFFFFF)
+    while o + 9 <= end:
+        ln = np.int64(_u64(b, o + 1))
+        if ln < 0 or ln > end - o - 9:
+            return o, k_imu, k_meta, 0
+        if b[o] != 0x05:  # OP_MESSAGE
+            return o, k_imu, k_meta, 1
+        body = o + 9
+        if ln >= 22:
+            kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
+            p = body + 22
+            pl = ln - 22
+            if kind == 1:
+                if k_imu == cap_i:
+                    return o, k_imu, k_meta, 2
+                if pl < 4 + 8 + 37 * 8:
+                    return o, k_imu, k_meta, 3
+                w = _u64(b, p + 4)  # stamp: sec i32, nsec u32
+                ns[k_imu] = (np.int64(np.int32(np.uint32(w & lo32))) * 1_000_000_000
+                             + np.int64(w >> np.uint64(32)))
+                q = p + pl - 24 * 8  # angular_velocity: doubles 13..15 of the trailing 37
+                for c in range(3):
+                    bits[0] = _u64(b, q + 8 * c)
+                    y[c, k_imu] = num[0]
+                q = p + pl - 12 * 8  # linear_acceleration: doubles 25..27
+                for c in range(3):
+                    bits[0] = _u64(b, q + 8 * c)
+                    y[3 + c, k_imu] = num[0]
+                k_imu += 1
+            elif kind == 2:
+                if k_meta == cap_m:
+                    return o, k_imu, k_meta, 2
+                if pl < 4 + 8 + 58:
+                    return o, k_imu, k_meta, 3
+                q = p + pl - 58  # fixed tail: t_gps_s, dt_s, ...
+                bits[0] = _u64(b, q)
+                t[k_meta] = num[0]
+                bits[0] = _u64(b, q + 8)
+                dt[k_meta] = num[0]
+                k_meta += 1
+        o = body + ln
+    return o, k_imu, k_meta, 0
