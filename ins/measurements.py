@@ -4,7 +4,8 @@ Convention (see :mod:`ins.eskf`): δz = ŷ − z, predicted minus measured, so t
 x the 15-state error (computed − true) and v ~ N(0, R). Logged innovations use the opposite sign
 (measured − predicted), as :class:`ins.types.Innovation` documents.
 
-The GNSS and body-frame constraints here run at ≤ 10 Hz from Python; the per-sample constraints
+The Python wrappers here serve the pipeline's event-by-event path; the compiled models
+(``_pos_model``, ``_vel_model``) also run inside :func:`ins.eskf.gnss_batch`. The per-sample constraints
 inside the numba loop (:func:`ins.eskf._nhc_update`, :func:`ins.eskf._zupt_update`) implement the
 same H, and tests check the two agree.
 """
