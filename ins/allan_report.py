@@ -240,6 +240,24 @@ def write_json(path: str | Path, combined: Analysis, sessions: list[Analysis], t
 
 
 # --- allan.png ----------------------------------------------------------------------------------
+def preload_plotting():
+    """Import matplotlib's Agg stack in a background thread (~1 s of imports), to overlap with
+    reading the log, which spends its time in GIL-free file reads and compiled extraction."""
+    import threading
+
+    def work():
+        try:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+            import matplotlib.ticker  # noqa: F401
+        except Exception:  # pragma: no cover - plot_png reports a broken matplotlib itself
+            pass
+
+    th = threading.Thread(target=work, name="ins-allan-preload", daemon=True)
+    th.start()
+    return th
+
+
 def plot_png(path: str | Path, an: Analysis) -> None:
     """Six log-log panels (gyro in °/h, accel in mg): ADEV with its CI band, the fitted model and
     its identified terms, the −½/+½ slope lines and the read-off points."""

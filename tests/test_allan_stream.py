@@ -115,3 +115,22 @@ def test_spool_from_columns_equals_spool_from_batches(tmp_path, gaps):
     assert s1.dropped == 1
     assert s1.filled == (4 + 1 + 1 if gaps == "fill" else 0)
     assert len(s1.segments) == (4 if gaps == "split" else 1)
+
+
+@pytest.mark.parametrize("crash_safe", [True, False])
+def test_tiny_windows(tmp_path, monkeypatch, crash_safe):
+    """Windows of 4 KiB and a 512 B reserve: every /imu record (~400 B) is cut at some window end
+    and moved to the reserve, and the zstd chunks (larger than both) are joined across windows;
+    the samples must still come out exactly, for both readers."""
+    import ins.log.stream as st
+
+    a = _imu(1500, seed=6)
+    p = _log(tmp_path / "w.mcap", a, crash_safe)
+    ref_rows, ref_cols = list(stream_imu(p, 512)), list(stream_imu_columns(p, 512))
+    monkeypatch.setattr(st, "_WINDOW", 4096)
+    monkeypatch.setattr(st, "_RESERVE", 512)
+    rows, cols = list(stream_imu(p, 512)), list(stream_imu_columns(p, 512))
+    _same(rows, cols)
+    _same(ref_rows, cols)
+    _same(rows, ref_cols)
+    assert np.array_equal(ImuBatch.concat(rows).seq, a.seq)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import struct
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -23,6 +24,7 @@ from ins.log.scan import MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, _d
 from ins.types import ImuBatch
 
 _WINDOW = 16 << 20
+_RESERVE = 1 << 20  # room before a window for the record cut off at the end of the previous one
 _ROWS = 65536  # samples per extraction buffer (7.5 MB for both topics)
 #: Byte layout of one extracted /imu row (56 B = 7 × f8): stamp sec i4 + nsec u4, ω (3 f8), f (3 f8).
 _IMU_ROW = 56
@@ -31,7 +33,7 @@ _IMU_ROW = 56
 _META_ROW = 64
 
 
-@numba.njit(cache=True)
+@numba.njit(nogil=True, cache=True)
 def _extract(b, o, end, lut, imu, n_imu, meta, n_meta):  # pragma: no cover - compiled
     """Walk records of b[o:end] and copy the /imu and /imu/meta fields the stream needs straight
     into the row buffers ``imu`` / ``meta`` (one pass, no per-record Python).
@@ -154,9 +156,9 @@ def _walk_file(p: Path, f, lut: np.ndarray, extract, full) -> Iterator[None]:
     """
     done = False
 
-    def records(seg: np.ndarray, end: int, base) -> int:
+    def records(seg: np.ndarray, start: int, end: int, base) -> int:
         nonlocal done
-        o = 0
+        o = start
         while True:
             o, st = extract(seg, o, end)
             if st == 0:
@@ -179,40 +181,51 @@ def _walk_file(p: Path, f, lut: np.ndarray, extract, full) -> Iterator[None]:
                 comp, q = _str(body, 28)
                 (rl,) = struct.unpack_from("<Q", body, q)
                 inner = np.frombuffer(_decompress(comp, bytes(body[q + 8:q + 8 + rl]), usize), np.uint8)
-                records(inner, len(inner), None)
+                records(inner, 0, len(inner), None)
             elif op in (OP_DATA_END, OP_FOOTER):
                 done = True
                 return o
             o += 9 + ln
 
-    # One window buffer refilled in place (no per-window concatenation): the record cut off at
-    # its end moves to the front.
-    buf = np.empty(_WINDOW, np.uint8)
-    have = 0  # valid bytes in buf
-    file_off = 8  # file offset of buf[0]
-    while not done:
-        got = f.readinto(memoryview(buf)[have:])
-        more = got > 0
-        have += got
-        if have == 0:
-            break
-        stop = records(buf, have, file_off)
-        if not more and stop < have and not done:
-            warnings.warn(f"{p}: log damaged at byte {file_off + stop}: record cut off; "
-                          f"streamed every complete sample before it")
-            break
-        if not more:
-            if not done:
-                warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
-            break
-        tail = have - stop
-        if stop == 0 and tail == len(buf):  # one record larger than the window (a big chunk)
-            buf = np.concatenate([buf, np.empty(len(buf), np.uint8)])
-        elif tail:
-            buf[:tail] = buf[stop:have].copy()
-        have = tail
-        file_off += stop
-        yield
+    # Two window buffers: a thread reads the next window into one (readinto releases the GIL)
+    # while the extractor (nogil) walks the other, so reading and decoding overlap on two cores.
+    # Each buffer keeps _RESERVE bytes in front for the record cut off at the end of the previous
+    # window, which moves there (a record longer than that, e.g. a big chunk, is joined by copy).
+    bufs = [np.empty(_RESERVE + _WINDOW, np.uint8) for _ in range(2)]
+    tail = np.zeros(0, np.uint8)
+    file_off = 8  # file offset of tail[0]
+    cur = 0
+    with ThreadPoolExecutor(1) as pool:
+        fut = pool.submit(f.readinto, memoryview(bufs[0])[_RESERVE:])
+        while not done:
+            got = fut.result()
+            buf = bufs[cur]
+            T = len(tail)
+            if T <= _RESERVE:
+                buf[_RESERVE - T:_RESERVE] = tail
+                seg, start = buf, _RESERVE - T
+            else:
+                seg, start = np.concatenate([tail, buf[_RESERVE:_RESERVE + got]]), 0
+            end = start + T + got
+            more = got > 0
+            if end == start:
+                break
+            if more:
+                fut = pool.submit(f.readinto, memoryview(bufs[1 - cur])[_RESERVE:])
+            stop = records(seg, start, end, file_off - start)
+            if not more and stop < end and not done:
+                warnings.warn(f"{p}: log damaged at byte {file_off + stop - start}: record cut off; "
+                              f"streamed every complete sample before it")
+                break
+            if not more:
+                if not done:
+                    warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
+                break
+            file_off += stop - start
+            tail = seg[stop:end].copy()
+            cur = 1 - cur
+            yield
+        fut.cancel()
 
 
 def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True) -> Iterator[ImuBatch]:
