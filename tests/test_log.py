@@ -234,3 +234,24 @@ def test_stream_imu_equals_reader_and_stops_at_damage(tmp_path, crash_safe):
         got = ImuBatch.concat(list(stream_imu(cut, chunk_size=512)))
     assert 0 < len(got) < 3000
     assert np.array_equal(got.omega_ib_b_rps, a.omega_ib_b_rps[: len(got)])
+
+
+def test_fast_decoders_equal_the_generic_ros2_decoder(full_log):
+    """The reader's fixed-layout decoders of /gnss/solution and /nav/state give exactly what
+    mcap-ros2-support's generic decoder gives (so speed never changes what a log says)."""
+    from ins.log import schemas as S
+    from ins.log.cdr import decode_gnss_solution, decoder
+
+    r = LogReader(full_log)
+    gen = decoder(*S.TOPICS["/gnss/solution"])
+    for data in r._payloads("/gnss/solution"):
+        a, b = decode_gnss_solution(data), gen(data)
+        for k, v in a.items():
+            want = getattr(b, k)
+            assert (list(v) == list(want)) if isinstance(v, tuple) else (v == want), k
+    gen_ns = decoder(*S.TOPICS["/nav/state"])
+    ms = [gen_ns(d) for d in r._payloads("/nav/state")]
+    sol = r.nav()
+    assert np.array_equal(sol.sigma, np.array([m.sigma for m in ms]))
+    assert np.array_equal(sol.rpy_rad, np.array([m.rpy_rad for m in ms]))
+    assert np.array_equal(sol.t_s, np.array([m.t_gps_s for m in ms]))

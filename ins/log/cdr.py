@@ -142,3 +142,56 @@ class ImuMetaCodec:
             seq[i] = sq
             flags[i] = fl
         return out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), seq, out_f[:, 3:6].copy(), flags
+
+
+class _Cursor:
+    """Minimal CDR reader (little endian, alignment relative to the byte after the header)."""
+
+    __slots__ = ("b", "o")
+
+    def __init__(self, b: bytes):
+        self.b = b
+        self.o = 4
+
+    def _align(self, n: int) -> None:
+        r = (self.o - 4) % n
+        if r:
+            self.o += n - r
+
+    def take(self, fmt: str, size: int, align: int):
+        self._align(align)
+        v = struct.unpack_from(fmt, self.b, self.o)
+        self.o += size
+        return v
+
+    def string(self) -> str:
+        (n,) = self.take("<I", 4, 4)
+        s = self.b[self.o:self.o + n - 1].decode("utf-8", errors="replace")
+        self.o += n
+        return s
+
+
+def decode_gnss_solution(data: bytes) -> dict:
+    """ins_msgs/GnssSolution → dict of its fields, ~20× faster than the generic decoder (the
+    layout is fixed: see ins/log/schemas.py; equality with the generic decoder is tested)."""
+    c = _Cursor(data)
+    c.take("<iI", 8, 4)
+    c.string()
+    (t,) = c.take("<d", 8, 8)
+    (week,) = c.take("<i", 4, 4)
+    tow, lat, lon, h, vn, ve, vd, ha, va, sa = c.take("<10d", 80, 8)
+    fix_type, num_sv, valid, carrier, has_pc = c.take("<5B", 5, 1)
+    pc = c.take("<9d", 72, 8)
+    (has_vc,) = c.take("<B", 1, 1)
+    vc = c.take("<9d", 72, 8)
+    (dev,) = c.take("<d", 8, 8)
+    src = c.string()
+    return dict(t_gps_s=t, gps_week=week, tow_s=tow, latitude_rad=lat, longitude_rad=lon, height_m=h,
+                v_ned_mps=(vn, ve, vd), h_acc_m=ha, v_acc_m=va, s_acc_mps=sa, fix_type=fix_type, num_sv=num_sv,
+                valid=bool(valid), carrier=carrier, has_pos_cov=bool(has_pc), pos_cov_ned_m2=pc,
+                has_vel_cov=bool(has_vc), vel_cov_ned_m2ps2=vc, device_time_s=dev, source=src)
+
+
+#: ins_msgs/NavState: everything after the header is 31 float64 (t, lat, lon, h, v[3], rpy[3],
+#: accel bias[3], gyro bias[3], sigma[15]), so the tail decodes in bulk.
+NAV_STATE_TAIL_DOUBLES = 31

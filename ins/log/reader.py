@@ -8,6 +8,7 @@ byte offset; it never raises for damage after the first message.
 from __future__ import annotations
 
 import math
+import struct
 import warnings
 from functools import cached_property
 from pathlib import Path
@@ -19,7 +20,7 @@ from gnss.gpstime import GPS_UNIX_OFFSET_S
 from ins.config import Profile, ProfileError, loads_profile
 from ins.errors import InputError
 from ins.log import schemas as S
-from ins.log.cdr import ImuCodec, ImuMetaCodec, decoder
+from ins.log.cdr import NAV_STATE_TAIL_DOUBLES, ImuCodec, ImuMetaCodec, decode_gnss_solution, decoder
 from ins.log.scan import ChannelIndex, index_file
 from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 
@@ -181,31 +182,37 @@ class LogReader:
     def fixes(self) -> list[GnssFix]:
         """GNSS fixes from /gnss/solution (lossless), in time order."""
         out = []
-        for _, m in self._decoded("/gnss/solution"):
+        for data in self._payloads("/gnss/solution"):
+            try:
+                m = decode_gnss_solution(data)
+            except (struct.error, UnicodeDecodeError, IndexError) as e:
+                warnings.warn(f"{self.path}: a /gnss/solution message does not decode ({e}); skipped")
+                continue
             out.append(GnssFix(
-                t_s=m.t_gps_s, lat_rad=m.latitude_rad, lon_rad=m.longitude_rad, h_m=m.height_m,
-                v_ned_mps=np.array(m.v_ned_mps, dtype=float), h_acc_m=m.h_acc_m, v_acc_m=m.v_acc_m,
-                s_acc_mps=m.s_acc_mps, fix_type=m.fix_type, num_sv=m.num_sv, gps_week=m.gps_week, tow_s=m.tow_s,
-                valid=bool(m.valid), carrier=m.carrier,
-                pos_cov_ned_m2=np.array(m.pos_cov_ned_m2, dtype=float).reshape(3, 3) if m.has_pos_cov else None,
-                vel_cov_ned_m2ps2=np.array(m.vel_cov_ned_m2ps2, dtype=float).reshape(3, 3) if m.has_vel_cov else None,
-                device_time_s=m.device_time_s, source=m.source))
+                t_s=m["t_gps_s"], lat_rad=m["latitude_rad"], lon_rad=m["longitude_rad"], h_m=m["height_m"],
+                v_ned_mps=np.array(m["v_ned_mps"], dtype=float), h_acc_m=m["h_acc_m"], v_acc_m=m["v_acc_m"],
+                s_acc_mps=m["s_acc_mps"], fix_type=m["fix_type"], num_sv=m["num_sv"], gps_week=m["gps_week"],
+                tow_s=m["tow_s"], valid=m["valid"], carrier=m["carrier"],
+                pos_cov_ned_m2=np.array(m["pos_cov_ned_m2"], dtype=float).reshape(3, 3) if m["has_pos_cov"] else None,
+                vel_cov_ned_m2ps2=np.array(m["vel_cov_ned_m2ps2"], dtype=float).reshape(3, 3) if m["has_vel_cov"] else None,
+                device_time_s=m["device_time_s"], source=m["source"]))
         out.sort(key=lambda f: f.t_s)
         return out
 
     def _solution(self, topic: str) -> SolutionBatch | None:
-        msgs = self._decoded(topic)
-        if not msgs:
+        n = self.count(topic)
+        if n == 0:
             return None
-        ms = [m for _, m in msgs]
-        return SolutionBatch(
-            t_s=np.array([m.t_gps_s for m in ms]), lat_rad=np.array([m.latitude_rad for m in ms]),
-            lon_rad=np.array([m.longitude_rad for m in ms]), h_m=np.array([m.height_m for m in ms]),
-            v_ned_mps=np.array([m.v_ned_mps for m in ms], dtype=float).reshape(-1, 3),
-            rpy_rad=np.array([m.rpy_rad for m in ms], dtype=float).reshape(-1, 3),
-            b_a_mps2=np.array([m.accel_bias_mps2 for m in ms], dtype=float).reshape(-1, 3),
-            b_g_rps=np.array([m.gyro_bias_rps for m in ms], dtype=float).reshape(-1, 3),
-            sigma=np.array([m.sigma for m in ms], dtype=float).reshape(-1, 15))
+        rows = self._rows(topic, np.arange(-8 * NAV_STATE_TAIL_DOUBLES, 0))
+        if rows is None:  # frame ids of different lengths: the generic decoder
+            ms = [m for _, m in self._decoded(topic)]
+            v = np.array([[m.t_gps_s, m.latitude_rad, m.longitude_rad, m.height_m, *m.v_ned_mps, *m.rpy_rad,
+                           *m.accel_bias_mps2, *m.gyro_bias_rps, *m.sigma] for m in ms], dtype=float)
+        else:
+            v = rows.copy().view("<f8")
+        return SolutionBatch(t_s=v[:, 0].copy(), lat_rad=v[:, 1].copy(), lon_rad=v[:, 2].copy(), h_m=v[:, 3].copy(),
+                             v_ned_mps=v[:, 4:7].copy(), rpy_rad=v[:, 7:10].copy(), b_a_mps2=v[:, 10:13].copy(),
+                             b_g_rps=v[:, 13:16].copy(), sigma=v[:, 16:31].copy())
 
     def nav(self) -> SolutionBatch | None:
         return self._solution("/nav/state")
