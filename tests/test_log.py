@@ -255,3 +255,15 @@ def test_fast_decoders_equal_the_generic_ros2_decoder(full_log):
     assert np.array_equal(sol.sigma, np.array([m.sigma for m in ms]))
     assert np.array_equal(sol.rpy_rad, np.array([m.rpy_rad for m in ms]))
     assert np.array_equal(sol.t_s, np.array([m.t_gps_s for m in ms]))
+
+
+@pytest.mark.parametrize("z", [[0.1, -0.2, 0.3], [0.5], []])
+def test_fast_innovation_encoder_is_byte_identical(z):
+    from ins.log import schemas as S
+    from ins.log.cdr import encode_innovation, encoder
+
+    gen = encoder(*S.TOPICS["/nav/innovation"])
+    for kind in ("gnss_pos", "nhc", "zupt_x"):
+        msg = {"header": {"stamp": {"sec": 12, "nanosec": 34}, "frame_id": ""}, "t_gps_s": 1.5e9, "kind": kind,
+               "z": z, "s_diag": [2.0] * len(z), "nis": 3.25, "accepted": kind != "nhc"}
+        assert encode_innovation(12, 34, 1.5e9, kind, z, [2.0] * len(z), 3.25, kind != "nhc") == gen(msg)

@@ -195,3 +195,28 @@ def decode_gnss_solution(data: bytes) -> dict:
 #: ins_msgs/NavState: everything after the header is 31 float64 (t, lat, lon, h, v[3], rpy[3],
 #: accel bias[3], gyro bias[3], sigma[15]), so the tail decodes in bulk.
 NAV_STATE_TAIL_DOUBLES = 31
+
+
+def encode_innovation(sec: int, nsec: int, t_s: float, kind: str, z, s_diag, nis: float, accepted: bool) -> bytes:
+    """ins_msgs/Innovation with an empty frame_id, byte-identical to the generic encoder (tested)."""
+    out = bytearray(ENCAP)
+    out += struct.pack("<iII", sec, nsec, 1) + b"\x00"  # stamp, frame_id "" (length 1: the NUL)
+
+    def align(n: int) -> None:
+        r = (len(out) - 4) % n
+        if r:
+            out.extend(b"\x00" * (n - r))
+
+    align(8)
+    out += struct.pack("<d", t_s)
+    kb = kind.encode() + b"\x00"
+    out += struct.pack("<I", len(kb)) + kb
+    for arr in (z, s_diag):
+        align(4)
+        out += struct.pack("<I", len(arr))
+        if len(arr):
+            align(8)
+            out += struct.pack(f"<{len(arr)}d", *arr)
+    align(8)
+    out += struct.pack("<d?", nis, accepted)
+    return bytes(out)

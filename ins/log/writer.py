@@ -32,7 +32,7 @@ import ins
 from gnss.gpstime import GPS_UNIX_OFFSET_S
 from ins.config import Profile
 from ins.log import schemas as S
-from ins.log.cdr import ImuCodec, ImuMetaCodec, encoder
+from ins.log.cdr import ImuCodec, ImuMetaCodec, encode_innovation, encoder
 from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "warn": 30, "error": 40, "fatal": 50}
@@ -254,10 +254,9 @@ class LogWriter:
         with self._lock:
             for inn in innovations:
                 sec, nsec, ns = stamp_of(inn.t_s)
-                m = {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": ""}, "t_gps_s": float(inn.t_s),
-                     "kind": inn.kind, "z": [float(x) for x in np.ravel(inn.z)],
-                     "s_diag": [float(x) for x in np.ravel(inn.S_diag)], "nis": float(inn.nis), "accepted": bool(inn.accepted)}
-                self._put("/nav/innovation", ns, self._encode("/nav/innovation", m))
+                data = encode_innovation(sec, nsec, float(inn.t_s), inn.kind, [float(x) for x in np.ravel(inn.z)],
+                                         [float(x) for x in np.ravel(inn.S_diag)], float(inn.nis), bool(inn.accepted))
+                self._put("/nav/innovation", ns, data)
             self._maybe_flush()
 
     def write_event(self, ev: Event) -> None:
