@@ -17,6 +17,7 @@ import argparse
 import math
 import resource
 import sys
+import textwrap
 import time
 import tracemalloc
 from pathlib import Path
@@ -96,7 +97,6 @@ def bench(n: int, with_allantools: bool, seed: int = 1) -> None:
 
 def bench_cli(n: int, tmp: Path, fmt: str) -> None:
     """Full 6-axis analysis of an n-sample record through the command."""
-    from ins.cli.allan import main
     from ins.imu_csv import write_imu_csv
     from ins.types import ImuBatch
 
@@ -116,10 +116,37 @@ def bench_cli(n: int, tmp: Path, fmt: str) -> None:
                 for i in range(0, n, 100_000):
                     w.write_imu(b[i:i + 100_000])
         del b
-    t = time.perf_counter()
-    rc = main([str(src), "--out", str(tmp / "out"), "-q"])
-    print(f"ins-allan 6 axes, {n} samples from {fmt}: {time.perf_counter() - t:.2f} s wall (rc {rc}), "
-          f"RSS high-water {rss_mb():.0f} MB (one axis {n * 8 / 1e6:.0f} MB)")
+    # In a child process, so that its RSS is its own (this process holds the generated data);
+    # once untraced for the times, once under tracemalloc for the peak of numpy allocations.
+    import subprocess
+
+    child = textwrap.dedent(f"""
+        import os, resource, sys, time, tracemalloc
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+        t = time.perf_counter()
+        from ins.cli.allan import main
+        if {{trace}}:
+            tracemalloc.start()
+        rc = main([{str(src)!r}, "--out", {str(tmp / "out")!r}, "-q"])
+        wall = time.perf_counter() - t
+        peak = tracemalloc.get_traced_memory()[1] / 1e6 if {{trace}} else float("nan")
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        print(rc, wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0, peak)
+    """)
+    res = []
+    for trace in (False, True):
+        out = subprocess.run([sys.executable, "-c", child.replace("{trace}", str(trace))], capture_output=True,
+                             text=True, env={**__import__("os").environ, "RERUN_ANALYTICS": "0"})
+        if out.returncode:
+            print(out.stderr[-2000:])
+            return
+        res.append([float(v) for v in out.stdout.split("\n")[-2].split()])
+    (rc, wall, cpu, rss, _), (_, wall_t, _, _, peak) = res
+    axis = n * 8 / 1e6
+    size = src.stat().st_size / 1e9
+    print(f"ins-allan 6 axes, {n} samples ({n / FS / 3600:.3g} h) from {fmt} ({size:.2f} GB): {wall:.2f} s wall "
+          f"(imports included), {cpu:.2f} s CPU (all threads), rc {rc:g}; RSS high-water {rss:.0f} MB; "
+          f"traced peak {peak:.1f} MB = {peak / axis:.2f}× one axis ({axis:.1f} MB) [traced run {wall_t:.1f} s]")
 
 
 def bench_six(n: int, tmp: Path, chunk: int = 262_144) -> None:
@@ -189,6 +216,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=int, default=N_DAY, help="samples (default 8.64 M = 24 h at 100 Hz)")
     ap.add_argument("--no-allantools", action="store_true")
+    ap.add_argument("--cli-only", action="store_true", help="with --cli: skip the one-axis benchmark")
     ap.add_argument("--cli", choices=("csv", "mcap"), help="also time the full 6-axis command on such a file")
     ap.add_argument("--tmp", default="/tmp/bench_allan", help="where --cli keeps its input file")
     ap.add_argument("--study", type=int, metavar="SEEDS", help="fit scatter over SEEDS seeds instead")
@@ -197,7 +225,8 @@ if __name__ == "__main__":
     if a.study:
         study(a.study)
     else:
-        bench(a.n, not a.no_allantools)
+        if not a.cli_only:
+            bench(a.n, not a.no_allantools)
         if a.six:
             bench_six(a.n, Path(a.tmp))
         if a.cli:

@@ -23,7 +23,7 @@ from ins.errors import InputError
 from ins.log.scan import MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, _decompress, _str, _walk
 from ins.types import ImuBatch
 
-_WINDOW = 16 << 20
+_WINDOW = 8 << 20
 _RESERVE = 1 << 20  # room before a window for the record cut off at the end of the previous one
 _ROWS = 65536  # samples per extraction buffer (7.5 MB for both topics)
 #: Byte layout of one extracted /imu row (56 B = 7 × f8): stamp sec i4 + nsec u4, ω (3 f8), f (3 f8).
@@ -195,37 +195,40 @@ def _walk_file(p: Path, f, lut: np.ndarray, extract, full) -> Iterator[None]:
     tail = np.zeros(0, np.uint8)
     file_off = 8  # file offset of tail[0]
     cur = 0
-    with ThreadPoolExecutor(1) as pool:
-        fut = pool.submit(f.readinto, memoryview(bufs[0])[_RESERVE:])
-        while not done:
-            got = fut.result()
-            buf = bufs[cur]
-            T = len(tail)
-            if T <= _RESERVE:
-                buf[_RESERVE - T:_RESERVE] = tail
-                seg, start = buf, _RESERVE - T
-            else:
-                seg, start = np.concatenate([tail, buf[_RESERVE:_RESERVE + got]]), 0
-            end = start + T + got
-            more = got > 0
-            if end == start:
-                break
-            if more:
-                fut = pool.submit(f.readinto, memoryview(bufs[1 - cur])[_RESERVE:])
-            stop = records(seg, start, end, file_off - start)
-            if not more and stop < end and not done:
-                warnings.warn(f"{p}: log damaged at byte {file_off + stop - start}: record cut off; "
-                              f"streamed every complete sample before it")
-                break
-            if not more:
-                if not done:
-                    warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
-                break
-            file_off += stop - start
-            tail = seg[stop:end].copy()
-            cur = 1 - cur
-            yield
-        fut.cancel()
+    try:
+        with ThreadPoolExecutor(1) as pool:
+            fut = pool.submit(f.readinto, memoryview(bufs[0])[_RESERVE:])
+            while not done:
+                got = fut.result()
+                buf = bufs[cur]
+                T = len(tail)
+                if T <= _RESERVE:
+                    buf[_RESERVE - T:_RESERVE] = tail
+                    seg, start = buf, _RESERVE - T
+                else:
+                    seg, start = np.concatenate([tail, buf[_RESERVE:_RESERVE + got]]), 0
+                end = start + T + got
+                more = got > 0
+                if end == start:
+                    break
+                if more:
+                    fut = pool.submit(f.readinto, memoryview(bufs[1 - cur])[_RESERVE:])
+                stop = records(seg, start, end, file_off - start)
+                if not more and stop < end and not done:
+                    warnings.warn(f"{p}: log damaged at byte {file_off + stop - start}: record cut off; "
+                                  f"streamed every complete sample before it")
+                    break
+                if not more:
+                    if not done:
+                        warnings.warn(f"{p}: log ends without a DataEnd/Footer record (recording was not finished)")
+                    break
+                file_off += stop - start
+                tail = seg[stop:end].copy()
+                cur = 1 - cur
+                yield
+            fut.cancel()
+    finally:
+        records = None  # noqa: F841 - the recursive closure is a cycle that would keep the caller's buffers
 
 
 def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True) -> Iterator[ImuBatch]:
@@ -329,7 +332,7 @@ def stream_imu_columns(path: str | Path, chunk_size: int = 262144) -> Iterator[I
     the meta fields other than t and dt skipped): what ``ins-allan`` spools from a 24 h log."""
     p = Path(path)
     C = int(chunk_size)
-    cap = C + 65536  # slack: one topic may run ahead of the other within a window
+    cap = C + 4096  # slack: /imu may run ahead of its /imu/meta by a few messages
 
     def fresh():
         return np.empty(cap, np.int64), np.empty((6, cap)), np.empty(cap), np.empty(cap)
@@ -368,7 +371,7 @@ def stream_imu_columns(path: str | Path, chunk_size: int = 262144) -> Iterator[I
         out: list[ImuColumns] = []
 
         def full() -> None:
-            # a buffer is full: emit what is complete; a topic missing for > 65536 samples
+            # a buffer is full: emit what is complete; a topic missing for > 4096 samples
             # (a damaged log) emits with header-stamp times, as stream_imu does at its end
             if k[0] == 0:
                 raise InputError(f"{p}: more than {cap} /imu/meta messages without their /imu samples: "
