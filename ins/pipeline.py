@@ -128,6 +128,8 @@ class Navigator:
         par[eskf.P_NHC_SIG_VERT] = float(fp.si("nhc.vertical_sigma_mps", 0.1))
         par[eskf.P_NHC_PERIOD] = 1.0 / max(float(fp.si("nhc.rate_hz", 10.0)), 1e-3)
         par[eskf.P_NHC_MIN_SPEED] = float(fp.si("nhc.min_speed_mps", 1.0))
+        mp_ = cfg.mounting_profile  # the car's suspension pitch gradient (docs/navigation.md)
+        par[eskf.P_NHC_PITCH_GRAD] = float(mp_.si("vehicle.pitch_gradient_deg_per_mps2", 0.0)) if mp_ else 0.0
         par[eskf.P_ZUPT_ON] = 1.0 if self.zupt_on else 0.0
         par[eskf.P_ZUPT_SIG] = float(fp.si("zupt.sigma_mps", 0.02))
         par[eskf.P_ZUPT_PERIOD] = 0.1
@@ -324,9 +326,18 @@ class Navigator:
         pos = self._bdt[self._bdt > 0]
         med = float(np.median(pos)) if len(pos) else 0.01
         hw, hf = self._history(int(self.zupt_window / med) + 4)
-        W = np.vstack([hw, self._bw])
-        Fb = np.vstack([hf, self._bf])
-        h = len(hw)
+        # only the samples whose windows reach the new ones: [_nz, upto) and one window either
+        # side (the detector's window is ≥ 10 samples, the moving mean's ≥ 3). Recomputing the
+        # whole held buffer on every push (0.5 s = 410 samples at 819.2/s, for ~8 new ones)
+        # was most of a live push's cost.
+        pad = max(int(round(self.zupt_window / med)), 10) + 4
+        lo, hi = max(self._nz - pad, 0), min(upto + pad, n)
+        if lo == 0:
+            W = np.vstack([hw, self._bw[:hi]])
+            Fb = np.vstack([hf, self._bf[:hi]])
+            h = len(hw)
+        else:
+            W, Fb, h = self._bw[lo:hi], self._bf[lo:hi], -lo
         kw = dict(vibration_gyro_rps=self.vib[0], vibration_accel_mps2=self.vib[1])
         try:
             # one pass of window statistics, two thresholds (ZUPT, alignment): the same masks as
