@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
-from scipy.stats import chi2
 
 from ins.errors import InputError
 
@@ -201,14 +200,22 @@ def edf_overlapping(L: int, m: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(out, nan=1.0), 1.0, n_terms)
 
 
+def _chi2_ppf(p: float, edf: np.ndarray) -> np.ndarray:
+    """χ² quantile, 2·P⁻¹(ν/2, p) with P the regularized lower incomplete gamma function: what
+    scipy.stats.chi2.ppf computes for 0 < p < 1, ν > 0, without importing scipy.stats (≈ 1 s)."""
+    from scipy.special import gammaincinv  # here: ins-allan imports it in the background
+
+    return 2.0 * gammaincinv(np.asarray(edf, dtype=float) / 2.0, p)
+
+
 def confidence_interval(dev: np.ndarray, edf: np.ndarray, ci: float = ONE_SIGMA_CI) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) of a deviation from its EDF by χ² quantiles (SP 1065 eq. 45)."""
     dev = np.asarray(dev, dtype=float)
     edf = np.asarray(edf, dtype=float)
     p_lo = (1.0 - ci) / 2.0
     var = dev * dev
-    lo = np.sqrt(edf * var / chi2.ppf(1.0 - p_lo, edf))
-    hi = np.sqrt(edf * var / chi2.ppf(p_lo, edf))
+    lo = np.sqrt(edf * var / _chi2_ppf(1.0 - p_lo, edf))
+    hi = np.sqrt(edf * var / _chi2_ppf(p_lo, edf))
     return lo, hi
 
 

@@ -240,17 +240,21 @@ def write_json(path: str | Path, combined: Analysis, sessions: list[Analysis], t
 
 
 # --- allan.png ----------------------------------------------------------------------------------
-def preload_plotting():
-    """Import matplotlib's Agg stack in a background thread (~1 s of imports), to overlap with
-    reading the log, which spends its time in GIL-free file reads and compiled extraction."""
+def preload(plot: bool = True):
+    """Import what the fit, the intervals and the plot need (scipy.optimize, scipy.special,
+    matplotlib's Agg stack: ~2 s of imports) in a background thread, to overlap with reading the
+    log, which spends its time in GIL-free file reads and compiled extraction."""
     import threading
 
     def work():
         try:
-            import matplotlib.backends.backend_agg  # noqa: F401
-            import matplotlib.figure  # noqa: F401
-            import matplotlib.ticker  # noqa: F401
-        except Exception:  # pragma: no cover - plot_png reports a broken matplotlib itself
+            import scipy.optimize  # noqa: F401
+            import scipy.special  # noqa: F401
+            if plot:
+                import matplotlib.backends.backend_agg  # noqa: F401
+                import matplotlib.figure  # noqa: F401
+                import matplotlib.ticker  # noqa: F401
+        except Exception:  # pragma: no cover - the real import reports a broken install itself
             pass
 
     th = threading.Thread(target=work, name="ins-allan-preload", daemon=True)

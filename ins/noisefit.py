@@ -31,7 +31,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import nnls
 
 from ins.allan import AllanResult
 
@@ -134,6 +133,8 @@ def _wnnls(Phi: np.ndarray, s2: np.ndarray, w: np.ndarray) -> np.ndarray:
     b = s2 * np.sqrt(w)
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
+    from scipy.optimize import nnls  # here: importing scipy.optimize costs ~0.5 s (ins-allan preloads it)
+
     c, _ = nnls(A / scale, b, maxiter=50 * A.shape[1])
     return c / scale
 

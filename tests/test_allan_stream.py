@@ -134,3 +134,16 @@ def test_tiny_windows(tmp_path, monkeypatch, crash_safe):
     _same(ref_rows, cols)
     _same(rows, ref_cols)
     assert np.array_equal(ImuBatch.concat(rows).seq, a.seq)
+
+
+def test_chi2_quantile_equals_scipy_stats():
+    """The interval's χ² quantile (scipy.special, to spare ins-allan the 1 s import of scipy.stats)
+    is bit-identical to scipy.stats.chi2.ppf over the EDF range of a 24 h record."""
+    from scipy.stats import chi2
+
+    from ins.allan import ONE_SIGMA_CI, _chi2_ppf
+
+    rng = np.random.default_rng(0)
+    edf = np.concatenate([[1.0, 1.5, 2.0, 3.0, 8.64e6], rng.uniform(1, 50, 2000), 10 ** rng.uniform(0, 7, 2000)])
+    for p in ((1 - ONE_SIGMA_CI) / 2, (1 + ONE_SIGMA_CI) / 2, 0.025, 0.975):
+        assert np.array_equal(_chi2_ppf(p, edf), chi2.ppf(p, edf)), p

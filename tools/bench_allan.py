@@ -126,6 +126,9 @@ def bench_cli(n: int, tmp: Path, fmt: str) -> None:
         t = time.perf_counter()
         from ins.cli.allan import main
         if {{trace}}:
+            # the modules ins-allan imports in the background, loaded before tracing starts:
+            # the traced peak is then the run's arrays, not module objects
+            import scipy.optimize, scipy.special, matplotlib.figure, matplotlib.backends.backend_agg
             tracemalloc.start()
         rc = main([{str(src)!r}, "--out", {str(tmp / "out")!r}, "-q"])
         wall = time.perf_counter() - t

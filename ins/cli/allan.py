@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ins.allan import CHANNELS, GAP_POLICIES, combine_sums, spool_imu, spool_parts, tau_grid
-from ins.allan_report import (Analysis, ChannelResult, kalibr_yaml, noise_profile_toml, plot_png, preload_plotting,
+from ins.allan_report import (Analysis, ChannelResult, kalibr_yaml, noise_profile_toml, plot_png, preload,
                               report_md, write_json)
 from ins.cli.common import parser, run_main
 from ins.config import ProfileError, resolve_profile
@@ -87,8 +87,7 @@ def _main(argv=None):
         ref = None
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    if not a.no_plot:
-        preload_plotting()
+    preload(plot=not a.no_plot)
     work = tempfile.mkdtemp(prefix=".ins-allan-", dir=out)
     try:
         spools = []
