@@ -30,7 +30,7 @@ UNITS: dict[str, float] = {
     # plain
     "m": 1.0, "km": 1e3, "mm": 1e-3, "s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9, "h": 3600.0,
     "hz": 1.0, "mps": 1.0, "mps2": 1.0, "rad": 1.0, "rps": 1.0,
-    "deg": _D2R, "dps": _D2R, "g": G0_MPS2, "mg": 1e-3 * G0_MPS2, "ug": 1e-6 * G0_MPS2,
+    "deg": _D2R, "dps": _D2R, "deg_per_mps2": _D2R, "g": G0_MPS2, "mg": 1e-3 * G0_MPS2, "ug": 1e-6 * G0_MPS2,
     "ppm": 1e-6, "pct": 1e-2, "c": 1.0, "v": 1.0, "mv": 1e-3, "baud": 1.0, "bytes": 1.0,
     # unitless counts, codes, probabilities
     "count": 1.0, "code": 1.0, "ratio": 1.0, "prob": 1.0, "bits": 1.0, "lsb": 1.0, "sigma": 1.0,
@@ -156,7 +156,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "platform": {"type": Spec("str", choices=("wheeled", "other"))},
         "imu": {"imu_to_body_rpy_deg": VEC3, "time_offset_s": NUM},
         "antenna": {"lever_arm_b_m": VEC3},
-        "vehicle": {"body_to_vehicle_rpy_deg": VEC3},
+        "vehicle": {"body_to_vehicle_rpy_deg": VEC3, "pitch_gradient_deg_per_mps2": NUM},
     },
     "filter": {
         "init": {"pos_sigma_m": NONNEG, "vel_sigma_mps": NONNEG, "roll_pitch_sigma_deg": NONNEG,

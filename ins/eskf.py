@@ -57,7 +57,8 @@ P_C_VB = 31  # 9, row-major
 P_ZUPT_PERIOD = 40
 P_ZUPT_MAX_SPEED = 41  # no ZUPT when the filter's own speed exceeds this (variance-test blind spot)
 P_SAMPLING_K = 42  # rate-sampling error: σ of the increment error per sample = k·|Δrate|·dt
-N_PAR = 43
+P_NHC_PITCH_GRAD = 43  # suspension pitch per longitudinal acceleration (rad per m/s², nose up > 0)
+N_PAR = 44
 
 # --- kernel statistics (int64) -----------------------------------------------------------------
 S_ZUPT = 0
@@ -80,7 +81,10 @@ A_ZARU_T = 12
 A_SAMP_VAR = 13  # 6: accumulated body-axis variance of Δv (3) and Δθ (3) sampling errors
 A_PREV = 19  # 6: previous sample's rates (f (3), ω (3)); A_PREV_OK says they are set
 A_PREV_OK = 25
-N_ACC = 26
+A_NHC_AX = 26  # low-passed longitudinal kinematic acceleration (body x, m/s²) for the pitch gradient
+N_ACC = 27
+#: time constant of that low-pass (s): the body-pitch mode of a car on its suspension is ~1–2 Hz
+NHC_AX_TAU_S = 0.5
 
 # --- smoother recorder (float64 rows; see ins/smoother.py) -------------------------------------
 R_T = 0  # time of the record (end of the propagation step)
@@ -407,10 +411,14 @@ def kf_update(nom, P, dz, H, R, gate, force):
 
 
 @njit(cache=True)
-def _nhc_update(nom, P, C, par, stats):
+def _nhc_update(nom, P, C, par, stats, ax=0.0):
     """Non-holonomic constraint: the vehicle frame's lateral and vertical velocity are zero.
 
-    ŷ = rows 1,2 of C_vb C_bnᵀ v^n; ∂ŷ/∂δv = C_vb C_bnᵀ, ∂ŷ/∂φ = −C_vb C_bnᵀ [v×].
+    ŷ = rows 1,2 of C_θ C_vb C_bnᵀ v^n; ∂ŷ/∂δv = C_θ C_vb C_bnᵀ, ∂ŷ/∂φ = −C_θ C_vb C_bnᵀ [v×].
+    C_θ is the suspension pitch θ_s = P_NHC_PITCH_GRAD·ax (``ax`` the low-passed longitudinal
+    acceleration, m/s²): a car's body pitches nose-up when it accelerates and dives when it brakes
+    (pitch gradient, °/g), so its velocity is then not along the body-fixed vehicle x axis. θ_s is
+    treated as a known input (its attitude dependence through ax is second order).
     """
     vn, ve, vd = nom[3], nom[4], nom[5]
     A = np.empty((3, 3))  # C_vb C_bnᵀ
@@ -420,6 +428,14 @@ def _nhc_update(nom, P, C, par, stats):
             for k in range(3):
                 s += par[P_C_VB + 3 * i + k] * C[j, k]
             A[i, j] = s
+    th = par[P_NHC_PITCH_GRAD] * ax
+    if th != 0.0:
+        # v_vehicle = C_y(θ_s)ᵀ v_body with C_y the passive pitch rotation: rows x and z mix
+        cs, sn = math.cos(th), math.sin(th)
+        for j in range(3):
+            a0, a2 = A[0, j], A[2, j]
+            A[0, j] = cs * a0 + sn * a2
+            A[2, j] = -sn * a0 + cs * a2
     H = np.zeros((2, 15))
     dz = np.empty(2)
     for r in range(2):
@@ -577,6 +593,10 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
         acc[A_PREV], acc[A_PREV + 1], acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
         acc[A_PREV + 3], acc[A_PREV + 4], acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
         acc[A_PREV_OK] = 1.0
+    if par[P_NHC_PITCH_GRAD] != 0.0:
+        # longitudinal kinematic acceleration a_x = f_x + (C_bnᵀ g^n)_x, low-passed (first order)
+        a_x = v0 / d + gravity_down(nom[0], nom[2]) * C[2, 0]
+        acc[A_NHC_AX] += (a_x - acc[A_NHC_AX]) * min(d / NHC_AX_TAU_S, 1.0)
     acc[A_DT] += d
     acc[A_DV] += v0
     acc[A_DV + 1] += v1
@@ -612,7 +632,7 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
             if sp >= par[P_NHC_MIN_SPEED]:
                 flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
                 quat_dcm(nom[6:10], C)
-                _nhc_update(nom, P, C, par, stats)
+                _nhc_update(nom, P, C, par, stats, acc[A_NHC_AX])
                 rec_post(nom, P, rec, rec_n)
             acc[A_NHC_T] = 0.0
 

@@ -129,14 +129,19 @@ def zaru(nom: np.ndarray, mean_raw_omega_b_rps: np.ndarray, sigma_rps: np.ndarra
     return dz, H, np.diag(np.broadcast_to(np.asarray(sigma_rps, dtype=float) ** 2, (3,)))
 
 
-def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_sigma_mps: float):
+def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_sigma_mps: float,
+        suspension_pitch_rad: float = 0.0):
     """Non-holonomic constraint: vehicle-frame lateral and vertical velocity are zero.
 
-    ŷ = rows 1, 2 of C_vb Ĉ_bnᵀ v̂^n. With Ĉᵀ = Cᵀ(I + [φ×]): ∂ŷ/∂δv = C_vb Ĉᵀ,
-    ∂ŷ/∂φ = −C_vb Ĉᵀ [v×].
+    ŷ = rows 1, 2 of C_θ C_vb Ĉ_bnᵀ v̂^n. With Ĉᵀ = Cᵀ(I + [φ×]): ∂ŷ/∂δv = C_θ C_vb Ĉᵀ,
+    ∂ŷ/∂φ = −C_θ C_vb Ĉᵀ [v×]. C_θ = C_y(θ_s)ᵀ un-pitches the body by the suspension pitch θ_s
+    (nose up > 0; the kernel sets θ_s = pitch gradient × low-passed longitudinal acceleration).
     """
     C = quat_to_dcm_np(nom[6:10])
     A = np.asarray(C_vb) @ C.T
+    if suspension_pitch_rad:
+        c, s = math.cos(suspension_pitch_rad), math.sin(suspension_pitch_rad)
+        A = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ A
     v = nom[3:6]
     H = np.zeros((2, 15))
     H[:, 3:6] = A[1:3]

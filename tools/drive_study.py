@@ -8,6 +8,8 @@ circular error: P = 98.9 % for a consistent filter) and |vertical| ≤ 3σ_D.
 
     PYTHONPATH=. .venv/bin/python tools/drive_study.py [--data ../shared/data/drive-0708]
         [--imu drive-0708-imu] [--filter filter] [--mounting drive-0708] [--durations 10 30 60]
+    PYTHONPATH=. .venv/bin/python tools/drive_study.py --gnss drive-0708-rtk --vehicle
+        (the NHC's pitch gradient and vertical σ, measured on the GNSS-on drive: no outage used)
 """
 from __future__ import annotations
 
@@ -125,6 +127,87 @@ def study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="dri
     return allres
 
 
+def _lowpass(x, dt_s, tau_s):
+    """First-order low-pass, the same recursion as the filter kernel's (ins.eskf.NHC_AX_TAU_S)."""
+    from scipy.signal import lfilter
+
+    a = min(dt_s / tau_s, 1.0)
+    return lfilter([a], [1.0, -(1.0 - a)], x)
+
+
+def vehicle_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="drive-0708", gnss=None,
+                  min_speed_mps=3.0, skip_s=100.0, verbose=True):
+    """The NHC's vehicle figures from GNSS-on data only (no withheld window, NHC off).
+
+    The GNSS velocity (at its lagged time) is rotated into the body frame with the GNSS-aided
+    attitude; on samples above ``min_speed_mps`` (after ``skip_s`` of convergence):
+    - pitch gradient: regression of the velocity's body pitch angle v_z/v on the low-passed
+      longitudinal acceleration a_x = f_x + g·C[2,0] (the suspension squats and dives);
+    - vertical NHC σ per update: std σ_m of v_z after that model and its integral correlation
+      time τ_c (autocorrelation summed to the first zero crossing) give the white-equivalent
+      σ_m·√(2τ_c/Δt) at the NHC period Δt.
+    """
+    from dataclasses import replace
+    from ins import eskf
+    from ins.config import mounting as mounting_view
+    from ins.importers.rtklib import load_drive0708
+
+    imu_b, fixes = load_drive0708(data_dir)
+    ip, fp, mp = resolve_profile(imu, "imu"), resolve_profile(filt, "filter"), resolve_profile(mount, "mounting")
+    gp = resolve_profile(gnss, "gnss") if gnss else None
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in fp.data.items()}
+    data.setdefault("nhc", {})["enabled"] = False
+    fp_off = replace(fp, data=data)
+    sol = run(PipelineConfig(ip, fp_off, mp, gp), imu_b, fixes).solution
+    m = mounting_view(mp)
+    lag = float(fp.si("gnss.velocity_lag_s", 0.0)) or (float(gp.si("timing.velocity_lag_s", 0.0)) if gp else 0.0)
+    t_imu = imu_b.t_s + m.imu_time_offset_s
+    f_b = imu_b.f_ib_b_mps2 @ m.C_b_imu.T
+    t_v = np.array([f.t_s for f in fixes]) - lag
+    v_n = np.array([f.v_ned_mps for f in fixes])
+    ok = (t_v > sol.t_s[0] + skip_s) & (t_v < sol.t_s[-1]) & np.all(np.isfinite(v_n), axis=1)
+    rpy = np.stack([np.interp(t_v, sol.t_s, np.unwrap(sol.rpy_rad[:, k])) for k in range(3)], 1)
+    v_b = np.array([euler_to_dcm(*r).T @ v for r, v in zip(rpy, v_n)])
+    speed = np.linalg.norm(v_n, axis=1)
+    sel = ok & (speed > min_speed_mps)
+    pitch = np.interp(t_imu, sol.t_s, sol.rpy_rad[:, 1])
+    b_ax = np.interp(t_imu, sol.t_s, sol.b_a_mps2[:, 0])
+    a_x = f_b[:, 0] - b_ax - 9.796 * np.sin(pitch)  # C[2,0] = −sin θ
+    dt = float(np.median(np.diff(t_imu)))
+    a_q = np.interp(t_v, t_imu, _lowpass(a_x, dt, eskf.NHC_AX_TAU_S))
+    y = v_b[sel, 2] / speed[sel]
+    A = np.stack([a_q[sel], np.ones(sel.sum())], 1)
+    grad, offset = np.linalg.lstsq(A, y, rcond=None)[0]
+    half = np.median(t_v[sel])
+    halves = []
+    for h in (t_v[sel] < half, t_v[sel] >= half):
+        halves.append(np.degrees(np.linalg.lstsq(A[h], y[h], rcond=None)[0][0]))
+    resid = np.where(sel, v_b[:, 2] - speed * grad * a_q, np.nan)
+    resid -= np.nanmean(resid)
+    sig_m = float(np.nanstd(resid))
+    dt_v = float(np.median(np.diff(t_v)))
+    acf = []
+    for L in range(200):
+        a, b = resid[:len(resid) - L], resid[L:]
+        k = np.isfinite(a) & np.isfinite(b)
+        acf.append(np.mean(a[k] * b[k]))
+    acf = np.array(acf) / acf[0]
+    z = int(np.argmax(acf < 0)) or len(acf)
+    tau_c = dt_v * (0.5 + acf[1:z].sum())
+    period = 1.0 / float(fp.si("nhc.rate_hz", 10.0))
+    sig_upd = sig_m * math.sqrt(2 * tau_c / period)
+    res = dict(pitch_gradient_deg_per_mps2=float(np.degrees(grad)), halves_deg_per_mps2=halves,
+               pitch_offset_deg=float(np.degrees(offset)), vertical_sigma_meas_mps=sig_m, tau_c_s=float(tau_c),
+               vertical_sigma_per_update_mps=float(sig_upd), n=int(sel.sum()))
+    if verbose:
+        print(f"GNSS-aided, NHC off, {res['n']} GNSS velocities above {min_speed_mps} m/s:")
+        print(f"  pitch gradient {res['pitch_gradient_deg_per_mps2']:.3f} °/(m/s²) "
+              f"(halves {halves[0]:.3f}, {halves[1]:.3f}); constant body-to-velocity pitch {res['pitch_offset_deg']:+.3f}°")
+        print(f"  vertical NHC: σ_meas {sig_m:.3f} m/s, τ_c {tau_c:.2f} s -> σ per update at "
+              f"{1 / period:.0f} Hz {sig_upd:.3f} m/s")
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", default=str(DEFAULT_DATA))
@@ -133,7 +216,12 @@ def main(argv=None):
     ap.add_argument("--mounting", default="drive-0708")
     ap.add_argument("--gnss", default=None)
     ap.add_argument("--durations", type=float, nargs="+", default=[10, 30, 60])
+    ap.add_argument("--vehicle", action="store_true",
+                    help="measure the NHC's pitch gradient and vertical σ from the GNSS-on drive instead")
     a = ap.parse_args(argv)
+    if a.vehicle:
+        vehicle_study(a.data, a.imu, a.filter, a.mounting, a.gnss)
+        return
     study(a.data, a.imu, a.filter, a.mounting, a.durations, a.gnss)
 
 
