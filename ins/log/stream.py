@@ -1,5 +1,8 @@
 """Stream the /imu samples of a log of any size with bounded memory.
 
+:func:`stream_imu` yields full ImuBatch chunks; :func:`stream_imu_columns` only the times and
+the six channels, channel-major (what ``ins-allan`` spools), from a second compiled extractor.
+
 :class:`ins.log.LogReader` holds a whole file in memory, which is right for drives and wrong for
 a 24 h static recording (8.64 M samples ≈ 3.9 GB of MCAP). :func:`stream_imu` reads the file in
 windows, walks the records of each window (and of each chunk, decompressed one at a time) with
@@ -398,31 +401,27 @@ class _Count:
         return self.n
 
 
-@numba.njit(inline="always", cache=True)
-def _u64(b, o):  # pragma: no cover - compiled
-    """Little-endian u64 at byte ``o`` of uint8 ``b`` (any alignment)."""
-    v = np.uint64(0)
-    for i in range(8):
-        v |= np.uint64(b[o + i]) << np.uint64(8 * i)
-    return v
-
-
 @numba.njit(nogil=True, cache=True)
 def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no cover - compiled
     """Like :func:`_extract`, but writes the numbers themselves, column-major: stamp ns[k] (ns),
     y[0:3, k] ω (rad/s), y[3:6, k] f (m/s²) of each /imu message, and t[k], dt[k] (s) of each
     /imu/meta message, skipping the rest of the meta (the Allan analysis needs only the times).
 
-    Doubles are assembled from bytes and reinterpreted through a one-element scratch array:
-    twice as fast as a ``.view`` of each unaligned slice. Releases the GIL.
+    Fields are unaligned in the file: their bytes are copied into an aligned scratch row that
+    is viewed as numbers once (LLVM turns the fixed-length copies into wide moves); faster than
+    a ``.view`` of each slice or assembling words from bytes. Releases the GIL.
     """
     cap_i = ns.shape[0]
     cap_m = t.shape[0]
-    bits = np.empty(1, np.uint64)
-    num = bits.view(np.float64)
-    lo32 = np.uint64(0xFFFFFFFF)
+    sc = np.empty(64, np.uint8)
+    f8 = sc.view(np.float64)
+    i8 = sc.view(np.int64)
+    i4 = sc.view(np.int32)
+    u4 = sc.view(np.uint32)
     while o + 9 <= end:
-        ln = np.int64(_u64(b, o + 1))
+        for i in range(8):
+            sc[i] = b[o + 1 + i]
+        ln = i8[0]
         if ln < 0 or ln > end - o - 9:
             return o, k_imu, k_meta, 0
         if b[o] != 0x05:  # OP_MESSAGE
@@ -437,17 +436,17 @@ def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no co
                     return o, k_imu, k_meta, 2
                 if pl < 4 + 8 + 37 * 8:
                     return o, k_imu, k_meta, 3
-                w = _u64(b, p + 4)  # stamp: sec i32, nsec u32
-                ns[k_imu] = (np.int64(np.int32(np.uint32(w & lo32))) * 1_000_000_000
-                             + np.int64(w >> np.uint64(32)))
+                for i in range(8):  # stamp: sec i32, nsec u32
+                    sc[i] = b[p + 4 + i]
+                ns[k_imu] = np.int64(i4[0]) * 1_000_000_000 + np.int64(u4[1])
                 q = p + pl - 24 * 8  # angular_velocity: doubles 13..15 of the trailing 37
-                for c in range(3):
-                    bits[0] = _u64(b, q + 8 * c)
-                    y[c, k_imu] = num[0]
+                for i in range(24):
+                    sc[8 + i] = b[q + i]
                 q = p + pl - 12 * 8  # linear_acceleration: doubles 25..27
-                for c in range(3):
-                    bits[0] = _u64(b, q + 8 * c)
-                    y[3 + c, k_imu] = num[0]
+                for i in range(24):
+                    sc[32 + i] = b[q + i]
+                for c in range(6):
+                    y[c, k_imu] = f8[1 + c]
                 k_imu += 1
             elif kind == 2:
                 if k_meta == cap_m:
@@ -455,10 +454,10 @@ def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no co
                 if pl < 4 + 8 + 58:
                     return o, k_imu, k_meta, 3
                 q = p + pl - 58  # fixed tail: t_gps_s, dt_s, ...
-                bits[0] = _u64(b, q)
-                t[k_meta] = num[0]
-                bits[0] = _u64(b, q + 8)
-                dt[k_meta] = num[0]
+                for i in range(16):
+                    sc[i] = b[q + i]
+                t[k_meta] = f8[0]
+                dt[k_meta] = f8[1]
                 k_meta += 1
         o = body + ln
     return o, k_imu, k_meta, 0
