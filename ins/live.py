@@ -258,6 +258,9 @@ class LiveStats:
     fixes_usable: int = 0
     latency_s: list = field(default_factory=list)  # frame arrival → navigator done, per port read
     proc_s: list = field(default_factory=list)  # map + record + navigator time of each batch
+    # a sample's arrival → the navigator's first state at that sample's time (output rows only:
+    # the solution at --nav-rate-hz); includes the hold for late fixes (PipelineConfig.hold_s)
+    state_latency_s: list = field(default_factory=list)
 
 
 class LiveSession:
@@ -296,6 +299,7 @@ class LiveSession:
         self.gps_reader = GnssReader(self, self.gps_state, gps_baud)
         self.stats = LiveStats()
         self._pending_imu: list[tuple[ImuBatch, np.ndarray, float]] = []  # before GPS lock
+        self._arrivals: list[tuple[np.ndarray, np.ndarray]] = []  # (GPS time, host arrival) of live samples
         self._last_dev = math.nan
         self._last_t = math.nan
         self._last_fix: GnssFix | None = None
@@ -440,13 +444,18 @@ class LiveSession:
         return t_pred + c * (d - self._last_dev) / span
 
     def _flush_imu(self) -> None:
-        for batch, _host_t, arrival_t in self._pending_imu:
+        for batch, host_t, arrival_t in self._pending_imu:
             t_begin = self.clock.now()
             batch.t_s = self._map(batch)
             self._last_dev, self._last_t = float(batch.device_time_s[-1]), float(batch.t_s[-1])
             self.writer.write_imu(batch)
+            h = np.asarray(host_t, dtype=float)
+            lv = h >= self._lock_host_t  # (as below: samples held for the GPS lock are not live)
+            if lv.any():
+                self._arrivals.append((batch.t_s[lv], h[lv]))
             out = self.nav.push_imu(batch)
             done = self.clock.now()
+            self._state_latency(out, done)
             arr = np.atleast_1d(arrival_t)
             # samples held for the GPS lock say nothing about the live latency
             live = arr >= self._lock_host_t
@@ -481,7 +490,23 @@ class LiveSession:
         if self._locked:
             # IMU samples first, so the navigator has them up to the fix's time
             self._flush_imu()
-            self._output(self.nav.push_fix(fix))
+            out = self.nav.push_fix(fix)
+            self._state_latency(out, self.clock.now())
+            self._output(out)
+
+    def _state_latency(self, out, done: float) -> None:
+        """Arrival of each output row's sample → ``done`` (when the navigator returned that row)."""
+        if out is None or not len(out.solution) or not self._arrivals:
+            return
+        t_gps = np.concatenate([a[0] for a in self._arrivals])
+        h = np.concatenate([a[1] for a in self._arrivals])
+        t = out.solution.t_s - float(getattr(self.nav, "t_offset", 0.0))
+        i = np.clip(np.searchsorted(t_gps, t - 1e-7), 0, len(t_gps) - 1)
+        ok = np.abs(t_gps[i] - t) < 1e-6  # the row is one of the recorded live samples
+        self.stats.state_latency_s.extend(done - h[i[ok]])
+        # keep only what later rows can still refer to (they are at or after this one's time)
+        keep = [a for a in self._arrivals if a[0][-1] >= t[-1]]
+        self._arrivals = keep
 
     def _output(self, out) -> None:
         if out is None:
@@ -597,6 +622,7 @@ class LiveSession:
             "proc_p50_ms": float(np.percentile(proc, 50) * 1e3) if len(proc) else math.nan,
             "proc_p99_ms": float(np.percentile(proc, 99) * 1e3) if len(proc) else math.nan,
             "proc_batches": int(len(proc)),
+            **_percentiles("state_latency", self.stats.state_latency_s),
             "samples_per_batch": float(self.stats.imu_samples / max(len(proc), 1)),
             "timebase_sigma_ms": st.sigma_s * 1e3, "timebase_imu_drift_ppm": st.imu_drift_ppm,
             "phase": getattr(self.nav, "phase", ""),
@@ -607,6 +633,15 @@ class LiveSession:
 
         with open(self.cfg.stats_path, "w") as f:
             json.dump(self.summary(), f, indent=1)
+
+
+def _percentiles(name: str, x) -> dict:
+    """{name_p50_ms, name_p99_ms, name_max_ms, name_n} of a list of seconds."""
+    a = np.asarray(x, dtype=float)
+    if not len(a):
+        return {f"{name}_p50_ms": math.nan, f"{name}_p99_ms": math.nan, f"{name}_max_ms": math.nan, f"{name}_n": 0}
+    return {f"{name}_p50_ms": float(np.percentile(a, 50) * 1e3), f"{name}_p99_ms": float(np.percentile(a, 99) * 1e3),
+            f"{name}_max_ms": float(a.max() * 1e3), f"{name}_n": int(len(a))}
 
 
 def _coalesce(items: list) -> list:

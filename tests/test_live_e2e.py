@@ -83,6 +83,13 @@ def test_log_holds_every_sample_sent(runs):
     assert seq[0] == ses[0]["first_seq"]
     assert np.all(np.diff(seq) % 65536 == 1)  # contiguous: nothing lost in between
     assert runs["stats1"]["imu_lost"] == 0
+    # a sample's first state comes out hold_s (0.5 s) after the sample arrived, once the later
+    # samples that close the hold are in: never much earlier (0.45 s: a sample whose read was
+    # stamped late by a stall), and under 1 s on a loaded 2-core host
+    s1 = runs["stats1"]
+    assert s1["state_latency_n"] > 50
+    assert 450.0 <= s1["state_latency_p50_ms"] < 1000.0
+    assert s1["latency_p50_ms"] < s1["state_latency_p50_ms"] - 400.0  # push returned long before
     # GNSS: every NAV message of every epoch up to the last one logged
     fixes = r.fixes()
     t_last = max(f.t_s for f in fixes)

@@ -11,9 +11,10 @@
 
     PYTHONPATH=. .venv/bin/python tools/bench_live.py [--minutes 10] [--sim static|drive]
 
-Note: the navigator holds samples ``hold_s`` (0.5 s) for late fixes before it processes them,
-by design; the latency here is the host's processing delay on top of that (what decides
-whether the live loop keeps up).
+Two latencies: "navigator done" is when ``push_imu`` returned for the read (what decides
+whether the live loop keeps up); "first state" is when the navigator produced a state at a
+sample's time. The navigator holds samples ``hold_s`` (0.5 s) for fixes that arrive late, so
+the second is the first plus that hold, by design.
 """
 from __future__ import annotations
 
@@ -83,6 +84,10 @@ def main(argv=None) -> int:
           f"({a.sim}), log {d / 'bench.mcap'} ({(d / 'bench.mcap').stat().st_size / 1e6:.1f} MB)")
     print(f"  latency arrival → navigator done: p50 {st['latency_p50_ms']:.2f} ms, p99 {st['latency_p99_ms']:.2f} ms, "
           f"max {st['latency_max_ms']:.1f} ms over {st['latency_batches']} reads (target p99 ≤ 5 ms)")
+    if "state_latency_p50_ms" in st:
+        print(f"  latency arrival → first state at that sample (output rows, {st['state_latency_n']}): "
+              f"p50 {st['state_latency_p50_ms']:.1f} ms, p99 {st['state_latency_p99_ms']:.1f} ms, "
+              f"max {st['state_latency_max_ms']:.1f} ms (includes the 0.5 s hold for late fixes)")
     print(f"  of which processing (map, record, navigator) per batch: p50 {st['proc_p50_ms']:.2f} ms, "
           f"p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} batches of {st['samples_per_batch']:.1f} samples; "
           "the rest is waiting for a CPU and the GIL")
