@@ -137,7 +137,9 @@ def test_truncated_log_reads_up_to_damage_and_recovers(full_log, tmp_path):
     assert np.array_equal(r.imu().omega_ib_b_rps, _imu().omega_ib_b_rps[:n_imu])
     fixed = tmp_path / "fixed.mcap"
     rep = recover(cut, fixed)
-    assert rep.per_topic["/imu"] == n_imu
+    # recover keeps every complete message; the cut may fall between an /imu message and its
+    # /imu/meta twin, so the joined batch can be one shorter than the /imu count
+    assert rep.per_topic["/imu"] == r.count("/imu") and r.count("/imu") - n_imu in (0, 1)
     r2 = LogReader(fixed)
     assert r2.complete and len(r2.imu()) == n_imu
     with open(fixed, "rb") as f:  # a recovered file is a proper MCAP again: the indexed reader opens it
