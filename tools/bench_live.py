@@ -10,6 +10,7 @@
   children's rusage: 1.0 = one core).
 
     PYTHONPATH=. .venv/bin/python tools/bench_live.py [--minutes 10] [--sim static|drive]
+    PYTHONPATH=. .venv/bin/python tools/bench_live.py --offline [--offline-s 150] [--push 8] [--no-warm-up]
 
 Two latencies: "navigator done" is when ``push_imu`` returned for the read (what decides
 whether the live loop keeps up); "first state" is when the navigator produced a state at a
@@ -26,6 +27,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -44,6 +47,49 @@ def _wait(proc: subprocess.Popen) -> tuple[int, float]:
     return proc.returncode, ru.ru_utime + ru.ru_stime
 
 
+def offline(seconds: float, rate_hz: float, push: int, warm: bool) -> int:
+    """``Navigator.push_imu``/``push_fix`` alone on a simulated drive (no ptys, no threads): the
+    cost per push of ``push`` samples, and the largest pushes with the time and phase they
+    happened in (first-use kernels, levelling, heading hand-over)."""
+    from ins.config import noise_model, resolve_profile
+    from ins.live import warm_up_pipeline
+    from ins.pipeline import Navigator, PipelineConfig
+    from ins.sim import trajectory
+
+    ip, fp = resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter")
+    mp, gp = resolve_profile("default", "mounting"), resolve_profile("lea-6t", "gnss")
+    sim = trajectory.simulate_drive(duration_s=seconds, imu_rate_hz=rate_hz, gnss_rate_hz=5.0, seed=0,
+                                    noise=noise_model(ip), static_s=30.0)
+    imu, fixes = sim.imu, sim.fixes
+    t0 = time.perf_counter()
+    if warm:
+        warm_up_pipeline(ip, fp, mp, gp)
+    t_warm = time.perf_counter() - t0
+    nav = Navigator(PipelineConfig(ip, fp, mp, gp, output_rate_hz=10.0))
+    rows, fi = [], 0
+    for i0 in range(0, len(imu), push):
+        b = imu[i0:i0 + push]
+        while fi < len(fixes) and fixes[fi].t_s <= b.t_s[-1] - 0.1:  # fixes 0.1 s late, as live
+            c = time.perf_counter()
+            nav.push_fix(fixes[fi])
+            rows.append((time.perf_counter() - c, False, fixes[fi].t_s, nav.phase))
+            fi += 1
+        c = time.perf_counter()
+        nav.push_imu(b)
+        rows.append((time.perf_counter() - c, True, b.t_s[-1], nav.phase))
+    d = np.array([r[0] for r in rows]) * 1e3
+    im = np.array([r[1] for r in rows])
+    print(f"bench_live --offline: {seconds:g} s simulated drive at {rate_hz:g} samples/s, pushes of {push}, "
+          f"warm-up {'%.2f s' % t_warm if warm else 'off'}, load average {os.getloadavg()[0]:.1f}")
+    for name, m in (("push_imu", im), ("push_fix", ~im)):
+        print(f"  {name}: p50 {np.percentile(d[m], 50):.2f} ms, p99 {np.percentile(d[m], 99):.2f} ms, "
+              f"max {d[m].max():.1f} ms over {int(m.sum())} calls")
+    print("  largest pushes:", ", ".join(f"{d[j]:.1f} ms ({'imu' if rows[j][1] else 'fix'} at "
+                                          f"{rows[j][2] - imu.t_s[0]:.1f} s, {rows[j][3]})"
+                                          for j in np.argsort(d)[::-1][:5]))
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--minutes", type=float, default=10.0)
@@ -51,7 +97,13 @@ def main(argv=None) -> int:
     p.add_argument("--imu-rate-hz", type=float, default=819.2)
     p.add_argument("--gnss-rate-hz", type=float, default=5.0)
     p.add_argument("--keep", metavar="DIR", help="keep the log and reports here")
+    p.add_argument("--offline", action="store_true", help="only the navigator's cost per push (simulated drive)")
+    p.add_argument("--offline-s", type=float, default=150.0, help="length of the offline drive (≥ 60 s: it moves after ~35 s)")
+    p.add_argument("--push", type=int, default=8, help="samples per offline push (a reader's read at 819.2/s)")
+    p.add_argument("--no-warm-up", action="store_true", help="offline without ins-run's warm-up (the first-use spikes)")
     a = p.parse_args(argv)
+    if a.offline:
+        return offline(a.offline_s, a.imu_rate_hz, a.push, not a.no_warm_up)
     dur = a.minutes * 60.0
     d = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="bench_live_"))
     d.mkdir(parents=True, exist_ok=True)
