@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from ins.errors import InputError
+from ins.stats import chi2_ppf
 
 #: Confidence level of the default interval: ±1σ of a normal distribution.
 ONE_SIGMA_CI = 0.6826894921370859
@@ -201,11 +202,8 @@ def edf_overlapping(L: int, m: np.ndarray, alpha: np.ndarray) -> np.ndarray:
 
 
 def _chi2_ppf(p: float, edf: np.ndarray) -> np.ndarray:
-    """χ² quantile, 2·P⁻¹(ν/2, p) with P the regularized lower incomplete gamma function: what
-    scipy.stats.chi2.ppf computes for 0 < p < 1, ν > 0, without importing scipy.stats (≈ 1 s)."""
-    from scipy.special import gammaincinv  # here: ins-allan imports it in the background
-
-    return 2.0 * gammaincinv(np.asarray(edf, dtype=float) / 2.0, p)
+    # scipy.special is imported in the background by ins-allan (allan_report.preload)
+    return chi2_ppf(p, edf)
 
 
 def confidence_interval(dev: np.ndarray, edf: np.ndarray, ci: float = ONE_SIGMA_CI) -> tuple[np.ndarray, np.ndarray]:

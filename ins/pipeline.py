@@ -32,6 +32,7 @@ from ins import eskf
 from ins.config import Profile, mounting, noise_model
 from ins.init import correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
 from ins.measurements import gnss_position, gnss_velocity
+from ins.stats import chi2_ppf
 from ins.rotation import euler_to_dcm, dcm_to_quat, quat_to_dcm
 from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_state, state_to_nom
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
@@ -68,9 +69,7 @@ class PipelineOutput:
 
 
 def _chi2(prob: float, dof: int) -> float:
-    from scipy.stats import chi2
-
-    return float(chi2.ppf(prob, dof))
+    return float(chi2_ppf(prob, dof))
 
 
 class Navigator:
