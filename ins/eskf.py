@@ -118,7 +118,7 @@ def process_noise_psd(noise: NoiseModel) -> tuple[np.ndarray, np.ndarray, np.nda
     return qc, tia, tig
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def error_model(nom, C, f_b, par, F, Qc):
     """Fill F (15,15) and the continuous process-noise matrix G Q Gᵀ (15,15) at the nominal state.
 
@@ -183,7 +183,7 @@ def error_model(nom, C, f_b, par, F, Qc):
         Qc[12 + i, 12 + i] = par[P_QC + 9 + i]
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _sparse_mm(A, B, out):
     """out = A @ B for 15×15 matrices, skipping the zeros of A (Φ and F are ~35 % dense)."""
     n = A.shape[0]
@@ -198,7 +198,7 @@ def _sparse_mm(A, B, out):
                     out[i, k] += a * B[j, k]
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _sparse_mmT(B, A, out):
     """out = B @ Aᵀ, skipping the zeros of A."""
     n = A.shape[0]
@@ -214,7 +214,7 @@ def _sparse_mmT(B, A, out):
                     out[i, k] += B[i, j] * a
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
     """P ← Φ P Φᵀ + Q_d over dt (second-order Φ, trapezoidal Q_d); W1, W2 are 15×15 scratch."""
     error_model(nom, C, f_b, par, F, Qc)
@@ -238,7 +238,7 @@ def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
             P[i, j] += h * (W2[i, j] + Qc[i, j])
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def check_repair_cov(P, stats) -> bool:
     """Symmetrize P; if a diagonal is ≤ 0 or anything is non-finite, repair it (eigenvalue clip)
     and count it. Returns False when P cannot be repaired (non-finite)."""
@@ -270,7 +270,7 @@ def check_repair_cov(P, stats) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def inject(nom, dx):
     """Closed-loop feedback of the error estimate dx (computed − true) into the nominal state."""
     lat = nom[0]
@@ -295,7 +295,7 @@ def inject(nom, dx):
         nom[6 + i] = out[i] * s
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _inv_small(S, out):
     """Inverse of an m×m SPD matrix (m ≤ 6) by Gauss–Jordan with partial pivoting; False if singular."""
     m = S.shape[0]
@@ -328,7 +328,7 @@ def _inv_small(S, out):
     return True
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def kf_update(nom, P, dz, H, R, gate, force):
     """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
 
@@ -410,7 +410,7 @@ def kf_update(nom, P, dz, H, R, gate, force):
     return nis, True
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _nhc_update(nom, P, C, par, stats, ax=0.0):
     """Non-holonomic constraint: the vehicle frame's lateral and vertical velocity are zero.
 
@@ -457,7 +457,7 @@ def _nhc_update(nom, P, C, par, stats, ax=0.0):
         stats[S_NHC_REJ] += 1
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _zupt_update(nom, P, C, par, acc, stats):
     """Zero velocity (NED) and, optionally, zero angular rate (ZARU: the mean raw gyro over the
     stationary stretch equals b_g + C_bnᵀ ω_ie^n)."""
@@ -493,7 +493,7 @@ def _zupt_update(nom, P, C, par, acc, stats):
         acc[A_ZARU_W + i] = 0.0
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
     """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch).
 
@@ -553,7 +553,7 @@ def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
             rec[j, R_NP + a] = nom[a]
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def rec_post(nom, P, rec, rec_n):
     """After an accepted update: the last record's posterior is the current P and nominal."""
     if rec_n[0] >= 1 and rec_n[0] <= rec.shape[0]:
@@ -566,7 +566,7 @@ def rec_post(nom, P, rec, rec_n):
             rec[j, R_NP + a] = nom[a]
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S, rec, rec_n, t):
     """One IMU sample: raw increments (Δθ, Δv) over d, ZUPT flag; see :func:`filter_loop`."""
     if d <= 0.0:
@@ -637,14 +637,14 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
             acc[A_NHC_T] = 0.0
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _write_out(nom, P, out_nom, out_sig, n_out):
     out_nom[n_out, :] = nom
     for i in range(15):
         out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, out_nom, out_sig):
     """Mechanize, propagate P, and apply the in-loop constraints (ZUPT/ZARU, NHC) over N samples.
 
@@ -666,7 +666,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     return n_out
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def filter_loop_rates(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig,
                       rec, rec_n):
     """As :func:`filter_loop` on mean rates (ω, f) over samples 0…n−1, then, if ``extra_dt`` > 0,
@@ -728,7 +728,7 @@ N_IO = 19
 N_INN = 8
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _floor_cov(R, sigma_floor):
     """In place, as :func:`ins.measurements._floor`: variances raised to sigma_floor², a non-finite
     one replaced (its row and column cleared) when there is a floor."""
@@ -746,7 +746,7 @@ def _floor_cov(R, sigma_floor):
             R[i, i] = f2
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
                ev_t, ev_kind, ev_z, ev_R, lever, floors, io, inn):
     """Advance through buffered samples and apply GNSS events (kind 0 position, 1 velocity).

@@ -23,7 +23,7 @@ from ins.rotation import quat_to_dcm as quat_to_dcm_np
 from ins.types import GnssFix
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
     """ŷ − z and H of :func:`gnss_position` (compiled: it runs at the GNSS rate from Python)."""
     lat, lon, h = nom[0], nom[1], nom[2]
@@ -61,7 +61,7 @@ def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigm
     return dz, H, R
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _vel_model(nom, v_f, l, w, dz, H):
     """ŷ − z and H of :func:`gnss_velocity` (compiled)."""
     C = np.empty((3, 3))

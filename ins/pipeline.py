@@ -970,7 +970,7 @@ class Navigator:
         return out
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, st, off):
     """Break the rest mask z in place where the window-mean specific force (mf) or rate (mw)
     leaves its value at the start of the rest. ``st`` = [have, ref_f(3), ref_w(3), ok] and

@@ -36,7 +36,7 @@ NOM_LEN = 16
 MEM_LEN = 22  # 10:22 scratch for the step's quaternions (no allocation in the hot loop)
 
 
-@njit(cache=True, fastmath=False)
+@njit(nogil=True, cache=True, fastmath=False)
 def gravity_down(lat: float, h: float) -> float:
     """Somigliana normal gravity with the height term (same formula as :func:`ins.earth.gravity_ned`)."""
     s2 = math.sin(lat) ** 2
@@ -44,14 +44,14 @@ def gravity_down(lat: float, h: float) -> float:
     return g0 * (1.0 - 2.0 / A_M * (1.0 + F + M_GRAV - 2.0 * F * s2) * h + 3.0 / (A_M * A_M) * h * h)
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def radii_nb(lat: float):
     s2 = math.sin(lat) ** 2
     d = 1.0 - E2 * s2
     return A_M * (1.0 - E2) / (d * math.sqrt(d)), A_M / math.sqrt(d)
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def quat_mul(p, q, out):
     pw, px, py, pz = p[0], p[1], p[2], p[3]
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]
@@ -61,7 +61,7 @@ def quat_mul(p, q, out):
     out[3] = pw * qz + px * qy - py * qx + pz * qw
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def rotvec_quat(r0: float, r1: float, r2: float, out):
     """Quaternion of a rotation vector; series below 1e-4 rad keeps full precision."""
     a2 = r0 * r0 + r1 * r1 + r2 * r2
@@ -78,7 +78,7 @@ def rotvec_quat(r0: float, r1: float, r2: float, out):
     out[3] = s * r2
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def quat_dcm(q, C):
     """C_bn (3,3) from q_nb."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -93,7 +93,7 @@ def quat_dcm(q, C):
     C[2, 2] = w * w - x * x - y * y + z * z
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def omega_in(lat: float, h: float, vn: float, ve: float, out):
     """ω_in^n = ω_ie^n + ω_en^n (NED, rad/s) into ``out``."""
     w0, w1, w2 = omega_in3(lat, h, vn, ve)
@@ -102,7 +102,7 @@ def omega_in(lat: float, h: float, vn: float, ve: float, out):
     out[2] = w2
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def omega_in3(lat: float, h: float, vn: float, ve: float):
     RN, RE = radii_nb(lat)
     cl = math.cos(lat)
@@ -110,7 +110,7 @@ def omega_in3(lat: float, h: float, vn: float, ve: float):
     return (OMEGA_IE_RPS * cl + ve / (RE + h), -vn / (RN + h), -OMEGA_IE_RPS * sl - ve * sl / cl / (RE + h))
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: float, dv2: float,
               dt: float, coning: bool, C):
     """Advance ``nom`` (NOM_LEN) by one increment pair (already bias-corrected, body FRD).
@@ -221,7 +221,7 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     nom[3], nom[4], nom[5] = nvn, nve, nvd
 
 
-@njit(cache=True)
+@njit(nogil=True, cache=True)
 def mechanize_loop(nom, mem, dtheta, dv, dt, coning, out_nom):
     """Pure INS over N increments; ``out_nom[k]`` is the nominal state after sample k."""
     C = np.empty((3, 3))

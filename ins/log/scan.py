@@ -76,7 +76,7 @@ class ScanResult:
         return self.data[off:off + length].tobytes()
 
 
-@numba.njit(cache=True)
+@numba.njit(nogil=True, cache=True)
 def _walk(b, start, end):  # pragma: no cover - compiled
     """Record boundaries in b[start:end]: (opcodes, body offsets, body lengths, stop offset)."""
     cap = 1024
@@ -108,7 +108,7 @@ def _walk(b, start, end):  # pragma: no cover - compiled
     return ops[:k], offs[:k], lens[:k], o
 
 
-@numba.njit(cache=True)
+@numba.njit(nogil=True, cache=True)
 def gather_cols(b, off, length, cols):  # pragma: no cover - compiled
     """(n, len(cols)) bytes of n payloads at ``off`` (lengths ``length``); a negative column
     counts from the payload's end. The bulk-decode primitive of the high-rate topics."""
