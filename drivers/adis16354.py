@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ins.errors import DeviceError, InputError
+from ins.framing import Discard, DiscardingBuffer  # noqa: F401  (Discard: public name kept here)
 from ins.types import (
     FLAG_ALARM,
     FLAG_GAP_BEFORE,
@@ -275,16 +276,7 @@ class AdisStats:
         return dict(self.__dict__)
 
 
-@dataclass
-class Discard:
-    """A discarded run of bytes: where, how long, why (first reason seen in the run)."""
-
-    offset: int
-    length: int
-    reason: str
-
-
-class AdisDecoder:
+class AdisDecoder(DiscardingBuffer):
     """Incremental bridge-stream decoder.
 
     ``feed(data, host_time_s)`` returns the complete data frames in ``data`` (plus bytes left from
@@ -301,13 +293,9 @@ class AdisDecoder:
         if nominal_rate_hz is None:
             nominal_rate_hz = float(profile.get("sampling.rate_hz", 819.2)) if profile is not None else 819.2
         self.nominal_rate_hz = nominal_rate_hz
+        super().__init__(max_discards)
         self.stats = AdisStats()
-        self.discards: deque[Discard] = deque(maxlen=max_discards)
         self.replies: deque[tuple[int, int, float]] = deque(maxlen=256)
-        self._buf = bytearray()
-        self._buf_offset = 0  # stream offset of _buf[0]
-        self._run_start = -1  # stream offset where the current discarded run began
-        self._run_reason = ""
         self._prev_seq: int | None = None
         self._prev_clock_raw: int | None = None
         self._clock_unwrapped = 0
@@ -315,22 +303,8 @@ class AdisDecoder:
         self._seen_frames = False
         self._last_clock_raw = 0
 
-    # -- discarded runs
-    def _discard(self, n: int, reason: str) -> None:
-        if n <= 0:
-            return
-        if self._run_start < 0:
-            self._run_start = self._buf_offset
-            self._run_reason = reason
-        self.stats.garbage_bytes += n
-        del self._buf[:n]
-        self._buf_offset += n
-
-    def _close_run(self) -> None:
-        if self._run_start >= 0:
-            self.discards.append(Discard(self._run_start, self._buf_offset - self._run_start, self._run_reason))
-            self.stats.resyncs += 1
-            self._run_start = -1
+    def _count_run(self) -> None:  # a closed discarded run (ins.framing) is one resynchronization
+        self.stats.resyncs += 1
 
     def reset_sequence(self) -> None:
         """Call after reopening the port or restarting the stream: the gap is unknown (not a
@@ -341,7 +315,7 @@ class AdisDecoder:
         self._prev_seq = None
         self._prev_clock_raw = None
         if self._buf:
-            self._discard(len(self._buf), "port reopened")
+            self._drop(len(self._buf), "port reopened")
         self._close_run()
 
     def feed(self, data: bytes, host_time_s: float = math.nan) -> list[AdisFrame]:
@@ -354,16 +328,16 @@ class AdisDecoder:
             if i < 0:
                 # keep a trailing 0xA5: it may be the first half of the next sync
                 keep = 1 if buf and buf[-1] == SYNC[0] else 0
-                self._discard(len(buf) - keep, "no sync")
+                self._drop(len(buf) - keep, "no sync")
                 break
             if i:
-                self._discard(i, "no sync")
+                self._drop(i, "no sync")
             if len(buf) < HEADER_LEN:
                 break
             ftype, plen = buf[2], buf[3]
             if ftype not in BRIDGE_TO_HOST or PAYLOAD_LEN[ftype] != plen:
                 self.stats.length_errors += 1
-                self._discard(1, f"bad type 0x{ftype:02x}/length {plen}")
+                self._drop(1, f"bad type 0x{ftype:02x}/length {plen}")
                 continue
             n = HEADER_LEN + plen + CRC_LEN
             if len(buf) < n:
@@ -372,7 +346,7 @@ class AdisDecoder:
             if crc16_ccitt_false(bytes(buf[2 : n - CRC_LEN])) != crc_rx:
                 # skip only the sync's first byte: a real frame may start inside this one
                 self.stats.crc_errors += 1
-                self._discard(1, "bad CRC")
+                self._drop(1, "bad CRC")
                 continue
             self._close_run()
             raw = bytes(buf[:n])

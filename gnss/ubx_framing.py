@@ -15,10 +15,11 @@ run carries its byte offset in the stream.
 from __future__ import annotations
 
 import re
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+
+from ins.framing import Discard, DiscardingBuffer  # noqa: F401  (Discard: public name kept here)
 
 SYNC = b"\xb5\x62"
 HEADER_LEN = 6
@@ -127,14 +128,7 @@ class UbxStats:
         return dict(self.__dict__)
 
 
-@dataclass
-class Discard:
-    offset: int
-    length: int
-    reason: str
-
-
-class UbxFramer:
+class UbxFramer(DiscardingBuffer):
     """Incremental UBX framer: ``feed(bytes) -> list[UbxFrame]``; bytes of an unfinished frame
     wait for the next call. ``discards`` keeps the last ``max_discards`` discarded runs."""
 
@@ -143,34 +137,20 @@ class UbxFramer:
         self.max_payload = max_payload
         self.skip_nmea = skip_nmea
         self.skip_rtcm = skip_rtcm
+        super().__init__(max_discards, start_offset)
         self.stats = UbxStats()
-        self.discards: deque[Discard] = deque(maxlen=max_discards)
-        self._buf = bytearray()
-        self._off = start_offset  # stream offset of _buf[0]
-        self._run_start = -1
-        self._run_reason = ""
         self._scan_key, self._scan_pos = -1, 2  # _complete_frame_inside's resume point
         alts = [re.escape(SYNC)] + ([rb"\$"] if skip_nmea else []) + ([rb"\xd3"] if skip_rtcm else [])
         self._start_re = re.compile(b"|".join(alts))
 
-    def _drop(self, n: int, reason: str) -> None:
-        if self._run_start < 0:
-            self._run_start, self._run_reason = self._off, reason
-        self.stats.garbage_bytes += n
-        del self._buf[:n]
-        self._off += n
-
-    def _close_run(self) -> None:
-        if self._run_start >= 0:
-            self.discards.append(Discard(self._run_start, self._off - self._run_start, self._run_reason))
-            self.stats.discarded_runs += 1
-            self._run_start = -1
+    def _count_run(self) -> None:  # a closed discarded run (ins.framing)
+        self.stats.discarded_runs += 1
 
     def _skip_other(self, n: int) -> None:
         self._close_run()
         self.stats.other_protocol_bytes += n
         del self._buf[:n]
-        self._off += n
+        self._buf_offset += n
 
     def flush(self) -> None:
         """End of stream: whatever is left is a cut frame or garbage."""
@@ -249,10 +229,10 @@ class UbxFramer:
             return True
         self._close_run()
         raw = bytes(buf[:total])
-        out.append(UbxFrame(self._off, raw, cls, mid))
+        out.append(UbxFrame(self._buf_offset, raw, cls, mid))
         self.stats.frames_ok += 1
         del buf[:total]
-        self._off += total
+        self._buf_offset += total
         return True
 
     def _complete_frame_inside(self, claimed_total: int) -> bool:
@@ -260,7 +240,7 @@ class UbxFramer:
         A real payload holds such a thing with odds of about 2^-32 per position (sync, plausible
         header and both checksum bytes). The scan resumes where the last call stopped."""
         buf = self._buf
-        key = self._off
+        key = self._buf_offset
         start = self._scan_pos if self._scan_key == key else 2
         j = buf.find(SYNC, start)
         while 0 <= j < claimed_total and j + 8 <= len(buf):

@@ -296,6 +296,25 @@ def test_bridge_restart_keeps_device_time_continuous(prof):
     assert np.all(np.diff(b.device_time_s) > 0) and b.flags[3] & FLAG_GAP_BEFORE and not b.flags[4] & FLAG_GAP_BEFORE
 
 
+
+def test_reopen_discards_once_and_names_stay_importable(prof):
+    """The run bookkeeping shared with the UBX framer (ins.framing): a reopen with an empty
+    buffer records nothing; one with a half frame records one run at its stream offset and
+    the next good frame's offset counts those bytes. Discard stays importable from both
+    decoders' modules (tests and tools import it there)."""
+    from gnss import ubx_framing
+    from ins.framing import Discard
+
+    assert adis.Discard is Discard and ubx_framing.Discard is Discard
+    dec = AdisDecoder(prof)
+    dec.reset_sequence()  # nothing buffered: no run, no garbage
+    assert (len(dec.discards), dec.stats.resyncs, dec.stats.garbage_bytes) == (0, 0, 0)
+    dec.feed(encode_frame(1, 1000, [0x8000] * 11) + encode_frame(2, 2221, [0x8000] * 11)[:20])
+    dec.reset_sequence()
+    assert list(dec.discards) == [Discard(36, 20, "port reopened")] and dec.stats.resyncs == 1
+    (f,) = dec.feed(encode_frame(0, 5000, [0x8000] * 11))
+    assert f.offset == 56 and dec.stats.resyncs == 1
+
 @pytest.mark.parametrize("rebooted", [False, True])
 def test_reset_sequence_after_reopen(prof, rebooted):
     """After reset_sequence() (port reopened, or a stop/start): a bridge clock that ran on with
