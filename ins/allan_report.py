@@ -342,6 +342,28 @@ def _ro_cell(ch: ChannelResult, term: str, unit: float) -> str:
     return f"{ro.value / unit:.3g} [{ro.lo / unit:.3g}, {ro.hi / unit:.3g}]"
 
 
+def _sensor_rows(an: Analysis, names, refv, white_key: str, bias_key: str, paper_bias_to_edge, units) -> list[str]:
+    """Table rows of one sensor triad (gyros or accelerometers) of :func:`report_md`.
+
+    ``white_key``: profile key of the white-noise density (paper per axis, datasheet one value),
+    already in edge units; ``bias_key``: the paper's bias stability per axis, SI-ish as the
+    profile stores it, turned into the table's unit by ``paper_bias_to_edge``; ``units``: the
+    edge units (factors) of white noise, bias instability and rate random walk.
+    """
+    u_white, u_bias, u_rrw = units
+    rows = []
+    for i, c in enumerate(names):
+        ch = an.channels[c]
+        pb = refv("paper", bias_key, i)
+        rows.append(f"| {c} | {_fit_cell(ch, 'white', u_white)} | {_ro_cell(ch, 'white', u_white)} | "
+                    f"{_fmt(refv('paper', white_key, i), 1)} | {_fmt(refv('datasheet', white_key), 1)} | "
+                    f"{_fit_cell(ch, 'bias_instability', u_bias)} | {_ro_cell(ch, 'bias_instability', u_bias)} | "
+                    f"{_fmt(None if pb is None else paper_bias_to_edge(pb), 1)} | "
+                    f"{_fit_cell(ch, 'rate_random_walk', u_rrw)} | {_ro_cell(ch, 'rate_random_walk', u_rrw)} | "
+                    f"{ch.fit.corr_time_s:.4g} |")
+    return rows
+
+
 def report_md(an: Analysis, sessions: list[Analysis], ref: Profile | None) -> str:
     """Measured values beside the paper's Table 1–2 and the datasheet, edge units."""
     L = [f"# Noise characterization: {an.label}", ""]
@@ -372,26 +394,14 @@ def report_md(an: Analysis, sessions: list[Analysis], ref: Profile | None) -> st
           "| axis | ARW fit °/√h | ARW read-off °/√h [68 %] | paper | datasheet | B fit °/h | B = σ_min/0.664 °/h [68 %] | "
           "paper σ_min °/h | K fit °/h/√h | K read-off | τ_c s |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for i, c in enumerate(GYRO):
-        ch = an.channels[c]
-        pb = refv("paper", "gyro_bias_stability_dps", i)
-        L.append(f"| {c} | {_fit_cell(ch, 'white', U_ARW)} | {_ro_cell(ch, 'white', U_ARW)} | "
-                 f"{_fmt(refv('paper', 'gyro_arw_deg_sqrt_h', i), 1)} | {_fmt(refv('datasheet', 'gyro_arw_deg_sqrt_h'), 1)} | "
-                 f"{_fit_cell(ch, 'bias_instability', U_BI_G)} | {_ro_cell(ch, 'bias_instability', U_BI_G)} | "
-                 f"{_fmt(None if pb is None else pb * 3600, 1)} | {_fit_cell(ch, 'rate_random_walk', U_RRW_G)} | "
-                 f"{_ro_cell(ch, 'rate_random_walk', U_RRW_G)} | {ch.fit.corr_time_s:.4g} |")
+    L += _sensor_rows(an, GYRO, refv, "gyro_arw_deg_sqrt_h", "gyro_bias_stability_dps", lambda v: v * 3600,
+                      (U_ARW, U_BI_G, U_RRW_G))
     L += ["", "## Accelerometers", "",
           "| axis | VRW fit m/s/√h | VRW read-off m/s/√h [68 %] | paper | datasheet | B fit mg | B = σ_min/0.664 mg [68 %] | "
           "paper mg (erratum) | K fit m/s/h/√h | K read-off | τ_c s |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for i, c in enumerate(ACCEL):
-        ch = an.channels[c]
-        pb = refv("paper", "accel_bias_stability_mps2", i)
-        L.append(f"| {c} | {_fit_cell(ch, 'white', U_VRW)} | {_ro_cell(ch, 'white', U_VRW)} | "
-                 f"{_fmt(refv('paper', 'accel_vrw_mps_sqrt_h', i), 1)} | {_fmt(refv('datasheet', 'accel_vrw_mps_sqrt_h'), 1)} | "
-                 f"{_fit_cell(ch, 'bias_instability', U_BI_A)} | {_ro_cell(ch, 'bias_instability', U_BI_A)} | "
-                 f"{_fmt(None if pb is None else pb / U_BI_A, 1)} | {_fit_cell(ch, 'rate_random_walk', U_RRW_A)} | "
-                 f"{_ro_cell(ch, 'rate_random_walk', U_RRW_A)} | {ch.fit.corr_time_s:.4g} |")
+    L += _sensor_rows(an, ACCEL, refv, "accel_vrw_mps_sqrt_h", "accel_bias_stability_mps2", lambda v: v / U_BI_A,
+                      (U_VRW, U_BI_A, U_RRW_A))
     L += ["", "Paper: Tomaszewski et al. 2015, Tables 1–2 (ADIS16354, three 24 h sessions; ARW printed as °/s/√h, "
           "read °/√h; its bias stability is the Allan minimum itself, compare with σ_min = 0.664·B; its accelerometer "
           "bias stability is about 10× too large, see docs/paper.md). Datasheet: ADIS16354 Rev. 0 Table 1.", ""]

@@ -98,6 +98,25 @@ def test_report_in_navigation_units(csv_run):
     assert arw == pytest.approx(0.5, rel=0.05)
 
 
+
+def test_report_accelerometer_rows(csv_run):
+    """The accelerometer table (built by the same row function as the gyro one) in its own
+    units: VRW m/s/√h, B mg, the paper's bias converted from m/s² to mg."""
+    _, out = csv_run
+    md = (out / "report.md").read_text()
+    table = md.split("## Accelerometers", 1)[1].split("\n\n")[1]  # up to the blank line after it
+    cells = {r.split("|")[1].strip(): [x.strip() for x in r.split("|")[2:-1]] for r in table.splitlines()[2:]}
+    assert set(cells) == {"ax", "ay", "az"}
+    for c, row in cells.items():
+        assert len(row) == 10, c  # ten columns after the axis name, as in the header
+        # simulated N_A = 0.25 m/s/√h: 3 % as in test_outputs_and_json_contract, +1 % for 3 digits
+        assert float(row[0].split("±")[0]) == pytest.approx(0.25, rel=0.04), c
+        # simulated B_A = 0.3 mg: 15 % as for the gyro B
+        assert float(row[4].split("±")[0]) == pytest.approx(0.3, rel=0.15), c
+    # the paper's Table 2 X-accelerometer (profile adis16354: VRW 0.23 m/s/√h, bias 0.038 m/s² → 3.87 mg)
+    assert cells["ax"][2] == "0.23" and cells["ax"][6] == "3.87"
+
+
 def test_mcap_input_equals_library(tmp_path):
     log_mod = pytest.importorskip("ins.log")
     rec = _record(20_000, seed=8)
