@@ -37,42 +37,23 @@ def test_column_order_free_and_comments(tmp_path):
     assert r.f_ib_b_mps2[0].tolist() == [1, 2, 3]
 
 
-def test_nan_row_named(tmp_path):
-    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,9.8\n" "0.01,nan,0,0,0,0,9.8\n")
-    with pytest.raises(InputError, match=r"imu\.csv: line 3: NaN.*gx"):
-        read_imu_csv(p)
+#: Each defect, the file that has it, and what the error must say (file name, line, field).
+DEFECTS = {
+    "nan": (HEADER + "0,0,0,0,0,0,9.8\n" "0.01,nan,0,0,0,0,9.8\n", r"imu\.csv: line 3: NaN.*gx"),
+    "unknown column": ("t,gx,gy,gz,ax,ay,az,mx\n0,0,0,0,0,0,0,0\n", r"imu\.csv: line 1: unknown column.*'mx'"),
+    "missing column": ("t,gx,gy,gz,ax,ay\n0,0,0,0,0,0\n", r"line 1: missing column.*az"),
+    "time backwards": (HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n0.005,0,0,0,0,0,0\n",
+                       r"line 4: time t=0.005 s goes backwards"),
+    "time repeated": (HEADER + "0,0,0,0,0,0,0\n0,0,0,0,0,0,0\n", r"line 3: .*repeats"),
+    "field count": (HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0\n", r"line 3: 6 fields, expected 7"),
+    "text field": (HEADER + "0,0,0,0,0,0,0\n0.01,0,abc,0,0,0,0\n", r"imu\.csv: line 3: field 3 is not a number: 'abc'"),
+}
 
 
-def test_unknown_column_named(tmp_path):
-    p = _write(tmp_path, "t,gx,gy,gz,ax,ay,az,mx\n0,0,0,0,0,0,0,0\n")
-    with pytest.raises(InputError, match=r"imu\.csv: line 1: unknown column.*'mx'"):
-        read_imu_csv(p)
-
-
-def test_missing_column_named(tmp_path):
-    p = _write(tmp_path, "t,gx,gy,gz,ax,ay\n0,0,0,0,0,0\n")
-    with pytest.raises(InputError, match=r"line 1: missing column.*az"):
-        read_imu_csv(p)
-
-
-def test_non_monotonic_time_named(tmp_path):
-    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n0.005,0,0,0,0,0,0\n")
-    with pytest.raises(InputError, match=r"line 4: time t=0.005 s goes backwards"):
-        read_imu_csv(p)
-
-
-def test_repeated_time_named(tmp_path):
-    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0,0,0,0,0,0,0\n")
-    with pytest.raises(InputError, match=r"line 3: .*repeats"):
-        read_imu_csv(p)
-
-
-def test_wrong_field_count_and_text_named(tmp_path):
-    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,0,0,0,0\n")
-    with pytest.raises(InputError, match=r"line 3: 6 fields, expected 7"):
-        read_imu_csv(p)
-    p = _write(tmp_path, HEADER + "0,0,0,0,0,0,0\n0.01,0,abc,0,0,0,0\n", "b.csv")
-    with pytest.raises(InputError, match=r"b\.csv: line 3: field 3 is not a number: 'abc'"):
+@pytest.mark.parametrize("text,message", DEFECTS.values(), ids=DEFECTS.keys())
+def test_defect_named(tmp_path, text, message):
+    p = _write(tmp_path, text)
+    with pytest.raises(InputError, match=message):
         read_imu_csv(p)
 
 
