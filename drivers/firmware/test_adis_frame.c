@@ -19,23 +19,28 @@ static int failures = 0, checks = 0;
         }                                                                                 \
     } while (0)
 
+/* the text right after `"key": ` + opener on the line (opener "\"" for a string, "[" for an
+ * array, "" for a number), or NULL when the key is absent */
+static const char *value_of(const char *line, const char *key, const char *opener)
+{
+    char pat[64];
+    snprintf(pat, sizeof pat, "\"%s\": %s", key, opener);
+    const char *p = strstr(line, pat);
+    return p ? p + strlen(pat) : NULL;
+}
+
 /* value of "key": <int> on the line, or def */
 static long get_int(const char *line, const char *key, long def)
 {
-    char pat[64];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    const char *p = strstr(line, pat);
-    return p ? strtol(p + strlen(pat), NULL, 10) : def;
+    const char *p = value_of(line, key, "");
+    return p ? strtol(p, NULL, 10) : def;
 }
 
 /* "key": "hex" → bytes; returns the count or -1 when absent */
 static long get_hex(const char *line, const char *key, uint8_t *out, size_t cap)
 {
-    char pat[64];
-    snprintf(pat, sizeof pat, "\"%s\": \"", key);
-    const char *p = strstr(line, pat);
+    const char *p = value_of(line, key, "\"");
     if (!p) return -1;
-    p += strlen(pat);
     size_t n = 0;
     while (p[0] && p[0] != '"' && p[1] && n < cap) {
         char b[3] = {p[0], p[1], 0};
@@ -48,11 +53,8 @@ static long get_hex(const char *line, const char *key, uint8_t *out, size_t cap)
 /* "key": [a, b, ...] → ints; returns the count or -1 */
 static long get_ints(const char *line, const char *key, long *out, size_t cap)
 {
-    char pat[64];
-    snprintf(pat, sizeof pat, "\"%s\": [", key);
-    const char *p = strstr(line, pat);
+    const char *p = value_of(line, key, "[");
     if (!p) return -1;
-    p += strlen(pat);
     size_t n = 0;
     while (*p && *p != ']' && n < cap) {
         char *end;
@@ -67,10 +69,9 @@ static long get_ints(const char *line, const char *key, long *out, size_t cap)
 
 static void get_name(const char *line, char *name, size_t cap)
 {
-    const char *p = strstr(line, "\"name\": \"");
+    const char *p = value_of(line, "name", "\"");
     name[0] = 0;
     if (!p) return;
-    p += 9;
     size_t i = 0;
     while (*p && *p != '"' && i + 1 < cap) name[i++] = *p++;
     name[i] = 0;
