@@ -237,6 +237,16 @@ def test_chi2_gate_matches_tables():
     assert np.isnan(chi2_gate(np.array([0]), 0.99)[0])
 
 
+@pytest.mark.parametrize("prob", [0.99, 0.9999, 0.999999])
+def test_chi2_gate_is_the_filters_gate(prob):
+    """The viewer's closed form (kept to avoid importing scipy.special) draws the very gate the
+    filter applies (ins.stats.chi2_ppf): the bisection ends at float round-off, so 1e-9."""
+    from ins.stats import chi2_ppf
+
+    dof = np.arange(1, 10)
+    np.testing.assert_allclose(chi2_gate(dof, prob), chi2_ppf(prob, dof), rtol=1e-9)
+
+
 def test_none_mode_is_a_no_op(tmp_path):
     sol, fixes, inn, ev = circle_drive()
     with RerunSink("none") as sink:
