@@ -730,10 +730,10 @@ N_INN = 8
 
 @njit(nogil=True, cache=True)
 def _floor_cov(R, sigma_floor):
-    """In place, as :func:`ins.measurements._floor`: variances raised to sigma_floor², a non-finite
-    one replaced (its row and column cleared) when there is a floor."""
-    f2 = sigma_floor * sigma_floor
+    """In place, as :func:`ins.measurements._floor`: variance i raised to sigma_floor[i]² (per axis,
+    N E D), a non-finite one replaced (its row and column cleared) when that axis has a floor."""
     for i in range(3):
+        f2 = sigma_floor[i] * sigma_floor[i]
         d = R[i, i]
         if not math.isfinite(d):
             if f2 <= 0.0:
@@ -750,6 +750,8 @@ def _floor_cov(R, sigma_floor):
 def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
                ev_t, ev_kind, ev_z, ev_R, lever, floors, io, inn):
     """Advance through buffered samples and apply GNSS events (kind 0 position, 1 velocity).
+
+    ``floors`` (2, 3): per-axis σ floors (NED) of the position (row 0, m) and velocity (row 1, m/s).
 
     Mirrors ``Navigator._advance_to`` + ``_apply`` + ``_update`` (see the block comment above);
     ``dt`` is modified in place where a sample is split at an event time, as the Python path does.

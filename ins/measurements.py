@@ -45,13 +45,13 @@ def _pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
     H[2, 6], H[2, 7] = -ln1, ln0
 
 
-def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m: float = 0.0,
+def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m=0.0,
                   scale: float = 1.0):
     """GNSS antenna position (NED metres about the fix) with the IMU-to-antenna lever arm.
 
     ŷ = D⁻¹(p̂ − p_fix) + Ĉ_bn l^b, where D⁻¹ turns (Δφ, Δλ, Δh) into NED metres
     (Groves eq. 14.108). ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C).
-    R is the fix's own covariance (scaled by ``scale``) with a per-axis σ floor.
+    R is the fix's own covariance (scaled by ``scale``) with a σ floor (scalar or per NED axis).
     """
     dz = np.empty(3)
     H = np.empty((3, 15))
@@ -98,7 +98,7 @@ def _vel_model(nom, v_f, l, w, dz, H):
 
 
 def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omega_ib_b_rps: np.ndarray,
-                  sigma_floor_mps: float = 0.0):
+                  sigma_floor_mps=0.0):
     """GNSS antenna velocity (NED) with the lever-arm rotation term.
 
     ŷ = v̂ + Ĉ (ω̂_ib × l) − ω_ie^n × (Ĉ l) (Groves eq. 14.109 in NED; ω̂_ib already bias-corrected).
@@ -150,11 +150,13 @@ def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_si
     return dz, H, np.diag([lateral_sigma_mps**2, vertical_sigma_mps**2])
 
 
-def _floor(R: np.ndarray, sigma_floor: float) -> np.ndarray:
-    """R with every variance raised to at least sigma_floor² (a non-finite one replaced)."""
+def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
+    """R with variance i raised to at least sigma_floor[i]² (a scalar floors every axis; a
+    non-finite variance is replaced where its axis has a floor)."""
     R = np.array(R, dtype=float)
-    f2 = sigma_floor * sigma_floor
+    f = np.broadcast_to(np.asarray(sigma_floor, dtype=float), (3,))
     for i in range(3):
+        f2 = float(f[i]) ** 2
         d = R[i, i]
         if not math.isfinite(d):
             if f2 <= 0.0:
@@ -165,3 +167,21 @@ def _floor(R: np.ndarray, sigma_floor: float) -> np.ndarray:
         elif d < f2:
             R[i, i] = f2
     return R
+
+
+def gnss_sigma_floors(filter_profile, gnss_profile=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis σ floors (N, E, D) of GNSS position (m) and velocity (m/s) updates.
+
+    The receiver's profile knows its own accuracy: its ``[accuracy]`` ``h_acc_floor_m``,
+    ``v_acc_floor_m`` and ``s_acc_floor_mps``, where given, replace the filter profile's receiver-
+    agnostic defaults ``gnss.pos_sigma_floor_m`` / ``gnss.vel_sigma_floor_mps`` (a standalone LEA-6T
+    is never better than ~0.5 m whatever its hAcc says; an RTK-fixed solution is good to ~1 cm,
+    which a 2 cm default would throw away).
+    """
+    pf = float(filter_profile.si("gnss.pos_sigma_floor_m", 0.0)) if filter_profile is not None else 0.0
+    vf = float(filter_profile.si("gnss.vel_sigma_floor_mps", 0.0)) if filter_profile is not None else 0.0
+    g = (lambda k, d: float(gnss_profile.si(k, d))) if gnss_profile is not None else (lambda k, d: d)
+    h = g("accuracy.h_acc_floor_m", pf)
+    v = g("accuracy.v_acc_floor_m", h)  # a receiver that states only a horizontal floor: the same
+    s = g("accuracy.s_acc_floor_mps", vf)
+    return np.array([h, h, v]), np.array([s, s, s])

@@ -31,7 +31,7 @@ from numba import njit
 from ins import eskf
 from ins.config import Profile, mounting, noise_model
 from ins.init import correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
-from ins.measurements import gnss_position, gnss_velocity
+from ins.measurements import gnss_position, gnss_sigma_floors, gnss_velocity
 from ins.stats import chi2_ppf
 from ins.rotation import euler_to_dcm, dcm_to_quat, quat_to_dcm
 from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_state, state_to_nom
@@ -97,9 +97,10 @@ class Navigator:
         g = lambda k, d: fp.get(k, d)  # noqa: E731
         self.use_pos = bool(g("gnss.use_position", True))
         self.use_vel = bool(g("gnss.use_velocity", True))
-        self.pos_floor = float(fp.si("gnss.pos_sigma_floor_m", 0.0))
-        self.vel_floor = float(fp.si("gnss.vel_sigma_floor_mps", 0.0))
+        # per-axis (N, E, D) σ floors: the receiver profile's own, else the filter's defaults
+        self.pos_floor, self.vel_floor = gnss_sigma_floors(fp, cfg.gnss_profile)
         self.pos_scale = float(fp.si("gnss.pos_sigma_scale_ratio", 1.0)) ** 2
+        self._floors = np.ascontiguousarray(np.stack([self.pos_floor, self.vel_floor]), dtype=float)  # (2, 3) for the compiled batch
         lag = float(fp.si("gnss.velocity_lag_s", 0.0))
         if lag == 0.0 and cfg.gnss_profile is not None:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
@@ -612,7 +613,7 @@ class Navigator:
         eskf.gnss_batch(self.nom, self.mem, self.P, self.acc, self._bw, self._bf, self._bdt, self._bt, self._bz,
                         int(self._nz), out_mask, self.par, self.stats, out_nom, out_sig, self._rec, self._rec_n,
                         ev_t, ev_kind, ev_z, ev_R, np.ascontiguousarray(self.lever, dtype=float),
-                        np.array([self.pos_floor, self.vel_floor]), io, inn)
+                        self._floors, io, inn)
         code = int(io[eskf.IO_CODE])
         n_ev = int(io[eskf.IO_N_EV])
         b0 = int(io[eskf.IO_B0])
@@ -914,9 +915,9 @@ class Navigator:
         if vel_cov is not None and not np.all(np.isfinite(vel_cov)):
             vel_cov = None
         if pos_cov is not None:
-            pos_cov = np.asarray(pos_cov) + np.eye(3) * self.pos_floor**2
+            pos_cov = np.asarray(pos_cov) + np.diag(self.pos_floor**2)
         if vel_cov is not None:
-            vel_cov = np.asarray(vel_cov) + np.eye(3) * max(self.vel_floor, 0.05) ** 2
+            vel_cov = np.asarray(vel_cov) + np.diag(np.maximum(self.vel_floor, 0.05) ** 2)
         P = initial_covariance(self.cfg.filter_profile, self.noise, pos_cov=pos_cov, vel_cov=vel_cov,
                                roll_pitch_sigma_rad=st.roll_pitch_sigma_rad, yaw_sigma_rad=yaw_sigma,
                                b_g_sigma_rps=st.b_g_sigma_rps)

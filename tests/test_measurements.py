@@ -103,3 +103,39 @@ def test_non_finite_accuracy_floored_or_flagged(bad):
     fix = GnssFix(0.0, 0.7, 0.1, 10.0, h_acc_m=np.nan if bad == "nan_acc" else 0.0, v_acc_m=1.0)
     _, _, R = gnss_position(_nominal(np.random.default_rng(1)), fix, np.zeros(3), sigma_floor_m=0.02)
     assert np.all(np.isfinite(R)) and np.all(np.diag(R) >= 0.02**2)
+
+
+def test_per_axis_floor_same_in_python_and_compiled_paths():
+    # LEA-6T-like floors: 0.5 m horizontal, 0.8 m vertical; the fix claims 0.1 / 0.2 m
+    from ins.measurements import _floor
+
+    R = np.diag([0.1**2, 0.1**2, 0.2**2])
+    floor = np.array([0.5, 0.5, 0.8])
+    Rp = _floor(R, floor)
+    Rc = R.copy()
+    eskf._floor_cov(Rc, floor)
+    assert np.allclose(np.diag(Rp), [0.25, 0.25, 0.64]) and np.allclose(Rp, Rc)
+    # a scalar still floors every axis (the filter profile's default)
+    assert np.allclose(np.diag(_floor(R, 0.15)), [0.0225, 0.0225, 0.04])
+
+
+def test_receiver_profile_floors_replace_filter_defaults():
+    from ins.config import loads_profile, resolve_profile
+    from ins.measurements import gnss_sigma_floors
+
+    fp = resolve_profile("filter", "filter")
+    f_pos = fp.si("gnss.pos_sigma_floor_m")
+    f_vel = fp.si("gnss.vel_sigma_floor_mps")
+    # no receiver profile: the filter's defaults on every axis
+    p, v = gnss_sigma_floors(fp, None)
+    assert np.allclose(p, f_pos) and np.allclose(v, f_vel)
+    # the LEA-6T states its own: 0.5 m horizontal, 0.8 m vertical, 0.05 m/s
+    p, v = gnss_sigma_floors(fp, resolve_profile("lea-6t", "gnss"))
+    assert np.allclose(p, [0.5, 0.5, 0.8]) and np.allclose(v, 0.05)
+    # RTK fixed (drive-0708): 1 cm, below the filter's generic 2 cm, which it replaces
+    p, v = gnss_sigma_floors(fp, resolve_profile("drive-0708-rtk", "gnss"))
+    assert np.allclose(p, 0.01) and f_pos > 0.01 and np.allclose(v, f_vel)
+    # a receiver that states only a horizontal floor: the same vertically
+    g = loads_profile('kind = "gnss"\nname = "x"\n[accuracy]\nh_acc_floor_m = 0.3\n', "x.toml", "gnss")
+    p, _ = gnss_sigma_floors(fp, g)
+    assert np.allclose(p, 0.3)
