@@ -5,13 +5,12 @@ duration); error of the antenna position at each window's end against the withhe
 (≈ 1.4 cm, a reference 100× better than the errors measured), and the filter's own σ there.
 
 Two levels of assertion:
-- the issue's targets (mean ≤ 1.0 / 3.0 / 12 m, ≥ 90 % of errors inside 3σ): those met are plain
-  assertions; those not met (10 s, 30 s) are xfail, so the suite reports them without hiding them
-  (not strict: reaching them shows as XPASS);
-- for the unmet ones, a guard that the filter stays ahead of the best peer (pyins + NHC) on the
-  same protocol. The run is deterministic, so these bounds only move when the filter changes.
-Plus the NHC's vehicle figures, measured on the GNSS-on drive only (tools/drive_study.py --vehicle),
-and the suspension-pitch NHC model against its geometry and the kernel's copy.
+- the issue's targets (mean ≤ 1.0 / 3.0 / 12 m, ≥ 90 % of errors inside 3σ), all met;
+- guards per window a little above what is measured, so a change that costs accuracy shows. The
+  run is deterministic, so these bounds only move when the filter changes.
+Plus the figures the drive's profiles take from the GNSS-on drive only (no outage involved): the
+NHC's vehicle figures (tools/drive_study.py --vehicle) and the IMU time offset (--time-offset), and
+the suspension-pitch NHC model against its geometry and the kernel's copy.
 """
 import sys
 from pathlib import Path
@@ -53,26 +52,32 @@ def test_protocol_shape(study):
 
 
 def test_outage_errors_regression_guard(study):
-    # measured (docs/navigation.md): 10 s 1.16 m, 30 s 1.82 m, 60 s 7.61 m mean horizontal (before the
-    # suspension-pitch NHC: 1.26 / 3.38 / 11.4 m); peers on the same protocol: C++ 21-state
-    # 5.9 / 75 / 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m
-    assert _mean_h(study, 10) < 1.26  # better than before the pitch-gradient model (and pyins 1.4 m)
-    assert _mean_h(study, 30) < 3.0  # the issue target; measured 1.82 m
-    # the third window (straight acceleration 12.7 -> 16.3 m/s) was 4.17 m at 10 s: the NHC pinned
-    # pitch to the velocity while the car squatted; measured 2.71 m now
-    assert study[10][2].err_h_m < 3.5
-    # the 60 s vertical is pure INS + NHC; 3 m is ~2x the measured mean (1.43 m)
+    # measured (docs/navigation.md): 10 s 0.90 m, 30 s 2.19 m, 60 s 7.70 m mean horizontal (1.16 /
+    # 1.82 / 7.61 m before the vehicle frame, time offset and RTK floors were measured; 1.26 / 3.38 /
+    # 11.4 m before the suspension-pitch NHC); peers on the same protocol: C++ 21-state 5.9 / 75 /
+    # 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m. Neighbouring choices of the measured figures (time offset
+    # ±10 ms, vehicle pitch ±0.03°) gave 0.85–0.96 m at 10 s: the guard leaves that spread.
+    assert _mean_h(study, 10) < 0.97
+    # the third window (straight acceleration 12.7 -> 16.3 m/s) was 4.17 m at 10 s with the NHC pinning
+    # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 1.75 m now
+    assert study[10][2].err_h_m < 2.2
+    # the 60 s vertical is pure INS + NHC; 3 m is ~2.5x the measured mean (1.18 m)
     assert np.mean([abs(x.err_v_m) for x in study[60]]) < 3.0
 
 
-def test_outage_60s_target(study):
-    # issue target ≤ 12 m (measured 7.61 m; pyins+NHC 17.5 m, C++ 21-state 372 m)
-    assert _mean_h(study, 60) <= 12.0
+def test_outage_10s_target(study):
+    # issue target ≤ 1.0 m (measured 0.90 m; pyins+NHC 1.4 m, C++ 21-state 5.9 m)
+    assert _mean_h(study, 10) <= 1.0
 
 
 def test_outage_30s_target(study):
-    # issue target ≤ 3.0 m (measured 1.82 m)
+    # issue target ≤ 3.0 m (measured 2.19 m; pyins+NHC 3.9 m)
     assert _mean_h(study, 30) <= 3.0
+
+
+def test_outage_60s_target(study):
+    # issue target ≤ 12 m (measured 7.70 m; pyins+NHC 17.5 m, C++ 21-state 372 m)
+    assert _mean_h(study, 60) <= 12.0
 
 
 def test_outage_errors_inside_own_3sigma(study):
@@ -81,27 +86,47 @@ def test_outage_errors_inside_own_3sigma(study):
     assert _inside(study) >= 0.90
 
 
-@pytest.mark.xfail(reason="issue 7 target not met: 10 s mean 1.16 m (windows 3 and 5: 2.7 m, 1.5 m)")
-def test_outage_10s_target(study):
-    assert _mean_h(study, 10) <= 1.0
-
-
 def test_vehicle_figures_from_gnss_on_data():
-    # The NHC's pitch gradient and vertical σ in config/mounting/drive-0708.toml and
+    # The NHC's pitch gradient, vehicle frame and vertical σ in config/mounting/drive-0708.toml and
     # config/filter.toml come from this GNSS-aided run without NHC (no outage involved).
+    from ins.config import resolve_profile
+
     d = shared_file("drive-0708/imu_1934.csv").parent
     import drive_study
 
     v = drive_study.vehicle_study(d, gnss="drive-0708-rtk", verbose=False)
-    # 0.308 °/(m/s²) on the whole drive and on each half: the profile's 0.31 within 0.03 (10 %),
-    # and the halves agree within 0.05, i.e. a stable vehicle property, not a fit to noise
-    assert abs(v["pitch_gradient_deg_per_mps2"] - 0.31) < 0.03
+    mp = resolve_profile("drive-0708", "mounting")
+    # 0.301 °/(m/s²) on the whole drive, 0.294 / 0.313 on the halves: the profile's 0.31 within 0.03
+    # (10 %), and the halves agree within 0.05, i.e. a stable vehicle property, not a fit to noise
+    assert abs(v["pitch_gradient_deg_per_mps2"] - mp.get("vehicle.pitch_gradient_deg_per_mps2")) < 0.03
     assert abs(v["halves_deg_per_mps2"][0] - v["halves_deg_per_mps2"][1]) < 0.05
-    # measured 0.251 m/s; filter.toml uses 0.25: within 20 % (τ_c from the autocorrelation is the
-    # least certain input)
+    # measured 0.211 m/s; filter.toml uses 0.25: within 20 % (τ_c from the autocorrelation is the
+    # least certain input: 0.62–0.89 s as the other figures moved)
     assert 0.20 < v["vertical_sigma_per_update_mps"] < 0.30
-    # the constant body-to-velocity pitch is +0.1°: small enough to keep the vehicle frame at zero
-    assert abs(v["pitch_offset_deg"]) < 0.3
+    # the vehicle frame's pitch is the measured one (0.087° here; 0.075–0.105° as the time offset
+    # and floors moved by their own uncertainty, hence 0.03°)
+    b2v = mp.get("vehicle.body_to_vehicle_rpy_deg")
+    assert abs(b2v[1] - v["body_to_vehicle_rpy_deg"][1]) < 0.03
+    # its yaw is set 0 because this drive does not determine it: both measurements stay within 0.15°
+    assert b2v[2] == 0.0 and abs(v["yaw_offset_deg"]) < 0.15
+
+
+def test_time_offset_from_gnss_on_data():
+    # The profile's IMU time offset is where the GNSS-on run's innovations are least: a 3-point
+    # scan ±15 ms about it must have its least position and velocity NIS in the middle, with the
+    # parabola vertex within 5 ms (measured −0.252 s position, −0.255 s velocity; a 10 ms error is
+    # a·δt = 0.015 m/s at 1.5 m/s², which the velocity NIS sees)
+    from ins.config import resolve_profile
+
+    d = shared_file("drive-0708/imu_1934.csv").parent
+    import drive_study
+
+    c = float(resolve_profile("drive-0708", "mounting").get("imu.time_offset_s"))
+    r = drive_study.time_offset_study(d, gnss="drive-0708-rtk", offsets_s=[c - 0.015, c, c + 0.015], verbose=False)
+    for kind in ("pos", "vel"):
+        nis = r["nis"][kind]
+        assert nis[1] < nis[0] and nis[1] < nis[2], (kind, nis)
+        assert abs(r["best_s"][kind] - c) < 0.006, (kind, r["best_s"][kind])
 
 
 def test_nhc_suspension_pitch_geometry():

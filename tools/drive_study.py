@@ -9,7 +9,9 @@ circular error: P = 98.9 % for a consistent filter) and |vertical| ≤ 3σ_D.
     PYTHONPATH=. .venv/bin/python tools/drive_study.py [--data ../shared/data/drive-0708]
         [--imu drive-0708-imu] [--filter filter] [--mounting drive-0708] [--durations 10 30 60]
     PYTHONPATH=. .venv/bin/python tools/drive_study.py --gnss drive-0708-rtk --vehicle
-        (the NHC's pitch gradient and vertical σ, measured on the GNSS-on drive: no outage used)
+        (the NHC's pitch gradient, vehicle frame and vertical σ, measured on the GNSS-on drive: no outage used)
+    PYTHONPATH=. .venv/bin/python tools/drive_study.py --gnss drive-0708-rtk --time-offset
+        (the IMU time offset: least innovation NIS of the GNSS-on drive, no outage used)
 """
 from __future__ import annotations
 
@@ -196,15 +198,80 @@ def vehicle_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mo
     tau_c = dt_v * (0.5 + acf[1:z].sum())
     period = 1.0 / float(fp.si("nhc.rate_hz", 10.0))
     sig_upd = sig_m * math.sqrt(2 * tau_c / period)
+    # constant yaw of the velocity in body axes, on straights only (in turns the IMU's offset
+    # from the rear axle adds ω_z × lever, which is not a mounting angle)
+    course = np.unwrap(np.arctan2(v_n[:, 1], v_n[:, 0]))
+    course_rate = np.gradient(course, t_v)
+    straight = sel & (np.abs(course_rate) < np.radians(2.0))
+    yaw_off = float(np.median(np.arctan2(v_b[straight, 1], v_b[straight, 0])))
+    # The vehicle frame that makes the mean constraint zero: v_v = C_vb v_b with C_vb =
+    # Rx(r)Ry(p)Rz(y) passive (ins.rotation.mounting_dcm) gives v_v,z = sin p v_x + cos p v_z and
+    # v_v,y = −sin y v_x + cos y v_y, so p = −(body pitch offset), y = +(body yaw offset).
     res = dict(pitch_gradient_deg_per_mps2=float(np.degrees(grad)), halves_deg_per_mps2=halves,
-               pitch_offset_deg=float(np.degrees(offset)), vertical_sigma_meas_mps=sig_m, tau_c_s=float(tau_c),
+               pitch_offset_deg=float(np.degrees(offset)), yaw_offset_deg=float(np.degrees(yaw_off)),
+               n_straight=int(straight.sum()),
+               body_to_vehicle_rpy_deg=[0.0, float(-np.degrees(offset)), float(np.degrees(yaw_off))],
+               vertical_sigma_meas_mps=sig_m, tau_c_s=float(tau_c),
                vertical_sigma_per_update_mps=float(sig_upd), n=int(sel.sum()))
     if verbose:
         print(f"GNSS-aided, NHC off, {res['n']} GNSS velocities above {min_speed_mps} m/s:")
         print(f"  pitch gradient {res['pitch_gradient_deg_per_mps2']:.3f} °/(m/s²) "
               f"(halves {halves[0]:.3f}, {halves[1]:.3f}); constant body-to-velocity pitch {res['pitch_offset_deg']:+.3f}°")
+        print(f"  constant body-to-velocity yaw on straights {res['yaw_offset_deg']:+.3f}° ({res['n_straight']} velocities)")
+        r = res["body_to_vehicle_rpy_deg"]
+        print(f"  -> [vehicle] body_to_vehicle_rpy_deg = [{r[0]:.3f}, {r[1]:.3f}, {r[2]:.3f}]")
         print(f"  vertical NHC: σ_meas {sig_m:.3f} m/s, τ_c {tau_c:.2f} s -> σ per update at "
               f"{1 / period:.0f} Hz {sig_upd:.3f} m/s")
+    return res
+
+
+def time_offset_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="drive-0708", gnss=None,
+                      offsets_s=None, skip_s=100.0, verbose=True):
+    """The IMU-to-GNSS time offset from the GNSS-on drive (no outage): the mean NIS of the position
+    and velocity updates as a function of ``imu.time_offset_s``, and the vertex of a parabola
+    through the least three points, on the whole drive and on each half.
+
+    A wrong offset shifts every acceleration by δt, which the velocity updates see as a·δt and
+    the position updates as the integral of it; the NIS is least where the IMU and the GNSS agree.
+    """
+    from dataclasses import replace
+    from ins.importers.rtklib import load_drive0708
+
+    imu_b, fixes = load_drive0708(data_dir)
+    ip, fp, mp = resolve_profile(imu, "imu"), resolve_profile(filt, "filter"), resolve_profile(mount, "mounting")
+    gp = resolve_profile(gnss, "gnss") if gnss else None
+    if offsets_s is None:
+        c = float(mp.get("imu.time_offset_s", 0.0))
+        offsets_s = c + np.arange(-0.04, 0.0401, 0.01)
+    rows = []
+    for off in offsets_s:
+        data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in mp.data.items()}
+        data.setdefault("imu", {})["time_offset_s"] = float(off)
+        out = run(PipelineConfig(ip, fp, replace(mp, data=data), gp), imu_b, fixes)
+        t_a = out.solution.t_s[0] + skip_s
+        inn = [i for i in out.innovations if i.t_s > t_a and i.accepted]
+        t_mid = 0.5 * (t_a + out.solution.t_s[-1])
+        row = [float(off)]
+        for sel in (lambda i: True, lambda i: i.t_s < t_mid, lambda i: i.t_s >= t_mid):
+            for kind in ("gnss_pos", "gnss_vel"):
+                row.append(float(np.mean([i.nis for i in inn if i.kind == kind and sel(i)])))
+        rows.append(row)
+    a = np.array(rows)
+
+    def vertex(x, y):
+        k = int(np.clip(np.argmin(y), 1, len(y) - 2))
+        c2, c1, _ = np.polyfit(x[k - 1:k + 2], y[k - 1:k + 2], 2)
+        return float(-c1 / (2 * c2)) if c2 > 0 else float(x[np.argmin(y)])
+
+    names = ["pos", "vel", "pos_1st_half", "vel_1st_half", "pos_2nd_half", "vel_2nd_half"]
+    res = dict(offsets_s=a[:, 0].tolist(), nis={n: a[:, 1 + j].tolist() for j, n in enumerate(names)},
+               best_s={n: vertex(a[:, 0], a[:, 1 + j]) for j, n in enumerate(names)})
+    if verbose:
+        print(f"GNSS-on drive, mean NIS of the accepted updates after {skip_s:.0f} s (3 dof each):")
+        print("  offset (s)   pos    vel   | 1st half pos  vel | 2nd half pos  vel")
+        for r in a:
+            print(f"  {r[0]:+.3f}     {r[1]:6.3f} {r[2]:6.3f} |      {r[3]:6.3f} {r[4]:6.3f} |      {r[5]:6.3f} {r[6]:6.3f}")
+        print("  least NIS at: " + ", ".join(f"{n} {v:+.3f} s" for n, v in res["best_s"].items()))
     return res
 
 
@@ -217,10 +284,15 @@ def main(argv=None):
     ap.add_argument("--gnss", default=None)
     ap.add_argument("--durations", type=float, nargs="+", default=[10, 30, 60])
     ap.add_argument("--vehicle", action="store_true",
-                    help="measure the NHC's pitch gradient and vertical σ from the GNSS-on drive instead")
+                    help="measure the NHC's pitch gradient, vehicle frame and vertical σ from the GNSS-on drive instead")
+    ap.add_argument("--time-offset", action="store_true",
+                    help="measure the IMU time offset (least innovation NIS) on the GNSS-on drive instead")
     a = ap.parse_args(argv)
     if a.vehicle:
         vehicle_study(a.data, a.imu, a.filter, a.mounting, a.gnss)
+        return
+    if a.time_offset:
+        time_offset_study(a.data, a.imu, a.filter, a.mounting, a.gnss)
         return
     study(a.data, a.imu, a.filter, a.mounting, a.durations, a.gnss)
 
