@@ -36,6 +36,30 @@ _IMU_ROW = 56
 _META_ROW = 64
 
 
+@numba.njit(nogil=True, cache=True, inline="always")
+def _message_at(b, o, end, lut):  # pragma: no cover - compiled
+    """One step of the record walk of :func:`_extract` and :func:`_extract_cols` (inlined into
+    both, so the walk stays one compiled loop): the record at ``b[o]``, ``o + 9 <= end``.
+
+    Returns (status, kind, p, pl, next_o). status -1: a message record; ``kind`` is
+    ``lut[channel_id]`` (0 when the record is too short for a Message header), its payload is
+    ``b[p:p + pl]`` and the next record starts at ``next_o``. status 0: the record is cut off at
+    ``end`` (or its length is impossible); 1: not a message record. Lengths are u64 LE (MCAP).
+    """
+    ln = np.int64(0)
+    for i in range(8):
+        ln |= np.int64(b[o + 1 + i]) << np.int64(8 * i)
+    if ln < 0 or ln > end - o - 9:
+        return 0, 0, o, 0, o
+    if b[o] != 0x05:  # OP_MESSAGE
+        return 1, 0, o, 0, o
+    body = o + 9
+    if ln < 22:  # shorter than a Message header (channel id, sequence, two stamps): skip it
+        return -1, 0, body, 0, body + ln
+    kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
+    return -1, kind, body + 22, ln - 22, body + ln
+
+
 @numba.njit(nogil=True, cache=True)
 def _extract(b, o, end, lut, imu, n_imu, meta, n_meta):  # pragma: no cover - compiled
     """Walk records of b[o:end] and copy the /imu and /imu/meta fields the stream needs straight
@@ -49,42 +73,33 @@ def _extract(b, o, end, lut, imu, n_imu, meta, n_meta):  # pragma: no cover - co
     cap_i = imu.shape[0]
     cap_m = meta.shape[0]
     while o + 9 <= end:
-        ln = np.int64(0)
-        for i in range(8):
-            ln |= np.int64(b[o + 1 + i]) << np.int64(8 * i)
-        if ln < 0 or ln > end - o - 9:
-            return o, n_imu, n_meta, 0
-        if b[o] != 0x05:  # OP_MESSAGE
-            return o, n_imu, n_meta, 1
-        body = o + 9
-        if ln >= 22:
-            kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
-            p = body + 22
-            pl = ln - 22
-            if kind == 1:
-                if n_imu == cap_i:
-                    return o, n_imu, n_meta, 2
-                if pl < 4 + 8 + 37 * 8:  # CDR encapsulation, stamp, the 37 trailing f8 (ImuCodec)
-                    return o, n_imu, n_meta, 3
-                for j in range(8):
-                    imu[n_imu, j] = b[p + 4 + j]
-                q = p + pl - 24 * 8
-                for j in range(24):
-                    imu[n_imu, 8 + j] = b[q + j]
-                q = p + pl - 12 * 8
-                for j in range(24):
-                    imu[n_imu, 32 + j] = b[q + j]
-                n_imu += 1
-            elif kind == 2:
-                if n_meta == cap_m:
-                    return o, n_imu, n_meta, 2
-                if pl < 4 + 8 + 58:  # encapsulation, stamp, the fixed tail (ImuMetaCodec)
-                    return o, n_imu, n_meta, 3
-                q = p + pl - 58
-                for j in range(58):
-                    meta[n_meta, j] = b[q + j]
-                n_meta += 1
-        o = body + ln
+        st, kind, p, pl, nxt = _message_at(b, o, end, lut)
+        if st >= 0:
+            return o, n_imu, n_meta, st
+        if kind == 1:
+            if n_imu == cap_i:
+                return o, n_imu, n_meta, 2
+            if pl < 4 + 8 + 37 * 8:  # CDR encapsulation, stamp, the 37 trailing f8 (ImuCodec)
+                return o, n_imu, n_meta, 3
+            for j in range(8):
+                imu[n_imu, j] = b[p + 4 + j]
+            q = p + pl - 24 * 8
+            for j in range(24):
+                imu[n_imu, 8 + j] = b[q + j]
+            q = p + pl - 12 * 8
+            for j in range(24):
+                imu[n_imu, 32 + j] = b[q + j]
+            n_imu += 1
+        elif kind == 2:
+            if n_meta == cap_m:
+                return o, n_imu, n_meta, 2
+            if pl < 4 + 8 + 58:  # encapsulation, stamp, the fixed tail (ImuMetaCodec)
+                return o, n_imu, n_meta, 3
+            q = p + pl - 58
+            for j in range(58):
+                meta[n_meta, j] = b[q + j]
+            n_meta += 1
+        o = nxt
     return o, n_imu, n_meta, 0
 
 
@@ -415,49 +430,39 @@ def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no co
     cap_m = t.shape[0]
     sc = np.empty(64, np.uint8)
     f8 = sc.view(np.float64)
-    i8 = sc.view(np.int64)
     i4 = sc.view(np.int32)
     u4 = sc.view(np.uint32)
     while o + 9 <= end:
-        for i in range(8):
-            sc[i] = b[o + 1 + i]
-        ln = i8[0]
-        if ln < 0 or ln > end - o - 9:
-            return o, k_imu, k_meta, 0
-        if b[o] != 0x05:  # OP_MESSAGE
-            return o, k_imu, k_meta, 1
-        body = o + 9
-        if ln >= 22:
-            kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
-            p = body + 22
-            pl = ln - 22
-            if kind == 1:
-                if k_imu == cap_i:
-                    return o, k_imu, k_meta, 2
-                if pl < 4 + 8 + 37 * 8:
-                    return o, k_imu, k_meta, 3
-                for i in range(8):  # stamp: sec i32, nsec u32
-                    sc[i] = b[p + 4 + i]
-                ns[k_imu] = np.int64(i4[0]) * 1_000_000_000 + np.int64(u4[1])
-                q = p + pl - 24 * 8  # angular_velocity: doubles 13..15 of the trailing 37
-                for i in range(24):
-                    sc[8 + i] = b[q + i]
-                q = p + pl - 12 * 8  # linear_acceleration: doubles 25..27
-                for i in range(24):
-                    sc[32 + i] = b[q + i]
-                for c in range(6):
-                    y[c, k_imu] = f8[1 + c]
-                k_imu += 1
-            elif kind == 2:
-                if k_meta == cap_m:
-                    return o, k_imu, k_meta, 2
-                if pl < 4 + 8 + 58:
-                    return o, k_imu, k_meta, 3
-                q = p + pl - 58  # fixed tail: t_gps_s, dt_s, ...
-                for i in range(16):
-                    sc[i] = b[q + i]
-                t[k_meta] = f8[0]
-                dt[k_meta] = f8[1]
-                k_meta += 1
-        o = body + ln
+        st, kind, p, pl, nxt = _message_at(b, o, end, lut)
+        if st >= 0:
+            return o, k_imu, k_meta, st
+        if kind == 1:
+            if k_imu == cap_i:
+                return o, k_imu, k_meta, 2
+            if pl < 4 + 8 + 37 * 8:
+                return o, k_imu, k_meta, 3
+            for i in range(8):  # stamp: sec i32, nsec u32
+                sc[i] = b[p + 4 + i]
+            ns[k_imu] = np.int64(i4[0]) * 1_000_000_000 + np.int64(u4[1])
+            q = p + pl - 24 * 8  # angular_velocity: doubles 13..15 of the trailing 37
+            for i in range(24):
+                sc[8 + i] = b[q + i]
+            q = p + pl - 12 * 8  # linear_acceleration: doubles 25..27
+            for i in range(24):
+                sc[32 + i] = b[q + i]
+            for c in range(6):
+                y[c, k_imu] = f8[1 + c]
+            k_imu += 1
+        elif kind == 2:
+            if k_meta == cap_m:
+                return o, k_imu, k_meta, 2
+            if pl < 4 + 8 + 58:
+                return o, k_imu, k_meta, 3
+            q = p + pl - 58  # fixed tail: t_gps_s, dt_s, ...
+            for i in range(16):
+                sc[i] = b[q + i]
+            t[k_meta] = f8[0]
+            dt[k_meta] = f8[1]
+            k_meta += 1
+        o = nxt
     return o, k_imu, k_meta, 0
