@@ -87,6 +87,23 @@ def test_short_imu_message_is_a_clear_error(tmp_path):
             list(fn(p, 512))
 
 
+def test_record_walk_step():
+    """The walk step both extractors inline (_message_at): a message's channel kind, payload
+    span and next record; a Message record too short for its header is stepped over with kind 0;
+    a cut-off record (length past ``end``) is status 0; a non-message record status 1."""
+    from ins.log.stream import _message_at
+
+    lut = np.zeros(1 << 16, np.uint8)
+    lut[7] = 1
+    msg = _record(0x05, struct.pack("<HIQQ", 7, 0, 0, 0) + bytes(5))  # header + 5 payload bytes
+    tiny = _record(0x05, bytes(10))
+    b = np.frombuffer(msg + tiny + _record(0x04, bytes(3)), np.uint8)
+    end = len(b)
+    assert _message_at(b, 0, end, lut) == (-1, 1, 9 + 22, 5, len(msg))
+    assert _message_at(b, len(msg), end, lut) == (-1, 0, len(msg) + 9, 0, len(msg) + len(tiny))
+    assert _message_at(b, len(msg) + len(tiny), end, lut)[0] == 1
+    assert _message_at(b, 0, len(msg) - 1, lut)[0] == 0  # the message cut one byte short
+
 def test_not_mcap_named(tmp_path):
     p = tmp_path / "x.mcap"
     p.write_bytes(b"hello world, not a log")
