@@ -208,6 +208,16 @@ class Navigator:
             return None
         return nom_to_state(self.t, self.nom, self.P)
 
+    def held(self):
+        """For the live output predictor (:mod:`ins.predictor`): the delayed filter's time,
+        nominal state, strapdown memory, covariance, the samples held after it (navigator time,
+        interval, body rate, body specific force) and the coning switch. Views: read, don't
+        modify. None unless navigating."""
+        if self.phase != "navigating":
+            return None
+        return (self.t, self.nom, self.mem, self.P, self._bt, self._bdt, self._bw, self._bf,
+                bool(self.par[eskf.P_CONING] > 0.5))
+
     def push_imu(self, batch: ImuBatch) -> PipelineOutput:
         self._ingest(batch)
         self._process(self._horizon())
