@@ -110,9 +110,10 @@ def chi2_sf(x: float, dof: int) -> float:
     Written out instead of calling :func:`ins.stats.chi2_ppf` (scipy.special.gammaincinv, what
     the filter gates with) because importing scipy.special is too slow for a viewer write that
     may run without the filter (``tools/bench_viewer.py``, a saved solution): measured
-    2026-12-13 in a fresh interpreter with numpy already loaded, 0.59 s cumulative in
-    ``python -X importtime -c "import numpy; import scipy.special"`` and 1.0–1.8 s wall over five
-    runs (2-core machine under load), against a budget of 0.3 s. tests/test_viewer.py checks
+    2026-12-13 in a fresh interpreter with numpy already loaded (2-core machine under load):
+    0.38–0.43 s wall over five runs with its files in the OS cache, 1.0–1.8 s when they were not,
+    0.40–0.59 s cumulative in ``python -X importtime -c "import numpy; import scipy.special"``;
+    the budget for it is 0.3 s. tests/test_viewer.py checks
     that :func:`chi2_gate` draws the filter's gate (ins.stats.chi2_ppf) to 1e-9."""
     if x <= 0.0:
         return 1.0
