@@ -199,24 +199,15 @@ def _sparse_mm(A, B, out):
 
 
 @njit(nogil=True, cache=True)
-def _sparse_mmT(B, A, out):
-    """out = B @ Aᵀ, skipping the zeros of A."""
-    n = A.shape[0]
-    m = B.shape[0]
-    for i in range(m):
-        for k in range(n):
-            out[i, k] = 0.0
-    for k in range(n):
-        for j in range(n):
-            a = A[k, j]
-            if a != 0.0:
-                for i in range(m):
-                    out[i, k] += B[i, j] * a
-
-
-@njit(nogil=True, cache=True)
 def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
-    """P ← Φ P Φᵀ + Q_d over dt (second-order Φ, trapezoidal Q_d); W1, W2 are 15×15 scratch."""
+    """P ← Φ P Φᵀ + Q_d over dt; W1, W2 are 15×15 scratch, Φ is left in ``Phi`` (the smoother's).
+
+    Φ = I + FΔt + ½(FΔt)² (second order). Q_d = Q_cΔt + ½(F Q_c + Q_c Fᵀ)Δt², the second-order
+    expansion of the exact (van Loan) discretization: the same order as the trapezoid
+    ½(Φ Q_c Φᵀ + Q_c)Δt, without its two full products. Φ P Φᵀ = Φ (Φ P)ᵀ because P is symmetric,
+    so both products run over Φ's non-zeros (90 of 225) with contiguous inner loops. This step is
+    most of the compiled loop's cost (docs/navigation.md).
+    """
     error_model(nom, C, f_b, par, F, Qc)
     for i in range(15):
         for j in range(15):
@@ -226,16 +217,22 @@ def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
         for j in range(15):
             Phi[i, j] = F[i, j] + 0.5 * W1[i, j]
         Phi[i, i] += 1.0
-    # W2 = Φ Qc Φᵀ
-    _sparse_mm(Phi, Qc, W1)
-    _sparse_mmT(W1, Phi, W2)
-    # P = Φ P Φᵀ + ½(Φ Qc Φᵀ + Qc) dt
+    # W2 = (FΔt) Q_c
+    _sparse_mm(F, Qc, W2)
+    # P ← Φ (Φ P)ᵀ
     _sparse_mm(Phi, P, W1)
-    _sparse_mmT(W1, Phi, P)
-    h = 0.5 * dt
     for i in range(15):
-        for j in range(15):
-            P[i, j] += h * (W2[i, j] + Qc[i, j])
+        for j in range(i + 1, 15):
+            t = W1[i, j]
+            W1[i, j] = W1[j, i]
+            W1[j, i] = t
+    _sparse_mm(Phi, W1, P)
+    for i in range(15):
+        for j in range(i, 15):
+            q = dt * Qc[i, j] + 0.5 * dt * (W2[i, j] + W2[j, i])
+            a = 0.5 * (P[i, j] + P[j, i]) + q
+            P[i, j] = a
+            P[j, i] = a
 
 
 @njit(nogil=True, cache=True)
@@ -379,31 +376,34 @@ def kf_update(nom, P, dz, H, R, gate, force):
         for a in range(m):
             acc += K[i, a] * dz[a]
         dx[i] = acc
-    # Joseph: P = (I−KH) P (I−KH)ᵀ + K R Kᵀ
-    IKH = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 1.0 if i == j else 0.0
-            for a in range(m):
-                acc -= K[i, a] * H[a, j]
-            IKH[i, j] = acc
-    W = np.empty((n, n))
+    # Joseph, P = (I−KH) P (I−KH)ᵀ + K R Kᵀ, evaluated in its rank-m form (the same algebra, O(n²m)
+    # instead of O(n³); m ≤ 3 here): A = (I−KH)P = P − K(PHᵀ)ᵀ, then
+    # P⁺ = A − (AHᵀ)Kᵀ + (KR)Kᵀ; P⁺ is symmetric, so only i ≤ k is computed and mirrored.
+    A = np.empty((n, n))
     for i in range(n):
         for k in range(n):
-            W[i, k] = 0.0
+            acc = P[i, k]
+            for a in range(m):
+                acc -= K[i, a] * PHt[k, a]
+            A[i, k] = acc
+    AHt = np.zeros((n, m))
+    KR = np.zeros((n, m))
+    for a in range(m):
         for j in range(n):
-            a = IKH[i, j]
-            if a != 0.0:
-                for k in range(n):
-                    W[i, k] += a * P[j, k]
+            h = H[a, j]
+            if h != 0.0:
+                for i in range(n):
+                    AHt[i, a] += A[i, j] * h
+        for i in range(n):
+            acc = 0.0
+            for b in range(m):
+                acc += K[i, b] * R[b, a]
+            KR[i, a] = acc
     for i in range(n):
         for k in range(i, n):
-            acc = 0.0
-            for j in range(n):
-                acc += W[i, j] * IKH[k, j]
+            acc = A[i, k]
             for a in range(m):
-                for b in range(m):
-                    acc += K[i, a] * R[a, b] * K[k, b]
+                acc += (KR[i, a] - AHt[i, a]) * K[k, a]
             P[i, k] = acc
             P[k, i] = acc
     inject(nom, dx)

@@ -7,11 +7,14 @@ Figures (IMU epochs per CPU-second and per wall-second):
 on drive-0708 (../shared/data, skipped if absent) and on a 1 h simulated 200 Hz drive with 1 Hz
 GNSS. Cold start (numba compilation into an empty cache, in a child process) is reported apart.
 
-    PYTHONPATH=. .venv/bin/python tools/bench_replay.py [--no-cold] [--sim-hours 1.0]
+    PYTHONPATH=. .venv/bin/python tools/bench_replay.py [--no-cold] [--sim-hours 1.0] [--repeat 3]
+
+Each figure is the least of --repeat runs (timeit's convention), and the load average is printed.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -30,10 +33,19 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 DRIVE = REPO.parent / "shared" / "data" / "drive-0708"
 
 
-def _timed(fn):
-    c0, w0 = time.process_time(), time.perf_counter()
-    r = fn()
-    return r, time.process_time() - c0, time.perf_counter() - w0
+REPEAT = 3
+
+
+def _timed(fn, repeat=None):
+    """(result, CPU s, wall s): the least of ``repeat`` runs, as timeit reports — on a shared
+    2-core machine one run's figure is mostly the neighbours' load (a single drive-0708 run varied
+    0.46–0.81 s CPU at load 2.6); the least is what the code costs when it has the core."""
+    best_c = best_w = math.inf
+    for _ in range(repeat or REPEAT):
+        c0, w0 = time.process_time(), time.perf_counter()
+        r = fn()
+        best_c, best_w = min(best_c, time.process_time() - c0), min(best_w, time.perf_counter() - w0)
+    return r, best_c, best_w
 
 
 def _line(name, n, cpu, wall):
@@ -135,10 +147,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--no-cold", action="store_true", help="skip the cold-start (compilation) measurement")
     ap.add_argument("--sim-hours", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per figure; the least is printed (default 3)")
     a = ap.parse_args(argv)
+    global REPEAT
+    REPEAT = max(int(a.repeat), 1)
     from ins.config import resolve_profile
 
-    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (figures are per CPU-second)")
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (figures are per CPU-second, least of {REPEAT} runs)")
     if not a.no_cold:
         print("cold start (numba compilation, cache=True):")
         cold_start()
