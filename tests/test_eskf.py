@@ -157,3 +157,35 @@ def test_coarse_covariance_step_keeps_sigma():
         _, P = _run(nom.copy(), w * d, f * d, np.full(n, d), _par(nm, cs), P0)
         sig.append(np.sqrt(np.diag(P)))
     assert np.allclose(sig[0], sig[1], rtol=0.02)
+
+
+def test_rank_m_joseph_equals_textbook_joseph():
+    # kf_update evaluates (I−KH)P(I−KH)ᵀ + KRKᵀ in its O(n²m) form; it must be the same algebra:
+    # equal to the dense textbook product to rounding (1e-12 relative; measured 9e-16), for 1–3
+    # rows, sparse H and correlated R, and the state correction must be K·δz
+    from ins.rotation import dcm_to_quat, euler_to_dcm
+
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        m = int(rng.integers(1, 4))
+        A = rng.normal(size=(15, 15))
+        P = A @ A.T * 10.0 ** rng.uniform(-6, 0) + np.eye(15) * 1e-6
+        H = rng.normal(size=(m, 15)) * (rng.random((m, 15)) < 0.4)
+        Rm = rng.normal(size=(m, m))
+        R = Rm @ Rm.T * 1e-3 + np.eye(m) * 1e-4
+        dz = rng.normal(size=m) * 0.01
+        nom = np.zeros(NOM_LEN)
+        nom[0], nom[2] = 0.7, 100.0
+        nom[6:10] = dcm_to_quat(euler_to_dcm(0.01, 0.02, 1.0))
+        P1 = P.copy()
+        n1 = nom.copy()
+        nis, ok = eskf.kf_update(n1, P1, dz, H, R, 0.0, False)
+        S = H @ P @ H.T + R
+        K = P @ H.T @ np.linalg.inv(S)
+        IKH = np.eye(15) - K @ H
+        Pj = IKH @ P @ IKH.T + K @ R @ K.T
+        assert ok and nis == pytest.approx(dz @ np.linalg.solve(S, dz), rel=1e-9)
+        assert np.abs(P1 - Pj).max() <= 1e-12 * np.abs(Pj).max()
+        assert np.array_equal(P1, P1.T)
+        # the velocity states take −K·δz directly (inject: v ← v − δv)
+        assert np.allclose(n1[3:6], nom[3:6] - (K @ dz)[3:6], atol=1e-15)
