@@ -24,8 +24,14 @@ def test_bundled_log_is_small_licensed_and_complete():
     assert set(p) >= {"imu", "mounting", "filter", "gnss"}
     assert p["imu"].name == "drive-0708-imu" and p["gnss"].name == "drive-0708-rtk"
     assert p["mounting"].get("imu.imu_to_body_rpy_deg") == [180.0, -6.79, 185.35]
-    assert p["mounting"].get("imu.time_offset_s") == -0.265
     assert p["gnss"].get("timing.velocity_lag_s") == 0.13
+    # the bundled log carries the repository's current profiles: a profile changed without
+    # rebuilding the example (tools/make_example.py) would make `make run` show stale figures
+    from ins.config import resolve_profile
+
+    for kind, name in (("imu", "drive-0708-imu"), ("mounting", "drive-0708"), ("gnss", "drive-0708-rtk"),
+                       ("filter", "filter")):
+        assert p[kind].data == resolve_profile(name, kind).data, f"examples/drive-0708.mcap has a stale {kind} profile"
     fx = r.fixes()
     # ellipsoidal heights (MSL 1601.47 m − 21.39 m) in the log, not the .pos file's MSL
     assert fx[0].h_m == pytest.approx(1580.08, abs=0.01)
