@@ -52,26 +52,26 @@ def test_protocol_shape(study):
 
 
 def test_outage_errors_regression_guard(study):
-    # measured (docs/navigation.md): 10 s 0.90 m, 30 s 2.19 m, 60 s 7.70 m mean horizontal (1.16 /
+    # measured (docs/navigation.md): 10 s 0.91 m, 30 s 2.22 m, 60 s 7.70 m mean horizontal (1.16 /
     # 1.82 / 7.61 m before the vehicle frame, time offset and RTK floors were measured; 1.26 / 3.38 /
     # 11.4 m before the suspension-pitch NHC); peers on the same protocol: C++ 21-state 5.9 / 75 /
     # 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m. Neighbouring choices of the measured figures (time offset
     # ±10 ms, vehicle pitch ±0.03°) gave 0.85–0.96 m at 10 s: the guard leaves that spread.
     assert _mean_h(study, 10) < 0.97
     # the third window (straight acceleration 12.7 -> 16.3 m/s) was 4.17 m at 10 s with the NHC pinning
-    # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 1.75 m now
+    # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 1.79 m now
     assert study[10][2].err_h_m < 2.2
-    # the 60 s vertical is pure INS + NHC; 3 m is ~2.5x the measured mean (1.18 m)
+    # the 60 s vertical is pure INS + NHC; 3 m is ~2.5x the measured mean (1.17 m)
     assert np.mean([abs(x.err_v_m) for x in study[60]]) < 3.0
 
 
 def test_outage_10s_target(study):
-    # issue target ≤ 1.0 m (measured 0.90 m; pyins+NHC 1.4 m, C++ 21-state 5.9 m)
+    # issue target ≤ 1.0 m (measured 0.91 m; pyins+NHC 1.4 m, C++ 21-state 5.9 m)
     assert _mean_h(study, 10) <= 1.0
 
 
 def test_outage_30s_target(study):
-    # issue target ≤ 3.0 m (measured 2.19 m; pyins+NHC 3.9 m)
+    # issue target ≤ 3.0 m (measured 2.22 m; pyins+NHC 3.9 m)
     assert _mean_h(study, 30) <= 3.0
 
 
