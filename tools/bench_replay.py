@@ -158,7 +158,7 @@ def main(argv=None):
         print("cold start (numba compilation, cache=True):")
         cold_start()
     print("kernel (numba loop, 200 Hz, NHC on):")
-    for cs in (0.005, 0.01, 0.02):
+    for cs in (0.005, 0.01, 0.02, 0.05):
         n, cpu, wall = _kernel(cov_step=cs)
         _line(f"cov_step {cs * 1e3:.0f} ms", n, cpu, wall)
     with tempfile.TemporaryDirectory() as tmp:
