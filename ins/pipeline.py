@@ -38,10 +38,10 @@ from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_s
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 try:  # the stationarity detector of the alignment module
-    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, stationary_test
+    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, window_masks
     from ins.stationary import thresholds as stationary_thresholds
 except ImportError:  # pragma: no cover - the module ships with the project
-    detect_stationary = stationary_test = stationary_thresholds = None
+    detect_stationary = window_masks = stationary_thresholds = None
     VIBRATION_ALLOWANCE = {}
 
 
@@ -153,6 +153,7 @@ class Navigator:
         self._ba = np.zeros(0, dtype=bool)  # stationary mask for alignment (looser threshold)
         self._rest_ref = None
         self._off_T = math.inf
+        self._thr_key = None  # (median dt, detector window) the cached thresholds belong to
         self._in_zupt = False
         self._nz = 0
         self._hist_w = np.zeros((0, 3))  # tail of processed samples for the detector window
@@ -348,25 +349,23 @@ class Navigator:
             h = len(hw)
         else:
             W, Fb, h = self._bw[lo:hi], self._bf[lo:hi], -lo
-        kw = dict(vibration_gyro_rps=self.vib[0], vibration_accel_mps2=self.vib[1])
-        try:
-            # one pass of window statistics, two thresholds (ZUPT, alignment): the same masks as
-            # two detect_stationary calls at half the cost
-            st = stationary_test(W, Fb, med, self.noise, self.zupt_window, self.zupt_thr, **kw)
-            mz = st.mask
-            g_thr, a_thr = stationary_thresholds(self.noise, 1.0 / med, st.window_samples, self.align_thr,
-                                                 self.vib[0], self.vib[1])
-            finite = np.all(np.isfinite(W), axis=1) & np.all(np.isfinite(Fb), axis=1)
-            ma = finite & np.all(st.gyro_std_rps <= g_thr, axis=1) & np.all(st.accel_std_mps2 <= a_thr, axis=1)
-        except ValueError:
-            mz = ma = np.zeros(len(W), dtype=bool)
-        sl = slice(h + self._nz, h + upto)
-        self._ba[self._nz:upto] = ma[sl]
+        # one compiled pass over just the rows whose masks are new, two thresholds (ZUPT,
+        # alignment); the thresholds depend only on the rate and window, so they are kept
+        wz = max(int(round(self.zupt_window / med)), 10)  # the detector's window (ins.stationary)
+        if self._thr_key != (med, wz):
+            self._thr_key = (med, wz)
+            self._thr = (stationary_thresholds(self.noise, 1.0 / med, wz, self.zupt_thr, self.vib[0], self.vib[1])
+                         + stationary_thresholds(self.noise, 1.0 / med, wz, self.align_thr, self.vib[0], self.vib[1]))
+        i0, i1 = h + self._nz, h + upto
+        mz = np.empty(i1 - i0, dtype=np.bool_)
+        ma = np.empty(i1 - i0, dtype=np.bool_)
+        window_masks(W, Fb, wz, *self._thr, i0, i1, mz, ma)
+        self._ba[self._nz:upto] = ma
         if self.zupt_on:
             wn = max(int(round(self.zupt_window / med)), 3)
-            mw = _moving_mean(W, wn)[sl]
-            mf = _moving_mean(Fb, wn)[sl]
-            z = mz[sl].copy()
+            mw = _moving_mean_rows(W, wn, i0, i1)
+            mf = _moving_mean_rows(Fb, wn, i0, i1)
+            z = mz.copy()
             T = wn * med
             thr_f = 5.0 * float(np.max(self.noise.accel_vrw_mps_sqrt_s)) / math.sqrt(T) + 0.02
             thr_w = 5.0 * float(np.max(self.noise.gyro_arw_rad_sqrt_s)) / math.sqrt(T) + math.radians(0.05)
@@ -1006,14 +1005,32 @@ def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, st, off):
         z[i] = st[7] > 0.5
 
 
-def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
-    """(N,3) mean over a window of w samples centred on each sample (clipped at the ends)."""
-    n = len(x)
-    c = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x - x[0], axis=0)])
-    i = np.arange(n)
-    lo = np.clip(i - w // 2, 0, n)
-    hi = np.clip(i - w // 2 + w, 0, n)
-    return (c[hi] - c[lo]) / (hi - lo)[:, None] + x[0]
+@njit(nogil=True, cache=True)
+def _moving_mean_rows(x, w, lo, hi):
+    """(hi−lo, k) mean over a window of w samples centred on rows lo…hi−1 of x (clipped at the
+    ends), compiled, from a running sum about x[lo] as the window slides: only the rows whose
+    values are new are computed."""
+    n, k = x.shape
+    out = np.empty((max(hi - lo, 0), k))
+    if hi <= lo:
+        return out
+    ref = x[min(lo, n - 1)].copy()
+    s = np.zeros(k)
+    a = b = min(max(lo - w // 2, 0), n)
+    for i in range(lo, hi):
+        na = min(max(i - w // 2, 0), n)
+        nb = min(max(i - w // 2 + w, 0), n)
+        while b < nb:
+            for c in range(k):
+                s[c] += x[b, c] - ref[c]
+            b += 1
+        while a < na:
+            for c in range(k):
+                s[c] -= x[a, c] - ref[c]
+            a += 1
+        for c in range(k):
+            out[i - lo, c] = s[c] / (b - a) + ref[c]
+    return out
 
 
 def _merge(outs: list[PipelineOutput]) -> PipelineOutput:

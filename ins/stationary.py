@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ins.config import NoiseModel
 
@@ -112,6 +113,69 @@ def moving_std(x: np.ndarray, w: int) -> np.ndarray:
         out[edge] = (e2 - e1 * e1 / cnt) / np.maximum(cnt - 1.0, 1.0)
     np.clip(out, 0.0, None, out=out)
     return np.sqrt(out, out=out)
+
+
+@njit(nogil=True, cache=True)
+def window_masks(w_b, f_b, w, g_thr, a_thr, g_thr2, a_thr2, lo, hi, mask, mask2):
+    """The detector's two masks for rows lo…hi−1 only, in one compiled pass (the navigator's
+    per-push path: a few hundred new rows, where :func:`moving_std`'s thirty numpy calls cost
+    more than the arithmetic).
+
+    Row i's window is [i − w//2, i − w//2 + w) clipped to the array, as in :func:`moving_std`;
+    its sample std (ddof 1, divisor at least 1) per channel from running sums about the first
+    window row's value (as moving_std de-means before its cumulative sums), updated as the window
+    slides. ``mask[i − lo]``: every gyro std ≤ ``g_thr`` and accel std ≤ ``a_thr``; ``mask2``
+    the same against the second pair. Rows must be finite (the navigator bridges bad samples
+    before buffering them).
+    """
+    n = w_b.shape[0]
+    h = w // 2
+    if hi <= lo:
+        return
+    ref = np.empty(6)
+    s1 = np.zeros(6)
+    s2 = np.zeros(6)
+    a0 = min(max(lo - h, 0), n)
+    for c in range(3):
+        ref[c] = w_b[a0, c] if a0 < n else 0.0
+        ref[3 + c] = f_b[a0, c] if a0 < n else 0.0
+    a = a0
+    b = a0  # the running sums cover [a, b)
+    for i in range(lo, hi):
+        na = min(max(i - h, 0), n)
+        nb = min(max(i - h + w, 0), n)
+        while b < nb:
+            for c in range(3):
+                d = w_b[b, c] - ref[c]
+                s1[c] += d
+                s2[c] += d * d
+                d = f_b[b, c] - ref[3 + c]
+                s1[3 + c] += d
+                s2[3 + c] += d * d
+            b += 1
+        while a < na:
+            for c in range(3):
+                d = w_b[a, c] - ref[c]
+                s1[c] -= d
+                s2[c] -= d * d
+                d = f_b[a, c] - ref[3 + c]
+                s1[3 + c] -= d
+                s2[3 + c] -= d * d
+            a += 1
+        cnt = b - a
+        ok1 = True
+        ok2 = True
+        for c in range(6):
+            v = (s2[c] - s1[c] * s1[c] / cnt) / max(cnt - 1.0, 1.0)
+            sd = math.sqrt(v) if v > 0.0 else 0.0
+            t1 = g_thr[c] if c < 3 else a_thr[c - 3]
+            t2 = g_thr2[c] if c < 3 else a_thr2[c - 3]
+            if not sd <= t1:
+                ok1 = False
+            if not sd <= t2:
+                ok2 = False
+        mask[i - lo] = ok1
+        mask2[i - lo] = ok2
 
 
 def chi2_ratio_quantile(k_sigma: float, dof: int) -> float:

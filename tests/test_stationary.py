@@ -152,3 +152,45 @@ def test_drive0708_window_across_start_of_motion_refused(drive):
     first = res.motion[0][0] - body.t_s[0]
     assert 34.0 < first < 38.0, first
     assert sum(c - a for a, c in res.motion) > 4.0  # driving, not a knock
+
+
+def test_compiled_window_masks_equal_the_detector():
+    # the navigator's per-push pass (ins.stationary.window_masks, running sums over just the new
+    # rows) must give the masks of stationary_test/moving_std (cumulative sums over the whole
+    # array), for rows at the ends and inside, at rest, moving and at the threshold's edge
+    from ins.config import noise_model, resolve_profile
+    from ins.stationary import stationary_test, thresholds, window_masks
+
+    nm = noise_model(resolve_profile("adis16354", "imu"))
+    rng = np.random.default_rng(5)
+    n, dt = 3000, 0.01
+    sig_w = np.asarray(nm.gyro_arw_rad_sqrt_s) / np.sqrt(dt)
+    sig_f = np.asarray(nm.accel_vrw_mps_sqrt_s) / np.sqrt(dt)
+    w = rng.normal(0, 1, (n, 3)) * sig_w
+    f = rng.normal(0, 1, (n, 3)) * sig_f + [0.0, 0.0, -9.8]
+    w[1000:1600] += rng.normal(0, 0.3, (600, 3))  # moving
+    f[2000:2400] *= 1.0 + 0.02 * np.sin(np.arange(400) / 7.0)[:, None]  # a marginal stretch
+    st = stationary_test(w, f, dt, nm, 0.5, 3.0)
+    g2, a2 = thresholds(nm, 1 / dt, st.window_samples, 5.0)
+    ma_ref = np.all(st.gyro_std_rps <= g2, 1) & np.all(st.accel_std_mps2 <= a2, 1)
+    assert 0.1 < st.mask.mean() < 0.9  # both outcomes present
+    for lo, hi in ((0, n), (0, 7), (990, 1010), (1500, 2500), (n - 30, n)):
+        mz = np.empty(hi - lo, bool)
+        ma = np.empty(hi - lo, bool)
+        window_masks(w, f, st.window_samples, st.gyro_threshold_rps, st.accel_threshold_mps2, g2, a2, lo, hi, mz, ma)
+        assert np.array_equal(mz, st.mask[lo:hi]), (lo, hi)
+        assert np.array_equal(ma, ma_ref[lo:hi]), (lo, hi)
+
+
+def test_compiled_moving_mean_rows():
+    from ins.pipeline import _moving_mean_rows
+
+    rng = np.random.default_rng(6)
+    x = rng.normal(0, 1, (500, 3)) + [0.1, -9.8, 3.0]
+    for w in (3, 10, 51):
+        i = np.arange(len(x))
+        lo = np.clip(i - w // 2, 0, len(x))
+        hi = np.clip(i - w // 2 + w, 0, len(x))
+        ref = np.array([x[a:b].mean(0) for a, b in zip(lo, hi)])
+        for r0, r1 in ((0, 500), (0, 4), (200, 260), (480, 500)):
+            assert np.allclose(_moving_mean_rows(x, w, r0, r1), ref[r0:r1], atol=1e-12, rtol=0)
