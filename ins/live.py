@@ -24,11 +24,13 @@ takes each sample's interval from consecutive stamps.
 """
 from __future__ import annotations
 
+import gc
 import math
 import queue
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,8 +39,13 @@ from drivers import adis16354 as adis
 from drivers.serial_port import open_port, read_some
 from gnss.ubx_decode import UbxEpochAssembler
 from gnss.ubx_framing import UbxFramer
+from ins import eskf
 from ins.config import Profile
 from ins.errors import DeviceError, InsError
+from ins.predictor import TOPIC as RT_TOPIC
+from ins.predictor import PredictorState, advance_navigator, body_samples, extend, newest_state, register_topic
+from ins.predictor import solution as predicted_solution
+from ins.replay import encode_nav_state, write_solution_fast
 from ins.timebase import HostClock, TimeBase
 from ins.types import Event, GnssFix, ImuBatch, SolutionBatch, FIX_3D
 
@@ -66,6 +73,7 @@ class LiveConfig:
     heading_deg: float | None = None
     output_rate_hz: float = 10.0  # /nav/state rate in the log and viewer
     hold_s: float = 0.5  # how long the navigator waits for a late fix
+    process_interval_s: float = 0.05  # the delayed filter runs at most this often (see _flush_imu)
     retry_s: float = 0.5
     max_unlocked_s: float = 10.0
     status: bool = True
@@ -185,12 +193,16 @@ class ImuReader(_Reader):
         frames = self.decoder.feed(data, host_t)
         if not frames:
             return
+        batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
+        self.live.post("imu", (batch, np.array([f.host_time_s for f in frames]), host_t))
+        # then the raw frames go to the log, here, as they arrive: they are the log's source of
+        # truth and carry the crash-safety guarantee (flushed every 0.5 s) even when the main
+        # loop runs behind (~30 µs a frame). After the post: waiting for the writer's lock
+        # while the main loop writes /imu no longer delays the samples.
         w = self.live.writer
         t_est = self.live.host_to_gps(host_t)
         for f in frames:
             w.write_imu_raw(t_est, f.raw, host_t)
-        batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
-        self.live.post("imu", (batch, np.array([f.host_time_s for f in frames]), host_t))
 
     def stopping(self) -> None:
         if self.live.cfg.configure and self.ser is not None:
@@ -256,8 +268,20 @@ class LiveStats:
     imu_flagged: int = 0
     fixes: int = 0
     fixes_usable: int = 0
+    # frame arrival (host read time) → the real-time state at that read's samples is available
+    # (the output predictor carried to them, ins/predictor.py), per port read while navigating
+    latency_rt_s: list = field(default_factory=list)
     latency_s: list = field(default_factory=list)  # frame arrival → navigator done, per port read
-    proc_s: list = field(default_factory=list)  # map + record + navigator time of each batch
+    proc_s: list = field(default_factory=list)  # delayed filter + re-check + log time of each run of it
+    process_batches: list = field(default_factory=list)  # reads (batches) per run of the delayed filter
+    rt_from_recheck: int = 0  # reads whose real-time state came from the re-check, not the fast path
+    # pieces (s): per batch the time mapping and the predictor over its samples (up to here:
+    # the real-time latency); per run of the delayed filter (navigator), the predictor's
+    # re-check of the delayed state, and the log writes + output
+    part_s: dict = field(default_factory=lambda: {"map": [], "predictor": [], "navigator": [], "recheck": [],
+                                                  "log": []})
+    queue_wait_s: list = field(default_factory=list)  # reader's post → main loop takes the item
+    timebase_sigma_s: list = field(default_factory=list)  # the time base's σ every 10 s
     # a sample's arrival → the navigator's first state at that sample's time (output rows only:
     # the solution at --nav-rate-hz); includes the hold for late fixes (PipelineConfig.hold_s)
     state_latency_s: list = field(default_factory=list)
@@ -305,7 +329,17 @@ class LiveSession:
         self._last_fix: GnssFix | None = None
         self._last_fix_host = math.nan
         self._events_for_viewer: list[Event] = []
-        self._sol_for_viewer: list[SolutionBatch] = []
+        self._rt_for_viewer: list[SolutionBatch] = []
+        self.pred = PredictorState()
+        self._rt_last_bin = -math.inf
+        self._rt_rows: list[tuple[np.ndarray, np.ndarray]] = []  # predicted rows not yet logged
+        self._unprocessed: list = []  # batches in the navigator's buffer the filter has not run on
+        self._last_process = -math.inf
+        self._pred_stale = False  # the predictor is behind the newest sample until the next re-check
+        self._backlog: deque = deque()  # items taken off the queue, not yet dispatched (in order)
+        par = getattr(self.nav, "par", None)
+        self._coning = bool(par[eskf.P_CONING] > 0.5) if par is not None else True
+        register_topic()
         self._fix_for_viewer: list[GnssFix] = []
         self._t_start = self.clock.now()
         self._last_status = self._t_start
@@ -315,7 +349,7 @@ class LiveSession:
 
     # --- called from reader threads ------------------------------------------------------
     def post(self, kind: str, item) -> None:
-        self._q.put((kind, item))
+        self._q.put((kind, item, self.clock.now()))
 
     def fail(self, e: BaseException) -> None:
         self._error = e
@@ -347,6 +381,10 @@ class LiveSession:
         # Python's 5 ms keeps the main loop's work out of the receive times.
         sys.setswitchinterval(5e-4)
         self.warm_up()
+        # what exists now (modules, numba dispatchers, profiles) lives as long as the process:
+        # out of the collector's reach, a full collection no longer walks it mid-run
+        gc.collect()
+        gc.freeze()
         self._t_start = self.clock.now()
         self._last_status = self._t_start
         self.imu_reader.start()
@@ -362,13 +400,15 @@ class LiveSession:
                     break
                 items = []
                 try:
-                    items.append(self._q.get(timeout=0.05))
+                    if not self._backlog:
+                        items.append(self._q.get(timeout=0.05))
                     while len(items) < 10000:  # take everything queued before the periodic work
                         items.append(self._q.get_nowait())
                 except queue.Empty:
                     pass
-                for kind, item in _coalesce(items):
-                    self._dispatch(kind, item)
+                self._take(items)
+                if self._unprocessed and self.clock.now() - self._last_process >= self.cfg.process_interval_s:
+                    self._process_nav()  # no new batch for a while (a port away): run the filter anyway
                 self._periodic()
         finally:
             self.stopping.set()
@@ -387,8 +427,27 @@ class LiveSession:
                 items.append(self._q.get_nowait())
             except queue.Empty:
                 break
-        for kind, item in _coalesce(items):
-            self._dispatch(kind, item)
+        self._take(items)
+
+    def _take(self, items: list) -> None:
+        """Dispatch queued (kind, item, post time) tuples in order, after what is waiting in the
+        backlog; each run of IMU reads is coalesced into one batch."""
+        if self._locked:
+            now = self.clock.now()
+            self.stats.queue_wait_s.extend(now - p for k, _i, p in items if k == "imu")
+        self._backlog.extend(items)
+        bl = self._backlog
+        while bl:
+            if bl[0][0] == "imu":
+                run = []
+                while bl and bl[0][0] == "imu":
+                    k, item, _p = bl.popleft()
+                    run.append((k, item))
+                for kind, item in _coalesce(run):
+                    self._dispatch(kind, item)
+            else:
+                k, item, _p = bl.popleft()
+                self._dispatch(k, item)
 
     def _dispatch(self, kind: str, item) -> None:
         if kind == "imu":
@@ -443,29 +502,160 @@ class LiveSession:
         c = float(np.clip(err, -SLEW_MAX * span, SLEW_MAX * span))
         return t_pred + c * (d - self._last_dev) / span
 
-    def _flush_imu(self) -> None:
+    def _flush_imu(self, force: bool = False) -> None:
+        """Map each pending batch and carry the real-time state over it; hand the batches to
+        the delayed filter every ``process_interval_s`` (or when ``force``).
+
+        The order is the latency's. The output predictor advances over a batch's samples from
+        its own newest state (:meth:`_predict_new`, ≈0.1 ms): that is when a state at those
+        samples exists, stamped before the navigator sees them and before anything is written.
+        The delayed filter, 0.5 s behind by design, then takes everything that came in at most
+        every ``process_interval_s``: one ``push`` costs ~2 ms almost whatever its size (its
+        stationarity window and Python overhead; offline under load 2.5: 2.1 ms for 8 samples,
+        2.5 ms for 32; the buffering alone 0.6 ms), so one per 25 ms instead of one per read
+        (~100-170/s) leaves the CPU to the readers and the predictor."""
+        clock = self.clock
         for batch, host_t, arrival_t in self._pending_imu:
-            t_begin = self.clock.now()
+            t_begin = clock.now()
             batch.t_s = self._map(batch)
             self._last_dev, self._last_t = float(batch.device_time_s[-1]), float(batch.t_s[-1])
-            self.writer.write_imu(batch)
-            h = np.asarray(host_t, dtype=float)
-            lv = h >= self._lock_host_t  # (as below: samples held for the GPS lock are not live)
-            if lv.any():
-                self._arrivals.append((batch.t_s[lv], h[lv]))
-            out = self.nav.push_imu(batch)
-            done = self.clock.now()
-            self._state_latency(out, done)
+            t_map = clock.now()
+            rows = self._predict_new(batch)
+            t_rt = clock.now()
             arr = np.atleast_1d(arrival_t)
             # samples held for the GPS lock say nothing about the live latency
             live = arr >= self._lock_host_t
-            self.stats.latency_s.extend(done - arr[live])
             if live.any():
-                self.stats.proc_s.append(done - t_begin)
-            self._output(out)
+                self.stats.part_s["map"].append(t_map - t_begin)
+                if rows is not None:
+                    self.stats.latency_rt_s.extend(t_rt - arr[live])
+                    self.stats.part_s["predictor"].append(t_rt - t_map)
+            if rows is not None:  # copies: the rows are views into the predictor's history
+                self._rt_rows.append((rows[0].copy(), rows[1].copy()))
+            self._unprocessed.append((batch, host_t, arr[live], rows is not None))
         self._pending_imu.clear()
+        if self._unprocessed and (force or clock.now() - self._last_process >= self.cfg.process_interval_s):
+            self._process_nav()
 
-    def _on_fix(self, fix: GnssFix) -> None:
+    def _poll_fast(self) -> None:
+        """Between the slow steps of a filter run: IMU reads that came in meanwhile get their
+        real-time state now (the fast path only: mapped, predicted, left for the next filter
+        run). Only reads next in order: those at the front of the backlog, up to the first
+        other item (a fix, an event), which waits in order for the main loop."""
+        if not self._locked:
+            return
+        bl = self._backlog
+        if not self._q.empty():
+            now = self.clock.now()
+            try:
+                while True:
+                    k, item, posted = self._q.get_nowait()
+                    bl.append((k, item, posted))
+                    if k == "imu":
+                        self.stats.queue_wait_s.append(now - posted)
+            except queue.Empty:
+                pass
+        if not bl or bl[0][0] != "imu":
+            return
+        run = []
+        while bl and bl[0][0] == "imu":
+            k, item, _p = bl.popleft()
+            run.append((k, item))
+        # mapped and predicted by _on_imu → _flush_imu; no recursion into the filter run (it is
+        # running): its interval test cannot pass while _last_process is +inf
+        last, self._last_process = self._last_process, math.inf
+        try:
+            for _k, item in _coalesce(run):
+                self._on_imu(*item)
+        finally:
+            self._last_process = last
+
+    def _predict_new(self, batch: ImuBatch):
+        """The real-time state over a new batch before the navigator has it
+        (:func:`ins.predictor.extend`): the samples moved into body axes and navigator time as
+        ``Navigator._ingest`` moves clean samples. None — the predictor is then carried by the
+        re-check after the delayed filter ran — while it has no state, lags behind the newest
+        sample, or when the batch holds what ``_ingest`` treats specially (flagged or
+        non-finite samples, time not advancing)."""
+        st, nav = self.pred, self.nav
+        if not st.valid or self._pred_stale:
+            return None
+        smp = body_samples(batch, nav.t_offset, nav.C_b_imu, st.t_s)
+        if smp is None:
+            self._pred_stale = True
+            return None
+        return extend(st, *smp, self._coning)
+
+    def _process_nav(self, fix: GnssFix | None = None):
+        """Give the navigator every batch since the last run and run the delayed filter (with
+        ``fix`` queued after them), re-check the predictor against the delayed state (re-seed
+        after an update), then log the batches and outputs."""
+        clock = self.clock
+        t_begin = clock.now()
+        self._last_process = t_begin
+        batches = self._unprocessed
+        self._unprocessed = []
+        if batches:
+            self.nav.ingest_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
+        out = self.nav.push_fix(fix) if fix is not None else self.nav.process()
+        t_nav = clock.now()
+        rt2_t, rt2_nom = advance_navigator(self.pred, self.nav)
+        t_rt2 = clock.now()
+        self._pred_stale = False  # the re-check carried the predictor to the newest sample
+        if len(rt2_t):
+            self._rt_rows.append((rt2_t.copy(), rt2_nom.copy()))
+        self._poll_fast()
+        # --- the log and the delayed solution's bookkeeping
+        live_reads = 0
+        for batch, host_t, arr_live, predicted in batches:
+            if len(arr_live):
+                live_reads += 1
+                self.stats.latency_s.extend(t_nav - arr_live)
+                if not predicted and self.pred.valid:
+                    # the real-time state at these samples came from the re-check
+                    self.stats.latency_rt_s.extend(t_rt2 - arr_live)
+                    self.stats.rt_from_recheck += len(arr_live)
+            h = np.asarray(host_t, dtype=float)
+            lv = h >= self._lock_host_t
+            if lv.any():
+                self._arrivals.append((batch.t_s[lv], h[lv]))
+        if batches:
+            self.writer.write_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
+            self._poll_fast()
+        self._state_latency(out, t_nav)
+        self._output(out)
+        for rt_t, rt_nom in self._rt_rows:
+            self._output_rt(rt_t, rt_nom)
+        self._rt_rows = []
+        if live_reads:
+            t_end = clock.now()
+            self.stats.proc_s.append(t_end - t_begin)
+            p = self.stats.part_s
+            p["navigator"].append(t_nav - t_begin)
+            p["recheck"].append(t_rt2 - t_nav)
+            p["log"].append(t_end - t_rt2)
+            self.stats.process_batches.append(live_reads)
+        return out
+
+    def _output_rt(self, t: np.ndarray, noms: np.ndarray) -> None:
+        """Predicted rows to /nav/state_rt and the viewer: the first of each 1/output_rate bin
+        (as /nav/state's rows are chosen), so both topics have the same rate."""
+        if not len(t):
+            return
+        rate = self.cfg.output_rate_hz
+        if rate and rate > 0:
+            b = np.floor(t * rate + 1e-9)
+            first = np.r_[True, b[1:] != b[:-1]] & (b > self._rt_last_bin)
+            if not first.any():
+                return
+            self._rt_last_bin = max(self._rt_last_bin, float(b[-1]))
+            t, noms = t[first], noms[first]
+        sol = predicted_solution(t, noms, self.pred.sigma)
+        if hasattr(self.writer, "write_encoded"):
+            self.writer.write_encoded(RT_TOPIC, *encode_nav_state(sol))
+        self._rt_for_viewer.append(sol)
+
+    def _on_fix(self, fix: GnssFix) -> None:  # noqa: C901
         self.stats.fixes += 1
         if fix.usable:
             self.stats.fixes_usable += 1
@@ -490,9 +680,9 @@ class LiveSession:
         if self._locked:
             # IMU samples first, so the navigator has them up to the fix's time
             self._flush_imu()
-            out = self.nav.push_fix(fix)
-            self._state_latency(out, self.clock.now())
-            self._output(out)
+            # the delayed filter takes the fix (and runs over what is buffered); an update
+            # re-seeds the real-time state
+            self._process_nav(fix)
 
     def _state_latency(self, out, done: float) -> None:
         """Arrival of each output row's sample → ``done`` (when the navigator returned that row)."""
@@ -512,8 +702,7 @@ class LiveSession:
         if out is None:
             return
         if len(out.solution):
-            self.writer.write_nav(out.solution)
-            self._sol_for_viewer.append(out.solution)
+            write_solution_fast(self.writer, out.solution)  # byte-identical to write_nav, ~5x cheaper
         if out.innovations:
             self.writer.write_innovations(out.innovations)
         for ev in out.events:
@@ -526,8 +715,10 @@ class LiveSession:
         self._last_status = now
         if self.viewer is not None:
             try:
-                if self._sol_for_viewer:
-                    self.viewer.log_solution(SolutionBatch.concat(self._sol_for_viewer))
+                # the live pose is the real-time (predicted) state; the delayed solution is the
+                # log's /nav/state, and what ins-replay shows
+                if self._rt_for_viewer:
+                    self.viewer.log_solution(SolutionBatch.concat(self._rt_for_viewer))
                 if self._fix_for_viewer:
                     self.viewer.log_fixes(self._fix_for_viewer)
                 if self._events_for_viewer:
@@ -535,10 +726,11 @@ class LiveSession:
             except Exception as e:  # a viewer that went away must not stop the recording
                 self._event(Event(self.host_to_gps(now), "viewer_error", f"viewer disabled: {e}", "warning"))
                 self.viewer = None
-        self._sol_for_viewer, self._fix_for_viewer, self._events_for_viewer = [], [], []
+        self._rt_for_viewer, self._fix_for_viewer, self._events_for_viewer = [], [], []
         if now - self._last_tb_event >= 10.0 and self._locked:
             self._last_tb_event = now
             st = self.tb.status()
+            self.stats.timebase_sigma_s.append(st.sigma_s)
             self._event(Event(self.host_to_gps(now), "timebase",
                               f"bridge→host drift {st.imu_drift_ppm:.2f} ppm, host−GPS {st.gnss_offset_s * 1e3:.2f} ms "
                               f"({st.gnss_drift_ppm:.2f} ppm), IMU→GPS σ {st.sigma_s * 1e3:.3f} ms", "debug"))
@@ -553,7 +745,8 @@ class LiveSession:
             fix_s = "fix none"
         else:
             fix_s = f"fix {'3D' if fx.fix_type >= FIX_3D and fx.valid else 'no'} sv {fx.num_sv:2d} hAcc {fx.h_acc_m:.1f} m"
-        s = self.nav.state if self.nav is not None else None
+        # the real-time state (the predictor at the newest sample), else the delayed filter's
+        s = newest_state(self.pred) if self.pred.valid else (self.nav.state if self.nav is not None else None)
         if s is not None:
             v = np.asarray(s.v_ned_mps)
             sig = s.sigma
@@ -570,7 +763,13 @@ class LiveSession:
 
     def _finish(self) -> None:
         try:
-            self._flush_imu()
+            # everything queued, polled or buffered through the filter and into the log (a
+            # filter run's poll can leave new batches behind it)
+            for _ in range(1000):
+                self._drain()
+                self._flush_imu(force=True)
+                if not (self._backlog or self._unprocessed or self._pending_imu or not self._q.empty()):
+                    break
             for fix in self.gps_reader.assembler.finish():
                 self._on_fix(fix)
             if self._locked or self.stats.imu_samples:
@@ -623,8 +822,15 @@ class LiveSession:
             "proc_p99_ms": float(np.percentile(proc, 99) * 1e3) if len(proc) else math.nan,
             "proc_batches": int(len(proc)),
             **_percentiles("state_latency", self.stats.state_latency_s),
+            **_percentiles("rt_latency", self.stats.latency_rt_s),
+            **_percentiles("queue_wait", self.stats.queue_wait_s),
+            **{k: v for name, x in self.stats.part_s.items() for k, v in _percentiles(f"part_{name}", x).items()},
+            "predictor_reseeds": self.pred.reseeds, "predictor_advanced_samples": self.pred.advanced,
+            "rt_from_recheck_reads": self.stats.rt_from_recheck,
+            "reads_per_filter_run": float(np.mean(self.stats.process_batches)) if self.stats.process_batches else math.nan,
             "samples_per_batch": float(self.stats.imu_samples / max(len(proc), 1)),
             "timebase_sigma_ms": st.sigma_s * 1e3, "timebase_imu_drift_ppm": st.imu_drift_ppm,
+            **_percentiles("timebase_sigma", [x for x in self.stats.timebase_sigma_s if math.isfinite(x)]),
             "phase": getattr(self.nav, "phase", ""),
         }
 
@@ -717,10 +923,21 @@ def warm_up_pipeline(imu_profile, filter_profile, mounting_profile, gnss_profile
                                    output_rate_hz=10.0))
     k, j = 2, 0  # small pushes, as the reader delivers them
     kinds: list[str] = []
+    # the output predictor too: its kernel's first call in a process is a 0.1-5 s compile or
+    # cache load, which stalled a live run's main loop for 16 s at the heading hand-over
+    pst = PredictorState()
     for i in range(0, n, k):
         kinds += [e.kind for e in nav.push_imu(b[i:i + k]).events]
+        rt_t, rt_nom = advance_navigator(pst, nav)
+        if len(rt_t):
+            encode_nav_state(predicted_solution(rt_t, rt_nom, pst.sigma))
         while j < len(fixes) and fixes[j].t_s <= b.t_s[min(i + k, n) - 1] - 0.05:
             kinds += [e.kind for e in nav.push_fix(fixes[j]).events]
+            advance_navigator(pst, nav)
             j += 1
+    if pst.valid:  # the live fast path (ins.predictor.extend) on one more sample
+        extend(pst, np.array([pst.t_s + dt]), np.array([dt]), np.zeros((1, 3)), np.array([[0.0, 0.0, -g]]), True)
     kinds += [e.kind for e in nav.finish().events]
+    if pst.reseeds:
+        kinds.append("predictor")
     return kinds

@@ -79,6 +79,8 @@ class Navigator:
     REANCHOR_AFTER_S = 5.0
     #: the ZUPT's rest reference is forgotten after the detector says "moving" this long
     REST_RESET_S = 1.0
+    #: a broken rest is re-armed once the window means have held steady this long
+    REST_REARM_S = 1.0
     #: run queued GNSS events through the compiled batch (False: event by event, the reference)
     BATCH_GNSS = True
 
@@ -151,9 +153,10 @@ class Navigator:
         self._bf = np.zeros((0, 3))
         self._bz = np.zeros(0, dtype=bool)  # stationary (ZUPT) mask, valid for the first _nz
         self._ba = np.zeros(0, dtype=bool)  # stationary mask for alignment (looser threshold)
-        self._rest_ref = None
-        self._off_T = math.inf
+        self._rest_st = np.zeros(16)  # _rest_reference's state across pushes
+        self._rest_off = np.array([math.inf])
         self._thr_key = None  # (median dt, detector window) the cached thresholds belong to
+        self._zrun_t0, self._zrun_on = None, False  # the current rest stretch: start, announced
         self._in_zupt = False
         self._nz = 0
         self._hist_w = np.zeros((0, 3))  # tail of processed samples for the detector window
@@ -221,6 +224,15 @@ class Navigator:
 
     def push_imu(self, batch: ImuBatch) -> PipelineOutput:
         self._ingest(batch)
+        self._process(self._horizon())
+        return self._collect()
+
+    def ingest_imu(self, batch: ImuBatch) -> None:
+        """``push_imu`` in two halves (live: the output predictor takes the new samples from
+        ``held()`` before the filter runs): this one only buffers them, ``process()`` runs."""
+        self._ingest(batch)
+
+    def process(self) -> PipelineOutput:
         self._process(self._horizon())
         return self._collect()
 
@@ -371,14 +383,8 @@ class Navigator:
             thr_w = 5.0 * float(np.max(self.noise.gyro_arw_rad_sqrt_s)) / math.sqrt(T) + math.radians(0.05)
             # the reference survives flickers of the variance test: it is reset only after the
             # test has said "moving" for REST_RESET_S without a break
-            st = np.zeros(8)
-            if self._rest_ref is not None:
-                st[0] = 1.0
-                st[1:4], st[4:7], st[7] = self._rest_ref[0], self._rest_ref[1], 1.0 if self._rest_ref[2] else 0.0
-            off = np.array([self._off_T])
-            _rest_reference(z, mf, mw, thr_f, thr_w, med, self.REST_RESET_S, st, off)
-            self._off_T = float(off[0])
-            self._rest_ref = (st[1:4].copy(), st[4:7].copy(), st[7] > 0.5) if st[0] > 0.5 else None
+            _rest_reference(z, mf, mw, thr_f, thr_w, med, self.REST_RESET_S, self.REST_REARM_S, self._rest_st,
+                            self._rest_off)
             self._bz[self._nz:upto] = z
         self._nz = upto
 
@@ -548,16 +554,31 @@ class Navigator:
             self._stats_seen = st.copy()
 
     def _zupt_edges(self, zm: np.ndarray, bt: np.ndarray) -> None:
-        """ZUPT on/off events on stretch transitions."""
-        if len(zm) and (self._in_zupt or zm.any()):
-            prev = self._in_zupt
-            edges = np.diff(np.r_[prev, zm].astype(np.int8))
-            for i in np.nonzero(edges)[0]:
-                if edges[i] > 0:
-                    self._ev_add(bt[i], "zupt", "at rest: zero-velocity updates on", "debug")
-                else:
+        """ZUPT on/off events for rest stretches of at least one detector window.
+
+        The variance test flickers for a sample or two at speed (a smooth stretch of road), where
+        the kernel's speed guard keeps the update off anyway: announcing each flicker was ~90
+        debug events on drive-0708. A stretch is announced once it has lasted ``zupt.window_s``
+        (stamped at its start), and its end only if it was announced.
+        """
+        if not len(zm) or not (self._in_zupt or zm.any()):
+            return
+        prev = self._in_zupt
+        edges = np.diff(np.r_[prev, zm].astype(np.int8))
+        for i in np.nonzero(edges)[0]:
+            if edges[i] > 0:
+                self._zrun_t0, self._zrun_on = float(bt[i]), False
+            else:
+                if not self._zrun_on and self._zrun_t0 is not None and bt[i] - self._zrun_t0 >= self.zupt_window:
+                    self._ev_add(self._zrun_t0, "zupt", "at rest: zero-velocity updates on", "debug")
+                    self._zrun_on = True
+                if self._zrun_on:
                     self._ev_add(bt[i], "zupt", "moving: zero-velocity updates off", "debug")
-            self._in_zupt = bool(zm[-1])
+                self._zrun_t0, self._zrun_on = None, False
+        if zm[-1] and not self._zrun_on and self._zrun_t0 is not None and bt[len(zm) - 1] - self._zrun_t0 >= self.zupt_window:
+            self._ev_add(self._zrun_t0, "zupt", "at rest: zero-velocity updates on", "debug")
+            self._zrun_on = True
+        self._in_zupt = bool(zm[-1])
 
     def _gnss_batch(self, lim: float):
         """Run the queued GNSS events up to ``lim`` through :func:`ins.eskf.gnss_batch`.
@@ -981,15 +1002,25 @@ class Navigator:
 
 
 @njit(nogil=True, cache=True)
-def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, st, off):
+def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, rearm_s, st, off):
     """Break the rest mask z in place where the window-mean specific force (mf) or rate (mw)
-    leaves its value at the start of the rest. ``st`` = [have, ref_f(3), ref_w(3), ok] and
-    ``off`` = [time the test has said moving] carry the state across calls."""
+    leaves its value at the start of the rest; re-arm it once the means have held steady for
+    ``rearm_s`` since the break.
+
+    The break is what keeps a ZUPT off through a smooth start (constant acceleration does not
+    raise the variance). The re-arm is for the other order: a car braking into a stop shows a
+    rest-like variance while it still decelerates, the reference is taken there, and without a
+    re-arm the whole stop (drive-0708: 11 s at a light) would stay "moving". The kernel's speed
+    guard (``zupt.max_speed_mps``) bounds what a re-arm during a long perfectly smooth
+    acceleration could do.
+    ``st`` (16,) = [have, ref_f(3), ref_w(3), armed, cand_have, cand_f(3), cand_w(3), cand_held_s]
+    and ``off`` = [time the test has said moving] carry the state across calls."""
     for i in range(z.shape[0]):
         if not z[i]:
             off[0] += dt
             if off[0] > reset_s:
                 st[0] = 0.0
+                st[8] = 0.0
             continue
         off[0] = 0.0
         if st[0] < 0.5:
@@ -997,11 +1028,27 @@ def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, st, off):
             st[1:4] = mf[i]
             st[4:7] = mw[i]
             st[7] = 1.0
+            st[8] = 0.0
         if st[7] > 0.5:
             df = math.sqrt((mf[i, 0] - st[1]) ** 2 + (mf[i, 1] - st[2]) ** 2 + (mf[i, 2] - st[3]) ** 2)
             dw = math.sqrt((mw[i, 0] - st[4]) ** 2 + (mw[i, 1] - st[5]) ** 2 + (mw[i, 2] - st[6]) ** 2)
             if df > thr_f or dw > thr_w:
                 st[7] = 0.0
+                st[8] = 0.0
+        else:
+            df = math.sqrt((mf[i, 0] - st[9]) ** 2 + (mf[i, 1] - st[10]) ** 2 + (mf[i, 2] - st[11]) ** 2)
+            dw = math.sqrt((mw[i, 0] - st[12]) ** 2 + (mw[i, 1] - st[13]) ** 2 + (mw[i, 2] - st[14]) ** 2)
+            if st[8] < 0.5 or df > thr_f or dw > thr_w:
+                st[8] = 1.0
+                st[9:12] = mf[i]
+                st[12:15] = mw[i]
+                st[15] = 0.0
+            else:
+                st[15] += dt
+                if st[15] >= rearm_s:
+                    st[1:7] = st[9:15]
+                    st[7] = 1.0
+                    st[8] = 0.0
         z[i] = st[7] > 0.5
 
 

@@ -107,6 +107,11 @@ class PredictorState:
     hist_t: np.ndarray = field(default_factory=lambda: np.zeros(1024))
     hist_nom: np.ndarray = field(default_factory=lambda: np.zeros((1024, NOM_LEN)))
     hist_mem: np.ndarray = field(default_factory=lambda: np.zeros((1024, MEM_STATE)))
+    # the sample of each row (interval, body rate, body specific force): a re-seed re-propagates
+    # through the rows newer than the navigator's buffer (fast-path samples it has not had yet)
+    hist_dt: np.ndarray = field(default_factory=lambda: np.zeros(1024))
+    hist_w: np.ndarray = field(default_factory=lambda: np.zeros((1024, 3)))
+    hist_f: np.ndarray = field(default_factory=lambda: np.zeros((1024, 3)))
     lo: int = 0
     n: int = 0
     reseeds: int = 0  # re-propagations from the delayed state (updates, splits, start)
@@ -131,15 +136,15 @@ def _room(st: PredictorState, need: int) -> None:
         return
     k = st.n - st.lo
     cap = len(st.hist_t)
+    names = ("hist_t", "hist_nom", "hist_mem", "hist_dt", "hist_w", "hist_f")
     if k + need > cap // 2:
         cap = 2 * (k + need) + 64
-        t, nm, mm = np.empty(cap), np.empty((cap, NOM_LEN)), np.empty((cap, MEM_STATE))
+        new = [np.empty((cap,) + getattr(st, a).shape[1:]) for a in names]
     else:
-        t, nm, mm = st.hist_t, st.hist_nom, st.hist_mem
-    t[:k] = st.hist_t[st.lo:st.n]
-    nm[:k] = st.hist_nom[st.lo:st.n]
-    mm[:k] = st.hist_mem[st.lo:st.n]
-    st.hist_t, st.hist_nom, st.hist_mem = t, nm, mm
+        new = [getattr(st, a) for a in names]
+    for a, arr in zip(names, new):
+        arr[:k] = getattr(st, a)[st.lo:st.n]  # (overlapping forward copy: numpy buffers it)
+        setattr(st, a, arr)
     st.lo, st.n = 0, k
 
 
@@ -157,6 +162,15 @@ TOL_POS_M = 1e-4
 TOL_VEL_MPS = 1e-4
 TOL_QUAT = 1e-6
 _R_M = 6.371e6  # metres per radian of latitude, for the position tolerance only
+
+
+def _store(st: PredictorState, j0: int, t, dt, w, f) -> None:
+    """Rows j0… of the history get these samples (time, interval, body rate, specific force)."""
+    n = len(t)
+    st.hist_t[j0:j0 + n] = t
+    st.hist_dt[j0:j0 + n] = dt
+    st.hist_w[j0:j0 + n] = w
+    st.hist_f[j0:j0 + n] = f
 
 
 def _at_delayed_time(st: PredictorState, t_s: float, held_t_s, held_dt_s, w, f, coning: bool):
@@ -221,22 +235,34 @@ def advance(st: PredictorState, t_s: float, nom: np.ndarray, mem: np.ndarray, P:
         i0 = int(np.searchsorted(held_t_s, st.t_s, side="right"))
         if i0 < n_held:
             _room(st, n_held - i0)
-            st.hist_t[st.n:st.n + n_held - i0] = held_t_s[i0:]
+            _store(st, st.n, held_t_s[i0:], held_dt_s[i0:], held_omega_b_rps[i0:], held_f_b_mps2[i0:])
             st.n = predict_loop(st.nom, st.mem, held_omega_b_rps, held_f_b_mps2, held_dt_s, i0, coning,
                                 st.hist_nom, st.hist_mem, st.n)
             st.advanced += n_held - i0
     else:
-        # the delayed state changed by an update (or this is the start): re-seed and re-propagate
+        # the delayed state changed by an update (or this is the start): re-seed, re-propagate
+        # through the held samples, then through the fast-path samples newer than them
+        t_last = held_t_s[-1] if n_held else t_s
+        tail = None
+        if st.valid and st.n > st.lo and st.hist_t[st.n - 1] > t_last:
+            k = int(np.searchsorted(st.hist_t[st.lo:st.n], t_last, side="right")) + st.lo
+            tail = tuple(a[k:st.n].copy() for a in (st.hist_t, st.hist_dt, st.hist_w, st.hist_f))
         st.nom[:] = nom
         st.mem[:] = mem
         st.lo = st.n = 0
-        _room(st, n_held + 1)
+        _room(st, n_held + 1 + (len(tail[0]) if tail else 0))
         st.hist_t[0] = t_s
         st.hist_nom[0] = nom
         st.hist_mem[0] = mem[:MEM_STATE]
-        st.hist_t[1:n_held + 1] = held_t_s
+        st.hist_dt[0] = 0.0
+        _store(st, 1, held_t_s, held_dt_s, held_omega_b_rps, held_f_b_mps2)
         st.n = predict_loop(st.nom, st.mem, held_omega_b_rps, held_f_b_mps2, held_dt_s, 0, coning,
                             st.hist_nom, st.hist_mem, 1)
+        if tail is not None:
+            j0 = st.n
+            _store(st, j0, *tail)
+            st.n = predict_loop(st.nom, st.mem, st.hist_w[j0:j0 + len(tail[0])], st.hist_f[j0:j0 + len(tail[0])],
+                                st.hist_dt[j0:j0 + len(tail[0])], 0, coning, st.hist_nom, st.hist_mem, j0)
         st.seed_t_s = float(t_s)
         st.reseeds += 1
         st.valid = True
@@ -244,6 +270,41 @@ def advance(st: PredictorState, t_s: float, nom: np.ndarray, mem: np.ndarray, P:
     # the samples after the previous newest (row lo is the delayed state itself, not a sample)
     k = max(int(np.searchsorted(st.hist_t[st.lo:st.n], t_prev, side="right")), 1) + st.lo
     return st.hist_t[k:st.n], st.hist_nom[k:st.n]
+
+
+def extend(st: PredictorState, t_s: np.ndarray, dt_s: np.ndarray, omega_b_rps: np.ndarray, f_b_mps2: np.ndarray,
+           coning: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The fast path: new samples (navigator time, interval, body-frame rate and specific
+    force, right after ``st.t_s``) propagated from the predictor's own newest state, before
+    the navigator has them. The next :func:`advance` checks the result against the delayed
+    filter as usual. Returns (times, nominal states) of the new samples (views), or nothing
+    when the predictor has no state yet."""
+    n = len(t_s)
+    if not st.valid or n == 0:
+        return np.zeros(0), np.zeros((0, NOM_LEN))
+    _room(st, n)
+    j0 = st.n
+    _store(st, j0, t_s, dt_s, omega_b_rps, f_b_mps2)
+    st.n = predict_loop(st.nom, st.mem, st.hist_w[j0:j0 + n], st.hist_f[j0:j0 + n], st.hist_dt[j0:j0 + n],
+                        0, bool(coning), st.hist_nom, st.hist_mem, j0)
+    st.t_s = float(t_s[-1])
+    st.advanced += n
+    return st.hist_t[j0:st.n], st.hist_nom[j0:st.n]
+
+
+def body_samples(batch, t_offset_s: float, C_b_imu: np.ndarray, t_prev_s: float):
+    """A batch in IMU axes → (navigator time, interval, body rate, body specific force), as
+    ``Navigator._ingest`` moves clean samples (same operations, same floats), for
+    :func:`extend`. None when the batch holds anything ``_ingest`` treats specially (flagged
+    or non-finite samples, a time that does not advance past ``t_prev_s``): the predictor then
+    waits for the navigator's own buffer."""
+    t = batch.t_s + t_offset_s
+    w = batch.omega_ib_b_rps @ C_b_imu.T
+    f = batch.f_ib_b_mps2 @ C_b_imu.T
+    dt = np.diff(t, prepend=t_prev_s)
+    if not (np.all(dt > 0) and batch.usable.all() and np.isfinite(w).all() and np.isfinite(f).all()):
+        return None
+    return t, dt, w, f
 
 
 def advance_navigator(st: PredictorState, nav) -> tuple[np.ndarray, np.ndarray]:

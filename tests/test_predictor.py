@@ -31,14 +31,18 @@ from ins.config import noise_model, resolve_profile
 from ins.pipeline import Navigator, PipelineConfig
 from ins.sim import trajectory
 from ins.strapdown import quat_to_rpy
-from ins.types import SolutionBatch
+from ins.types import ImuBatch, SolutionBatch
 
 RATE_HZ = 204.8  # 819.2/4 (an ADIS SMPL_PRD rate): 0.5 s is 102.4 samples, so the delayed filter splits a
 # sample at its horizon on every push, as at 819.2/s; a quarter of the rate keeps the test short
 PUSH = 4  # samples per push (a reader's read at this rate)
+FILTER_EVERY = 6  # fast path: the navigator runs every 6th push (~0.1 s here; ins-run: 50 ms)
 
 
-def _run(quiet: bool) -> dict:
+def _run(quiet: bool, fast: bool = False) -> dict:
+    """``fast``: as ins-run does it — each push's samples go through the predictor's fast path
+    (:func:`ins.predictor.extend`) before the navigator has them, and the navigator takes
+    them and runs every FILTER_EVERY pushes, after which the predictor is re-checked."""
     ip, fp = resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter")
     mp, gp = resolve_profile("default", "mounting"), resolve_profile("lea-6t", "gnss")
     if quiet:
@@ -53,21 +57,47 @@ def _run(quiet: bool) -> dict:
     imu, fixes = sim.imu, sim.fixes
     rows_t, rows_nom, behind, sols = [], [], [], []
     fi = 0
-    for i0 in range(0, len(imu), PUSH):
+    waiting_stale = [False]  # the fast path waits for the navigator (a flagged sample, the start)
+    waiting = []  # fast path: batches the navigator has not had yet
+    for k, i0 in enumerate(range(0, len(imu), PUSH)):
         b = imu[i0:i0 + PUSH]
         # fixes 0.1 s after their epoch, as the receiver and USB deliver them
         while fi < len(fixes) and fixes[fi].t_s <= b.t_s[-1] - 0.1:
+            if waiting:
+                nav.ingest_imu(ImuBatch.concat(waiting))
+                waiting = []
             sols.append(nav.push_fix(fixes[fi]).solution)
             fi += 1
             t, n = pr.advance_navigator(st, nav)
             rows_t.append(t.copy())
             rows_nom.append(n.copy())
-        sols.append(nav.push_imu(b).solution)
+        if fast:
+            smp = pr.body_samples(b, nav.t_offset, nav.C_b_imu, st.t_s) if st.valid and not waiting_stale[0] else None
+            if smp is not None:
+                t, n = pr.extend(st, *smp, True)
+                rows_t.append(t.copy())
+                rows_nom.append(n.copy())
+            elif st.valid:
+                waiting_stale[0] = True
+            waiting.append(b)
+            if k % FILTER_EVERY == 0:
+                nav.ingest_imu(ImuBatch.concat(waiting))
+                waiting = []
+                sols.append(nav.process().solution)
+                waiting_stale[0] = False
+            else:
+                if st.valid and not waiting_stale[0]:
+                    behind.append(float(b.t_s[-1] + nav.t_offset - st.t_s))
+                continue
+        else:
+            sols.append(nav.push_imu(b).solution)
         t, n = pr.advance_navigator(st, nav)
         rows_t.append(t.copy())
         rows_nom.append(n.copy())
         if st.valid:
             behind.append(float(b.t_s[-1] + nav.t_offset - st.t_s))
+    if waiting:
+        nav.ingest_imu(ImuBatch.concat(waiting))
     sols.append(nav.finish().solution)
     ref = SolutionBatch.concat([s for s in sols if len(s)])
     t, nom = np.concatenate(rows_t), np.vstack(rows_nom)
@@ -88,6 +118,12 @@ def _run(quiet: bool) -> dict:
 def drive():
     """The filter profile as shipped: GNSS 5 Hz, NHC 10 Hz, ZUPT at rest."""
     return _run(quiet=False)
+
+
+@pytest.fixture(scope="module")
+def quiet_fast():
+    """As ``quiet``, the samples through the predictor's fast path as ins-run does."""
+    return _run(quiet=True, fast=True)
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +153,18 @@ def test_predicted_state_equals_delayed_state_without_update(quiet):
     assert r["drpy"][s].max() < 1e-6, r["drpy"][s].max()
     # with a GNSS update between: different (the comparison is not vacuous)
     assert np.median(r["dpos"][~s]) > 1e-4 and np.median(r["dvel"][~s]) > 1e-4
+
+
+def test_fast_path_as_ins_run_equals_delayed_state_without_update(quiet_fast):
+    # the fast path (samples predicted before the navigator has them, re-seeds that carry the
+    # predictor over them again) gives the same states as pushing each read
+    r = quiet_fast
+    assert np.all(r["behind"] == 0.0) and len(r["behind"]) > 1000
+    assert np.all(np.diff(r["t"]) > 0) and len(r["t"]) > 60 * RATE_HZ
+    s = r["same"]
+    assert 0.2 < s.mean() < 0.9, s.mean()
+    assert r["dpos"][s].max() < 1e-4 and r["dvel"][s].max() < 1e-4 and r["drpy"][s].max() < 1e-6
+    assert np.median(r["dpos"][~s]) > 1e-4
 
 
 def test_predicted_state_with_updates_differs_by_the_corrections(drive):

@@ -134,21 +134,33 @@ def main(argv=None) -> int:
     sent = sum(s["sent"] - s["damaged"] for s in rep["imu"]["sessions"])
     print(f"bench_live: {a.minutes:g} min, emulator {rep['imu_rate_hz']:.1f} samples/s + {rep['gnss_rate_hz']:g} Hz GNSS "
           f"({a.sim}), log {d / 'bench.mcap'} ({(d / 'bench.mcap').stat().st_size / 1e6:.1f} MB)")
-    print(f"  latency arrival → navigator done: p50 {st['latency_p50_ms']:.2f} ms, p99 {st['latency_p99_ms']:.2f} ms, "
-          f"max {st['latency_max_ms']:.1f} ms over {st['latency_batches']} reads (target p99 ≤ 5 ms)")
-    if "state_latency_p50_ms" in st:
-        print(f"  latency arrival → first state at that sample (output rows, {st['state_latency_n']}): "
-              f"p50 {st['state_latency_p50_ms']:.1f} ms, p99 {st['state_latency_p99_ms']:.1f} ms, "
-              f"max {st['state_latency_max_ms']:.1f} ms (includes the 0.5 s hold for late fixes)")
-    print(f"  of which processing (map, record, navigator) per batch: p50 {st['proc_p50_ms']:.2f} ms, "
-          f"p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} batches of {st['samples_per_batch']:.1f} samples; "
-          "the rest is waiting for a CPU and the GIL")
+    def lat(key: str, label: str, n_label: str, fmt: str = ".2f") -> None:
+        if f"{key}_p50_ms" in st and st.get(f"{key}_n", 0):
+            print(f"  {label}: p50 {st[key + '_p50_ms']:{fmt}} ms, p99 {st[key + '_p99_ms']:{fmt}} ms, "
+                  f"max {st[key + '_max_ms']:.1f} ms over {st[key + '_n']} {n_label}")
+
+    lat("rt_latency", "latency arrival → real-time state (predictor at that read's samples; target p99 ≤ 5 ms)", "reads")
+    print(f"  latency arrival → navigator done (push_imu returned): p50 {st['latency_p50_ms']:.2f} ms, "
+          f"p99 {st['latency_p99_ms']:.2f} ms, max {st['latency_max_ms']:.1f} ms over {st['latency_batches']} reads")
+    lat("state_latency", "latency arrival → delayed state (first /nav/state row at that sample: + the 0.5 s hold)",
+        "output rows", ".1f")
+    print(f"  processing per batch (map, navigator, predictor, log): p50 {st['proc_p50_ms']:.2f} ms, "
+          f"p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} batches of {st['samples_per_batch']:.1f} samples")
+    parts = [(k[5:-7], st[k], st[k.replace("_p50_", "_p99_")]) for k in st if k.startswith("part_") and k.endswith("_p50_ms")]
+    if parts:
+        print("    pieces p50/p99: " + ", ".join(f"{n} {a:.3f}/{b:.2f} ms" for n, a, b in parts))
+    lat("queue_wait", "reader's post → main loop takes it", "reads")
+    if "predictor_reseeds" in st:
+        print(f"  predictor: {st['predictor_reseeds']} re-seeds from the delayed state (updates), "
+              f"{st['predictor_advanced_samples']} samples advanced alone")
     print(f"  samples: sent {sent}, in the log {n_log}, lost {sent - n_log} (decoder gaps {st['imu_lost']}; target 0); "
           f"fixes {st['fixes']}")
     print(f"  CPU: ins-run {cpu_run / wall_run:.2f} core, emulator {cpu_emu / wall_run:.2f} core "
           f"(wall {wall_run:.0f} s, load average {os.getloadavg()[0]:.1f})")
-    print(f"  time base: σ {st['timebase_sigma_ms']:.2f} ms, bridge drift {st['timebase_imu_drift_ppm']:.1f} ppm; "
-          f"navigator phase at the end: {st['phase']}")
+    tbs = (f" (every 10 s: median {st['timebase_sigma_p50_ms']:.2f} ms, max {st['timebase_sigma_max_ms']:.2f} ms)"
+           if st.get("timebase_sigma_n") else "")
+    print(f"  time base: σ {st['timebase_sigma_ms']:.2f} ms at the end{tbs}, bridge drift "
+          f"{st['timebase_imu_drift_ppm']:.1f} ppm; navigator phase at the end: {st['phase']}")
     return 0
 
 
