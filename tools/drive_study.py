@@ -65,7 +65,9 @@ def outage_windows(fixes, duration_s: float, first_after_s: float = 60.0, every_
     out = []
     t0 = t_m + first_after_s
     while t0 + duration_s < t_end - 1.0 and (count is None or len(out) < count):
-        out.append((t0, t0 + duration_s))
+        # withheld: t0 ≤ t ≤ t0 + D (the filter's interval is half-open, hence the 1 ms), so the
+        # fix at the window's end is a withheld reference, as ins-outage does
+        out.append((t0, t0 + duration_s + 1e-3))
         t0 += every_s
     return out
 
@@ -83,7 +85,8 @@ def evaluate(out, fixes, windows, lever_arm_b_m, duration_s):
     by_t = {round(f.t_s, 3): f for f in fixes}
     res = []
     for t0, t1 in windows:
-        # the reference: the last withheld fix (at or just before the window end)
+        # the reference: the last withheld fix, i.e. the one at the window's end t0 + D (the
+        # error after D seconds, not after D − 0.25 s: it grows ~quadratically, 5 % at 10 s)
         cand = [f for f in fixes if t0 <= f.t_s < t1]
         ref = cand[-1] if cand else by_t.get(round(t1, 3))
         lat, lon, h, rpy, sig = _interp_solution(sol, ref.t_s)
