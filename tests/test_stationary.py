@@ -194,3 +194,34 @@ def test_compiled_moving_mean_rows():
         ref = np.array([x[a:b].mean(0) for a, b in zip(lo, hi)])
         for r0, r1 in ((0, 500), (0, 4), (200, 260), (480, 500)):
             assert np.allclose(_moving_mean_rows(x, w, r0, r1), ref[r0:r1], atol=1e-12, rtol=0)
+
+
+def test_rest_reference_rearms_at_a_stop_reached_while_braking():
+    # The ZUPT mask's rest reference (ins.pipeline._rest_reference). Braking into a stop: the
+    # variance test says "rest" 0.3 s before the car stands (window-mean f_x still −1 m/s²), the
+    # reference is taken there and breaks when the mean settles at 0. It must re-arm once the
+    # means have held for REST_REARM_S, and stay on for the rest of the stop.
+    from ins.pipeline import Navigator, _rest_reference
+
+    dt, n = 0.01, 500
+    mf = np.tile([0.0, 0.0, -9.8], (n, 1))
+    mf[:30, 0] = -1.0  # still braking for 0.3 s
+    mw = np.zeros((n, 3))
+    z = np.ones(n, dtype=bool)
+    st, off = np.zeros(16), np.array([np.inf])
+    _rest_reference(z, mf, mw, 0.07, 0.006, dt, Navigator.REST_RESET_S, Navigator.REST_REARM_S, st, off)
+    on = np.nonzero(z[30:])[0]
+    assert not z[30] and len(on) and z[30 + on[0]:].all()
+    # re-armed after the 1 s hold (±1 sample), not before
+    assert abs(on[0] * dt - Navigator.REST_REARM_S) <= dt + 1e-9
+    # A smooth start from rest (f_x ramps 0 → 0.5 m/s² over 1 s, no variance): the mask breaks and
+    # stays off while the mean moves. (Held at a constant 0.5 m/s² for 1 s more it would re-arm:
+    # the variance test's blind spot; the kernel's zupt.max_speed_mps guard, 1 m/s, is what keeps
+    # a ZUPT off then, by when the filter has integrated 1 m/s.)
+    mf2 = np.tile([0.0, 0.0, -9.8], (n, 1))
+    mf2[100:, 0] = np.minimum(np.arange(n - 100) * 0.01 * 0.5, 0.5)
+    z2 = np.ones(n, dtype=bool)
+    st2, off2 = np.zeros(16), np.array([np.inf])
+    _rest_reference(z2, mf2, mw, 0.07, 0.006, dt, Navigator.REST_RESET_S, Navigator.REST_REARM_S, st2, off2)
+    k = int(np.argmin(z2))
+    assert 100 < k < 130 and not z2[k:200].any()
