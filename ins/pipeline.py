@@ -1010,9 +1010,10 @@ def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, rearm_s, st, off):
     The break is what keeps a ZUPT off through a smooth start (constant acceleration does not
     raise the variance). The re-arm is for the other order: a car braking into a stop shows a
     rest-like variance while it still decelerates, the reference is taken there, and without a
-    re-arm the whole stop (drive-0708: 11 s at a light) would stay "moving". The kernel's speed
-    guard (``zupt.max_speed_mps``) bounds what a re-arm during a long perfectly smooth
-    acceleration could do.
+    re-arm the whole stop (drive-0708: 11 s at a light) would stay "moving". A re-arm inside a
+    perfectly smooth acceleration held for over a second is the variance test's blind spot again:
+    in a car road vibration ends it within the first metres, and a GNSS velocity saying "moving"
+    vetoes the ZUPT (IO_ZUPT_GNSS_T).
     ``st`` (16,) = [have, ref_f(3), ref_w(3), armed, cand_have, cand_f(3), cand_w(3), cand_held_s]
     and ``off`` = [time the test has said moving] carry the state across calls."""
     for i in range(z.shape[0]):

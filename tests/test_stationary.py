@@ -216,8 +216,8 @@ def test_rest_reference_rearms_at_a_stop_reached_while_braking():
     assert abs(on[0] * dt - Navigator.REST_REARM_S) <= dt + 1e-9
     # A smooth start from rest (f_x ramps 0 → 0.5 m/s² over 1 s, no variance): the mask breaks and
     # stays off while the mean moves. (Held at a constant 0.5 m/s² for 1 s more it would re-arm:
-    # the variance test's blind spot; the kernel's zupt.max_speed_mps guard, 1 m/s, is what keeps
-    # a ZUPT off then, by when the filter has integrated 1 m/s.)
+    # the variance test's blind spot, which in a car road vibration closes within the first
+    # metres, and a GNSS velocity saying "moving" vetoes.)
     mf2 = np.tile([0.0, 0.0, -9.8], (n, 1))
     mf2[100:, 0] = np.minimum(np.arange(n - 100) * 0.01 * 0.5, 0.5)
     z2 = np.ones(n, dtype=bool)
