@@ -261,6 +261,44 @@ class GnssReader(_Reader):
             self._frame(fr, host_t)
 
 
+class _LogThread(threading.Thread):
+    """Writes the main loop's bulk topics (/imu, /nav/state, /nav/state_rt, innovations) in
+    order, off the real-time path: ~33 µs a sample of /imu plus the solutions came to 2 ms per
+    50 ms of samples, which every read arriving meanwhile waited for. Here, the interpreter
+    hands the main loop the GIL within its switch interval (0.5 ms) instead. Jobs run in the
+    order given; before the thread starts (and after it ends) they run at once."""
+
+    def __init__(self, live: "LiveSession") -> None:
+        super().__init__(name="log-writer", daemon=True)
+        self.live = live
+        self.q: queue.SimpleQueue = queue.SimpleQueue()
+        self.busy_s = 0.0
+
+    def put(self, fn, *args) -> None:
+        if self.is_alive():
+            self.q.put((fn, args))
+        else:
+            fn(*args)
+
+    def run(self) -> None:
+        while True:
+            job = self.q.get()
+            if job is None:
+                return
+            fn, args = job
+            t0 = time.perf_counter()
+            try:
+                fn(*args)
+            except Exception as e:  # a log that cannot be written ends the session (disk full)
+                self.live.fail(e if isinstance(e, InsError) else InsError(f"log write failed: {e}"))
+            self.busy_s += time.perf_counter() - t0
+
+    def close(self) -> None:
+        if self.is_alive():
+            self.q.put(None)
+            self.join(timeout=60.0)
+
+
 @dataclass
 class LiveStats:
     imu_samples: int = 0
@@ -329,7 +367,8 @@ class LiveSession:
         self._last_fix: GnssFix | None = None
         self._last_fix_host = math.nan
         self._events_for_viewer: list[Event] = []
-        self._rt_for_viewer: list[SolutionBatch] = []
+        self._rt_for_viewer: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (t, noms, σ)
+        self._log = _LogThread(self)
         self.pred = PredictorState()
         self._rt_last_bin = -math.inf
         self._rt_rows: list[tuple[np.ndarray, np.ndarray]] = []  # predicted rows not yet logged
@@ -387,6 +426,7 @@ class LiveSession:
         gc.freeze()
         self._t_start = self.clock.now()
         self._last_status = self._t_start
+        self._log.start()
         self.imu_reader.start()
         self.gps_reader.start()
         t_end = self._t_start + self.cfg.duration_s if self.cfg.duration_s else math.inf
@@ -620,8 +660,8 @@ class LiveSession:
             if lv.any():
                 self._arrivals.append((batch.t_s[lv], h[lv]))
         if batches:
-            self.writer.write_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
-            self._poll_fast()
+            self._log.put(self.writer.write_imu,
+                          batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
         self._state_latency(out, t_nav)
         self._output(out)
         for rt_t, rt_nom in self._rt_rows:
@@ -650,10 +690,13 @@ class LiveSession:
                 return
             self._rt_last_bin = max(self._rt_last_bin, float(b[-1]))
             t, noms = t[first], noms[first]
-        sol = predicted_solution(t, noms, self.pred.sigma)
+        sig = self.pred.sigma.copy()
+        self._log.put(self._write_rt, t, noms, sig)
+        self._rt_for_viewer.append((t, noms, sig))
+
+    def _write_rt(self, t: np.ndarray, noms: np.ndarray, sigma: np.ndarray) -> None:
         if hasattr(self.writer, "write_encoded"):
-            self.writer.write_encoded(RT_TOPIC, *encode_nav_state(sol))
-        self._rt_for_viewer.append(sol)
+            self.writer.write_encoded(RT_TOPIC, *encode_nav_state(predicted_solution(t, noms, sigma)))
 
     def _on_fix(self, fix: GnssFix) -> None:  # noqa: C901
         self.stats.fixes += 1
@@ -702,9 +745,10 @@ class LiveSession:
         if out is None:
             return
         if len(out.solution):
-            write_solution_fast(self.writer, out.solution)  # byte-identical to write_nav, ~5x cheaper
+            # byte-identical to write_nav, ~5x cheaper; in the log thread
+            self._log.put(write_solution_fast, self.writer, out.solution)
         if out.innovations:
-            self.writer.write_innovations(out.innovations)
+            self._log.put(self.writer.write_innovations, out.innovations)
         for ev in out.events:
             self._event(ev)
 
@@ -718,7 +762,7 @@ class LiveSession:
                 # the live pose is the real-time (predicted) state; the delayed solution is the
                 # log's /nav/state, and what ins-replay shows
                 if self._rt_for_viewer:
-                    self.viewer.log_solution(SolutionBatch.concat(self._rt_for_viewer))
+                    self.viewer.log_solution(SolutionBatch.concat([predicted_solution(*r) for r in self._rt_for_viewer]))
                 if self._fix_for_viewer:
                     self.viewer.log_fixes(self._fix_for_viewer)
                 if self._events_for_viewer:
@@ -787,6 +831,7 @@ class LiveSession:
             if self.viewer is not None:
                 self._periodic_force()
         finally:
+            self._log.close()  # its queue written out first
             self.writer.close()
             if self.viewer is not None:
                 try:
@@ -827,6 +872,7 @@ class LiveSession:
             **{k: v for name, x in self.stats.part_s.items() for k, v in _percentiles(f"part_{name}", x).items()},
             "predictor_reseeds": self.pred.reseeds, "predictor_advanced_samples": self.pred.advanced,
             "rt_from_recheck_reads": self.stats.rt_from_recheck,
+            "log_thread_busy_s": self._log.busy_s,
             "reads_per_filter_run": float(np.mean(self.stats.process_batches)) if self.stats.process_batches else math.nan,
             "samples_per_batch": float(self.stats.imu_samples / max(len(proc), 1)),
             "timebase_sigma_ms": st.sigma_s * 1e3, "timebase_imu_drift_ppm": st.imu_drift_ppm,
