@@ -1,4 +1,5 @@
-"""Faults between the devices and ``ins-run`` (issue 5 acceptance), two runs at once (~30 s):
+"""Faults between the devices and ``ins-run`` (issue 5 acceptance), two runs at once (~30 s,
+more under load: each run is ended when its status lines show it got what the test needs):
 
 - corruption on both streams (bit flips, cut frames, garbage) and over-range shocks: only the
   damaged frames are lost, counted and reported; saturated samples are flagged, not fused;
@@ -9,19 +10,66 @@
 from __future__ import annotations
 
 import json
+import re
+import signal
 
 import numpy as np
 import pytest
 
 from ins.log import LogReader
 from ins.types import FLAG_ALARM, FLAG_GAP_BEFORE, FLAG_SATURATED
-from live_helpers import Emu, finish, start_run
+from live_helpers import Emu, LineTail, finish, start_run, wait_for
 
-STATIC = ["--sim", "static", "--duration", "60", "--imu-rate-hz", "100", "--wait-host", "60"]
+# the emulator outlives any ins-run here (it is stopped by the test); --wait-host: its script
+# (and the fault schedule) starts when ins-run first talks to it, however long start-up takes
+STATIC = ["--sim", "static", "--duration", "300", "--imu-rate-hz", "100", "--wait-host", "120"]
+# how long a run may take to reach its condition on a loaded 2-core host (seen: 5 s stalls)
+WAIT_S = 240.0
+
+
+def _status(lines: list[str]) -> list[tuple[int, str]]:
+    """(IMU samples, line) of each status line: "[  12.3 s] ... | imu 1234 lost 0 ..."."""
+    out = []
+    for ln in list(lines):
+        m = re.search(r"\| imu (\d+) lost", ln)
+        if ln.startswith("[") and m:
+            out.append((int(m.group(1)), ln))
+    return out
+
+
+def _corrupt_done(lines) -> bool:
+    # 1 600 samples in (16 s at 100/s): ~64 damaged frames at 4 %, and 12 s navigating
+    st = _status(lines)
+    return bool(st) and st[-1][0] >= 1600
+
+
+class _UnplugDone:
+    """Both ports were reopened by the emulator (its report, written every second) and ins-run
+    then logged 400 more samples (4 s at 100/s) with both ports up: the replug is behind it."""
+
+    def __init__(self, emu: Emu) -> None:
+        self.emu = emu
+        self.n_at_reopen: int | None = None
+
+    def __call__(self, lines) -> bool:
+        st = _status(lines)
+        if not st:
+            return False
+        if self.n_at_reopen is None:
+            try:
+                rep = self.emu.report()
+            except (OSError, ValueError):  # not written yet, or being written
+                return False
+            if rep["imu"]["reopens"] >= 1 and rep["gps"]["reopens"] >= 1:
+                self.n_at_reopen = st[-1][0]
+            return False
+        return st[-1][0] >= self.n_at_reopen + 400 and "DOWN" not in st[-1][1]
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    """Both runs at once; each is ended (SIGINT, as Ctrl-C) when its condition is met in its
+    status lines, not after a fixed time: how far a run gets in N seconds depends on the load."""
     d1 = tmp_path_factory.mktemp("corrupt")
     d2 = tmp_path_factory.mktemp("unplug")
     emu1 = Emu(d1, *STATIC, "--seed", "5", "--fault-bitflip-rate", "0.02", "--fault-cut-rate", "0.02",
@@ -29,11 +77,19 @@ def runs(tmp_path_factory):
     emu2 = Emu(d2, *STATIC, "--seed", "6", "--fault-reopen-at", "7:gps", "--fault-reopen-at", "11:imu",
                "--fault-reopen-gap", "2")
     # heading given: a static run navigates after its 4 s levelling
-    run1 = start_run(d1, emu1, "--heading-deg", "30", duration=14.0)
-    run2 = start_run(d2, emu2, "--heading-deg", "30", "--viewer", "save", str(d2 / "live.rrd"), duration=17.0)
+    run1 = start_run(d1, emu1, "--heading-deg", "30", duration=None)
+    run2 = start_run(d2, emu2, "--heading-deg", "30", "--viewer", "save", str(d2 / "live.rrd"), duration=None)
+    tails = {"corrupt": LineTail(run1), "unplug": LineTail(run2)}
+    done = {"corrupt": _corrupt_done, "unplug": _UnplugDone(emu2)}
+    ok = {}
+    for k, run in (("corrupt", run1), ("unplug", run2)):
+        ok[k] = wait_for(lambda: done[k](tails[k].lines) or run.poll() is not None, timeout=WAIT_S)
+        if run.poll() is None:
+            run.send_signal(signal.SIGINT)
     res = {}
     for k, (d, run, emu) in {"corrupt": (d1, run1, emu1), "unplug": (d2, run2, emu2)}.items():
-        rc, out, err = finish(run)
+        rc, out, err = finish(run, tail=tails[k])
+        assert ok[k], (k, out[-3000:], err[-3000:])  # the condition was met before the SIGINT
         rep = emu.stop()
         res[k] = dict(d=d, rc=rc, out=out, err=err, rep=rep, stats=json.loads((d / "run.json").read_text()),
                       log=LogReader(d / "run.mcap"))
