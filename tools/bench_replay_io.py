@@ -4,7 +4,8 @@
 
 On the bundled drive-0708 log (54 860 IMU samples, 2 197 fixes) by default. CPU seconds per
 stage (the machine is shared; CPU time is what a stage costs) and wall seconds; the issue wants
-the whole replay within 1.5x the filter alone. The filter runs once first to warm numba's cache.
+the whole replay within 1.5x the filter alone. A whole run and a whole replay go first (numba's
+cache, first-use paths); each figure is the least of 3 runs.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
+REPEAT = 3
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
@@ -26,21 +28,34 @@ def main(argv=None) -> int:
 
     L = load_log(log)
     cfg = pipeline_config(L.profiles)
-    run(cfg, L.imu[:2000], [f for f in L.fixes if f.t_s < L.imu.t_s[2000]])  # numba warm-up
-
-    c0, w0 = time.process_time(), time.perf_counter()
-    r = LogReader(log)
-    imu, fixes = r.imu(), r.fixes()
-    dec_c, dec_w = time.process_time() - c0, time.perf_counter() - w0
-
-    c0, w0 = time.process_time(), time.perf_counter()
-    out = run(cfg, imu, fixes)
-    fil_c, fil_w = time.process_time() - c0, time.perf_counter() - w0
-
+    # warm-up: one whole run and one whole replay (a 2000-sample run left paths of the full drive
+    # uncompiled, which then counted in the filter's figure: 0.65 s against 0.40 s warm)
+    run(cfg, L.imu, L.fixes)
     with tempfile.TemporaryDirectory() as d:
-        c0, w0 = time.process_time(), time.perf_counter()
-        s, _ = replay(log, d)
-        rep_c, rep_w = time.process_time() - c0, time.perf_counter() - w0
+        replay(log, d)
+
+    def best(fn, k=REPEAT):
+        # the least of k runs (timeit's convention): one run's figure on this shared machine is
+        # mostly the neighbours' load
+        bc = bw = float("inf")
+        for _ in range(k):
+            c0, w0 = time.process_time(), time.perf_counter()
+            r = fn()
+            bc, bw = min(bc, time.process_time() - c0), min(bw, time.perf_counter() - w0)
+        return r, bc, bw
+
+    def decode():
+        r = LogReader(log)
+        return r.imu(), r.fixes()
+
+    (imu, fixes), dec_c, dec_w = best(decode)
+    out, fil_c, fil_w = best(lambda: run(cfg, imu, fixes))
+
+    def whole():
+        with tempfile.TemporaryDirectory() as d:
+            return replay(log, d)[0]
+
+    s, rep_c, rep_w = best(whole)
     n = len(imu)
     print(f"log {log.name}: {n} IMU samples, {len(fixes)} fixes, {len(out.solution)} solution epochs")
     print(f"LogReader decode (imu + fixes): {dec_c:6.2f} CPU-s {dec_w:6.2f} wall-s  "
