@@ -371,10 +371,14 @@ class LiveSession:
         self._log = _LogThread(self)
         self.pred = PredictorState()
         self._rt_last_bin = -math.inf
-        self._rt_rows: list[tuple[np.ndarray, np.ndarray]] = []  # predicted rows not yet logged
+        self._rt_rows: deque = deque()  # predicted rows not yet logged (both threads add)
+        self._pred_lock = threading.Lock()  # the predictor: main loop (fast path) and navigator thread
+        self._newest_t = math.nan  # navigator time of the newest sample the main loop has seen
+        self._nav_q: queue.SimpleQueue = queue.SimpleQueue()
+        self._nav_thread = threading.Thread(target=self._nav_loop, name="navigator", daemon=True)
+        self._view_lock = threading.Lock()  # the viewer's lists: both threads add
         self._unprocessed: list = []  # batches in the navigator's buffer the filter has not run on
         self._last_process = -math.inf
-        self._pred_stale = False  # the predictor is behind the newest sample until the next re-check
         self._backlog: deque = deque()  # items taken off the queue, not yet dispatched (in order)
         par = getattr(self.nav, "par", None)
         self._coning = bool(par[eskf.P_CONING] > 0.5) if par is not None else True
@@ -427,6 +431,7 @@ class LiveSession:
         self._t_start = self.clock.now()
         self._last_status = self._t_start
         self._log.start()
+        self._nav_thread.start()
         self.imu_reader.start()
         self.gps_reader.start()
         t_end = self._t_start + self.cfg.duration_s if self.cfg.duration_s else math.inf
@@ -447,8 +452,6 @@ class LiveSession:
                 except queue.Empty:
                     pass
                 self._take(items)
-                if self._unprocessed and self.clock.now() - self._last_process >= self.cfg.process_interval_s:
-                    self._process_nav()  # no new batch for a while (a port away): run the filter anyway
                 self._periodic()
         finally:
             self.stopping.set()
@@ -507,7 +510,8 @@ class LiveSession:
 
     def _event(self, ev: Event) -> None:
         self.writer.write_event(ev)
-        self._events_for_viewer.append(ev)
+        with self._view_lock:
+            self._events_for_viewer.append(ev)
 
     def _on_imu(self, batch: ImuBatch, host_t: np.ndarray, arrival_t) -> None:
         with self._tb_lock:
@@ -526,19 +530,32 @@ class LiveSession:
                                   "clock's GPS estimate until a fix arrives", "warning"))
         self._flush_imu()
 
+    def _after_last(self, t: np.ndarray, batch: ImuBatch) -> np.ndarray:
+        """A step (or a fresh fit after the bridge restarted) never goes back: the batch starts
+        at least half its first interval after the last mapped sample. Seen after a replug: the
+        new bridge-clock fit rests on one or two points and its second batch stepped the
+        mapping 10 ms back, 0.2 ms before the previous sample (the navigator would drop such
+        samples as backward). Later batches slew onto the fit as usual."""
+        if not (len(t) and math.isfinite(self._last_t)):
+            return t
+        dt0 = float(batch.dt_s[0]) if len(batch.dt_s) and batch.dt_s[0] > 0 else 1e-3
+        if t[0] < self._last_t + 0.5 * dt0:
+            t = t + (self._last_t + dt0 - t[0])
+        return t
+
     def _map(self, batch: ImuBatch) -> np.ndarray:
         """GPS times of a batch: the time-base fit, slewed into the previous mapping."""
         d = batch.device_time_s
         with self._tb_lock:
             t_fit = np.asarray(self.tb.imu_to_gps(d), dtype=float)
             if not math.isfinite(self._last_dev):
-                return t_fit
+                return self._after_last(t_fit, batch)
             t_pred = self._last_t + (t_fit - float(self.tb.imu_to_gps(self._last_dev)))
         err = float(t_fit[-1] - t_pred[-1])
         span = float(d[-1] - self._last_dev)
         if abs(err) > STEP_S or span <= 0:
             self._event(Event(float(t_fit[0]), "time_step", f"IMU time mapping stepped by {err * 1e3:.1f} ms", "info"))
-            return t_fit
+            return self._after_last(t_fit, batch)
         c = float(np.clip(err, -SLEW_MAX * span, SLEW_MAX * span))
         return t_pred + c * (d - self._last_dev) / span
 
@@ -570,45 +587,54 @@ class LiveSession:
                 if rows is not None:
                     self.stats.latency_rt_s.extend(t_rt - arr[live])
                     self.stats.part_s["predictor"].append(t_rt - t_map)
-            if rows is not None:  # copies: the rows are views into the predictor's history
-                self._rt_rows.append((rows[0].copy(), rows[1].copy()))
-            self._unprocessed.append((batch, host_t, arr[live], rows is not None))
+            if rows is not None:
+                self._rt_rows.append(rows)
+            self._newest_t = float(batch.t_s[-1] + self.nav.t_offset)
+            self._nav_job("imu", (batch, host_t, arr[live], rows is not None))
         self._pending_imu.clear()
-        if self._unprocessed and (force or clock.now() - self._last_process >= self.cfg.process_interval_s):
+        if force:
+            self._nav_job("flush", None)
+
+    # --- the navigator thread -------------------------------------------------------------
+    def _nav_job(self, kind: str, item) -> None:
+        """To the navigator thread, in order (run here while it is not running: start, end)."""
+        if self._nav_thread.is_alive():
+            self._nav_q.put((kind, item))
+        else:
+            self._nav_do(kind, item)
+
+    def _nav_do(self, kind: str, item) -> None:
+        if kind == "imu":
+            self._unprocessed.append(item)
+            if self.clock.now() - self._last_process >= self.cfg.process_interval_s:
+                self._process_nav()
+        elif kind == "fix":
+            self._process_nav(item)
+        elif kind == "flush" and self._unprocessed:
             self._process_nav()
 
-    def _poll_fast(self) -> None:
-        """Between the slow steps of a filter run: IMU reads that came in meanwhile get their
-        real-time state now (the fast path only: mapped, predicted, left for the next filter
-        run). Only reads next in order: those at the front of the backlog, up to the first
-        other item (a fix, an event), which waits in order for the main loop."""
-        if not self._locked:
-            return
-        bl = self._backlog
-        if not self._q.empty():
-            now = self.clock.now()
-            try:
-                while True:
-                    k, item, posted = self._q.get_nowait()
-                    bl.append((k, item, posted))
-                    if k == "imu":
-                        self.stats.queue_wait_s.append(now - posted)
-            except queue.Empty:
-                pass
-        if not bl or bl[0][0] != "imu":
-            return
-        run = []
-        while bl and bl[0][0] == "imu":
-            k, item, _p = bl.popleft()
-            run.append((k, item))
-        # mapped and predicted by _on_imu → _flush_imu; no recursion into the filter run (it is
-        # running): its interval test cannot pass while _last_process is +inf
-        last, self._last_process = self._last_process, math.inf
+    def _nav_loop(self) -> None:
+        """The delayed filter's thread: batches and fixes from the main loop in order; a filter
+        run at most every ``process_interval_s`` (and at each fix). Off the main loop, a run
+        (1-5 ms) no longer holds up the reads that come in meanwhile: the interpreter hands the
+        main loop the GIL within its switch interval (0.5 ms), and the numba kernels release
+        it."""
         try:
-            for _k, item in _coalesce(run):
-                self._on_imu(*item)
-        finally:
-            self._last_process = last
+            while True:
+                wait = 0.05
+                if self._unprocessed:
+                    wait = max(self.cfg.process_interval_s - (self.clock.now() - self._last_process), 0.0)
+                try:
+                    kind, item = self._nav_q.get(timeout=wait) if wait > 0 else self._nav_q.get_nowait()
+                except queue.Empty:
+                    kind, item = "flush", None
+                if kind == "stop":
+                    if self._unprocessed:
+                        self._process_nav()
+                    return
+                self._nav_do(kind, item)
+        except BaseException as e:  # the session ends with the error, the log finished
+            self.fail(e if isinstance(e, InsError) else InsError(f"navigator thread: {type(e).__name__}: {e}"))
 
     def _predict_new(self, batch: ImuBatch):
         """The real-time state over a new batch before the navigator has it
@@ -618,13 +644,16 @@ class LiveSession:
         sample, or when the batch holds what ``_ingest`` treats specially (flagged or
         non-finite samples, time not advancing)."""
         st, nav = self.pred, self.nav
-        if not st.valid or self._pred_stale:
-            return None
-        smp = body_samples(batch, nav.t_offset, nav.C_b_imu, st.t_s)
-        if smp is None:
-            self._pred_stale = True
-            return None
-        return extend(st, *smp, self._coning)
+        with self._pred_lock:
+            # only right after the previous batch's last sample: a batch not predicted (flagged)
+            # leaves the predictor behind until the navigator thread's re-check carries it
+            if not st.valid or st.t_s != self._newest_t:
+                return None
+            smp = body_samples(batch, nav.t_offset, nav.C_b_imu, st.t_s)
+            if smp is None:
+                return None
+            t, noms = extend(st, *smp, self._coning)
+            return t.copy(), noms.copy()  # the rows are views into the predictor's history
 
     def _process_nav(self, fix: GnssFix | None = None):
         """Give the navigator every batch since the last run and run the delayed filter (with
@@ -639,12 +668,11 @@ class LiveSession:
             self.nav.ingest_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
         out = self.nav.push_fix(fix) if fix is not None else self.nav.process()
         t_nav = clock.now()
-        rt2_t, rt2_nom = advance_navigator(self.pred, self.nav)
+        with self._pred_lock:
+            rt2_t, rt2_nom = advance_navigator(self.pred, self.nav)
+            if len(rt2_t):
+                self._rt_rows.append((rt2_t.copy(), rt2_nom.copy()))
         t_rt2 = clock.now()
-        self._pred_stale = False  # the re-check carried the predictor to the newest sample
-        if len(rt2_t):
-            self._rt_rows.append((rt2_t.copy(), rt2_nom.copy()))
-        self._poll_fast()
         # --- the log and the delayed solution's bookkeeping
         live_reads = 0
         for batch, host_t, arr_live, predicted in batches:
@@ -664,9 +692,9 @@ class LiveSession:
                           batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
         self._state_latency(out, t_nav)
         self._output(out)
-        for rt_t, rt_nom in self._rt_rows:
-            self._output_rt(rt_t, rt_nom)
-        self._rt_rows = []
+        rr = self._rt_rows
+        while rr:
+            self._output_rt(*rr.popleft())
         if live_reads:
             t_end = clock.now()
             self.stats.proc_s.append(t_end - t_begin)
@@ -692,7 +720,8 @@ class LiveSession:
             t, noms = t[first], noms[first]
         sig = self.pred.sigma.copy()
         self._log.put(self._write_rt, t, noms, sig)
-        self._rt_for_viewer.append((t, noms, sig))
+        with self._view_lock:
+            self._rt_for_viewer.append((t, noms, sig))
 
     def _write_rt(self, t: np.ndarray, noms: np.ndarray, sigma: np.ndarray) -> None:
         if hasattr(self.writer, "write_encoded"):
@@ -703,7 +732,8 @@ class LiveSession:
         if fix.usable:
             self.stats.fixes_usable += 1
         self.writer.write_fix(fix)
-        self._fix_for_viewer.append(fix)
+        with self._view_lock:
+            self._fix_for_viewer.append(fix)
         self._last_fix, self._last_fix_host = fix, self.clock.now()
         if math.isfinite(fix.t_s) and math.isfinite(fix.device_time_s):
             with self._tb_lock:
@@ -725,7 +755,7 @@ class LiveSession:
             self._flush_imu()
             # the delayed filter takes the fix (and runs over what is buffered); an update
             # re-seeds the real-time state
-            self._process_nav(fix)
+            self._nav_job("fix", fix)
 
     def _state_latency(self, out, done: float) -> None:
         """Arrival of each output row's sample → ``done`` (when the navigator returned that row)."""
@@ -757,20 +787,22 @@ class LiveSession:
         if now - self._last_status < 1.0:
             return
         self._last_status = now
+        with self._view_lock:
+            rt, fx, evs = self._rt_for_viewer, self._fix_for_viewer, self._events_for_viewer
+            self._rt_for_viewer, self._fix_for_viewer, self._events_for_viewer = [], [], []
         if self.viewer is not None:
             try:
                 # the live pose is the real-time (predicted) state; the delayed solution is the
                 # log's /nav/state, and what ins-replay shows
-                if self._rt_for_viewer:
-                    self.viewer.log_solution(SolutionBatch.concat([predicted_solution(*r) for r in self._rt_for_viewer]))
-                if self._fix_for_viewer:
-                    self.viewer.log_fixes(self._fix_for_viewer)
-                if self._events_for_viewer:
-                    self.viewer.log_events(self._events_for_viewer)
+                if rt:
+                    self.viewer.log_solution(SolutionBatch.concat([predicted_solution(*r) for r in rt]))
+                if fx:
+                    self.viewer.log_fixes(fx)
+                if evs:
+                    self.viewer.log_events(evs)
             except Exception as e:  # a viewer that went away must not stop the recording
                 self._event(Event(self.host_to_gps(now), "viewer_error", f"viewer disabled: {e}", "warning"))
                 self.viewer = None
-        self._rt_for_viewer, self._fix_for_viewer, self._events_for_viewer = [], [], []
         if now - self._last_tb_event >= 10.0 and self._locked:
             self._last_tb_event = now
             st = self.tb.status()
@@ -790,7 +822,10 @@ class LiveSession:
         else:
             fix_s = f"fix {'3D' if fx.fix_type >= FIX_3D and fx.valid else 'no'} sv {fx.num_sv:2d} hAcc {fx.h_acc_m:.1f} m"
         # the real-time state (the predictor at the newest sample), else the delayed filter's
-        s = newest_state(self.pred) if self.pred.valid else (self.nav.state if self.nav is not None else None)
+        with self._pred_lock:
+            s = newest_state(self.pred) if self.pred.valid else None
+        if s is None and self.nav is not None:
+            s = self.nav.state
         if s is not None:
             v = np.asarray(s.v_ned_mps)
             sig = s.sigma
@@ -807,15 +842,17 @@ class LiveSession:
 
     def _finish(self) -> None:
         try:
-            # everything queued, polled or buffered through the filter and into the log (a
-            # filter run's poll can leave new batches behind it)
-            for _ in range(1000):
-                self._drain()
-                self._flush_imu(force=True)
-                if not (self._backlog or self._unprocessed or self._pending_imu or not self._q.empty()):
-                    break
+            # everything queued or buffered through the filter and into the log
+            self._drain()
+            self._flush_imu(force=True)
             for fix in self.gps_reader.assembler.finish():
                 self._on_fix(fix)
+            # the navigator thread takes what it was given, then ends; from here on one thread
+            if self._nav_thread.is_alive():
+                self._nav_q.put(("stop", None))
+                self._nav_thread.join(timeout=120.0)
+            if self._unprocessed:
+                self._process_nav()
             if self._locked or self.stats.imu_samples:
                 self._output(self.nav.finish())
             dec = self.imu_reader.decoder.stats.as_dict()
