@@ -1,21 +1,34 @@
 """The live session behind ``ins-run``: two serial readers, one time base, the recorder, the
-pipeline, a status line, the viewer.
+pipeline with its output predictor, a status line, the viewer.
 
 Threads and data flow::
 
     ImuReader  (thread) ─ port → AdisDecoder → ImuBatch (bridge clock + host receive time) ─┐
+                          (then the raw frames → log)                                        │
     GnssReader (thread) ─ port → UbxFramer → UbxEpochAssembler → GnssFix (+ host time) ──────┤ queue
                                                                                               ▼
-    main loop: TimeBase (bridge clock → GPS) → LogWriter (/imu, /gnss/*) → Navigator → /nav/*,
-               viewer, 1 Hz status line
+    main loop: TimeBase (bridge clock → GPS) → output predictor over the new samples
+               (the real-time state, /nav/state_rt) → 1 Hz status line, viewer
+                  │ batches, fixes (in order)
+                  ▼
+    navigator thread: every 50 ms (and at each fix) Navigator (the delayed filter, 0.5 s
+               behind) → predictor re-check (re-seed after an update) → /nav/state, innovations
+                  │
+                  ▼
+    log thread: /imu, /nav/state, /nav/state_rt, /nav/innovation written in order
 
 Each reader owns its port: it reads whatever is waiting, stamps it with the host monotonic
-clock, writes the raw frames to the log at once (the log is thread-safe and crash-safe), and
-queues the decoded samples. A vanished port (USB unplug: read error) is closed and reopened
+clock, queues the decoded samples, then writes the raw frames to the log (the log is
+thread-safe and crash-safe). A vanished port (USB unplug: read error) is closed and reopened
 every ``retry_s`` until it returns; the gap is an event in the log and the navigator keeps
 going on whatever still arrives (INS only while the receiver is away). The bridge loses power
 with its USB cable, so after a reconnect its clock and sequence restart: the decoder and the
 bridge-clock fit are reset.
+
+Latency (docs/live.md): a read's samples have a real-time state when the main loop has run the
+predictor over them (~0.2 ms of work); nothing slower runs on the main loop. The delayed filter
+(1-5 ms a run) and the log encoding (~2 ms per 50 ms of samples) are in their own threads;
+the interpreter hands the main loop the GIL within its switch interval (0.5 ms).
 
 IMU samples are held (at most ``max_unlocked_s``) until the first fixes put the time base on GPS
 time, so /imu and the filter only ever see GPS time. The mapped times are slewed (at most
@@ -374,6 +387,7 @@ class LiveSession:
         self._rt_rows: deque = deque()  # predicted rows not yet logged (both threads add)
         self._pred_lock = threading.Lock()  # the predictor: main loop (fast path) and navigator thread
         self._newest_t = math.nan  # navigator time of the newest sample the main loop has seen
+        self._recent: deque = deque()  # (end time, body samples or None) of the last ~2 s of batches
         self._nav_q: queue.SimpleQueue = queue.SimpleQueue()
         self._nav_thread = threading.Thread(target=self._nav_loop, name="navigator", daemon=True)
         self._view_lock = threading.Lock()  # the viewer's lists: both threads add
@@ -561,16 +575,17 @@ class LiveSession:
 
     def _flush_imu(self, force: bool = False) -> None:
         """Map each pending batch and carry the real-time state over it; hand the batches to
-        the delayed filter every ``process_interval_s`` (or when ``force``).
+        the navigator thread (which runs the delayed filter at most every
+        ``process_interval_s``; ``force``: run it on what it has now).
 
         The order is the latency's. The output predictor advances over a batch's samples from
         its own newest state (:meth:`_predict_new`, ≈0.1 ms): that is when a state at those
         samples exists, stamped before the navigator sees them and before anything is written.
-        The delayed filter, 0.5 s behind by design, then takes everything that came in at most
-        every ``process_interval_s``: one ``push`` costs ~2 ms almost whatever its size (its
+        The delayed filter, 0.5 s behind by design, takes everything that came in at most every
+        ``process_interval_s`` (50 ms): one ``push`` costs ~2 ms almost whatever its size (its
         stationarity window and Python overhead; offline under load 2.5: 2.1 ms for 8 samples,
-        2.5 ms for 32; the buffering alone 0.6 ms), so one per 25 ms instead of one per read
-        (~100-170/s) leaves the CPU to the readers and the predictor."""
+        2.5 ms for 32), so one per 50 ms instead of one per read (~170-350 reads/s) leaves the
+        CPU to the readers and the predictor."""
         clock = self.clock
         for batch, host_t, arrival_t in self._pending_imu:
             t_begin = clock.now()
@@ -589,7 +604,7 @@ class LiveSession:
                     self.stats.part_s["predictor"].append(t_rt - t_map)
             if rows is not None:
                 self._rt_rows.append(rows)
-            self._newest_t = float(batch.t_s[-1] + self.nav.t_offset)
+            self._newest_t = float(batch.t_s[-1] + self.nav.t_offset)  # (after _predict_new)
             self._nav_job("imu", (batch, host_t, arr[live], rows is not None))
         self._pending_imu.clear()
         if force:
@@ -640,18 +655,34 @@ class LiveSession:
         """The real-time state over a new batch before the navigator has it
         (:func:`ins.predictor.extend`): the samples moved into body axes and navigator time as
         ``Navigator._ingest`` moves clean samples. None — the predictor is then carried by the
-        re-check after the delayed filter ran — while it has no state, lags behind the newest
-        sample, or when the batch holds what ``_ingest`` treats specially (flagged or
-        non-finite samples, time not advancing)."""
+        navigator thread's re-check — while it has no state, or when this batch or one since
+        the predictor's newest sample holds what ``_ingest`` treats specially (flagged or
+        non-finite samples, time not advancing) and the navigator has not had it yet."""
         st, nav = self.pred, self.nav
+        # body-frame samples of every batch, chained on the previous batch's last sample (kept
+        # ~2 s: what the navigator thread has not had yet), None for a batch _ingest treats
+        # specially
+        smp = body_samples(batch, nav.t_offset, nav.C_b_imu, self._newest_t) if math.isfinite(self._newest_t) else None
+        t_end = float(batch.t_s[-1] + nav.t_offset)
+        rec = self._recent
+        rec.append((t_end, smp))
+        while rec and rec[0][0] < t_end - 2.0:
+            rec.popleft()
         with self._pred_lock:
-            # only right after the previous batch's last sample: a batch not predicted (flagged)
-            # leaves the predictor behind until the navigator thread's re-check carries it
-            if not st.valid or st.t_s != self._newest_t:
+            if not st.valid or smp is None:
                 return None
-            smp = body_samples(batch, nav.t_offset, nav.C_b_imu, st.t_s)
-            if smp is None:
-                return None
+            if st.t_s != self._newest_t:
+                # behind (just seeded by the navigator thread, or after a flagged batch it has
+                # now had): catch up through the batches since, if they are all clean
+                todo = [x for x in rec if x[0] > st.t_s][:-1]
+                if not todo or todo[0][1] is None or todo[0][1][1][0] != todo[0][1][0][0] - st.t_s \
+                        or any(x[1] is None for x in todo):
+                    return None
+                for _t, x in todo:
+                    t_c, n_c = extend(st, *x, self._coning)
+                    self._rt_rows.append((t_c.copy(), n_c.copy()))  # rows /nav/state_rt lacks
+                if st.t_s != self._newest_t:
+                    return None
             t, noms = extend(st, *smp, self._coning)
             return t.copy(), noms.copy()  # the rows are views into the predictor's history
 

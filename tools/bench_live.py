@@ -2,8 +2,13 @@
 """Benchmark of the live path (issue 5): the emulator at 819.2 samples/s plus 5 Hz GNSS, and
 ``ins-run`` on its ptys for N minutes. Prints
 
-- latency from a frame's arrival (host read) to the navigator having processed it: p50, p99,
-  max (target p99 ≤ 5 ms), measured inside ins-run per port read;
+- latency from a frame's arrival (host read time, stamped in the reader thread) to the
+  real-time state at its samples (the output predictor, ins/predictor.py): p50, p99, max
+  (target p99 ≤ 5 ms), measured inside ins-run per port read; beside it the two older
+  figures, labelled: arrival → the delayed filter ran over the samples, and arrival → the
+  first delayed state (/nav/state) at a sample (+ the 0.5 s hold);
+- where the time goes: the main loop's pieces per read (time mapping, predictor), the
+  navigator thread's per filter run (filter, predictor re-check, log), the queue wait;
 - lost samples (target 0): frames the emulator sent between START and STOP that are not in
   the log, and the decoder's sequence-gap count;
 - CPU use of ins-run and of the emulator (user + system seconds per wall second, from the
@@ -12,10 +17,8 @@
     PYTHONPATH=. .venv/bin/python tools/bench_live.py [--minutes 10] [--sim static|drive]
     PYTHONPATH=. .venv/bin/python tools/bench_live.py --offline [--offline-s 150] [--push 8] [--no-warm-up]
 
-Two latencies: "navigator done" is when ``push_imu`` returned for the read (what decides
-whether the live loop keeps up); "first state" is when the navigator produced a state at a
-sample's time. The navigator holds samples ``hold_s`` (0.5 s) for fixes that arrive late, so
-the second is the first plus that hold, by design.
+The delayed filter holds samples ``hold_s`` (0.5 s) for fixes that arrive late, so its first
+state at a sample is 0.5 s after the sample by design; the real-time state is the predictor's.
 """
 from __future__ import annotations
 
@@ -40,9 +43,15 @@ def _env() -> dict:
     return e
 
 
-def _wait(proc: subprocess.Popen) -> tuple[int, float]:
-    """Wait for a child; return (status, CPU seconds user+system) from its rusage."""
-    _pid, status, ru = os.wait4(proc.pid, 0)
+def _wait(proc: subprocess.Popen, loads: list | None = None) -> tuple[int, float]:
+    """Wait for a child; return (status, CPU seconds user+system) from its rusage. With
+    ``loads``, the 1-min load average is appended every 5 s meanwhile (the host is shared)."""
+    while True:
+        pid, status, ru = os.wait4(proc.pid, os.WNOHANG if loads is not None else 0)
+        if pid:
+            break
+        loads.append(os.getloadavg()[0])
+        time.sleep(5.0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     return proc.returncode, ru.ru_utime + ru.ru_stime
 
@@ -118,7 +127,8 @@ def main(argv=None) -> int:
                             "--imu-rate-hz", str(a.imu_rate_hz), "--gnss-rate-hz", str(a.gnss_rate_hz),
                             "--duration", str(dur), "--record", str(d / "bench.mcap"), "--stats", str(d / "stats.json"),
                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env())
-    rc, cpu_run = _wait(run)
+    loads: list = []
+    rc, cpu_run = _wait(run, loads)
     wall_run = time.monotonic() - t0
     emu.terminate()
     _, cpu_emu = _wait(emu)
@@ -140,23 +150,26 @@ def main(argv=None) -> int:
                   f"max {st[key + '_max_ms']:.1f} ms over {st[key + '_n']} {n_label}")
 
     lat("rt_latency", "latency arrival → real-time state (predictor at that read's samples; target p99 ≤ 5 ms)", "reads")
-    print(f"  latency arrival → navigator done (push_imu returned): p50 {st['latency_p50_ms']:.2f} ms, "
+    print(f"  latency arrival → delayed filter ran over it (navigator thread, every 50 ms): p50 {st['latency_p50_ms']:.2f} ms, "
           f"p99 {st['latency_p99_ms']:.2f} ms, max {st['latency_max_ms']:.1f} ms over {st['latency_batches']} reads")
     lat("state_latency", "latency arrival → delayed state (first /nav/state row at that sample: + the 0.5 s hold)",
         "output rows", ".1f")
-    print(f"  processing per batch (map, navigator, predictor, log): p50 {st['proc_p50_ms']:.2f} ms, "
-          f"p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} batches of {st['samples_per_batch']:.1f} samples")
-    parts = [(k[5:-7], st[k], st[k.replace("_p50_", "_p99_")]) for k in st if k.startswith("part_") and k.endswith("_p50_ms")]
+    parts = {k[5:-7]: (st[k], st[k.replace("_p50_", "_p99_")]) for k in st if k.startswith("part_") and k.endswith("_p50_ms")}
     if parts:
-        print("    pieces p50/p99: " + ", ".join(f"{n} {a:.3f}/{b:.2f} ms" for n, a, b in parts))
-    lat("queue_wait", "reader's post → main loop takes it", "reads")
+        print("  main loop per read, p50/p99: " + ", ".join(f"{n} {parts[n][0]:.3f}/{parts[n][1]:.2f} ms"
+                                                      for n in ("map", "predictor") if n in parts))
+    print(f"  navigator thread per filter run (every 50 ms, {st['samples_per_batch']:.1f} samples): p50 "
+          f"{st['proc_p50_ms']:.2f} ms, p99 {st['proc_p99_ms']:.2f} ms over {st['proc_batches']} runs; "
+          + ", ".join(f"{n} {parts[n][0]:.3f}/{parts[n][1]:.2f} ms" for n in ("navigator", "recheck", "log") if n in parts))
+    lat("queue_wait", "reader's post → main loop takes it (in the latencies above)", "reads")
     if "predictor_reseeds" in st:
         print(f"  predictor: {st['predictor_reseeds']} re-seeds from the delayed state (updates), "
               f"{st['predictor_advanced_samples']} samples advanced alone")
     print(f"  samples: sent {sent}, in the log {n_log}, lost {sent - n_log} (decoder gaps {st['imu_lost']}; target 0); "
           f"fixes {st['fixes']}")
     print(f"  CPU: ins-run {cpu_run / wall_run:.2f} core, emulator {cpu_emu / wall_run:.2f} core "
-          f"(wall {wall_run:.0f} s, load average {os.getloadavg()[0]:.1f})")
+          f"(wall {wall_run:.0f} s; 1-min load average of the 2-core host during the run: mean "
+          f"{np.mean(loads) if loads else os.getloadavg()[0]:.1f}, max {max(loads, default=os.getloadavg()[0]):.1f})")
     tbs = (f" (every 10 s: median {st['timebase_sigma_p50_ms']:.2f} ms, max {st['timebase_sigma_max_ms']:.2f} ms)"
            if st.get("timebase_sigma_n") else "")
     print(f"  time base: σ {st['timebase_sigma_ms']:.2f} ms at the end{tbs}, bridge drift "
