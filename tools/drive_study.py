@@ -140,6 +140,24 @@ def _lowpass(x, dt_s, tau_s):
     return lfilter([a], [1.0, -(1.0 - a)], x)
 
 
+def _white_equivalent(resid, dt_s, period_s):
+    """(σ, τ_c, σ per update) of a constraint's violations ``resid`` (NaN where not used), sampled
+    every ``dt_s``: σ their std, τ_c the integral correlation time (autocorrelation summed to
+    its first zero crossing), and σ·√(2τ_c/period) the white-noise σ that carries the same
+    information when the constraint is fused every ``period_s`` as if independent."""
+    r = np.asarray(resid, dtype=float) - np.nanmean(resid)
+    sig = float(np.nanstd(r))
+    acf = []
+    for L in range(200):
+        a, b = r[:len(r) - L], r[L:]
+        k = np.isfinite(a) & np.isfinite(b)
+        acf.append(np.mean(a[k] * b[k]))
+    acf = np.array(acf) / acf[0]
+    z = int(np.argmax(acf < 0)) or len(acf)
+    tau_c = dt_s * (0.5 + acf[1:z].sum())
+    return sig, float(tau_c), float(sig * math.sqrt(2 * tau_c / period_s))
+
+
 def vehicle_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="drive-0708", gnss=None,
                   min_speed_mps=3.0, skip_s=100.0, verbose=True):
     """The NHC's vehicle figures from GNSS-on data only (no withheld window, NHC off).
@@ -187,20 +205,9 @@ def vehicle_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mo
     halves = []
     for h in (t_v[sel] < half, t_v[sel] >= half):
         halves.append(np.degrees(np.linalg.lstsq(A[h], y[h], rcond=None)[0][0]))
-    resid = np.where(sel, v_b[:, 2] - speed * grad * a_q, np.nan)
-    resid -= np.nanmean(resid)
-    sig_m = float(np.nanstd(resid))
     dt_v = float(np.median(np.diff(t_v)))
-    acf = []
-    for L in range(200):
-        a, b = resid[:len(resid) - L], resid[L:]
-        k = np.isfinite(a) & np.isfinite(b)
-        acf.append(np.mean(a[k] * b[k]))
-    acf = np.array(acf) / acf[0]
-    z = int(np.argmax(acf < 0)) or len(acf)
-    tau_c = dt_v * (0.5 + acf[1:z].sum())
     period = 1.0 / float(fp.si("nhc.rate_hz", 10.0))
-    sig_upd = sig_m * math.sqrt(2 * tau_c / period)
+    sig_m, tau_c, sig_upd = _white_equivalent(np.where(sel, v_b[:, 2] - speed * grad * a_q, np.nan), dt_v, period)
     # constant yaw of the velocity in body axes, on straights only (in turns the IMU's offset
     # from the rear axle adds ω_z × lever, which is not a mounting angle)
     course = np.unwrap(np.arctan2(v_n[:, 1], v_n[:, 0]))
