@@ -621,18 +621,22 @@ class Emulator:
         s = self.script
         if self._cum is None:
             dt = np.diff(s.imu_t_s, prepend=s.imu_t_s[0] - (s.imu_t_s[1] - s.imu_t_s[0]))
-            self._cum = (np.vstack([np.zeros(3), np.cumsum(s.omega_imu_rps * dt[:, None], axis=0)]),
-                         np.vstack([np.zeros(3), np.cumsum(s.f_imu_mps2 * dt[:, None], axis=0)]),
-                         np.r_[s.imu_t_s[0] - dt[0], s.imu_t_s])
-        cw, cf, ct = self._cum
+            # one contiguous row per axis: np.interp copies a strided column (c[:, k]) whole on
+            # every call, 4 MB for a 10-min script at 819.2/s, 12 of the emulator's ~36 s busy
+            # per 70 s (cProfile) and most of its 0.9 core in the 10-min benchmark
+            self._cum = (np.ascontiguousarray(np.vstack([np.zeros(3), np.cumsum(s.omega_imu_rps * dt[:, None], axis=0)]).T),
+                         np.ascontiguousarray(np.vstack([np.zeros(3), np.cumsum(s.f_imu_mps2 * dt[:, None], axis=0)]).T),
+                         np.r_[s.imu_t_s[0] - dt[0], s.imu_t_s],
+                         np.ascontiguousarray(np.asarray(s.temp_c, dtype=float).T))
+        cw, cf, ct, temp = self._cum
         prev = self._t_prev if math.isfinite(self._t_prev) else float(t_end[0]) - 1.0 / self.adis.rate_hz
         t0 = np.r_[prev, t_end[:-1]]
         self._t_prev = float(t_end[-1])
         span = np.maximum(t_end - t0, 1e-9)
-        at = lambda c, t: np.column_stack([np.interp(t, ct, c[:, k]) for k in range(3)])  # noqa: E731
+        at = lambda c, t: np.column_stack([np.interp(t, ct, c[k]) for k in range(3)])  # noqa: E731
         om = (at(cw, t_end) - at(cw, t0)) / span[:, None]
         f = (at(cf, t_end) - at(cf, t0)) / span[:, None]
-        tc = np.column_stack([np.interp(t_end, s.imu_t_s, s.temp_c[:, k]) for k in range(3)])
+        tc = np.column_stack([np.interp(t_end, s.imu_t_s, temp[k]) for k in range(3)])
         return om, f, tc
 
     def run(self, on_ready=None, wait_host_s: float = 0.0) -> EmulatorReport:
