@@ -99,6 +99,34 @@ def test_log_holds_every_sample_sent(runs):
     assert all(f.usable for f in fixes)
 
 
+def test_real_time_state_is_logged_and_ahead_of_the_delayed_one(runs):
+    """/nav/state_rt: the output predictor's state at each sample as it arrived (ins/predictor.py),
+    at /nav/state's rows; the delayed state there came 0.5 s later, with the updates of that
+    half second, so the two differ by those corrections only."""
+    from ins.predictor import TOPIC, register_topic
+
+    register_topic()
+    r = LogReader(runs["d1"] / "run.mcap")
+    rt, nav = r._solution(TOPIC), r.nav()
+    assert rt is not None and len(rt) > 50
+    common = np.intersect1d(rt.t_s, nav.t_s)
+    assert len(common) > 0.9 * len(rt)  # the same 10 Hz rows (first sample of each 0.1 s bin)
+    a, b = np.isin(rt.t_s, common), np.isin(nav.t_s, common)
+    dn = (rt.lat_rad[a] - nav.lat_rad[b]) * 6.37e6
+    de = (rt.lon_rad[a] - nav.lon_rad[b]) * 6.37e6 * np.cos(nav.lat_rad[b])
+    # rows with no update in the 0.5 s after them agree to µm (seen: 1e-8-3e-6 m); the GNSS
+    # updates (1 Hz, 1.5 m hAcc) of the first seconds after the heading is initialised from the
+    # course move the delayed state by decimetres (seen: 0.44 m), never metres
+    d = np.hypot(dn, de)
+    assert np.any(d < 1e-4) and np.median(d) < 1.0 and np.max(d) < 3.0, d
+    assert np.median(np.abs(rt.v_ned_mps[a] - nav.v_ned_mps[b])) < 0.3
+    s1 = runs["stats1"]
+    # the real-time state exists ms after a read (the bench measures p99 on a quiet host; a
+    # loaded test host stalls processes by tens of ms), the delayed one 0.5 s after
+    assert s1["rt_latency_n"] > 500
+    assert s1["rt_latency_p50_ms"] < 50.0 and s1["rt_latency_p50_ms"] < s1["state_latency_p50_ms"] - 400.0
+
+
 def test_imu_times_on_the_emulated_gps_time(runs):
     """The time base: /imu t_s against the emulator's own schedule (GPS time of each sequence)."""
     r = LogReader(runs["d1"] / "run.mcap")
