@@ -53,10 +53,8 @@ TOPIC = "/nav/state_rt"
 
 
 def register_topic() -> None:
-    """Make the log writer and reader know :data:`TOPIC` (the /nav/state schema). Idempotent.
-
-    (Registered from here so the live path needs no change elsewhere; the row belongs in
-    ``ins.log.schemas.TOPICS`` when that file is next edited.)"""
+    """Make the log writer and reader know :data:`TOPIC` (the /nav/state schema). Idempotent;
+    ``ins.log.schemas.TOPICS`` now holds the row itself, so this only guards older callers."""
     from ins.log import schemas
 
     schemas.TOPICS.setdefault(TOPIC, schemas.TOPICS["/nav/state"])

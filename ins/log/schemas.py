@@ -121,6 +121,8 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/gnss/velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped", TWIST_COV_STAMPED),
     "/gnss/solution": ("ins_msgs/msg/GnssSolution", GNSS_SOLUTION),
     "/nav/state": ("ins_msgs/msg/NavState", NAV_STATE),
+    # live only: the output predictor's real-time state (ins/predictor.py, docs/live.md)
+    "/nav/state_rt": ("ins_msgs/msg/NavState", NAV_STATE),
     "/nav/fix": ("sensor_msgs/msg/NavSatFix", NAV_SAT_FIX),
     "/nav/innovation": ("ins_msgs/msg/Innovation", INNOVATION),
     "/truth/state": ("ins_msgs/msg/NavState", NAV_STATE),
