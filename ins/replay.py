@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 from ins.config import Profile, resolve_profile
 from ins.errors import InputError
@@ -120,31 +121,104 @@ TRAJECTORY_COLUMNS = (
 _CSV_DECIMALS = [5, 10, 10, 4] + [5] * 3 + [5] * 3 + [6] * 9 + [7] * 3 + [4] * 3 + [7] * 3 + [4] * 3
 
 
+#: |value| · 10^decimals must stay below this for the integer formatter (int64, with margin)
+_CSV_INT_LIMIT = 9.0e17
+
+
+@njit(nogil=True, cache=True)
+def _csv_rows(M, decimals, out):
+    """Rows of M as CSV text into ``out`` (uint8); returns the byte count.
+
+    Each value is rounded to its column's decimals (round half to even on x·10^d, what
+    ``np.round`` does) and written as an integer part, and a fraction without trailing zeros
+    when it has one: the shortest text that reads back as that rounded value. Non-finite values
+    are written ``nan``/``inf``/``-inf``. drive-0708's 1.6 M values: 0.13 s CPU against 0.24 s for
+    pyarrow's float formatting (the CSV had become more of a replay's CPU than the decode)."""
+    n, k = M.shape
+    o = 0
+    digits = np.empty(24, np.uint8)
+    for i in range(n):
+        for j in range(k):
+            if j:
+                out[o] = 44  # ','
+                o += 1
+            x = M[i, j]
+            if not math.isfinite(x):
+                if x != x:
+                    out[o], out[o + 1], out[o + 2] = 110, 97, 110  # nan
+                    o += 3
+                else:
+                    if x < 0:
+                        out[o] = 45
+                        o += 1
+                    out[o], out[o + 1], out[o + 2] = 105, 110, 102  # inf
+                    o += 3
+                continue
+            d = decimals[j]
+            p = 1
+            for _ in range(d):
+                p *= 10
+            v = np.int64(np.rint(x * p))
+            if v < 0:
+                out[o] = 45  # '-'
+                o += 1
+                v = -v
+            ip = v // p
+            fp = v - ip * p
+            nd = 0
+            while True:
+                digits[nd] = 48 + ip % 10
+                nd += 1
+                ip //= 10
+                if ip == 0:
+                    break
+            for q in range(nd - 1, -1, -1):
+                out[o] = digits[q]
+                o += 1
+            if fp:
+                out[o] = 46  # '.'
+                o += 1
+                w = d
+                while fp % 10 == 0:
+                    fp //= 10
+                    w -= 1
+                for q in range(w - 1, -1, -1):
+                    digits[q] = 48 + fp % 10
+                    fp //= 10
+                for q in range(w):
+                    out[o] = digits[q]
+                    o += 1
+        out[o] = 10  # newline
+        o += 1
+    return o
+
+
 def write_trajectory_csv(path, sol: SolutionBatch) -> None:
     """The solution as CSV (one row per epoch; header :data:`TRAJECTORY_COLUMNS`).
 
     σ of attitude are those of the error-state tilt about N, E, D (rad → °); for a level vehicle
     the D one is the yaw σ. Gyro biases and their σ in °/h, accelerometer in m/s². Values are
-    rounded to :data:`_CSV_DECIMALS` and printed shortest-exact; pyarrow's C++ writer does it
-    in a third of numpy's time (the CSV was a quarter of a replay's CPU).
+    rounded to :data:`_CSV_DECIMALS` and written as the shortest text of that rounded value
+    (:func:`_csv_rows`, compiled; a value too large for its decimals' integer form sends the
+    whole file through the plain formatter).
     """
     s = sol.sigma
     dph = _R2D * 3600.0
     M = np.column_stack([
         sol.t_s, sol.lat_rad * _R2D, sol.lon_rad * _R2D, sol.h_m, sol.v_ned_mps, sol.rpy_rad * _R2D,
         s[:, POS], s[:, VEL], s[:, ATT] * _R2D, sol.b_a_mps2, sol.b_g_rps * dph, s[:, BA], s[:, BG] * dph])
+    M = np.ascontiguousarray(M, dtype=float)
     header = (",".join(TRAJECTORY_COLUMNS) + "\n").encode()
-    try:
-        import pyarrow as pa
-        import pyarrow.csv as pcsv
-    except ImportError:  # pragma: no cover - pyarrow comes with rerun-sdk
-        pa = None
-    if pa is not None:
-        t = pa.table([pa.array(np.round(M[:, k], d)) for k, d in enumerate(_CSV_DECIMALS)],
-                     names=TRAJECTORY_COLUMNS)
-        with pa.OSFile(str(path), "wb") as f:
+    dec = np.asarray(_CSV_DECIMALS, dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        fits = not np.any(np.abs(M) * 10.0 ** dec >= _CSV_INT_LIMIT)
+    if fits:
+        # per value at most: sign, 18 digits, point, and a comma or newline
+        buf = np.empty(max(M.size, 1) * 24 + 16, dtype=np.uint8)
+        nb = _csv_rows(M, dec, buf)
+        with open(path, "wb") as f:
             f.write(header)
-            pcsv.write_csv(t, f, write_options=pcsv.WriteOptions(include_header=False))
+            f.write(buf[:nb].tobytes())
         return
     row = ",".join(f"%.{d}f" for d in _CSV_DECIMALS) + "\n"
     with open(path, "w") as f:

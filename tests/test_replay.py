@@ -171,3 +171,26 @@ def test_fast_nav_encoders_are_byte_identical_to_the_generic_ones():
                   "position_covariance": _clean(cov.ravel()),
                   "position_covariance_type": 2 if np.all(np.isfinite(s[:3])) else 0})
         assert fx[k] == ref, k
+
+
+def test_csv_formatter_reads_back_the_rounded_values():
+    # ins.replay._csv_rows writes each value rounded to its column's decimals as the shortest
+    # text of that rounded value: parsed back it must equal np.round exactly (not to a
+    # tolerance), for signs, zeros, halves, large and tiny values and non-finite ones
+    import io
+
+    from ins.replay import _csv_rows
+
+    rng = np.random.default_rng(8)
+    M = np.column_stack([rng.normal(0, 10.0 ** e, 4000) for e in (-8, -3, 0, 2, 5, 9)])
+    M[:10] = [0.0, -0.0, 0.5, -0.5, 2.5e-5, 1e-9]
+    M[10] = [np.nan, np.inf, -np.inf, 1.0, -1.0, 123456789.123]
+    dec = np.array([10, 7, 5, 4, 6, 5], dtype=np.int64)
+    buf = np.empty(M.size * 24 + 16, np.uint8)
+    nb = _csv_rows(M, dec, buf)
+    text = buf[:nb].tobytes().decode()
+    assert text.count("\n") == len(M) and "e" not in text.replace("inf", "")  # no exponent form
+    B = np.loadtxt(io.StringIO(text), delimiter=",")
+    R = np.column_stack([np.round(M[:, k], d) for k, d in enumerate(dec)])
+    assert np.array_equal(B, R, equal_nan=True)
+    assert text.splitlines()[0] == "0,0,0.5,-0.5,0.000025,0"  # −0.0 and tiny values as plain zeros
