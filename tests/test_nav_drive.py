@@ -68,7 +68,7 @@ def test_outage_errors_regression_guard(study):
 
 def test_outage_10s_target(study):
     # issue target ≤ 1.0 m: measured 0.98 m, at the edge (the measured figures moved within their
-    # own uncertainty give 0.96–1.01 m; make run's ins-outage drill 0.99 m); pyins+NHC 1.4 m,
+    # own uncertainty give 0.97–1.01 m; make run's ins-outage drill 0.99 m); pyins+NHC 1.4 m,
     # C++ 21-state 5.9 m
     assert _mean_h(study, 10) <= 1.0
 
