@@ -784,18 +784,8 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, nz, out_mask, par, stats, o
         advanced = kk > b0 or split >= 0.0
         if advanced:
             extra = dt[kk] * split if split >= 0.0 else 0.0
-            C2 = C
-            for k in range(b0, kk):
-                d = dt[k]
-                _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d,
-                        f[k, 2] * d, d, zupt[k], par, stats, C2, S, rec, rec_n, ts[k])
-                if out_mask[k]:
-                    _write_out(nom, P, out_nom, out_sig, n_out)
-                    n_out += 1
-            if extra > 0.0:
-                d = extra
-                _sample(nom, mem, P, acc, w[kk, 0] * d, w[kk, 1] * d, w[kk, 2] * d, f[kk, 0] * d, f[kk, 1] * d,
-                        f[kk, 2] * d, d, zupt[kk], par, stats, C2, S, rec, rec_n, ts[kk] - dt[kk] + d)
+            n_out += filter_loop_rates(nom, mem, P, acc, w[b0:], f[b0:], dt[b0:], ts[b0:], zupt[b0:], out_mask[b0:],
+                                       kk - b0, extra, par, stats, out_nom[n_out:], out_sig[n_out:], rec, rec_n)
             seg_end = kk + (1 if extra > 0.0 else 0)
             io[IO_SEG0] = b0
             io[IO_SEG1] = seg_end
