@@ -38,10 +38,10 @@ from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution, nom_to_s
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 try:  # the stationarity detector of the alignment module
-    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, window_masks
+    from ins.stationary import VIBRATION_ALLOWANCE, window_masks
     from ins.stationary import thresholds as stationary_thresholds
 except ImportError:  # pragma: no cover - the module ships with the project
-    detect_stationary = window_masks = stationary_thresholds = None
+    window_masks = stationary_thresholds = None
     VIBRATION_ALLOWANCE = {}
 
 
@@ -337,7 +337,7 @@ class Navigator:
         n = len(self._bt)
         if self._nz >= n:
             return
-        if detect_stationary is None:
+        if window_masks is None:
             self._bz[self._nz:] = False
             self._ba[self._nz:] = False
             self._nz = n
@@ -353,7 +353,8 @@ class Navigator:
         # side (the detector's window is ≥ 10 samples, the moving mean's ≥ 3). Recomputing the
         # whole held buffer on every push (0.5 s = 410 samples at 819.2/s, for ~8 new ones)
         # was most of a live push's cost.
-        pad = max(int(round(self.zupt_window / med)), 10) + 4
+        wz = max(int(round(self.zupt_window / med)), 10)  # the detector's window (ins.stationary)
+        pad = wz + 4
         lo, hi = max(self._nz - pad, 0), min(upto + pad, n)
         if lo == 0:
             W = np.vstack([hw, self._bw[:hi]])
@@ -363,7 +364,6 @@ class Navigator:
             W, Fb, h = self._bw[lo:hi], self._bf[lo:hi], -lo
         # one compiled pass over just the rows whose masks are new, two thresholds (ZUPT,
         # alignment); the thresholds depend only on the rate and window, so they are kept
-        wz = max(int(round(self.zupt_window / med)), 10)  # the detector's window (ins.stationary)
         if self._thr_key != (med, wz):
             self._thr_key = (med, wz)
             self._thr = (stationary_thresholds(self.noise, 1.0 / med, wz, self.zupt_thr, self.vib[0], self.vib[1])
@@ -563,21 +563,24 @@ class Navigator:
         """
         if not len(zm) or not (self._in_zupt or zm.any()):
             return
+
+        def announce_if_long(t_now):
+            if not self._zrun_on and self._zrun_t0 is not None and t_now - self._zrun_t0 >= self.zupt_window:
+                self._ev_add(self._zrun_t0, "zupt", "at rest: zero-velocity updates on", "debug")
+                self._zrun_on = True
+
         prev = self._in_zupt
         edges = np.diff(np.r_[prev, zm].astype(np.int8))
         for i in np.nonzero(edges)[0]:
             if edges[i] > 0:
                 self._zrun_t0, self._zrun_on = float(bt[i]), False
             else:
-                if not self._zrun_on and self._zrun_t0 is not None and bt[i] - self._zrun_t0 >= self.zupt_window:
-                    self._ev_add(self._zrun_t0, "zupt", "at rest: zero-velocity updates on", "debug")
-                    self._zrun_on = True
+                announce_if_long(bt[i])
                 if self._zrun_on:
                     self._ev_add(bt[i], "zupt", "moving: zero-velocity updates off", "debug")
                 self._zrun_t0, self._zrun_on = None, False
-        if zm[-1] and not self._zrun_on and self._zrun_t0 is not None and bt[len(zm) - 1] - self._zrun_t0 >= self.zupt_window:
-            self._ev_add(self._zrun_t0, "zupt", "at rest: zero-velocity updates on", "debug")
-            self._zrun_on = True
+        if zm[-1]:
+            announce_if_long(bt[len(zm) - 1])
         self._in_zupt = bool(zm[-1])
 
     def _gnss_batch(self, lim: float):
@@ -1001,6 +1004,14 @@ class Navigator:
         return out
 
 
+@njit(nogil=True, cache=True, inline="always")
+def _departs(mf, mw, i, st, o, thr_f, thr_w):
+    """Row i's window means leave the reference st[o:o+3] (force) / st[o+3:o+6] (rate)."""
+    df = math.sqrt((mf[i, 0] - st[o]) ** 2 + (mf[i, 1] - st[o + 1]) ** 2 + (mf[i, 2] - st[o + 2]) ** 2)
+    dw = math.sqrt((mw[i, 0] - st[o + 3]) ** 2 + (mw[i, 1] - st[o + 4]) ** 2 + (mw[i, 2] - st[o + 5]) ** 2)
+    return df > thr_f or dw > thr_w
+
+
 @njit(nogil=True, cache=True)
 def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, rearm_s, st, off):
     """Break the rest mask z in place where the window-mean specific force (mf) or rate (mw)
@@ -1031,15 +1042,11 @@ def _rest_reference(z, mf, mw, thr_f, thr_w, dt, reset_s, rearm_s, st, off):
             st[7] = 1.0
             st[8] = 0.0
         if st[7] > 0.5:
-            df = math.sqrt((mf[i, 0] - st[1]) ** 2 + (mf[i, 1] - st[2]) ** 2 + (mf[i, 2] - st[3]) ** 2)
-            dw = math.sqrt((mw[i, 0] - st[4]) ** 2 + (mw[i, 1] - st[5]) ** 2 + (mw[i, 2] - st[6]) ** 2)
-            if df > thr_f or dw > thr_w:
+            if _departs(mf, mw, i, st, 1, thr_f, thr_w):
                 st[7] = 0.0
                 st[8] = 0.0
         else:
-            df = math.sqrt((mf[i, 0] - st[9]) ** 2 + (mf[i, 1] - st[10]) ** 2 + (mf[i, 2] - st[11]) ** 2)
-            dw = math.sqrt((mw[i, 0] - st[12]) ** 2 + (mw[i, 1] - st[13]) ** 2 + (mw[i, 2] - st[14]) ** 2)
-            if st[8] < 0.5 or df > thr_f or dw > thr_w:
+            if st[8] < 0.5 or _departs(mf, mw, i, st, 9, thr_f, thr_w):
                 st[8] = 1.0
                 st[9:12] = mf[i]
                 st[12:15] = mw[i]
