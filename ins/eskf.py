@@ -33,7 +33,7 @@ from numba import njit
 
 from ins.config import NoiseModel
 from ins.earth import A_M, OMEGA_IE_RPS
-from ins.measurements import _pos_model, _vel_model
+from ins.measurements import _floor_cov, _pos_model, _vel_model
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
 # --- kernel parameter vector (float64) --------------------------------------------------------
@@ -726,24 +726,6 @@ N_IO = 19
 # innovation rows: 0:3 measured − predicted, 3:6 diag(HPHᵀ + R), 6 NIS, 7 accepted (1/0; −1 no update
 # because positions are not used, −2 older than the filter time: dropped)
 N_INN = 8
-
-
-@njit(nogil=True, cache=True)
-def _floor_cov(R, sigma_floor):
-    """In place, as :func:`ins.measurements._floor`: variance i raised to sigma_floor[i]² (per axis,
-    N E D), a non-finite one replaced (its row and column cleared) when that axis has a floor."""
-    for i in range(3):
-        f2 = sigma_floor[i] * sigma_floor[i]
-        d = R[i, i]
-        if not math.isfinite(d):
-            if f2 <= 0.0:
-                continue
-            for j in range(3):
-                R[i, j] = 0.0
-                R[j, i] = 0.0
-            R[i, i] = f2
-        elif d < f2:
-            R[i, i] = f2
 
 
 @njit(nogil=True, cache=True)

@@ -150,22 +150,29 @@ def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_si
     return dz, H, np.diag([lateral_sigma_mps**2, vertical_sigma_mps**2])
 
 
-def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
-    """R with variance i raised to at least sigma_floor[i]² (a scalar floors every axis; a
-    non-finite variance is replaced where its axis has a floor)."""
-    R = np.array(R, dtype=float)
-    f = np.broadcast_to(np.asarray(sigma_floor, dtype=float), (3,))
+@njit(nogil=True, cache=True)
+def _floor_cov(R, sigma_floor):
+    """In place: variance i raised to sigma_floor[i]² (per axis, N E D); a non-finite one is
+    replaced (its row and column cleared) where that axis has a floor, else left for the update
+    to refuse. Compiled: :func:`ins.eskf.gnss_batch` calls it per event."""
     for i in range(3):
-        f2 = float(f[i]) ** 2
+        f2 = sigma_floor[i] * sigma_floor[i]
         d = R[i, i]
         if not math.isfinite(d):
             if f2 <= 0.0:
-                continue  # no floor: leave it non-finite, the update refuses it
-            R[i, :] = 0.0
-            R[:, i] = 0.0
+                continue
+            for j in range(3):
+                R[i, j] = 0.0
+                R[j, i] = 0.0
             R[i, i] = f2
         elif d < f2:
             R[i, i] = f2
+
+
+def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
+    """A floored copy of R (:func:`_floor_cov`); a scalar floor applies to every axis."""
+    R = np.array(R, dtype=float)
+    _floor_cov(R, np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_floor, dtype=float), (3,))))
     return R
 
 

@@ -106,7 +106,8 @@ def test_non_finite_accuracy_floored_or_flagged(bad):
 
 
 def test_per_axis_floor_same_in_python_and_compiled_paths():
-    # LEA-6T-like floors: 0.5 m horizontal, 0.8 m vertical; the fix claims 0.1 / 0.2 m
+    # LEA-6T-like floors: 0.5 m horizontal, 0.8 m vertical; the fix claims 0.1 / 0.2 m. The
+    # compiled batch (eskf.gnss_batch) floors in place with the same function _floor wraps
     from ins.measurements import _floor
 
     R = np.diag([0.1**2, 0.1**2, 0.2**2])
