@@ -56,7 +56,7 @@ from ins import eskf
 from ins.config import Profile
 from ins.errors import DeviceError, InsError
 from ins.predictor import TOPIC as RT_TOPIC
-from ins.predictor import PredictorState, advance_navigator, body_samples, extend, newest_state, register_topic
+from ins.predictor import PredictorState, advance_navigator, body_samples, extend, newest_state
 from ins.predictor import solution as predicted_solution
 from ins.replay import encode_nav_state, write_solution_fast
 from ins.timebase import HostClock, TimeBase
@@ -396,7 +396,6 @@ class LiveSession:
         self._backlog: deque = deque()  # items taken off the queue, not yet dispatched (in order)
         par = getattr(self.nav, "par", None)
         self._coning = bool(par[eskf.P_CONING] > 0.5) if par is not None else True
-        register_topic()
         self._fix_for_viewer: list[GnssFix] = []
         self._t_start = self.clock.now()
         self._last_status = self._t_start

@@ -48,16 +48,8 @@ from ins.types import SolutionBatch
 #: flag); the rest of MEM_LEN is per-step scratch and is not compared
 MEM_STATE = 10
 
-#: the log topic of the predicted state (same schema as /nav/state, docs/log-format.md)
+#: the log topic of the predicted state (same schema as /nav/state; ins.log.schemas.TOPICS, docs/log-format.md)
 TOPIC = "/nav/state_rt"
-
-
-def register_topic() -> None:
-    """Make the log writer and reader know :data:`TOPIC` (the /nav/state schema). Idempotent;
-    ``ins.log.schemas.TOPICS`` now holds the row itself, so this only guards older callers."""
-    from ins.log import schemas
-
-    schemas.TOPICS.setdefault(TOPIC, schemas.TOPICS["/nav/state"])
 
 
 @njit(nogil=True, cache=True)

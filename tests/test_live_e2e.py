@@ -103,9 +103,8 @@ def test_real_time_state_is_logged_and_ahead_of_the_delayed_one(runs):
     """/nav/state_rt: the output predictor's state at each sample as it arrived (ins/predictor.py),
     at /nav/state's rows; the delayed state there came 0.5 s later, with the updates of that
     half second, so the two differ by those corrections only."""
-    from ins.predictor import TOPIC, register_topic
+    from ins.predictor import TOPIC
 
-    register_topic()
     r = LogReader(runs["d1"] / "run.mcap")
     rt, nav = r._solution(TOPIC), r.nav()
     assert rt is not None and len(rt) > 50
