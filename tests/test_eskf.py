@@ -7,8 +7,8 @@ import pytest
 
 from ins import eskf
 from ins.config import noise_model, resolve_profile
-from ins.earth import radii
 from ins.rotation import dcm_to_quat, euler_to_dcm, quat_to_dcm
+from ins.smoother import state_difference
 from ins.strapdown import MEM_LEN, NOM_LEN
 
 
@@ -33,20 +33,6 @@ def _run(nom, dth, dv, dt, par, P=None):
     eskf.filter_loop(nom, np.zeros(MEM_LEN), P, np.zeros(eskf.N_ACC), dth, dv, dt, np.zeros(n, bool),
                      np.ones(n, bool), par, np.zeros(eskf.N_STATS, np.int64), out_n, out_s)
     return out_n, P
-
-
-def _error(hat, true):
-    """x = computed − true in the filter's error coordinates."""
-    RN, RE = radii(true[0])
-    x = np.zeros(15)
-    x[0] = (hat[0] - true[0]) * (RN + true[2])
-    x[1] = (hat[1] - true[1]) * (RE + true[2]) * math.cos(true[0])
-    x[2] = -(hat[2] - true[2])
-    x[3:6] = hat[3:6] - true[3:6]
-    M = np.eye(3) - quat_to_dcm(hat[6:10]) @ quat_to_dcm(true[6:10]).T  # = [φ×]
-    x[6:9] = [M[2, 1], M[0, 2], M[1, 0]]
-    x[9:15] = hat[10:16] - true[10:16]
-    return x
 
 
 def test_error_model_predicts_nonlinear_error_growth():
@@ -82,7 +68,7 @@ def test_error_model_predicts_nonlinear_error_growth():
         Phi = (np.eye(15) + Fd + 0.5 * Fd @ Fd) @ Phi
         prev = tn[k]
     x_pred = Phi @ x0
-    x_true = _error(hn[-1], tn[-1])
+    x_true = state_difference(hn[-1], tn[-1])  # computed − true in the filter's error coordinates
     for blk in (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 15)):
         assert np.allclose(x_pred[blk], x_true[blk], atol=0.03 * np.linalg.norm(x_true[blk]) + 1e-9), (blk, x_pred[blk], x_true[blk])
 
