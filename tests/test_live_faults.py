@@ -125,8 +125,12 @@ def test_corrupt_gnss_loses_only_damaged_messages(runs):
     log, rep = r["log"], r["rep"]
     raw_t = np.array([t for t, _h, _b in log.raw("/gnss/ubx")])
     assert len(raw_t) > 40
-    t_lo, t_hi = raw_t.min() - 0.5, raw_t.max()
-    # the emulator's epochs whose messages went out while ins-run listened
+    # the emulator's epochs whose messages went out while ins-run listened: those from the first
+    # to the last logged fix, by the receiver's own epoch times (as tests/test_live_e2e.py counts
+    # them). A window on the messages' arrival times missed an epoch read > 0.5 s after its time
+    # at start-up on a loaded host (86 logged against 81 counted).
+    fixes = log.fixes()
+    t_lo, t_hi = fixes[0].t_s - 1e-3, fixes[-1].t_s + 1e-3
     ep = [(t, n, d) for t, n, d in rep["gps_epochs"] if t_lo <= t <= t_hi]
     expected = sum(n - d for t, n, d in ep)
     assert sum(d for _t, _n, d in ep) >= 1  # some UBX message was damaged
