@@ -29,6 +29,7 @@ from gnss.geodesy import geodetic_to_ned
 from ins.config import mounting
 from ins.earth import dpos_ned_to_dllh
 from ins.errors import InputError
+from ins.nav.layout import X_POS
 from ins.replay import LoadedLog, feed
 from ins.rotation import euler_to_dcm
 from ins.types import SolutionBatch
@@ -132,7 +133,7 @@ def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, anten
         dn = np.array([euler_to_dcm(*sol.rpy_rad[i]) @ lever_b_m for i in k])
         dllh = dpos_ned_to_dllh(lat, h, dn.T)
         lat, lon, h = lat + dllh[0], lon + dllh[1], h + dllh[2]
-    return lat, lon, h, sol.sigma[k, 0], sol.sigma[k, 1]
+    return lat, lon, h, sol.sigma[k, X_POS], sol.sigma[k, X_POS + 1]
 
 
 def evaluate_window(sol: SolutionBatch, ref: Reference, t0: float, t1: float, lever_b_m) -> tuple:

@@ -1,12 +1,12 @@
 """Output predictor: the real-time state at the newest IMU sample, ahead of the delayed filter.
 
-The live :class:`ins.pipeline.Navigator` fuses on a *delayed horizon*: it holds IMU samples
+The live :class:`ins.nav.navigator.Navigator` fuses on a *delayed horizon*: it holds IMU samples
 ``hold_s`` (0.5 s) so that a GNSS fix arriving late (receiver and USB latency) is applied at its
 own epoch, exactly as replay does. Its state is therefore ``hold_s`` old. As in PX4 EKF2's
 design (an output predictor carried at the newest IMU sample), this module propagates the
 delayed filter's nominal state through the held samples with the same strapdown
 (:func:`ins.strapdown.mech_step`, the same bias-corrected increments ω·dt − b_g·dt,
-f·dt − b_a·dt as :func:`ins.eskf._sample`) up to the newest sample:
+f·dt − b_a·dt as :func:`ins.nav.kernels._sample`) up to the newest sample:
 
 - **advanced** one sample at a time while the delayed filter only propagates: the delayed
   filter then runs the same strapdown steps on the same samples, so the predicted state at
@@ -41,12 +41,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from ins.nav.layout import N_BA, N_BA0, N_BG, N_BG0, N_H, N_LAT, N_LON, N_Q, N_VEL, M_SCRATCH
 from ins.strapdown import MEM_LEN, NOM_LEN, mech_step, nom_to_solution
 from ins.types import SolutionBatch
 
 #: kernel-memory entries that carry state between steps (Δθ, Δv, v of the previous step, valid
 #: flag); the rest of MEM_LEN is per-step scratch and is not compared
-MEM_STATE = 10
+MEM_STATE = M_SCRATCH
 
 #: the log topic of the predicted state (same schema as /nav/state; ins.log.schemas.TOPICS, docs/log-format.md)
 TOPIC = "/nav/state_rt"
@@ -57,7 +58,7 @@ def predict_loop(nom, mem, w, f, dt, i0, coning, out_nom, out_mem, j0):
     """Strapdown over held samples i0…n−1 from (nom, mem), in place; row j0 + (k − i0) of
     ``out_nom``/``out_mem`` gets the state after sample k.
 
-    The increments are formed exactly as :func:`ins.eskf._sample` forms them (raw ω·d, f·d,
+    The increments are formed exactly as :func:`ins.nav.kernels._sample` forms them (raw ω·d, f·d,
     then the nominal biases · d taken off), and samples with d ≤ 0 are skipped as there, so an
     update-free stretch reproduces the delayed filter's nominal state bit for bit.
     """
@@ -68,8 +69,8 @@ def predict_loop(nom, mem, w, f, dt, i0, coning, out_nom, out_mem, j0):
         if d > 0.0:
             th0, th1, th2 = w[k, 0] * d, w[k, 1] * d, w[k, 2] * d
             u0, u1, u2 = f[k, 0] * d, f[k, 1] * d, f[k, 2] * d
-            mech_step(nom, mem, th0 - nom[13] * d, th1 - nom[14] * d, th2 - nom[15] * d,
-                      u0 - nom[10] * d, u1 - nom[11] * d, u2 - nom[12] * d, d, coning, C)
+            mech_step(nom, mem, th0 - nom[N_BG0] * d, th1 - nom[N_BG0 + 1] * d, th2 - nom[N_BG0 + 2] * d,
+                      u0 - nom[N_BA0] * d, u1 - nom[N_BA0 + 1] * d, u2 - nom[N_BA0 + 2] * d, d, coning, C)
         out_nom[j, :] = nom
         for i in range(out_mem.shape[1]):
             out_mem[j, i] = mem[i]
@@ -141,7 +142,7 @@ def _room(st: PredictorState, need: int) -> None:
 #: re-seed when the delayed state differs from the predictor's state at the same time by more
 #: than this (position m, velocity m/s, attitude quaternion components), or by any bias change.
 #: Without an update the two differ only by where the steps were split: the delayed filter
-#: stops at its horizon mid-sample on every push (constant-rate split, ins.pipeline._advance_to)
+#: stops at its horizon mid-sample on every push (constant-rate split, ins.nav.navigator.Navigator._advance_to)
 #: and the predictor steps whole samples. Measured at the delayed time on a simulated drive at
 #: 819.2/s in 8-sample pushes (8 000 comparisons): without a bias change at most 5e-9 m,
 #: 2e-7 m/s, 1.2e-9; after an update at least 1.2e-5 m, 2e-3 m/s, 3e-5; at 204.8/s (4x the
@@ -189,12 +190,12 @@ def _at_delayed_time(st: PredictorState, t_s: float, held_t_s, held_dt_s, w, f, 
 
 def _differs(a_nom, a_mem, b_nom, b_mem) -> bool:
     """True when two nominal states differ by more than split rounding (see TOL_*)."""
-    if not np.array_equal(a_nom[10:16], b_nom[10:16]):
+    if not (np.array_equal(a_nom[N_BA], b_nom[N_BA]) and np.array_equal(a_nom[N_BG], b_nom[N_BG])):
         return True  # a bias moved: only an update does that
-    dpos = max(abs(a_nom[0] - b_nom[0]) * _R_M, abs(a_nom[1] - b_nom[1]) * _R_M * math.cos(a_nom[0]),
-               abs(a_nom[2] - b_nom[2]))
-    dvel = float(np.max(np.abs(a_nom[3:6] - b_nom[3:6])))
-    dq = float(np.max(np.abs(a_nom[6:10] - b_nom[6:10])))
+    dpos = max(abs(a_nom[N_LAT] - b_nom[N_LAT]) * _R_M, abs(a_nom[N_LON] - b_nom[N_LON]) * _R_M * math.cos(a_nom[N_LAT]),
+               abs(a_nom[N_H] - b_nom[N_H]))
+    dvel = float(np.max(np.abs(a_nom[N_VEL] - b_nom[N_VEL])))
+    dq = float(np.max(np.abs(a_nom[N_Q] - b_nom[N_Q])))
     dmem = float(np.max(np.abs(a_mem[:MEM_STATE] - b_mem[:MEM_STATE])))
     return not (dpos <= TOL_POS_M and dvel <= TOL_VEL_MPS and dq <= TOL_QUAT and dmem <= TOL_VEL_MPS)
 
@@ -298,7 +299,7 @@ def body_samples(batch, t_offset_s: float, C_b_imu: np.ndarray, t_prev_s: float)
 
 
 def advance_navigator(st: PredictorState, nav) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`advance` from a :class:`ins.pipeline.Navigator` (its ``held()``); resets the
+    """:func:`advance` from a :class:`ins.nav.navigator.Navigator` (its ``held()``); resets the
     predictor and returns nothing while the navigator is not navigating."""
     h = nav.held()
     if h is None:

@@ -1,19 +1,8 @@
-"""Named indices of the 15-state error-state vector (KF-GINS and robot_localization name them too).
-
-Order: δr (NED position error, m), δv (NED velocity error, m/s), φ (attitude error, rad, the
-small rotation from the computed to the true navigation frame), b_a (accelerometer bias, m/s²,
-body), b_g (gyro bias, rad/s, body).
-"""
-N_STATES = 15
-POS = slice(0, 3)
-VEL = slice(3, 6)
-ATT = slice(6, 9)
-BA = slice(9, 12)
-BG = slice(12, 15)
-NAMES = (
-    "dr_n_m", "dr_e_m", "dr_d_m",
-    "dv_n_mps", "dv_e_mps", "dv_d_mps",
-    "phi_n_rad", "phi_e_rad", "phi_d_rad",
-    "ba_x_mps2", "ba_y_mps2", "ba_z_mps2",
-    "bg_x_rps", "bg_y_rps", "bg_z_rps",
-)
+"""Named blocks of the 15-state error vector under their historical names (:mod:`ins.nav.layout`)."""
+from ins.nav.layout import N_X as N_STATES  # noqa: F401
+from ins.nav.layout import S_ATT as ATT  # noqa: F401
+from ins.nav.layout import S_BA as BA  # noqa: F401
+from ins.nav.layout import S_BG as BG  # noqa: F401
+from ins.nav.layout import S_POS as POS  # noqa: F401
+from ins.nav.layout import S_VEL as VEL  # noqa: F401
+from ins.nav.layout import X_NAMES as NAMES  # noqa: F401

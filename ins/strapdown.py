@@ -25,15 +25,16 @@ import numpy as np
 from numba import njit
 
 from ins.earth import A_M, E2, F, G_EQUATOR_MPS2, K_SOMIGLIANA, M_GRAV, OMEGA_IE_RPS
+from ins.nav.layout import (
+    M_DTH_PREV, M_DV_PREV, M_PREV_OK, M_SCRATCH, M_V_PREV, N_BA, N_BG, N_H, N_LAT, N_LON, N_MEM, N_NOM, N_Q,
+    N_Q0, N_VEL, N_VEL0,
+)
 from ins.rotation import dcm_to_euler, dcm_to_quat, quat_to_dcm
 from ins.types import ImuBatch, NavState, SolutionBatch
 
-# Nominal-state vector layout used by the kernels (float64[16]):
-#   0 lat rad, 1 lon rad, 2 h m, 3:6 v_ned m/s, 6:10 q_nb (w,x,y,z), 10:13 b_a m/s², 13:16 b_g rad/s
-NOM_LEN = 16
-# Kernel memory of the previous step (float64[9]): 0:3 Δθ_{k−1}, 3:6 Δv_{k−1}, 6:9 v^n at k−1's start
-# (for the midpoint extrapolation), and a flag whether the previous increments are valid.
-MEM_LEN = 22  # 10:22 scratch for the step's quaternions (no allocation in the hot loop)
+# The nominal state and the step memory are laid out in ins.nav.layout (N_*, M_*)
+NOM_LEN = N_NOM
+MEM_LEN = N_MEM
 
 
 @njit(nogil=True, cache=True, fastmath=False)
@@ -118,15 +119,15 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     ``mem`` holds the previous increments for the two-sample coning/sculling terms; ``C`` is a
     (3,3) scratch that holds C_bn at the start of the step on return (the filter's F uses it).
     """
-    lat = nom[0]
-    h = nom[2]
-    vn, ve, vd = nom[3], nom[4], nom[5]
-    have_prev = coning and mem[9] > 0.5
+    lat = nom[N_LAT]
+    h = nom[N_H]
+    vn, ve, vd = nom[N_VEL0], nom[N_VEL0 + 1], nom[N_VEL0 + 2]
+    have_prev = coning and mem[M_PREV_OK] > 0.5
     # midpoint extrapolation of velocity and position for the Earth/transport/gravity terms
-    if mem[9] > 0.5:
-        vmn = 1.5 * vn - 0.5 * mem[6]
-        vme = 1.5 * ve - 0.5 * mem[7]
-        vmd = 1.5 * vd - 0.5 * mem[8]
+    if mem[M_PREV_OK] > 0.5:
+        vmn = 1.5 * vn - 0.5 * mem[M_V_PREV]
+        vme = 1.5 * ve - 0.5 * mem[M_V_PREV + 1]
+        vmd = 1.5 * vd - 0.5 * mem[M_V_PREV + 2]
     else:
         vmn, vme, vmd = vn, ve, vd
     RN, RE = radii_nb(lat)
@@ -148,9 +149,9 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     # body-frame integral is ∫exp([ω×]τ)f dτ = Δv + ½Δθ×Δv + ⅙Δθ×(Δθ×Δv) + O(Δθ³) (the series of
     # Savage's exact form (1−cos α)/α²·α×υ + (1 − sin α/α)/α²·α×(α×υ), Strapdown Analytics
     # §7.2.2.2). The two-sample form of Savage/Shin/KF-GINS stops at ½Δθ×Δv; the dropped term
-    # shortens |Δv| by ⅙|Δθ⊥|²|Δv|, a mean ~3e-9 m/s² excess of upward specific force on a drive,
-    # which the unstable vertical channel (e-folding √(R/2g) ≈ 570 s) grew to 0.30 m in 1 h at
-    # 100 Hz. With it: 3 mm (tests/test_strapdown.py).
+    # shortens |Δv| by ⅙|Δθ⊥|²|Δv|, a small but biased excess of upward specific force, which the
+    # unstable vertical channel (e-folding √(R/2g) ≈ 570 s) amplifies over an hour
+    # (tests/test_strapdown.py holds a simulated hour with and without it).
     x0 = dth1 * dv2 - dth2 * dv1
     x1 = dth2 * dv0 - dth0 * dv2
     x2 = dth0 * dv1 - dth1 * dv0
@@ -158,12 +159,12 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     a1 += (dth2 * x0 - dth0 * x2) / 6.0
     a2 += (dth0 * x1 - dth1 * x0) / 6.0
     if have_prev:
-        p0, p1, p2 = mem[0], mem[1], mem[2]
-        u0, u1, u2 = mem[3], mem[4], mem[5]
+        p0, p1, p2 = mem[M_DTH_PREV], mem[M_DTH_PREV + 1], mem[M_DTH_PREV + 2]
+        u0, u1, u2 = mem[M_DV_PREV], mem[M_DV_PREV + 1], mem[M_DV_PREV + 2]
         a0 += ((p1 * dv2 - p2 * dv1) + (u1 * dth2 - u2 * dth1)) / 12.0
         a1 += ((p2 * dv0 - p0 * dv2) + (u2 * dth0 - u0 * dth2)) / 12.0
         a2 += ((p0 * dv1 - p1 * dv0) + (u0 * dth1 - u1 * dth0)) / 12.0
-    q = nom[6:10]
+    q = nom[N_Q0:N_Q0 + 4]
     quat_dcm(q, C)
     b0 = C[0, 0] * a0 + C[0, 1] * a1 + C[0, 2] * a2
     b1 = C[1, 0] * a0 + C[1, 1] * a1 + C[1, 2] * a2
@@ -188,20 +189,20 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
     RNm, REm = radii_nb(latm)
     nlat = lat + avn * dt / (RNm + hm)
     latm = 0.5 * (lat + nlat)
-    nlon = nom[1] + ave * dt / ((REm + hm) * math.cos(latm))
+    nlon = nom[N_LON] + ave * dt / ((REm + hm) * math.cos(latm))
 
     # --- attitude ---
     r0, r1, r2 = dth0, dth1, dth2
     if have_prev:
-        p0, p1, p2 = mem[0], mem[1], mem[2]
+        p0, p1, p2 = mem[M_DTH_PREV], mem[M_DTH_PREV + 1], mem[M_DTH_PREV + 2]
         r0 += (p1 * dth2 - p2 * dth1) / 12.0
         r1 += (p2 * dth0 - p0 * dth2) / 12.0
         r2 += (p0 * dth1 - p1 * dth0) / 12.0
     # navigation-frame rotation re-evaluated at the updated midpoint
     w0, w1, w2 = omega_in3(latm, hm, avn, ave)
-    qb = mem[10:14]
-    qn = mem[14:18]
-    tmp = mem[18:22]
+    qb = mem[M_SCRATCH:M_SCRATCH + 4]
+    qn = mem[M_SCRATCH + 4:M_SCRATCH + 8]
+    tmp = mem[M_SCRATCH + 8:M_SCRATCH + 12]
     rotvec_quat(r0, r1, r2, qb)
     rotvec_quat(-w0 * dt, -w1 * dt, -w2 * dt, qn)
     quat_mul(q, qb, tmp)
@@ -213,12 +214,12 @@ def mech_step(nom, mem, dth0: float, dth1: float, dth2: float, dv0: float, dv1: 
         for i in range(4):
             q[i] = -q[i]
 
-    mem[0], mem[1], mem[2] = dth0, dth1, dth2
-    mem[3], mem[4], mem[5] = dv0, dv1, dv2
-    mem[6], mem[7], mem[8] = vn, ve, vd
-    mem[9] = 1.0
-    nom[0], nom[1], nom[2] = nlat, nlon, nh
-    nom[3], nom[4], nom[5] = nvn, nve, nvd
+    mem[M_DTH_PREV], mem[M_DTH_PREV + 1], mem[M_DTH_PREV + 2] = dth0, dth1, dth2
+    mem[M_DV_PREV], mem[M_DV_PREV + 1], mem[M_DV_PREV + 2] = dv0, dv1, dv2
+    mem[M_V_PREV], mem[M_V_PREV + 1], mem[M_V_PREV + 2] = vn, ve, vd
+    mem[M_PREV_OK] = 1.0
+    nom[N_LAT], nom[N_LON], nom[N_H] = nlat, nlon, nh
+    nom[N_VEL0], nom[N_VEL0 + 1], nom[N_VEL0 + 2] = nvn, nve, nvd
 
 
 @njit(nogil=True, cache=True)
@@ -234,18 +235,18 @@ def mechanize_loop(nom, mem, dtheta, dv, dt, coning, out_nom):
 # --- Python side --------------------------------------------------------------------------
 def state_to_nom(state: NavState) -> np.ndarray:
     nom = np.zeros(NOM_LEN)
-    nom[0], nom[1], nom[2] = state.lat_rad, state.lon_rad, state.h_m
-    nom[3:6] = state.v_ned_mps
-    nom[6:10] = dcm_to_quat(np.asarray(state.C_bn, dtype=float))
-    nom[10:13] = state.b_a_mps2
-    nom[13:16] = state.b_g_rps
+    nom[N_LAT], nom[N_LON], nom[N_H] = state.lat_rad, state.lon_rad, state.h_m
+    nom[N_VEL] = state.v_ned_mps
+    nom[N_Q] = dcm_to_quat(np.asarray(state.C_bn, dtype=float))
+    nom[N_BA] = state.b_a_mps2
+    nom[N_BG] = state.b_g_rps
     return nom
 
 
 def nom_to_state(t_s: float, nom: np.ndarray, P: np.ndarray | None = None) -> NavState:
-    return NavState(t_s=float(t_s), lat_rad=float(nom[0]), lon_rad=float(nom[1]), h_m=float(nom[2]),
-                    v_ned_mps=nom[3:6].copy(), C_bn=quat_to_dcm(nom[6:10]), b_a_mps2=nom[10:13].copy(),
-                    b_g_rps=nom[13:16].copy(), P=None if P is None else P.copy())
+    return NavState(t_s=float(t_s), lat_rad=float(nom[N_LAT]), lon_rad=float(nom[N_LON]), h_m=float(nom[N_H]),
+                    v_ned_mps=nom[N_VEL].copy(), C_bn=quat_to_dcm(nom[N_Q]), b_a_mps2=nom[N_BA].copy(),
+                    b_g_rps=nom[N_BG].copy(), P=None if P is None else P.copy())
 
 
 def quat_to_rpy(q: np.ndarray) -> np.ndarray:
@@ -258,9 +259,10 @@ def quat_to_rpy(q: np.ndarray) -> np.ndarray:
 
 
 def nom_to_solution(t_s: np.ndarray, noms: np.ndarray, sigma: np.ndarray | None = None) -> SolutionBatch:
-    return SolutionBatch(t_s=np.asarray(t_s, dtype=float), lat_rad=noms[:, 0].copy(), lon_rad=noms[:, 1].copy(),
-                         h_m=noms[:, 2].copy(), v_ned_mps=noms[:, 3:6].copy(), rpy_rad=quat_to_rpy(noms[:, 6:10]),
-                         b_a_mps2=noms[:, 10:13].copy(), b_g_rps=noms[:, 13:16].copy(), sigma=sigma)
+    return SolutionBatch(t_s=np.asarray(t_s, dtype=float), lat_rad=noms[:, N_LAT].copy(),
+                         lon_rad=noms[:, N_LON].copy(), h_m=noms[:, N_H].copy(), v_ned_mps=noms[:, N_VEL].copy(),
+                         rpy_rad=quat_to_rpy(noms[:, N_Q]), b_a_mps2=noms[:, N_BA].copy(),
+                         b_g_rps=noms[:, N_BG].copy(), sigma=sigma)
 
 
 def mechanize_batch(state0: NavState, batch_body: ImuBatch, *, coning_sculling: bool = True) -> SolutionBatch:

@@ -9,9 +9,11 @@ import math
 import numpy as np
 import pytest
 
+import oracles
 from ins import eskf
-from ins.measurements import gnss_position, gnss_velocity, nhc, zaru, zupt
-from ins.rotation import dcm_to_quat, euler_to_dcm, mounting_dcm
+from ins.nav import layout as L
+from ins.nav.aids import gnss_position, gnss_velocity, heading, nhc, zaru, zupt
+from ins.rotation import dcm_to_quat, euler_to_dcm, mounting_dcm, quat_to_dcm
 from ins.strapdown import NOM_LEN
 from ins.types import GnssFix
 
@@ -67,6 +69,33 @@ def test_zupt_zaru_nhc_jacobians():
     _check(lambda nom, x: nhc(nom, C_vb, 0.1, 0.1))
 
 
+def test_heading_jacobian_and_wrap():
+    _check(lambda nom, x: heading(nom, 0.3, 0.01))
+    nom = _nominal(np.random.default_rng(9))
+    C = quat_to_dcm(nom[L.N_Q])
+    yaw = math.atan2(C[1, 0], C[0, 0])
+    # a measured heading on the other side of ±180° is a small innovation, not ≈ 2π
+    dz, _, _ = heading(nom, yaw + 2 * math.pi - 0.01, 0.01)
+    assert abs(dz[0] - 0.01) < 1e-9
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_models_equal_the_numpy_oracles(seed):
+    # The compiled models (ins.nav.aids) against independent numpy statements (tests/oracles.py):
+    # same value, H and R to rounding (1e-12 relative: both are a few products of O(1) numbers).
+    nom = _nominal(np.random.default_rng(seed))
+    C_vb = mounting_dcm([0.5, 1.5, -2.0])
+    w_raw = np.array([1e-3, -2e-3, 5e-4])
+    pairs = [(zupt(nom, 0.02), oracles.zupt(nom, 0.02)),
+             (zaru(nom, w_raw, 1e-4), oracles.zaru(nom, w_raw, 1e-4)),
+             (nhc(nom, C_vb, 0.1, 0.2, 0.01), oracles.nhc(nom, C_vb, 0.1, 0.2, 0.01)),
+             (heading(nom, 1.0, 0.02), oracles.heading(nom, 1.0, 0.02))]
+    for (z1, H1, R1), (z2, H2, R2) in pairs:
+        assert np.allclose(z1, z2, rtol=1e-12, atol=1e-15)
+        assert np.allclose(H1, H2, rtol=1e-6 if H2.shape[0] == 1 else 1e-12, atol=1e-9)  # heading H: numeric
+        assert np.allclose(R1, R2, rtol=1e-12, atol=0.0)
+
+
 def test_position_measurement_value_and_R():
     rng = np.random.default_rng(3)
     nom = _nominal(rng)
@@ -80,7 +109,7 @@ def test_position_measurement_value_and_R():
 
 
 def test_inloop_nhc_matches_measurement_module():
-    # The numba loop has its own copy of the NHC model for speed: it must give the same update.
+    # The sample loop's NHC update is the same model through the gated update
     rng = np.random.default_rng(5)
     nom = _nominal(rng)
     P = np.diag(rng.uniform(0.01, 1.0, 15) ** 2)

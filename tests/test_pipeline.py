@@ -168,13 +168,13 @@ def test_user_heading_starts_navigation_at_the_first_fix_after_levelling(sim):
     assert np.sqrt(np.mean(np.sum(e[:, :2] ** 2, 1))) < 1.5
 
 
-def test_compiled_gnss_batch_equals_event_by_event_path(sim, monkeypatch):
-    # The GNSS events run in the compiled loop (Navigator.BATCH_GNSS) for speed; everything
-    # unusual hands over to the Python path. Same input with both: the solution, σ, innovations
-    # and events must be identical (bit for bit: same operations in the same order; the logged
-    # innovation variance is summed in another order, hence its 1e-12 relative tolerance).
-    # The input exercises each hand-over: a 100 m outlier (NIS gate), a fix with a non-finite
-    # height, 5 s without fixes (fix lost / regained), a drill window, a 10 Hz output rate.
+def test_many_events_per_batch_equal_one_event_per_batch(sim, monkeypatch):
+    # One update path: the compiled batch applies whatever events are due, and stops wherever the
+    # navigator's event logic must run. Handing it one event at a time (Navigator.MAX_EVENTS = 1)
+    # must give the same solution, σ, innovations and events bit for bit (the same operations in
+    # the same order; only where a batch stops differs). The input exercises every stop: a 100 m
+    # outlier (NIS gate), a fix with a non-finite height, 5 s without fixes (fix lost /
+    # regained), a drill window, a 10 Hz output rate.
     fixes = [copy.copy(f) for f in sim.fixes]
     for f in fixes:
         f.t_s += 0.0037  # between IMU samples: every update splits a sample (the compiled split)
@@ -183,29 +183,33 @@ def test_compiled_gnss_batch_equals_event_by_event_path(sim, monkeypatch):
     fixes = fixes[:170] + fixes[176:]
     t0 = sim.fixes[190].t_s
     cfg = PipelineConfig(IMU, FILT, None, withheld=[(t0, t0 + 12.0)], output_rate_hz=10.0)
-    from ins import eskf
+    from ins.nav import filter as nav_filter
+    from ins.nav import layout as L
 
     taken = []
-    kernel = eskf.gnss_batch
+    kernel = nav_filter.K.gnss_batch
 
     def counting(*args):
         kernel(*args)
-        taken.append(int(args[-2][eskf.IO_N_EV]))
+        taken.append(int(args[-2][L.IO_N_EV]))
 
-    monkeypatch.setattr(eskf, "gnss_batch", counting)
+    monkeypatch.setattr(nav_filter.K, "gnss_batch", counting)
     outs = {}
-    for batch in (False, True):
-        monkeypatch.setattr(Navigator, "BATCH_GNSS", batch)
-        outs[batch] = run(cfg, sim.imu, fixes)
-    a, b = outs[False], outs[True]
+    for m in (1, Navigator.MAX_EVENTS):
+        monkeypatch.setattr(Navigator, "MAX_EVENTS", m)
+        taken.clear()
+        outs[m] = run(cfg, sim.imu, fixes)
+        outs[m, "calls"] = (len(taken), sum(taken))
+    a, b = outs[1], outs[Navigator.MAX_EVENTS]
     n_gnss = sum(i.kind.startswith("gnss") for i in b.innovations)
-    assert sum(taken) > 0.8 * n_gnss  # the compiled path did take the ordinary events
+    assert outs[1, "calls"][1] == outs[Navigator.MAX_EVENTS, "calls"][1] >= n_gnss  # every event took that path
+    assert outs[Navigator.MAX_EVENTS, "calls"][0] < 0.5 * outs[1, "calls"][0]  # and many events per call
     kinds = {e.kind for e in b.events}
     assert {"nis_gate", "fix_lost", "fix_regained", "outage_start", "outage_end"} <= kinds, kinds
     assert any("non-finite" in e.text for e in b.events)
     for k in ("t_s", "lat_rad", "lon_rad", "h_m", "v_ned_mps", "rpy_rad", "b_a_mps2", "b_g_rps", "sigma"):
         assert np.array_equal(getattr(a.solution, k), getattr(b.solution, k)), k
     assert [(i.t_s, i.kind, i.accepted) for i in a.innovations] == [(i.t_s, i.kind, i.accepted) for i in b.innovations]
-    assert all(np.array_equal(x.z, y.z) and x.nis == y.nis for x, y in zip(a.innovations, b.innovations))
-    assert all(np.allclose(x.S_diag, y.S_diag, rtol=1e-12, atol=0) for x, y in zip(a.innovations, b.innovations))
+    assert all(np.array_equal(x.z, y.z) and x.nis == y.nis and np.array_equal(x.S_diag, y.S_diag)
+               for x, y in zip(a.innovations, b.innovations))
     assert [(e.t_s, e.kind, e.text) for e in a.events] == [(e.t_s, e.kind, e.text) for e in b.events]

@@ -183,7 +183,7 @@ def test_compiled_window_masks_equal_the_detector():
 
 
 def test_compiled_moving_mean_rows():
-    from ins.pipeline import _moving_mean_rows
+    from ins.nav.rest import moving_mean_rows as _moving_mean_rows
 
     rng = np.random.default_rng(6)
     x = rng.normal(0, 1, (500, 3)) + [0.1, -9.8, 3.0]
@@ -197,11 +197,11 @@ def test_compiled_moving_mean_rows():
 
 
 def test_rest_reference_rearms_at_a_stop_reached_while_braking():
-    # The ZUPT mask's rest reference (ins.pipeline._rest_reference). Braking into a stop: the
+    # The ZUPT mask's rest reference (ins.nav.rest.rest_reference). Braking into a stop: the
     # variance test says "rest" 0.3 s before the car stands (window-mean f_x still −1 m/s²), the
     # reference is taken there and breaks when the mean settles at 0. It must re-arm once the
     # means have held for REST_REARM_S, and stay on for the rest of the stop.
-    from ins.pipeline import Navigator, _rest_reference
+    from ins.nav.rest import RestDetector, rest_reference
 
     dt, n = 0.01, 500
     mf = np.tile([0.0, 0.0, -9.8], (n, 1))
@@ -209,11 +209,11 @@ def test_rest_reference_rearms_at_a_stop_reached_while_braking():
     mw = np.zeros((n, 3))
     z = np.ones(n, dtype=bool)
     st, off = np.zeros(16), np.array([np.inf])
-    _rest_reference(z, mf, mw, 0.07, 0.006, dt, Navigator.REST_RESET_S, Navigator.REST_REARM_S, st, off)
+    rest_reference(z, mf, mw, 0.07, 0.006, dt, RestDetector.REST_RESET_S, RestDetector.REST_REARM_S, st, off)
     on = np.nonzero(z[30:])[0]
     assert not z[30] and len(on) and z[30 + on[0]:].all()
     # re-armed after the 1 s hold (±1 sample), not before
-    assert abs(on[0] * dt - Navigator.REST_REARM_S) <= dt + 1e-9
+    assert abs(on[0] * dt - RestDetector.REST_REARM_S) <= dt + 1e-9
     # A smooth start from rest (f_x ramps 0 → 0.5 m/s² over 1 s, no variance): the mask breaks and
     # stays off while the mean moves. (Held at a constant 0.5 m/s² for 1 s more it would re-arm:
     # the variance test's blind spot, which in a car road vibration closes within the first
@@ -222,6 +222,6 @@ def test_rest_reference_rearms_at_a_stop_reached_while_braking():
     mf2[100:, 0] = np.minimum(np.arange(n - 100) * 0.01 * 0.5, 0.5)
     z2 = np.ones(n, dtype=bool)
     st2, off2 = np.zeros(16), np.array([np.inf])
-    _rest_reference(z2, mf2, mw, 0.07, 0.006, dt, Navigator.REST_RESET_S, Navigator.REST_REARM_S, st2, off2)
+    rest_reference(z2, mf2, mw, 0.07, 0.006, dt, RestDetector.REST_RESET_S, RestDetector.REST_REARM_S, st2, off2)
     k = int(np.argmin(z2))
     assert 100 < k < 130 and not z2[k:200].any()

@@ -1,0 +1,305 @@
+"""Aiding measurements: every aid is one compiled model that fills (δz, H, R).
+
+Convention (:mod:`ins.nav.kernels`): δz = ŷ − z, predicted minus measured, so that δz = H x + v
+with x the 15-state error (computed − true, :mod:`ins.nav.layout`) and v ~ N(0, R). Logged
+innovations use the opposite sign (measured − predicted), as :class:`ins.types.Innovation` says.
+
+The models (``*_model``) are what the compiled loop runs: GNSS position and velocity per event,
+ZUPT/ZARU at rest, the non-holonomic constraint while driving, a heading when one is pushed. The
+Python functions at the end (``gnss_position`` …) are the same models called from Python, for
+callers that want the matrices (tests hold them against numeric Jacobians and numpy oracles).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ins.earth import OMEGA_IE_RPS
+from ins.nav.layout import (
+    N_BG0, N_H, N_LAT, N_LON, N_PAR, N_Q, N_Q0, N_VEL0, N_X, P_C_VB, P_NHC_PITCH_GRAD, P_NHC_SIG_LAT,
+    P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_POS, X_VEL,
+)
+from ins.strapdown import quat_dcm, radii_nb
+from ins.types import GnssFix
+
+
+@njit(nogil=True, cache=True)
+def floor_cov(R, sigma_floor):
+    """In place: variance i raised to sigma_floor[i]² (per axis, N E D); a non-finite one is
+    replaced (its row and column cleared) where that axis has a floor, else left for the update
+    to refuse."""
+    for i in range(3):
+        f2 = sigma_floor[i] * sigma_floor[i]
+        d = R[i, i]
+        if not math.isfinite(d):
+            if f2 <= 0.0:
+                continue
+            for j in range(3):
+                R[i, j] = 0.0
+                R[j, i] = 0.0
+            R[i, i] = f2
+        elif d < f2:
+            R[i, i] = f2
+
+
+@njit(nogil=True, cache=True)
+def pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
+    """GNSS antenna position (NED metres about the fix) with the IMU-to-antenna lever arm ``l``
+    (body, m): ŷ = D⁻¹(p̂ − p_fix) + Ĉ_bn l (Groves eq. 14.108, D⁻¹ turning (Δφ, Δλ, Δh) into NED
+    metres); ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C)."""
+    lat, lon, h = nom[N_LAT], nom[N_LON], nom[N_H]
+    RN, RE = radii_nb(lat)
+    C = np.empty((3, 3))
+    quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+    ln0 = C[0, 0] * l[0] + C[0, 1] * l[1] + C[0, 2] * l[2]
+    ln1 = C[1, 0] * l[0] + C[1, 1] * l[1] + C[1, 2] * l[2]
+    ln2 = C[2, 0] * l[0] + C[2, 1] * l[1] + C[2, 2] * l[2]
+    dz[0] = (lat - lat_f) * (RN + h) + ln0
+    dz[1] = (lon - lon_f) * (RE + h) * math.cos(lat) + ln1
+    dz[2] = -(h - h_f) + ln2
+    H[:, :] = 0.0
+    for i in range(3):
+        H[i, X_POS + i] = 1.0
+    # [(Ĉl)×]
+    H[0, X_ATT + 1], H[0, X_ATT + 2] = -ln2, ln1
+    H[1, X_ATT], H[1, X_ATT + 2] = ln2, -ln0
+    H[2, X_ATT], H[2, X_ATT + 1] = -ln1, ln0
+
+
+@njit(nogil=True, cache=True)
+def vel_model(nom, v_f, l, w, dz, H):
+    """GNSS antenna velocity (NED) with the lever-arm rotation term: ŷ = v̂ + Ĉ (ω̂_ib × l) −
+    ω_ie^n × (Ĉ l) (Groves eq. 14.109 in NED; ``w`` the bias-corrected body rate).
+    ∂ŷ/∂δv = I, ∂ŷ/∂φ = [(Ĉ(ω×l))×], ∂ŷ/∂δb_g = Ĉ[l×] (ω̂ = ω − δb_g)."""
+    C = np.empty((3, 3))
+    quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+    # ω×l (body), Ĉ(ω×l), Ĉl
+    wl0 = w[1] * l[2] - w[2] * l[1]
+    wl1 = w[2] * l[0] - w[0] * l[2]
+    wl2 = w[0] * l[1] - w[1] * l[0]
+    r = np.empty(3)
+    ln = np.empty(3)
+    for i in range(3):
+        r[i] = C[i, 0] * wl0 + C[i, 1] * wl1 + C[i, 2] * wl2
+        ln[i] = C[i, 0] * l[0] + C[i, 1] * l[1] + C[i, 2] * l[2]
+    we0 = OMEGA_IE_RPS * math.cos(nom[N_LAT])
+    we2 = -OMEGA_IE_RPS * math.sin(nom[N_LAT])
+    # ω_ie × (Ĉl), ω_ie = [we0, 0, we2]
+    c0 = -we2 * ln[1]
+    c1 = we2 * ln[0] - we0 * ln[2]
+    c2 = we0 * ln[1]
+    dz[0] = nom[N_VEL0] + r[0] - c0 - v_f[0]
+    dz[1] = nom[N_VEL0 + 1] + r[1] - c1 - v_f[1]
+    dz[2] = nom[N_VEL0 + 2] + r[2] - c2 - v_f[2]
+    H[:, :] = 0.0
+    for i in range(3):
+        H[i, X_VEL + i] = 1.0
+    H[0, X_ATT + 1], H[0, X_ATT + 2] = -r[2], r[1]
+    H[1, X_ATT], H[1, X_ATT + 2] = r[2], -r[0]
+    H[2, X_ATT], H[2, X_ATT + 1] = -r[1], r[0]
+    # Ĉ[l×]
+    for i in range(3):
+        H[i, X_BG] = C[i, 1] * l[2] - C[i, 2] * l[1]
+        H[i, X_BG + 1] = -C[i, 0] * l[2] + C[i, 2] * l[0]
+        H[i, X_BG + 2] = C[i, 0] * l[1] - C[i, 1] * l[0]
+
+
+@njit(nogil=True, cache=True)
+def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, floor, dz, H, R):
+    """One GNSS event as (δz, H, R): position (``z`` = lat, lon, h) or velocity (``z`` = v NED);
+    R is the receiver's own covariance ``R_fix`` with the per-axis σ floor."""
+    for a in range(3):
+        for b in range(3):
+            R[a, b] = R_fix[a, b]
+    floor_cov(R, floor)
+    if kind_is_vel:
+        vel_model(nom, z, lever, omega_b, dz, H)
+    else:
+        pos_model(nom, z[0], z[1], z[2], lever, dz, H)
+
+
+@njit(nogil=True, cache=True)
+def nhc_model(nom, C, par, ax, dz, H, R):
+    """Non-holonomic constraint: the vehicle frame's lateral and vertical velocity are zero.
+
+    ŷ = rows 1,2 of C_θ C_vb C_bnᵀ v^n; ∂ŷ/∂δv = C_θ C_vb C_bnᵀ, ∂ŷ/∂φ = −C_θ C_vb C_bnᵀ [v×]
+    (from Ĉᵀ = Cᵀ(I + [φ×])). C_θ is the suspension pitch θ_s = P_NHC_PITCH_GRAD·ax (``ax`` the
+    low-passed longitudinal acceleration, m/s²): a car's body pitches nose-up when it accelerates
+    and dives when it brakes (pitch gradient, °/g), so its velocity is then not along the
+    body-fixed vehicle x axis. θ_s is a known input (its attitude dependence through ax is second
+    order). ``C`` is Ĉ_bn of ``nom``.
+    """
+    vn, ve, vd = nom[N_VEL0], nom[N_VEL0 + 1], nom[N_VEL0 + 2]
+    A = np.empty((3, 3))  # C_vb C_bnᵀ
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += par[P_C_VB + 3 * i + k] * C[j, k]
+            A[i, j] = s
+    th = par[P_NHC_PITCH_GRAD] * ax
+    if th != 0.0:
+        # v_vehicle = C_y(θ_s)ᵀ v_body with C_y the passive pitch rotation: rows x and z mix
+        cs, sn = math.cos(th), math.sin(th)
+        for j in range(3):
+            a0, a2 = A[0, j], A[2, j]
+            A[0, j] = cs * a0 + sn * a2
+            A[2, j] = -sn * a0 + cs * a2
+    H[:, :] = 0.0
+    for r in range(2):
+        i = r + 1
+        dz[r] = A[i, 0] * vn + A[i, 1] * ve + A[i, 2] * vd
+        for j in range(3):
+            H[r, X_VEL + j] = A[i, j]
+        # −A[v×]: [v×] = [[0,−vd,ve],[vd,0,−vn],[−ve,vn,0]]
+        H[r, X_ATT] = -(A[i, 1] * vd - A[i, 2] * ve)
+        H[r, X_ATT + 1] = -(-A[i, 0] * vd + A[i, 2] * vn)
+        H[r, X_ATT + 2] = -(A[i, 0] * ve - A[i, 1] * vn)
+    R[:, :] = 0.0
+    R[0, 0] = par[P_NHC_SIG_LAT] ** 2
+    R[1, 1] = par[P_NHC_SIG_VERT] ** 2
+
+
+@njit(nogil=True, cache=True)
+def zupt_model(nom, par, dz, H, R):
+    """Zero velocity: ŷ = v̂^n, z = 0, σ = ``zupt.sigma_mps``."""
+    H[:, :] = 0.0
+    R[:, :] = 0.0
+    for i in range(3):
+        H[i, X_VEL + i] = 1.0
+        dz[i] = nom[N_VEL0 + i]
+        R[i, i] = par[P_ZUPT_SIG] ** 2
+
+
+@njit(nogil=True, cache=True)
+def zaru_model(nom, C, par, sum_dtheta_b, T, dz, H, R):
+    """Zero angular rate: the mean raw gyro output over a rest of T seconds (``sum_dtheta_b``/T)
+    equals b̂_g + Ĉ_bnᵀ ω_ie^n. R: the white rate noise averaged over T (ARW²/T) plus a floor for
+    vibration and Earth-rate leakage. ``C`` is Ĉ_bn of ``nom``."""
+    wie0 = OMEGA_IE_RPS * math.cos(nom[N_LAT])
+    wie2 = -OMEGA_IE_RPS * math.sin(nom[N_LAT])
+    H[:, :] = 0.0
+    R[:, :] = 0.0
+    for i in range(3):
+        H[i, X_BG + i] = 1.0
+        dz[i] = nom[N_BG0 + i] + C[0, i] * wie0 + C[2, i] * wie2 - sum_dtheta_b[i] / T
+        R[i, i] = par[P_QC_ARW + i] / T + par[P_ZARU_SIG_FLOOR] ** 2
+
+
+@njit(nogil=True, cache=True)
+def heading_model(nom, yaw_rad, sigma_rad, dz, H, R):
+    """A heading (yaw of the body x axis from north, rad: magnetometer, dual antenna, the user).
+
+    ψ̂ = atan2(Ĉ₁₀, Ĉ₀₀); with Ĉ = (I − [φ×])C, δψ = ψ̂ − ψ = −φ_d + (Ĉ₀₀φ_n + Ĉ₁₀φ_e)Ĉ₂₀/(Ĉ₀₀² + Ĉ₁₀²)
+    to first order, so H = [Ĉ₀₀Ĉ₂₀/d, Ĉ₁₀Ĉ₂₀/d, −1] on φ (d = Ĉ₀₀² + Ĉ₁₀²). δz is wrapped to (−π, π].
+    """
+    C = np.empty((3, 3))
+    quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+    d = C[0, 0] ** 2 + C[1, 0] ** 2
+    e = math.atan2(C[1, 0], C[0, 0]) - yaw_rad
+    dz[0] = math.atan2(math.sin(e), math.cos(e))
+    H[:, :] = 0.0
+    H[0, X_ATT] = C[0, 0] * C[2, 0] / d
+    H[0, X_ATT + 1] = C[1, 0] * C[2, 0] / d
+    H[0, X_ATT + 2] = -1.0
+    R[0, 0] = sigma_rad * sigma_rad
+
+
+# --- the same models from Python -------------------------------------------------------------------
+def _nom(nom) -> np.ndarray:
+    return np.ascontiguousarray(nom, dtype=float)
+
+
+def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
+    """A floored copy of R (:func:`floor_cov`); a scalar floor applies to every axis."""
+    R = np.array(R, dtype=float)
+    floor_cov(R, np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_floor, dtype=float), (3,))))
+    return R
+
+
+def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m=0.0,
+                  scale: float = 1.0):
+    """(δz, H, R) of a GNSS position (:func:`pos_model`); R is the fix's own covariance (scaled by
+    ``scale``) with a σ floor (scalar or per NED axis)."""
+    dz, H = np.empty(3), np.empty((3, N_X))
+    pos_model(_nom(nom), float(fix.lat_rad), float(fix.lon_rad), float(fix.h_m),
+              np.asarray(lever_arm_b_m, dtype=float), dz, H)
+    return dz, H, _floor(np.asarray(fix.pos_cov(), dtype=float) * scale, sigma_floor_m)
+
+
+def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omega_ib_b_rps: np.ndarray,
+                  sigma_floor_mps=0.0):
+    """(δz, H, R) of a GNSS velocity (:func:`vel_model`), R the fix's own with a σ floor."""
+    dz, H = np.empty(3), np.empty((3, N_X))
+    vel_model(_nom(nom), np.asarray(fix.v_ned_mps, dtype=float), np.asarray(lever_arm_b_m, dtype=float),
+              np.asarray(omega_ib_b_rps, dtype=float), dz, H)
+    return dz, H, _floor(np.asarray(fix.vel_cov(), dtype=float), sigma_floor_mps)
+
+
+def _par(values: dict) -> np.ndarray:
+    """A kernel parameter vector holding just ``values`` ({offset: value or values})."""
+    par = np.zeros(N_PAR)
+    for idx, v in values.items():
+        par[idx:idx + np.size(v)] = v
+    return par
+
+
+def _C(nom) -> np.ndarray:
+    C = np.empty((3, 3))
+    quat_dcm(_nom(nom)[N_Q], C)
+    return C
+
+
+def zupt(nom: np.ndarray, sigma_mps: float):
+    """(δz, H, R) of a zero-velocity update (:func:`zupt_model`)."""
+    dz, H, R = np.empty(3), np.empty((3, N_X)), np.empty((3, 3))
+    zupt_model(_nom(nom), _par({P_ZUPT_SIG: sigma_mps}), dz, H, R)
+    return dz, H, R
+
+
+def zaru(nom: np.ndarray, mean_raw_omega_b_rps: np.ndarray, sigma_rps):
+    """(δz, H, R) of a zero-angular-rate update (:func:`zaru_model`) with the given per-axis σ of
+    the mean rate (as ARW²/T = σ², T = 1 s and no floor)."""
+    dz, H, R = np.empty(3), np.empty((3, N_X)), np.empty((3, 3))
+    s2 = np.broadcast_to(np.asarray(sigma_rps, dtype=float) ** 2, (3,))
+    zaru_model(_nom(nom), _C(nom), _par({P_QC_ARW: s2}), np.asarray(mean_raw_omega_b_rps, dtype=float), 1.0,
+               dz, H, R)
+    return dz, H, R
+
+
+def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_sigma_mps: float,
+        suspension_pitch_rad: float = 0.0):
+    """(δz, H, R) of the non-holonomic constraint (:func:`nhc_model`) at suspension pitch θ_s."""
+    dz, H, R = np.empty(2), np.empty((2, N_X)), np.empty((2, 2))
+    par = _par({P_C_VB: np.asarray(C_vb, dtype=float).ravel(), P_NHC_SIG_LAT: lateral_sigma_mps,
+                P_NHC_SIG_VERT: vertical_sigma_mps, P_NHC_PITCH_GRAD: 1.0})
+    nhc_model(_nom(nom), _C(nom), par, float(suspension_pitch_rad), dz, H, R)
+    return dz, H, R
+
+
+def heading(nom: np.ndarray, yaw_rad: float, sigma_rad: float):
+    """(δz, H, R) of a heading measurement (:func:`heading_model`)."""
+    dz, H, R = np.empty(1), np.empty((1, N_X)), np.empty((1, 1))
+    heading_model(_nom(nom), float(yaw_rad), float(sigma_rad), dz, H, R)
+    return dz, H, R
+
+
+def gnss_sigma_floors(filter_profile, gnss_profile=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis σ floors (N, E, D) of GNSS position (m) and velocity (m/s) updates.
+
+    The receiver's profile knows its own accuracy: its ``[accuracy]`` ``h_acc_floor_m``,
+    ``v_acc_floor_m`` and ``s_acc_floor_mps``, where given, replace the filter profile's receiver-
+    agnostic defaults ``gnss.pos_sigma_floor_m`` / ``gnss.vel_sigma_floor_mps`` (a standalone
+    receiver is never better than ~0.5 m whatever its hAcc says; an RTK-fixed solution is good to
+    ~1 cm, which a 2 cm default would throw away).
+    """
+    pf = float(filter_profile.si("gnss.pos_sigma_floor_m", 0.0)) if filter_profile is not None else 0.0
+    vf = float(filter_profile.si("gnss.vel_sigma_floor_mps", 0.0)) if filter_profile is not None else 0.0
+    g = (lambda k, d: float(gnss_profile.si(k, d))) if gnss_profile is not None else (lambda k, d: d)
+    h = g("accuracy.h_acc_floor_m", pf)
+    v = g("accuracy.v_acc_floor_m", h)  # a receiver that states only a horizontal floor: the same
+    s = g("accuracy.s_acc_floor_mps", vf)
+    return np.array([h, h, v]), np.array([s, s, s])
+

@@ -1,0 +1,179 @@
+"""The error-state filter: nominal state, covariance and kernel parameters, and the one caller of the
+compiled kernels (:mod:`ins.nav.kernels`).
+
+Maths without I/O, as robot_localization's ``FilterBase`` beside its ROS node: it propagates over
+IMU samples it is handed and applies the measurement events it is handed, and says what happened
+in counters and codes; what that means (events, re-anchoring, restarts) is the navigator's.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ins.config import NoiseModel, Profile
+from ins.nav import kernels as K
+from ins.nav import layout as L
+from ins.stats import chi2_ppf
+from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
+from ins.types import NavState
+
+
+def chi2_gate(prob: float, dof: int) -> float:
+    """The NIS gate for ``prob`` (0 < prob < 1) and ``dof``; 0 (no gate) otherwise."""
+    return float(chi2_ppf(prob, dof)) if 0 < prob < 1 else 0.0
+
+
+def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: Profile | None,
+                      zupt_on: bool) -> np.ndarray:
+    """The kernels' parameter vector (layout ``P_*``) from the noise model (the Allan output),
+    the filter profile and the mounting (its platform decides NHC, its vehicle section the
+    suspension pitch gradient)."""
+    g = fp.get
+    gate_prob = float(g("gnss.gate_prob", 0.9999))
+    qc, tia, tig = K.process_noise_psd(noise)
+    par = np.zeros(L.N_PAR)
+    par[L.P_COV_STEP] = float(fp.si("propagation.cov_step_s", 0.01))
+    par[L.P_TAU_INV_A:L.P_TAU_INV_A + 3] = tia
+    par[L.P_TAU_INV_G:L.P_TAU_INV_G + 3] = tig
+    par[L.P_QC:L.P_QC + 12] = qc
+    par[L.P_CONING] = 1.0 if g("propagation.coning_sculling", True) else 0.0
+    par[L.P_NHC_ON] = 1.0 if (bool(g("nhc.enabled", True)) and mount.platform == "wheeled") else 0.0
+    par[L.P_NHC_SIG_LAT] = float(fp.si("nhc.lateral_sigma_mps", 0.1))
+    par[L.P_NHC_SIG_VERT] = float(fp.si("nhc.vertical_sigma_mps", 0.1))
+    par[L.P_NHC_PERIOD] = 1.0 / max(float(fp.si("nhc.rate_hz", 10.0)), 1e-3)
+    par[L.P_NHC_MIN_SPEED] = float(fp.si("nhc.min_speed_mps", 1.0))
+    mp = mounting_profile
+    par[L.P_NHC_PITCH_GRAD] = float(mp.si("vehicle.pitch_gradient_deg_per_mps2", 0.0)) if mp else 0.0
+    par[L.P_ZUPT_ON] = 1.0 if zupt_on else 0.0
+    par[L.P_ZUPT_SIG] = float(fp.si("zupt.sigma_mps", 0.02))
+    par[L.P_ZUPT_PERIOD] = 0.1
+    par[L.P_ZUPT_MAX_SPEED] = float(fp.si("zupt.max_speed_mps", 1.0))
+    par[L.P_SAMPLING_K] = float(fp.si("propagation.rate_sampling_noise_ratio", 0.0))
+    par[L.P_ZARU_ON] = 1.0 if (zupt_on and g("zupt.zaru", True)) else 0.0
+    par[L.P_ZARU_SIG_FLOOR] = math.radians(float(g("zupt.zaru_sigma_floor_dps", 0.005)))
+    par[L.P_GATE2] = chi2_gate(gate_prob, 2)
+    par[L.P_GATE3] = chi2_gate(gate_prob, 3)
+    par[L.P_C_VB:L.P_C_VB + 9] = np.asarray(mount.C_v_b, dtype=float).ravel()
+    return par
+
+
+@dataclass
+class GnssEvents:
+    """Queued GNSS events in the kernels' arrays (kinds ``EV_POS``/``EV_VEL``)."""
+    t_s: np.ndarray
+    kind: np.ndarray
+    z: np.ndarray  # (M, 3): lat, lon, h (rad, rad, m) or v NED (m/s)
+    R: np.ndarray  # (M, 3, 3): the receiver's covariance (position already scaled)
+    force: np.ndarray  # (M,) int8: re-anchor on this position event
+
+    @classmethod
+    def empty(cls, m: int) -> "GnssEvents":
+        return cls(np.empty(m), np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty((m, 3, 3)),
+                   np.zeros(m, dtype=np.int8))
+
+
+@dataclass
+class Samples:
+    """Body-frame IMU samples in navigator time: end times, intervals, mean rates, rest flags."""
+    t_s: np.ndarray
+    dt_s: np.ndarray
+    omega_b_rps: np.ndarray
+    f_b_mps2: np.ndarray
+    rest: np.ndarray
+
+
+@dataclass
+class ErrorStateFilter:
+    """Nominal state ``nom`` (layout ``N_*``), covariance ``P`` (``X_*``), strapdown memory,
+    the sample accumulator, the kernel parameters and counters; an optional smoother recorder."""
+    par: np.ndarray
+    lever_b_m: np.ndarray
+    floors: np.ndarray  # (2, 3): σ floors of position (m) and velocity (m/s), NED
+    record: bool = False
+    nom: np.ndarray = field(default_factory=lambda: np.zeros(L.N_NOM))
+    mem: np.ndarray = field(default_factory=lambda: np.zeros(MEM_LEN))
+    P: np.ndarray = field(default_factory=lambda: np.zeros((L.N_X, L.N_X)))
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(L.N_ACC))
+    stats: np.ndarray = field(default_factory=lambda: np.zeros(L.N_STATS, dtype=np.int64))
+    stats_seen: np.ndarray = field(default_factory=lambda: np.zeros(L.N_STATS, dtype=np.int64))
+    rec: np.ndarray = field(default_factory=lambda: np.empty((0, L.R_LEN)))
+    rec_n: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # 0: recorder off
+    t: float = math.nan  # time of the nominal state
+    omega_last: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias-corrected body rate
+
+    def start(self, s: NavState, P: np.ndarray) -> None:
+        """Start from a state and its covariance (the recorder's first row: Φ = I, marked updated
+        so nothing merges into it)."""
+        self.nom = state_to_nom(s)
+        self.mem = np.zeros(MEM_LEN)
+        self.acc = np.zeros(L.N_ACC)
+        self.P = np.array(P, dtype=float)
+        self.t = float(s.t_s)
+        if self.record:
+            self.rec = np.empty((1024, L.R_LEN))
+            r = self.rec[0]
+            r[L.R_T], r[L.R_UPD] = self.t, 1.0
+            r[L.R_PHI:L.R_PHI + L.N_X ** 2] = np.eye(L.N_X).ravel()
+            r[L.R_PM:L.R_PM + L.N_X ** 2] = self.P.ravel()
+            r[L.R_PP:L.R_PP + L.N_X ** 2] = self.P.ravel()
+            r[L.R_NM:L.R_NM + L.N_NOM] = self.nom
+            r[L.R_NP:L.R_NP + L.N_NOM] = self.nom
+            self.rec_n[0] = 1
+
+    def state(self) -> NavState:
+        return nom_to_state(self.t, self.nom, self.P)
+
+    @property
+    def coning(self) -> bool:
+        return bool(self.par[L.P_CONING] > 0.5)
+
+    def _reserve(self, rows: int) -> None:
+        if self.rec_n[0] >= 1 and len(self.rec) - self.rec_n[0] < rows + 4:
+            self.rec = np.vstack([self.rec, np.empty((max(len(self.rec), rows + 64), L.R_LEN))])
+
+    def propagate(self, s: Samples, k: int, extra_dt: float, out_mask: np.ndarray):
+        """Samples 0…k−1, then the first ``extra_dt`` s of sample k (a split at a measurement time).
+        Returns the (nominal, σ) rows of the samples ``out_mask`` selects."""
+        n_out = int(np.count_nonzero(out_mask[:k]))
+        out_nom = np.empty((max(n_out, 1), L.N_NOM))
+        out_sig = np.empty((max(n_out, 1), L.N_X))
+        self._reserve(k + 1)
+        K.filter_loop_rates(self.nom, self.mem, self.P, self.acc, s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s,
+                            s.rest, out_mask, k, extra_dt, self.par, self.stats, out_nom, out_sig,
+                            self.rec, self.rec_n)
+        if k > 0 or extra_dt > 0:
+            last = k if extra_dt > 0 else k - 1
+            self.omega_last = s.omega_b_rps[last] - self.nom[L.N_BG]
+        return out_nom[:n_out], out_sig[:n_out]
+
+    def gnss(self, s: Samples, n_ready: int, ev: GnssEvents, out_mask: np.ndarray, io: np.ndarray,
+             inn: np.ndarray):
+        """Advance through the samples and apply the events (:func:`ins.nav.kernels.gnss_batch`);
+        ``io`` (layout ``IO_*``) carries the caller's event state in and the outcome out. Returns
+        the (nominal, σ) rows written."""
+        n_rows = max(int(np.count_nonzero(out_mask)), 1)
+        out_nom = np.empty((n_rows, L.N_NOM))
+        out_sig = np.empty((n_rows, L.N_X))
+        self._reserve(n_ready + 2 * len(ev.t_s) + 60)
+        io[L.IO_T] = self.t
+        io[L.IO_OMEGA:L.IO_OMEGA + 3] = self.omega_last
+        io[L.IO_SEEN_FAIL] = self.stats_seen[L.ST_COV_FAIL]
+        io[L.IO_SEEN_REPAIR] = self.stats_seen[L.ST_COV_REPAIR]
+        io[L.IO_NZ] = n_ready
+        K.gnss_batch(self.nom, self.mem, self.P, self.acc, s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest,
+                     out_mask, self.par, self.stats, out_nom, out_sig, self.rec, self.rec_n,
+                     ev.t_s, ev.kind, ev.z, ev.R, ev.force, self.lever_b_m, self.floors, io, inn)
+        self.t = float(io[L.IO_T])
+        self.omega_last = io[L.IO_OMEGA:L.IO_OMEGA + 3].copy()
+        n_out = int(io[L.IO_N_OUT])
+        return out_nom[:n_out], out_sig[:n_out]
+
+    def diverged(self) -> bool:
+        """Non-finite state or a covariance that could not be repaired since last looked."""
+        return (not math.isfinite(float(self.nom.sum()))
+                or self.stats[L.ST_COV_FAIL] > self.stats_seen[L.ST_COV_FAIL])
+
+    def new_repairs(self) -> int:
+        return int(self.stats[L.ST_COV_REPAIR] - self.stats_seen[L.ST_COV_REPAIR])

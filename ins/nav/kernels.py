@@ -1,0 +1,799 @@
+"""15-state error-state (indirect) Kalman filter: error model, process noise, update, feedback.
+
+Error state x = [δr^n (m), δv^n (m/s), φ (rad), δb_a (m/s²), δb_g (rad/s)] (order of
+:mod:`ins.states`), every error defined as *computed minus true*. The attitude error φ is the
+small rotation with Ĉ_bn = (I − [φ×]) C_bn (Groves 2013 §14.2; Shin 2005 eq. 2.63, phi-angle form).
+
+Continuous-time error dynamics (Groves eqs. 14.63–14.71 specialised to NED with the small
+Schuler-period position couplings dropped, which MEMS-grade sensors cannot see):
+
+    δṙ = δv
+    δv̇ = [f^n×] φ − (2ω_ie + ω_en)×δv − C_bn δb_a + (2g/R)·e_d e_dᵀ δr + C_bn w_a
+    φ̇  = −ω_in×φ + C_bn δb_g − C_bn w_g
+    δḃ_a = −δb_a/τ_a + w_ba,   δḃ_g = −δb_g/τ_g + w_bg
+
+w_a, w_g are white with PSDs VRW², ARW² (per axis, from the IMU profile's [noise]); the biases are
+first-order Gauss–Markov with steady σ = bias instability B and correlation time τ (driving PSD
+2B²/τ), plus a random walk K² when the profile gives K; τ = 0 means a pure random walk.
+
+Discretization (second order): Φ = I + FΔt + ½(FΔt)², Q_d = ½(Φ Q_c Φᵀ + Q_c)Δt (trapezoid,
+Groves eq. 3.46 family); accurate while ‖F‖Δt ≪ 1, which holds for Δt ≤ 0.1 s.
+
+Measurement updates take δz = ŷ − z (predicted minus measured) = H x + v; the Joseph form
+P⁺ = (I−KH)P(I−KH)ᵀ + KRKᵀ keeps P symmetric positive definite in floating point; the NIS
+δzᵀS⁻¹δz is gated against a χ² quantile. After each accepted update the estimate is fed back into
+the nominal state (closed loop) and x is reset to zero.
+
+The compiled kernels of the navigation core; :class:`ins.nav.filter.ErrorStateFilter` is their one
+caller. Every vector they touch is indexed through :mod:`ins.nav.layout`, every aid's (δz, H, R)
+comes from :mod:`ins.nav.aids`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ins.config import NoiseModel
+from ins.earth import OMEGA_IE_RPS
+from ins.nav.aids import gnss_model, nhc_model, zaru_model, zupt_model
+from ins.nav.layout import *  # noqa: F403  (the named offsets are this module's vocabulary)
+from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
+
+#: time constant of the longitudinal-acceleration low-pass (s) for the NHC's suspension pitch: the
+#: body-pitch mode of a car on its suspension is ~1–2 Hz
+NHC_AX_TAU_S = 0.5
+#: records merge while no update happens, up to this span (s)
+R_MERGE_S = 1.0
+
+
+def process_noise_psd(noise: NoiseModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_c (12,), 1/τ_a (3,), 1/τ_g (3,)) from the noise model, SI.
+
+    q_c = [VRW², ARW², 2B_a²/τ_a + K_a², 2B_g²/τ_g + K_g²]; an axis with τ = 0 (or B = 0) has a
+    random-walk bias driven by K² alone (1/τ = 0).
+    """
+    def drive(B, tau, K):
+        tau = np.asarray(tau, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gm = np.where(tau > 0, 2.0 * np.asarray(B) ** 2 / np.where(tau > 0, tau, 1.0), 0.0)
+            tinv = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), 0.0)
+        return gm + np.asarray(K) ** 2, tinv
+
+    qa, tia = drive(noise.accel_bi_mps2, noise.accel_bias_tau_s, noise.accel_rrw_mps2_sqrt_s)
+    qg, tig = drive(noise.gyro_bi_rps, noise.gyro_bias_tau_s, noise.gyro_rrw_rps_sqrt_s)
+    qc = np.concatenate([noise.accel_vrw_mps_sqrt_s ** 2, noise.gyro_arw_rad_sqrt_s ** 2, qa, qg])
+    return qc, tia, tig
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _speed(nom):
+    return math.sqrt(nom[N_VEL0] ** 2 + nom[N_VEL0 + 1] ** 2 + nom[N_VEL0 + 2] ** 2)
+
+
+@njit(nogil=True, cache=True)
+def error_model(nom, C, f_b, par, F, Qc):
+    """Fill F (15,15) and the continuous process-noise matrix G Q Gᵀ (15,15) at the nominal state.
+
+    ``f_b`` is the mean bias-corrected specific force (body, m/s²) over the step.
+    """
+    lat = nom[N_LAT]
+    h = nom[N_H]
+    vn, ve, vd = nom[N_VEL0], nom[N_VEL0 + 1], nom[N_VEL0 + 2]
+    F[:, :] = 0.0
+    Qc[:, :] = 0.0
+    w = omega_in3(lat, h, vn, ve)
+    wie0 = OMEGA_IE_RPS * math.cos(lat)
+    wie2 = -OMEGA_IE_RPS * math.sin(lat)
+    # 2ω_ie + ω_en = ω_in + ω_ie
+    c0, c1, c2 = w[0] + wie0, w[1], w[2] + wie2
+    fn0 = C[0, 0] * f_b[0] + C[0, 1] * f_b[1] + C[0, 2] * f_b[2]
+    fn1 = C[1, 0] * f_b[0] + C[1, 1] * f_b[1] + C[1, 2] * f_b[2]
+    fn2 = C[2, 0] * f_b[0] + C[2, 1] * f_b[1] + C[2, 2] * f_b[2]
+    RN, RE = radii_nb(lat)
+    g = gravity_down(lat, h)
+    p, v, a = X_POS, X_VEL, X_ATT
+    for i in range(3):
+        F[p + i, v + i] = 1.0
+    F[v + 2, p + 2] = 2.0 * g / (math.sqrt(RN * RE) + h)
+    # −[c×]
+    F[v, v + 1] = c2
+    F[v, v + 2] = -c1
+    F[v + 1, v] = -c2
+    F[v + 1, v + 2] = c0
+    F[v + 2, v] = c1
+    F[v + 2, v + 1] = -c0
+    # [f^n×]
+    F[v, a + 1] = -fn2
+    F[v, a + 2] = fn1
+    F[v + 1, a] = fn2
+    F[v + 1, a + 2] = -fn0
+    F[v + 2, a] = -fn1
+    F[v + 2, a + 1] = fn0
+    # −[ω_in×]
+    F[a, a + 1] = w[2]
+    F[a, a + 2] = -w[1]
+    F[a + 1, a] = -w[2]
+    F[a + 1, a + 2] = w[0]
+    F[a + 2, a] = w[1]
+    F[a + 2, a + 1] = -w[0]
+    for i in range(3):
+        for j in range(3):
+            F[v + i, X_BA + j] = -C[i, j]
+            F[a + i, X_BG + j] = C[i, j]
+        F[X_BA + i, X_BA + i] = -par[P_TAU_INV_A + i]
+        F[X_BG + i, X_BG + i] = -par[P_TAU_INV_G + i]
+    # C diag(q) Cᵀ for the white accelerometer and gyro noise
+    for i in range(3):
+        for j in range(3):
+            sa = 0.0
+            sg = 0.0
+            for k in range(3):
+                sa += C[i, k] * par[P_QC + k] * C[j, k]
+                sg += C[i, k] * par[P_QC_ARW + k] * C[j, k]
+            Qc[v + i, v + j] = sa
+            Qc[a + i, a + j] = sg
+        Qc[X_BA + i, X_BA + i] = par[P_QC_BA + i]
+        Qc[X_BG + i, X_BG + i] = par[P_QC_BG + i]
+
+
+@njit(nogil=True, cache=True)
+def _sparse_mm(A, B, out):
+    """out = A @ B for 15×15 matrices, skipping the zeros of A (Φ and F are ~35 % dense)."""
+    n = A.shape[0]
+    m = B.shape[1]
+    for i in range(n):
+        for k in range(m):
+            out[i, k] = 0.0
+        for j in range(n):
+            a = A[i, j]
+            if a != 0.0:
+                for k in range(m):
+                    out[i, k] += a * B[j, k]
+
+
+@njit(nogil=True, cache=True)
+def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
+    """P ← Φ P Φᵀ + Q_d over dt; W1, W2 are 15×15 scratch, Φ is left in ``Phi`` (the smoother's).
+
+    Φ = I + FΔt + ½(FΔt)² (second order). Q_d = Q_cΔt + ½(F Q_c + Q_c Fᵀ)Δt², the second-order
+    expansion of the exact (van Loan) discretization: the same order as the trapezoid
+    ½(Φ Q_c Φᵀ + Q_c)Δt, without its two full products. Φ P Φᵀ = Φ (Φ P)ᵀ because P is symmetric,
+    so both products run over Φ's non-zeros (90 of 225) with contiguous inner loops. This step is
+    most of the compiled loop's cost (docs/navigation.md).
+    """
+    error_model(nom, C, f_b, par, F, Qc)
+    for i in range(N_X):
+        for j in range(N_X):
+            F[i, j] *= dt
+    _sparse_mm(F, F, W1)
+    for i in range(N_X):
+        for j in range(N_X):
+            Phi[i, j] = F[i, j] + 0.5 * W1[i, j]
+        Phi[i, i] += 1.0
+    # W2 = (FΔt) Q_c
+    _sparse_mm(F, Qc, W2)
+    # P ← Φ (Φ P)ᵀ
+    _sparse_mm(Phi, P, W1)
+    for i in range(N_X):
+        for j in range(i + 1, N_X):
+            t = W1[i, j]
+            W1[i, j] = W1[j, i]
+            W1[j, i] = t
+    _sparse_mm(Phi, W1, P)
+    for i in range(N_X):
+        for j in range(i, N_X):
+            q = dt * Qc[i, j] + 0.5 * dt * (W2[i, j] + W2[j, i])
+            a = 0.5 * (P[i, j] + P[j, i]) + q
+            P[i, j] = a
+            P[j, i] = a
+
+
+@njit(nogil=True, cache=True)
+def check_repair_cov(P, stats) -> bool:
+    """Symmetrize P; if a diagonal is ≤ 0 or anything is non-finite, repair it (eigenvalue clip)
+    and count it. Returns False when P cannot be repaired (non-finite)."""
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            a = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = a
+            P[j, i] = a
+    ok = True
+    for i in range(n):
+        d = P[i, i]
+        if not (d > 0.0) or not math.isfinite(d):
+            ok = False
+            break
+    if ok:
+        return True
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(P[i, j]):
+                stats[ST_COV_FAIL] += 1
+                return False
+    wv, V = np.linalg.eigh(P)
+    for i in range(n):
+        if wv[i] < 1e-18:
+            wv[i] = 1e-18
+    P[:, :] = (V * wv) @ V.T
+    stats[ST_COV_REPAIR] += 1
+    return True
+
+
+@njit(nogil=True, cache=True)
+def inject(nom, dx):
+    """Closed-loop feedback of the error estimate dx (computed − true) into the nominal state."""
+    lat = nom[N_LAT]
+    h = nom[N_H]
+    RN, RE = radii_nb(lat)
+    nom[N_LAT] = lat - dx[X_POS] / (RN + h)
+    nom[N_LON] = nom[N_LON] - dx[X_POS + 1] / ((RE + h) * math.cos(lat))
+    nom[N_H] = h + dx[X_POS + 2]
+    for i in range(3):
+        nom[N_VEL0 + i] -= dx[X_VEL + i]
+        nom[N_BA0 + i] -= dx[X_BA + i]
+        nom[N_BG0 + i] -= dx[X_BG + i]
+    # C_true = exp([φ×]) Ĉ: left-multiply q_nb by the navigation-frame rotation φ
+    qe = np.empty(4)
+    rotvec_quat(dx[X_ATT], dx[X_ATT + 1], dx[X_ATT + 2], qe)
+    q = nom[N_Q0:N_Q0 + 4].copy()
+    out = np.empty(4)
+    quat_mul(qe, q, out)
+    nrm = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    s = 1.0 / nrm if out[0] >= 0 else -1.0 / nrm
+    for i in range(4):
+        nom[N_Q0 + i] = out[i] * s
+
+
+@njit(nogil=True, cache=True)
+def _inv_small(S, out):
+    """Inverse of an m×m SPD matrix (m ≤ 6) by Gauss–Jordan with partial pivoting; False if singular."""
+    m = S.shape[0]
+    A = S.copy()
+    for i in range(m):
+        for j in range(m):
+            out[i, j] = 1.0 if i == j else 0.0
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if not (abs(A[p, c]) > 0.0):
+            return False
+        if p != c:
+            for j in range(m):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+                out[c, j], out[p, j] = out[p, j], out[c, j]
+        d = 1.0 / A[c, c]
+        for j in range(m):
+            A[c, j] *= d
+            out[c, j] *= d
+        for r in range(m):
+            if r != c:
+                f = A[r, c]
+                if f != 0.0:
+                    for j in range(m):
+                        A[r, j] -= f * A[c, j]
+                        out[r, j] -= f * out[c, j]
+    return True
+
+
+@njit(nogil=True, cache=True)
+def kf_update(nom, P, dz, H, R, gate, force):
+    """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
+
+    ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
+    consecutive rejections). An accepted update is fed back into ``nom`` at once. Explicit loops
+    (no BLAS): for m ≤ 3 rows this is ~10× faster than small-matrix BLAS calls.
+    """
+    m = dz.shape[0]
+    n = N_X
+    PHt = np.zeros((n, m))
+    for i in range(n):
+        for j in range(n):
+            pij = P[i, j]
+            for r in range(m):
+                h = H[r, j]
+                if h != 0.0:
+                    PHt[i, r] += pij * h
+    S = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = R[a, b]
+            for j in range(n):
+                h = H[a, j]
+                if h != 0.0:
+                    acc += h * PHt[j, b]
+            S[a, b] = acc
+    Sinv = np.empty((m, m))
+    if not _inv_small(S, Sinv):
+        return math.inf, False
+    nis = 0.0
+    for a in range(m):
+        for b in range(m):
+            nis += dz[a] * Sinv[a, b] * dz[b]
+    if not math.isfinite(nis):
+        return nis, False
+    if gate > 0.0 and nis > gate and not force:
+        return nis, False
+    K = np.zeros((n, m))
+    for i in range(n):
+        for b in range(m):
+            acc = 0.0
+            for a in range(m):
+                acc += PHt[i, a] * Sinv[a, b]
+            K[i, b] = acc
+    dx = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += K[i, a] * dz[a]
+        dx[i] = acc
+    # Joseph, P = (I−KH) P (I−KH)ᵀ + K R Kᵀ, evaluated in its rank-m form (the same algebra, O(n²m)
+    # instead of O(n³); m ≤ 3 here): A = (I−KH)P = P − K(PHᵀ)ᵀ, then
+    # P⁺ = A − (AHᵀ)Kᵀ + (KR)Kᵀ; P⁺ is symmetric, so only i ≤ k is computed and mirrored.
+    A = np.empty((n, n))
+    for i in range(n):
+        for k in range(n):
+            acc = P[i, k]
+            for a in range(m):
+                acc -= K[i, a] * PHt[k, a]
+            A[i, k] = acc
+    AHt = np.zeros((n, m))
+    KR = np.zeros((n, m))
+    for a in range(m):
+        for j in range(n):
+            h = H[a, j]
+            if h != 0.0:
+                for i in range(n):
+                    AHt[i, a] += A[i, j] * h
+        for i in range(n):
+            acc = 0.0
+            for b in range(m):
+                acc += K[i, b] * R[b, a]
+            KR[i, a] = acc
+    for i in range(n):
+        for k in range(i, n):
+            acc = A[i, k]
+            for a in range(m):
+                acc += (KR[i, a] - AHt[i, a]) * K[k, a]
+            P[i, k] = acc
+            P[k, i] = acc
+    inject(nom, dx)
+    return nis, True
+
+
+@njit(nogil=True, cache=True)
+def _nhc_update(nom, P, C, par, stats, ax=0.0):
+    """The non-holonomic constraint (:func:`ins.nav.aids.nhc_model`) through the gated update."""
+    dz = np.empty(2)
+    H = np.empty((2, N_X))
+    R = np.empty((2, 2))
+    nhc_model(nom, C, par, ax, dz, H, R)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False)
+    if ok:
+        stats[ST_NHC] += 1
+    else:
+        stats[ST_NHC_REJ] += 1
+
+
+@njit(nogil=True, cache=True)
+def _zupt_update(nom, P, C, par, acc, stats):
+    """Zero velocity and, where enabled, zero angular rate over the rest so far
+    (:func:`ins.nav.aids.zupt_model`, :func:`ins.nav.aids.zaru_model`)."""
+    dz = np.empty(3)
+    H = np.empty((3, N_X))
+    R = np.empty((3, 3))
+    zupt_model(nom, par, dz, H, R)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    if ok:
+        stats[ST_ZUPT] += 1
+    else:
+        stats[ST_ZUPT_REJ] += 1
+    T = acc[A_ZARU_T]
+    if par[P_ZARU_ON] > 0.5 and T > 0.0:
+        quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+        zaru_model(nom, C, par, acc[A_ZARU_W:A_ZARU_W + 3], T, dz, H, R)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+        if ok:
+            stats[ST_ZARU] += 1
+    acc[A_ZARU_T] = 0.0
+    for i in range(3):
+        acc[A_ZARU_W + i] = 0.0
+
+
+@njit(nogil=True, cache=True)
+def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
+    """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch).
+
+    With a recorder (``rec_n[0]`` ≥ 1) the step is stored for the RTS smoother: a new record, or
+    merged into the last one (Φ chained) when no update happened there and it spans < 1 s.
+    """
+    T = acc[A_DT]
+    if T <= 0.0:
+        return
+    fb = (acc[A_DV] / T, acc[A_DV + 1] / T, acc[A_DV + 2] / T)
+    quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+    propagate_cov(P, nom, C, fb, T, par, S[0], S[1], S[2], S[3], S[4])
+    # rate-sampling errors of the step, body axes → NED: C diag(var) Cᵀ on δv and φ
+    for blk in range(2):
+        o = 3 + 3 * blk
+        for i in range(3):
+            for j in range(3):
+                a = 0.0
+                for k in range(3):
+                    a += C[i, k] * acc[A_SAMP_VAR + 3 * blk + k] * C[j, k]
+                P[o + i, o + j] += a
+    for i in range(6):
+        acc[A_SAMP_VAR + i] = 0.0
+    check_repair_cov(P, stats)
+    acc[A_DT] = 0.0
+    for i in range(6):
+        acc[A_DV + i] = 0.0
+    if rec_n[0] >= 1 and rec_n[0] < rec.shape[0]:
+        j = rec_n[0] - 1
+        Phi = S[2]
+        if j > 0 and rec[j, R_UPD] < 0.5 and t - rec[j - 1, R_T] < R_MERGE_S:
+            # chain: Φ_j ← Φ_step Φ_j
+            W = S[3]
+            for a in range(N_X):
+                for b in range(N_X):
+                    acc2 = 0.0
+                    for c in range(N_X):
+                        acc2 += Phi[a, c] * rec[j, R_PHI + N_X * c + b]
+                    W[a, b] = acc2
+            for a in range(N_X):
+                for b in range(N_X):
+                    rec[j, R_PHI + N_X * a + b] = W[a, b]
+        else:
+            j += 1
+            rec_n[0] = j + 1
+            for a in range(N_X):
+                for b in range(N_X):
+                    rec[j, R_PHI + N_X * a + b] = Phi[a, b]
+            rec[j, R_UPD] = 0.0
+        rec[j, R_T] = t
+        for a in range(N_X):
+            for b in range(N_X):
+                rec[j, R_PM + N_X * a + b] = P[a, b]
+                rec[j, R_PP + N_X * a + b] = P[a, b]
+        for a in range(N_NOM):
+            rec[j, R_NM + a] = nom[a]
+            rec[j, R_NP + a] = nom[a]
+
+
+@njit(nogil=True, cache=True)
+def rec_post(nom, P, rec, rec_n):
+    """After an accepted update: the last record's posterior is the current P and nominal."""
+    if rec_n[0] >= 1 and rec_n[0] <= rec.shape[0]:
+        j = rec_n[0] - 1
+        rec[j, R_UPD] = 1.0
+        for a in range(N_X):
+            for b in range(N_X):
+                rec[j, R_PP + N_X * a + b] = P[a, b]
+        for a in range(N_NOM):
+            rec[j, R_NP + a] = nom[a]
+
+
+@njit(nogil=True, cache=True)
+def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S, rec, rec_n, t):
+    """One IMU sample: raw increments (Δθ, Δv) over d, ZUPT flag; see :func:`filter_loop`."""
+    if d <= 0.0:
+        return
+    coning = par[P_CONING] > 0.5
+    t0 = th0 - nom[N_BG0] * d
+    t1 = th1 - nom[N_BG0 + 1] * d
+    t2 = th2 - nom[N_BG0 + 2] * d
+    v0 = u0 - nom[N_BA0] * d
+    v1 = u1 - nom[N_BA0 + 1] * d
+    v2 = u2 - nom[N_BA0 + 2] * d
+    mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
+    ks = par[P_SAMPLING_K]
+    if ks > 0.0:
+        # A sampled-rate IMU (not an increment IMU) integrates ω·dt, f·dt: when the rate changes
+        # between samples the increment is wrong by up to ½|Δrate|·dt. Under road vibration (a
+        # bump can swing the rate by tens of °/s between samples) this is the dominant attitude
+        # error; modelled as white, per sample, with σ = k·|Δrate|·dt.
+        if acc[A_PREV_OK] > 0.5:
+            rates = (u0 / d, u1 / d, u2 / d, th0 / d, th1 / d, th2 / d)
+            for i in range(6):
+                e = ks * (rates[i] - acc[A_PREV + i]) * d
+                acc[A_SAMP_VAR + i] += e * e
+        acc[A_PREV], acc[A_PREV + 1], acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
+        acc[A_PREV + 3], acc[A_PREV + 4], acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
+        acc[A_PREV_OK] = 1.0
+    if par[P_NHC_PITCH_GRAD] != 0.0:
+        # longitudinal kinematic acceleration a_x = f_x + (C_bnᵀ g^n)_x, low-passed (first order)
+        a_x = v0 / d + gravity_down(nom[N_LAT], nom[N_H]) * C[2, 0]
+        acc[A_NHC_AX] += (a_x - acc[A_NHC_AX]) * min(d / NHC_AX_TAU_S, 1.0)
+    acc[A_DT] += d
+    acc[A_DV] += v0
+    acc[A_DV + 1] += v1
+    acc[A_DV + 2] += v2
+    acc[A_DTH] += t0
+    acc[A_DTH + 1] += t1
+    acc[A_DTH + 2] += t2
+    acc[A_NHC_T] += d
+    acc[A_ZUPT_T] += d
+    if acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
+        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+    if zflag:
+        acc[A_ZARU_W] += th0
+        acc[A_ZARU_W + 1] += th1
+        acc[A_ZARU_W + 2] += th2
+        acc[A_ZARU_T] += d
+        sp = _speed(nom)
+        if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
+                and sp <= par[P_ZUPT_MAX_SPEED]):
+            flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+            quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+            _zupt_update(nom, P, C, par, acc, stats)
+            rec_post(nom, P, rec, rec_n)
+            acc[A_ZUPT_T] = 0.0
+            acc[A_NHC_T] = 0.0
+    else:
+        acc[A_ZARU_T] = 0.0
+        acc[A_ZARU_W] = 0.0
+        acc[A_ZARU_W + 1] = 0.0
+        acc[A_ZARU_W + 2] = 0.0
+        if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
+            sp = _speed(nom)
+            if sp >= par[P_NHC_MIN_SPEED]:
+                flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+                quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+                _nhc_update(nom, P, C, par, stats, acc[A_NHC_AX])
+                rec_post(nom, P, rec, rec_n)
+            acc[A_NHC_T] = 0.0
+
+
+@njit(nogil=True, cache=True)
+def _write_out(nom, P, out_nom, out_sig, n_out):
+    out_nom[n_out, :] = nom
+    for i in range(N_X):
+        out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
+
+
+@njit(nogil=True, cache=True)
+def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, out_nom, out_sig):
+    """Mechanize, propagate P, and apply the in-loop constraints (ZUPT/ZARU, NHC) over N samples.
+
+    ``dtheta``/``dv`` are raw body increments (biases are removed here with the current estimate);
+    ``zupt[k]`` says sample k is stationary; ``out_mask[k]`` selects samples written to
+    ``out_nom``/``out_sig`` (in order). Returns the number of rows written.
+    """
+    C = np.empty((3, 3))
+    S = np.empty((5, N_X, N_X))
+    rec = np.empty((0, R_LEN))
+    rec_n = np.zeros(1, dtype=np.int64)
+    n_out = 0
+    for k in range(dt.shape[0]):
+        _sample(nom, mem, P, acc, dtheta[k, 0], dtheta[k, 1], dtheta[k, 2], dv[k, 0], dv[k, 1], dv[k, 2],
+                dt[k], zupt[k], par, stats, C, S, rec, rec_n, 0.0)
+        if out_mask[k]:
+            _write_out(nom, P, out_nom, out_sig, n_out)
+            n_out += 1
+    return n_out
+
+
+@njit(nogil=True, cache=True)
+def filter_loop_rates(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig,
+                      rec, rec_n):
+    """As :func:`filter_loop` on mean rates (ω, f) over samples 0…n−1, then, if ``extra_dt`` > 0,
+    the first ``extra_dt`` seconds of sample n (a fix between two samples: constant-rate split).
+    ``ts`` are the sample times (for the smoother's records); ``rec``/``rec_n`` the recorder."""
+    C = np.empty((3, 3))
+    S = np.empty((5, N_X, N_X))
+    n_out = 0
+    for k in range(n):
+        d = dt[k]
+        _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d, f[k, 2] * d,
+                d, zupt[k], par, stats, C, S, rec, rec_n, ts[k])
+        if out_mask[k]:
+            _write_out(nom, P, out_nom, out_sig, n_out)
+            n_out += 1
+    if extra_dt > 0.0:
+        d = extra_dt
+        _sample(nom, mem, P, acc, w[n, 0] * d, w[n, 1] * d, w[n, 2] * d, f[n, 0] * d, f[n, 1] * d, f[n, 2] * d,
+                d, zupt[n], par, stats, C, S, rec, rec_n, ts[n] - dt[n] + d)
+    return n_out
+
+
+def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
+    """Bring P to the current time (what every measurement update does first)."""
+    if rec is None:
+        rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
+    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, N_X, N_X)), stats, rec, rec_n, float(t))
+
+
+@njit(nogil=True, cache=True)
+def _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
+             b0, nz, te, io):
+    """Run the buffered samples from b0 up to the event time te, splitting the sample that
+    straddles it at te (constant rate over the sample, as KF-GINS interpolates). Returns
+    (first unconsumed sample, solution rows written, whether anything ran)."""
+    n_all = ts.shape[0]
+    kk = b0
+    while kk < n_all and ts[kk] <= te:
+        kk += 1
+    if nz < n_all and kk > nz:
+        kk = nz
+    split = -1.0
+    if kk < n_all and math.isfinite(te):
+        t1 = ts[kk]
+        t0 = t1 - dt[kk]
+        if t0 < te < t1 and kk < nz:
+            split = (te - t0) / dt[kk]
+    if not (kk > b0 or split >= 0.0):
+        return b0, 0, False
+    extra = dt[kk] * split if split >= 0.0 else 0.0
+    n_out = filter_loop_rates(nom, mem, P, acc, w[b0:], f[b0:], dt[b0:], ts[b0:], zupt[b0:], out_mask[b0:],
+                              kk - b0, extra, par, stats, out_nom, out_sig, rec, rec_n)
+    seg_end = kk + (1 if extra > 0.0 else 0)
+    io[IO_SEG0] = b0
+    io[IO_SEG1] = seg_end
+    io[IO_SEG_T] = ts[seg_end - 1] if seg_end > 0 else io[IO_T]
+    io[IO_SEG_RAN] = 1.0
+    if split >= 0.0:
+        dt[kk] -= extra
+        io[IO_T] = te
+        last = kk
+    else:
+        io[IO_T] = ts[kk - 1]
+        last = kk - 1
+    for j in range(3):
+        io[IO_OMEGA + j] = w[last, j] - nom[N_BG0 + j]
+    return kk, n_out, True
+
+
+@njit(nogil=True, cache=True)
+def _diverged(nom, stats, io) -> bool:
+    """A state the caller must see before anything else is fused: non-finite, or a covariance
+    failure or repair not yet reported."""
+    s = 0.0
+    for j in range(N_NOM):
+        s += nom[j]
+    return (not math.isfinite(s) or stats[ST_COV_FAIL] > io[IO_SEEN_FAIL]
+            or stats[ST_COV_REPAIR] > io[IO_SEEN_REPAIR])
+
+
+@njit(nogil=True, cache=True)
+def _reanchor(P, dz, R):
+    """Every position fix gated for a while: the filter, not GNSS, is wrong. Re-open the position
+    covariance to the size of the disagreement (and the velocity's with it) so the fix is taken."""
+    m = 0.0
+    for a in range(3):
+        if dz[a] * dz[a] > m:
+            m = dz[a] * dz[a]
+    for a in range(3):
+        for j in range(N_X):
+            P[X_POS + a, j] = 0.0
+            P[j, X_POS + a] = 0.0
+    for a in range(3):
+        for b in range(3):
+            P[X_POS + a, X_POS + b] = R[a, b]
+        P[X_POS + a, X_POS + a] += dz[a] * dz[a]
+        P[X_VEL + a, X_VEL + a] += max(1.0, m / 25.0)
+
+
+@njit(nogil=True, cache=True)
+def _log_innovation(P, dz, H, R, inn_i):
+    """Measured − predicted and diag(H P Hᵀ + R) into one innovation row."""
+    for r in range(3):
+        acc2 = R[r, r]
+        for j in range(N_X):
+            hj = H[r, j]
+            if hj != 0.0:
+                for k in range(N_X):
+                    acc2 += hj * P[j, k] * H[r, k]
+        inn_i[INN_S + r] = acc2
+        inn_i[INN_DZ + r] = -dz[r]
+
+
+@njit(nogil=True, cache=True)
+def _zupt_permission(par, io, v_f, R, te):
+    """A GNSS velocity says whether the vehicle moves: no ZUPT until the next one says otherwise
+    (the IMU's variance test cannot see a smooth start)."""
+    m = 0.0
+    for a in range(3):
+        if R[a, a] > m:
+            m = R[a, a]
+    sig = math.sqrt(m)
+    sp = math.sqrt(v_f[0] ** 2 + v_f[1] ** 2 + v_f[2] ** 2)
+    moving = sp > max(0.1, 3.0 * sig)
+    par[P_ZUPT_ON] = 0.0 if (moving or io[IO_ZUPT_ON] < 0.5) else 1.0
+    io[IO_ZUPT_GNSS_T] = te
+
+
+@njit(nogil=True, cache=True)
+def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
+               ev_t, ev_kind, ev_z, ev_R, ev_force, lever, floors, io, inn):
+    """Advance through the buffered samples and apply queued GNSS events (``EV_POS``/``EV_VEL``)
+    at their own times: the one update path of the filter (one event or many).
+
+    ``floors`` (2, 3): per-axis σ floors (NED) of the position (row EV_POS, m) and velocity (row
+    EV_VEL, m/s); ``ev_force[i]`` re-anchors the filter on position event i (:func:`_reanchor`).
+    ``io`` carries the filter time and the caller's event state in and out (layout ``IO_*``); it
+    stops where the caller's event logic must run (``BATCH_*`` codes): a rejection, a loss of fixes
+    or its end, a covariance repair or failure, or samples not yet there. ``dt`` is modified in
+    place where a sample is split at an event time.
+    """
+    C = np.empty((3, 3))
+    S = np.empty((5, N_X, N_X))
+    dz = np.empty(3)
+    H = np.empty((3, N_X))
+    R = np.empty((3, 3))
+    nz = int(io[IO_NZ])
+    b0 = 0
+    n_out = 0
+    io[IO_SEG_RAN] = 0.0
+    io[IO_CODE] = BATCH_DONE
+    n_ev = 0
+    for i in range(ev_t.shape[0]):
+        te = ev_t[i]
+        b0, n_new, advanced = _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats,
+                                       out_nom[n_out:], out_sig[n_out:], rec, rec_n, b0, nz, te, io)
+        n_out += n_new
+        t = io[IO_T]
+        if advanced:
+            if _diverged(nom, stats, io):
+                io[IO_CODE] = BATCH_STOPPED
+                break
+            if math.isfinite(io[IO_LAST_FUSED]) and t - io[IO_LAST_FUSED] > 2.0 and io[IO_FIX_LOST] < 0.5:
+                io[IO_CODE] = BATCH_STOPPED  # the caller announces the loss
+                break
+            if io[IO_ZUPT_ON] > 0.5 and par[P_ZUPT_ON] == 0.0 and t - io[IO_ZUPT_GNSS_T] > 2.0:
+                par[P_ZUPT_ON] = 1.0  # no GNSS velocity lately: the IMU's rest detector alone decides
+        if t < te - 1e-6:
+            io[IO_CODE] = BATCH_STOPPED if advanced else BATCH_WAIT
+            break
+        n_ev += 1
+        inn[i, INN_OK] = INN_NOT_USED
+        if abs(t - te) > 1e-6:
+            inn[i, INN_OK] = INN_TOO_OLD
+            continue
+        kind = ev_kind[i]
+        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, te)
+        if kind == EV_POS and io[IO_USE_POS] < 0.5:
+            io[IO_LAST_FUSED] = te
+            if io[IO_FIX_LOST] > 0.5:
+                io[IO_CODE] = BATCH_RECOVERED
+                break
+            continue
+        zf = ev_z[i]
+        gnss_model(nom, kind == EV_VEL, zf, ev_R[i], lever, io[IO_OMEGA:IO_OMEGA + 3], floors[kind], dz, H, R)
+        fin = True
+        for a in range(3):
+            if not math.isfinite(dz[a]):
+                fin = False
+            for b in range(3):
+                if not math.isfinite(R[a, b]):
+                    fin = False
+        if not fin:
+            inn[i, INN_OK] = INN_NOT_FINITE
+            if kind == EV_VEL:
+                _zupt_permission(par, io, zf, R, te)
+            continue
+        _log_innovation(P, dz, H, R, inn[i])
+        force = ev_force[i] != 0
+        if force:
+            _reanchor(P, dz, R)
+        nis, ok = kf_update(nom, P, dz, H, R, io[IO_GATE3], force)
+        if ok and rec_n[0] >= 1:
+            rec_post(nom, P, rec, rec_n)
+        inn[i, INN_NIS] = nis
+        inn[i, INN_OK] = INN_ACCEPTED if ok else INN_GATED
+        if kind == EV_VEL:
+            _zupt_permission(par, io, zf, R, te)
+        elif ok:
+            io[IO_LAST_FUSED] = te
+            if io[IO_FIX_LOST] > 0.5 or io[IO_REJ_STREAK] > 0.5:
+                io[IO_CODE] = BATCH_RECOVERED
+                break
+        if not ok:
+            io[IO_CODE] = BATCH_REJECTED
+            break
+    io[IO_N_EV] = n_ev
+    io[IO_B0] = b0
+    io[IO_N_OUT] = n_out
