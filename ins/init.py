@@ -1,11 +1,8 @@
 """Filter initialization: attitude from levelling (+ gyrocompass or a heading source), position and
 velocity from GNSS, initial covariance from the profiles.
 
-- Levelling: a level, stationary accelerometer reads f^b = C_bnᵀ[0, 0, −g], so
-  roll = atan2(−f_y, −f_z), pitch = atan2(f_x, √(f_y² + f_z²)) (docs/paper errata). Its error is
-  dominated by the accelerometer turn-on bias, σ_tilt ≈ σ_ba/g, plus white noise VRW/(g√T).
-- Gyro bias at rest: mean ω^b − C_bnᵀ ω_ie^n; with yaw unknown the horizontal Earth rate
-  (ω_e cos L) cannot be removed, so it enters the bias σ.
+- Levelling, its σ and the gyro bias at rest: :func:`ins.nav.alignment.level_static` (the one
+  levelling ``ins-align`` uses too); :func:`static_attitude` is its thin wrapper for the navigator.
 - Heading from course over ground: a wheeled vehicle moves along its vehicle x axis, so once the
   GNSS speed exceeds a threshold the yaw that puts the vehicle x axis on the course is known with
   σ_ψ² = (σ_v⊥/speed)² + σ_slip² (sideslip and mounting residual).
@@ -18,17 +15,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from ins.config import NoiseModel, Profile
-from ins.earth import OMEGA_IE_RPS, gravity_magnitude
+from ins.earth import gravity_magnitude
+from ins.nav.alignment import level, level_static  # noqa: F401 - ins.init.level stays importable
 from ins.rotation import euler_to_dcm, rot_z, wrap_pi
 from ins.types import GnssFix
 
 #: Sideslip + IMU-to-vehicle yaw residual assumed when heading comes from the GNSS course
-#: (drive-0708: velocity along body x within 0.3 ± 0.5°; a car's sideslip in normal driving ≲ 1°).
+#: (a car's sideslip in normal driving ≲ 1°; the bundled drive's check is in docs/alignment.md).
 COG_SLIP_SIGMA_RAD = math.radians(1.0)
 
 
 @dataclass
 class StaticAttitude:
+    """What the navigator starts from after levelling (rad, rad/s, body FRD).
+
+    ``roll_pitch_sigma_rad``: the larger roll/pitch σ including the accelerometer turn-on bias
+    (:attr:`ins.nav.alignment.Levelling.tilt_sigma_rad`); ``tilt_noise_sigma_rad`` the same
+    without it. ``yaw_sigma_rad`` is inf without a heading, 0 with a given one (the caller sets
+    the heading source's σ).
+    """
+
     roll_rad: float
     pitch_rad: float
     roll_pitch_sigma_rad: float
@@ -38,42 +44,18 @@ class StaticAttitude:
     b_g_sigma_rps: np.ndarray
     duration_s: float
     source: str
-
-
-def level(f_mean_b: np.ndarray) -> tuple[float, float]:
-    """(roll, pitch) rad from the mean specific force at rest (body FRD)."""
-    try:
-        from ins.align import level as _level  # the alignment module, when present
-        return tuple(float(x) for x in _level(np.asarray(f_mean_b, dtype=float)))[:2]
-    except ImportError:
-        fx, fy, fz = np.asarray(f_mean_b, dtype=float)
-        return float(math.atan2(-fy, -fz)), float(math.atan2(fx, math.hypot(fy, fz)))
+    tilt_noise_sigma_rad: float = float("nan")
 
 
 def static_attitude(omega_b: np.ndarray, f_b: np.ndarray, duration_s: float, noise: NoiseModel,
                     lat_rad: float, heading_rad: float | None = None) -> StaticAttitude:
-    """Levelling and gyro-bias estimate from a stationary stretch of body-frame samples."""
-    f_mean = np.mean(f_b, axis=0)
-    w_mean = np.mean(omega_b, axis=0)
-    roll, pitch = level(f_mean)
-    g = float(np.linalg.norm(f_mean))
-    T = max(duration_s, 1e-3)
-    sig_ba = float(np.max(noise.accel_bias_sigma0_mps2))
-    sig_tilt = math.sqrt((sig_ba / g) ** 2 + (float(np.max(noise.accel_vrw_mps_sqrt_s)) / g) ** 2 / T)
-    yaw = heading_rad
-    C_bn = euler_to_dcm(roll, pitch, 0.0 if yaw is None else yaw)
-    w_ie_n = OMEGA_IE_RPS * np.array([math.cos(lat_rad), 0.0, -math.sin(lat_rad)])
-    if yaw is None:
-        # remove only the vertical Earth rate; the horizontal part (unknown direction) is σ
-        w_ie_v = C_bn.T @ np.array([0.0, 0.0, w_ie_n[2]])
-        extra = OMEGA_IE_RPS * math.cos(lat_rad)
-    else:
-        w_ie_v = C_bn.T @ w_ie_n
-        extra = 0.0
-    b_g = w_mean - w_ie_v
-    b_g_sig = np.sqrt(noise.gyro_arw_rad_sqrt_s**2 / T + extra**2 + (0.5 * noise.gyro_bi_rps) ** 2)
-    return StaticAttitude(roll, pitch, sig_tilt, yaw, math.inf if yaw is None else 0.0, b_g, b_g_sig, T,
-                          "levelling" + ("" if yaw is None else " + given heading"))
+    """Levelling and gyro-bias estimate from a stationary stretch of body-frame samples
+    (:func:`ins.nav.alignment.level_static`; no gyrocompass: the caller decides on yaw)."""
+    lv = level_static(omega_b, f_b, duration_s, noise, lat_rad, heading_rad=heading_rad)
+    return StaticAttitude(lv.roll_rad, lv.pitch_rad, lv.tilt_sigma_rad, heading_rad,
+                          math.inf if heading_rad is None else 0.0, lv.b_g_rps, lv.b_g_sigma_rps,
+                          lv.duration_s, "levelling" + ("" if heading_rad is None else " + given heading"),
+                          tilt_noise_sigma_rad=lv.tilt_noise_sigma_rad)
 
 
 def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float):
@@ -158,9 +140,7 @@ def correlate_level_bias(P: np.ndarray, C_bn: np.ndarray, g_mps2: float, noise_s
     P[:, 6:9] = 0.0
     P[6:9, 6:9] = A @ Pbb @ A.T + J @ J.T * noise_sigma_rad**2
     # the yaw part stays as given (heading source)
-    u = C_bn @ np.array([0.0, 0.0, 1.0])  # approximately the down axis for a near-level body
     P[6:9, 6:9] += np.outer([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]) * yaw_var
-    _ = u
     P[6:9, 9:12] = A @ Pbb
     P[9:12, 6:9] = (A @ Pbb).T
     return P

@@ -1,0 +1,1 @@
+"""The navigation core: state layout, filter, aids, rest detection, alignment, navigator."""
