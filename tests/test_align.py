@@ -16,6 +16,8 @@ from ins.config import config_path, load_profile, noise_model
 from ins.earth import gravity_ned, omega_ie_n
 from ins.errors import InputError
 from ins.heading import Magnetometer
+from ins.init import static_attitude
+from ins.nav.alignment import level_static
 from ins.rotation import euler_to_dcm, wrap_pi
 from ins.sim.imu_errors import apply_imu_errors
 from ins.types import ImuBatch
@@ -121,6 +123,80 @@ def test_level_sigma_shrinks_with_window_and_stops_at_floor():
     assert s10 > s1000 > floor * 0.999 and s1000 < floor * 1.05  # white part gone, floor stays
     tot = predict_level_sigma(ADIS, 360.0, f, turn_on=True)[0]
     assert abs(tot - ADIS.accel_bias_sigma0_mps2[1] / 9.8) / tot < 0.01  # 8 mg turn-on dominates
+
+
+# --- the one σ model against simulation ------------------------------------------------------
+#: Seeds of the Monte Carlo checks: 100 seeds × 2 angles (or 3 axes) pooled. RMS(error)/σ of K
+#: normal errors is √(χ²_K/K); for K = 200 its 0.01 % and 99.99 % quantiles are 0.82 and 1.19
+#: (K = 300: 0.85, 1.15), so the band [0.8, 1.25] holds for a right σ at any seed, while a σ off
+#: by a quarter (a wrong √T, a wrong axis) falls outside it.
+MC_SEEDS = range(100)
+MC_BAND = (0.8, 1.25)
+
+
+def _still(noise, seed, T_s=60.0, fs=50.0, turn_on_bias=False):
+    """Seeded samples at rest at a random tilt (±30°), heading and latitude (0–70°)."""
+    rng = np.random.default_rng(seed)
+    r, p = rng.uniform(-D(30), D(30), 2)
+    y, lat = rng.uniform(-math.pi, math.pi), rng.uniform(0.0, D(70))
+    n = int(round(T_s * fs))
+    w, f = ideal(r, p, y, lat, n)
+    g, a, err = apply_imu_errors(w, f, fs, noise, rng, turn_on_bias=turn_on_bias)
+    return g, a, T_s, (r, p, y, lat), err
+
+
+@pytest.mark.parametrize("turn_on", [False, True])
+def test_levelling_sigma_matches_simulation(turn_on):
+    """Roll/pitch errors over 100 seeds against the predicted σ: VRW over the window alone
+    (``*_sigma_rad``), and with the 8 mg turn-on bias drawn per seed (``*_sigma_total_rad``).
+    The accelerometer bias instability is zeroed: the simulated flicker has no content below
+    1/window, so the 0.664·B floor of the model (a convention, docs/alignment.md) is not what a
+    simulation of one window can check."""
+    import dataclasses
+    nm = dataclasses.replace(ADIS, accel_bi_mps2=np.zeros(3))
+    z = []
+    for seed in MC_SEEDS:
+        g, a, T, (r, p, y, lat), _ = _still(nm, seed, turn_on_bias=turn_on)
+        lv = level_static(g, a, T, nm, lat)
+        s = (lv.roll_sigma_total_rad, lv.pitch_sigma_total_rad) if turn_on else (lv.roll_sigma_rad, lv.pitch_sigma_rad)
+        z += [(lv.roll_rad - r) / s[0], (lv.pitch_rad - p) / s[1]]
+    rms = math.sqrt(np.mean(np.square(z)))
+    assert MC_BAND[0] < rms < MC_BAND[1], rms
+    # the σ is what the profile says: VRW 0.27 m/s/√h over 60 s is 0.0034° on a level IMU
+    lv = level_static(*ideal(0.0, 0.0, 0.0, D(45), 10), 60.0, nm, D(45))
+    assert lv.roll_sigma_rad == pytest.approx(0.27 / 60.0 / math.sqrt(60.0) / np.linalg.norm(lv.mean_f_b_mps2),
+                                              rel=1e-12)
+
+
+def test_gyro_bias_at_rest_matches_simulation():
+    """Gyro bias about a known heading: error over 100 seeds × 3 axes against the ARW/√T σ
+    (tactical profile with its turn-on bias drawn; bias instability zeroed as above)."""
+    import dataclasses
+    nm = dataclasses.replace(TACT, gyro_bi_rps=np.zeros(3), accel_bi_mps2=np.zeros(3))
+    z = []
+    for seed in MC_SEEDS:
+        g, a, T, (r, p, y, lat), err = _still(nm, seed, T_s=120.0, fs=10.0, turn_on_bias=True)
+        lv = level_static(g, a, T, nm, lat, heading_rad=y)
+        z += list((lv.b_g_rps - err.gyro_bias_rps[0]) / lv.b_g_sigma_rps)
+    rms = math.sqrt(np.mean(np.square(z)))
+    assert MC_BAND[0] < rms < MC_BAND[1], rms
+
+
+def test_both_entry_points_give_the_same_levelling():
+    """The navigator's static_attitude and ins-align's align_static level the same samples to
+    the same roll, pitch, σ and gyro bias: exactly (one function computes them)."""
+    for noise, seed in [(ADIS, 1), (ADIS, 2), (TACT, 3)]:
+        g, a, _, (r, p, y, lat), _ = _still(noise, seed, turn_on_bias=True)
+        fs = 50.0
+        b = ImuBatch.from_rates(1000.0 + np.arange(1, len(g) + 1) / fs, g, a)
+        res = align_static(b, noise, lat, yaw_sigma_limit_rad=LIMIT)
+        assert res.stationary, res.verdict
+        st = static_attitude(g, a, res.t1_s - res.t0_s, noise, lat)
+        assert st.roll_rad == res.roll_rad and st.pitch_rad == res.pitch_rad
+        assert st.roll_pitch_sigma_rad == max(res.roll_sigma_total_rad, res.pitch_sigma_total_rad)
+        assert st.tilt_noise_sigma_rad == max(res.roll_sigma_rad, res.pitch_sigma_rad)
+        if not res.gyrocompass_feasible:  # both remove only the vertical Earth rate then
+            assert np.array_equal(st.b_g_rps, res.b_g_rps) and np.array_equal(st.b_g_sigma_rps, res.b_g_sigma_rps)
 
 
 # --- gyrocompassing ------------------------------------------------------------------------
