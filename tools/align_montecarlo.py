@@ -84,7 +84,8 @@ def main():
     adis = noise_model(load_profile(config_path("imu/adis16354.toml")))
     tact = noise_model(load_profile(config_path("imu/tactical.toml")))
     t0 = time.perf_counter()
-    leveling(adis, max(a.runs // 4, 10), rng, "1. leveling, ADIS16354 profile (accel B = 0.3 mg)")
+    b_a_mg = float(np.max(adis.accel_bi_mps2)) / 9.80665e-3
+    leveling(adis, max(a.runs // 4, 10), rng, f"1. leveling, ADIS16354 profile (accel B = {b_a_mg:.2g} mg)")
     paper = dataclasses.replace(adis, accel_bi_mps2=np.zeros(3), accel_vrw_mps_sqrt_s=np.full(3, 0.25 / 60))
     leveling(paper, max(a.runs // 4, 10), rng, "2. leveling, paper figures (VRW 0.25 m/s/√h, no accel B); paper measured 0.0084°")
     print("3. gyrocompassing, tactical profile (ARW 0.01 °/√h, B 0.1 °/h, turn-on 0.3 °/h), 600 s")
