@@ -115,8 +115,8 @@ def level_jacobian(f_b_mps2: np.ndarray) -> np.ndarray:
 def level_sigma(f_b_mps2: np.ndarray, cov_f_b: np.ndarray) -> tuple[float, float]:
     """(σ_φ, σ_θ) rad from the body-axis covariance of the mean specific force: J Σ_f Jᵀ."""
     J = level_jacobian(f_b_mps2)
-    P = J @ cov_f_b @ J.T
-    return float(math.sqrt(P[0, 0])), float(math.sqrt(P[1, 1]))
+    S = J @ cov_f_b @ J.T
+    return float(math.sqrt(S[0, 0])), float(math.sqrt(S[1, 1]))
 
 
 def predict_level_sigma(noise: NoiseModel, T_s: float, f_b_mps2: np.ndarray,
