@@ -1,0 +1,1 @@
+"""Navigation core: state layout shared by the filter, the smoother and the tools."""
