@@ -17,7 +17,6 @@ What goes where (entity paths and timelines: :mod:`ins.viewer_blueprint`, docs/v
 """
 from __future__ import annotations
 
-import math
 import os
 import time
 from pathlib import Path
@@ -29,131 +28,49 @@ from gnss.geodesy import geodetic_to_ned
 from gnss.gpstime import GPS_UNIX_OFFSET_S
 from ins import viewer_blueprint as vb
 from ins.errors import InputError, InsError
-from ins.states import ATT, POS, VEL
+from ins.nav.layout import S_ATT, S_POS, S_VEL, X_POS
 from ins.types import Event, GnssFix, Innovation, SolutionBatch
 from ins.viewer_blueprint import blueprint
+from ins.viewer_math import (TRACK_DT_S, chi2_gate, chi2_sf, decimate_mask, in_windows,  # noqa: F401 (re-exported)
+                             innovation_table, near_any, rpy_to_quat_xyzw, split_by_windows)
+from ins.viewer_static import StaticScene, log_static
+from ins.viewer_style import (FIX_BAD_COLOR, FIX_RADII_UI, FIX_USED_COLOR, FIX_WITHHELD_COLOR,  # noqa: F401
+                              OUTAGE_COLOR, TRACK_COLOR, TRUTH_COLOR, XYZ_COLORS, gnss_error_styles,
+                              innovation_styles, solution_styles, truth_styles)
 
 __all__ = ["RerunSink", "write_rrd", "send_run", "blueprint", "rpy_to_quat_xyzw", "split_by_windows", "MODES"]
 
 MODES = ("spawn", "connect", "save", "none")
 
 MPS2_PER_MG = 9.80665e-3
-RPS_PER_DPH = math.pi / 180.0 / 3600.0
+RPS_PER_DPH = np.pi / 180.0 / 3600.0
 
-#: Static tracks are decimated to this spacing in time: at 16 m/s that is 1.6 m between
-#: vertices, finer than a car's width at any map zoom where the whole drive is on screen.
-TRACK_DT_S = 0.1
 #: Minimum wall-clock interval between re-sends of the static entities, by mode.
 RELOG_INTERVAL_S = {"spawn": 1.0, "connect": 1.0, "save": 30.0}
-
-# Colours (RGB): axes/components x|N red, y|E green, z|D blue, as rerun draws its own axes.
-XYZ_COLORS = [(230, 60, 60), (60, 180, 75), (60, 120, 230)]
-TRACK_COLOR = (30, 144, 255)  # solution with GNSS
-OUTAGE_COLOR = (255, 140, 0)  # solution while GNSS is withheld: the drift to look at
-TRUTH_COLOR = (160, 160, 160)
-# Fixes come at 4-10 Hz along the whole track: used ones are small and pale so the track stays
-# visible under them; withheld (the drill's reference) and bad ones stand out.
-FIX_USED_COLOR = (225, 225, 225)
-FIX_WITHHELD_COLOR = (220, 60, 220)
-FIX_BAD_COLOR = (230, 40, 40)  # rejected by the gate, or unusable (no 3D fix, not valid)
-FIX_RADII_UI = {"used": -1.0, "withheld": -1.5, "bad": -3.5}  # negative = screen points
 #: Event kinds with more rows than this are left out of write_rrd's default event view.
 EVENT_VIEW_MAX = 50
 
 _LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR"}
-_COMPONENT_NAMES = {
-    "gnss_pos": ("N (m)", "E (m)", "D (m)"),
-    "gnss_vel": ("vN (m/s)", "vE (m/s)", "vD (m/s)"),
-    "zupt": ("vN (m/s)", "vE (m/s)", "vD (m/s)"),
-    "zaru": ("ωx (rad/s)", "ωy (rad/s)", "ωz (rad/s)"),
-    "nhc": ("v lateral (m/s)", "v vertical (m/s)"),
-}
 
 
-# --- pure helpers -------------------------------------------------------------------------------
-def rpy_to_quat_xyzw(rpy_rad: np.ndarray) -> np.ndarray:
-    """(N,3) ZYX roll, pitch, yaw → (N,4) q_nb as [x, y, z, w] (rerun's order), the rotation that
-    takes body (FRD) vectors into NED, i.e. the quaternion of C_bn (Groves eq. 2.38 with ψ, θ, φ)."""
-    a = 0.5 * np.atleast_2d(np.asarray(rpy_rad, dtype=float))
-    cr, sr = np.cos(a[:, 0]), np.sin(a[:, 0])
-    cp, sp = np.cos(a[:, 1]), np.sin(a[:, 1])
-    cy, sy = np.cos(a[:, 2]), np.sin(a[:, 2])
-    w = cr * cp * cy + sr * sp * sy
-    x = sr * cp * cy - cr * sp * sy
-    y = cr * sp * cy + sr * cp * sy
-    z = cr * cp * sy - sr * sp * cy
-    return np.stack([x, y, z, w], axis=-1)
-
-
-def split_by_windows(t_s: np.ndarray, windows) -> list[tuple[int, int, bool]]:
-    """Split a time-ordered polyline into runs inside/outside the windows [(t0, t1), ...].
-
-    Returns (first, last, inside) index ranges, last inclusive; consecutive runs share their
-    boundary vertex so the drawn track has no gaps.
-    """
-    t_s = np.asarray(t_s, dtype=float)
-    n = len(t_s)
-    if n == 0:
-        return []
-    inside = np.zeros(n, dtype=bool)
-    for t0, t1 in windows:
-        inside |= (t_s >= t0) & (t_s <= t1)
-    edges = np.flatnonzero(np.diff(inside.astype(np.int8))) + 1
-    starts = np.concatenate([[0], edges])
-    ends = np.concatenate([edges, [n - 1]])
-    return [(int(s), int(e), bool(inside[s])) for s, e in zip(starts, ends)]
-
-
-def chi2_sf(x: float, dof: int) -> float:
-    """Upper tail P(χ²_dof > x) for integer dof, closed form (Abramowitz & Stegun 26.4.4-5).
-
-    Written out instead of calling :func:`ins.stats.chi2_ppf` (scipy.special.gammaincinv, what
-    the filter gates with) because importing scipy.special is too slow for a viewer write that
-    may run without the filter (``tools/bench_viewer.py``, a saved solution): measured
-    2026-12-13 in a fresh interpreter with numpy already loaded (2-core machine under load):
-    0.38–0.43 s wall over five runs with its files in the OS cache, 1.0–1.8 s when they were not,
-    0.40–0.59 s cumulative in ``python -X importtime -c "import numpy; import scipy.special"``;
-    the budget for it is 0.3 s. tests/test_viewer.py checks
-    that :func:`chi2_gate` draws the filter's gate (ins.stats.chi2_ppf) to 1e-9."""
-    if x <= 0.0:
-        return 1.0
-    h = 0.5 * x
-    if dof % 2 == 0:
-        term, acc = 1.0, 1.0
-        for j in range(1, dof // 2):
-            term *= h / j
-            acc += term
-        return math.exp(-h) * acc
-    acc, term = 0.0, 1.0
-    for j in range(1, (dof - 1) // 2 + 1):
-        acc += term
-        term *= x / (2 * j + 1)
-    return math.erfc(math.sqrt(h)) + math.sqrt(2.0 * x / math.pi) * math.exp(-h) * acc
-
-
-def chi2_gate(dof: np.ndarray, prob: float) -> np.ndarray:
-    """NIS gate: the χ² quantile ``prob`` for ``dof`` degrees of freedom (as the filter gates),
-    by bisection on :func:`chi2_sf` (once per distinct dof)."""
-    dof = np.asarray(dof)
-    out = np.full(dof.shape, np.nan)
-    for k in np.unique(dof[dof > 0]):
-        lo, hi = 0.0, 10.0 * k + 100.0  # P(χ²_k > 10k + 100) < 1e-20 for any k
-        for _ in range(100):  # interval shrinks 2^-100: to float round-off
-            mid = 0.5 * (lo + hi)
-            if chi2_sf(mid, int(k)) > 1.0 - prob:
-                lo = mid
-            else:
-                hi = mid
-        out[dof == k] = 0.5 * (lo + hi)
-    return out
-
-
-def _decimate_mask(t_s: np.ndarray, last_bin: float) -> tuple[np.ndarray, float]:
-    """Keep the first epoch of every TRACK_DT_S bin (bins continue across batches)."""
-    bins = np.floor(np.asarray(t_s) / TRACK_DT_S)
-    prev = np.concatenate([[last_bin], bins[:-1]])
-    keep = bins != prev
-    return keep, (float(bins[-1]) if len(bins) else last_bin)
+def open_recording(mode: str, target: str | None, app_id: str, bp) -> rr.RecordingStream:
+    """A recording stream sending to ``mode`` ("save" to the .rrd ``target``, "connect" to the
+    viewer at ``target``, "spawn" a local viewer) with ``bp`` as its default blueprint."""
+    rec = rr.RecordingStream(app_id)
+    if mode == "save":
+        if not target:
+            raise InsError("rerun sink: mode 'save' needs a target .rrd path")
+        parent = Path(target).resolve().parent
+        if not parent.is_dir():
+            raise InputError(f"{target}: cannot write the .rrd: directory {parent} does not exist")
+        if not os.access(parent, os.W_OK):
+            raise InputError(f"{target}: cannot write the .rrd: directory {parent} is not writable")
+        rec.save(str(target), default_blueprint=bp)
+    elif mode == "connect":
+        rec.connect_grpc(target, default_blueprint=bp)
+    else:
+        rec.spawn(default_blueprint=bp)
+    return rec
 
 
 # --- the sink -----------------------------------------------------------------------------------
@@ -186,32 +103,13 @@ class RerunSink:
         self.warning = ""
         self._dirty = False
         self._last_relog = time.monotonic()
-        # decimated track (GPS s, lat rad, lon rad, h m) as lists of chunks
-        self._trk: list[np.ndarray] = []
-        self._trk_last_bin = -np.inf
-        self._truth: SolutionBatch | None = None
-        self._fixes: list[tuple[float, float, float, float, bool]] = []
-        self._rejected_fix_t: list[float] = []
-        self._outages: list[tuple[float, float]] = []
+        self._scene = StaticScene()
         self._styled: set[str] = set()
         self._rec: rr.RecordingStream | None = None
         if mode == "none":
             return
         bp = blueprint(has_truth=has_truth, scene=scene, hidden_event_kinds=hidden_event_kinds, time_span_s=time_span_s)
-        self._rec = rr.RecordingStream(app_id)
-        if mode == "save":
-            if not target:
-                raise InsError("rerun sink: mode 'save' needs a target .rrd path")
-            parent = Path(target).resolve().parent
-            if not parent.is_dir():
-                raise InputError(f"{target}: cannot write the .rrd: directory {parent} does not exist")
-            if not os.access(parent, os.W_OK):
-                raise InputError(f"{target}: cannot write the .rrd: directory {parent} is not writable")
-            self._rec.save(str(target), default_blueprint=bp)
-        elif mode == "connect":
-            self._rec.connect_grpc(target, default_blueprint=bp)
-        else:
-            self._rec.spawn(default_blueprint=bp)
+        self._rec = open_recording(mode, target, app_id, bp)
         if recording_name:
             self._rec.send_recording_name(recording_name)
         self._log_styles()
@@ -246,18 +144,12 @@ class RerunSink:
             self._rec.log(path, archetype, static=True)
 
     def _log_styles(self) -> None:
-        rec = self._rec
-        rec.log(vb.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)  # NED: x N, y E, z down
-        lines = lambda names, width=1.5: rr.SeriesLines(names=list(names), colors=XYZ_COLORS[:len(names)], widths=[width] * len(names))
-        self._style(vb.ATTITUDE + "/nav", lines(("roll", "pitch", "yaw")))
-        self._style(vb.VELOCITY + "/nav", lines(("vN", "vE", "vD")))
-        self._style(vb.BIAS_ACCEL, lines(("b_a x", "b_a y", "b_a z")))
-        self._style(vb.BIAS_GYRO, lines(("b_g x", "b_g y", "b_g z")))
-        self._style(vb.SIGMA_POS, lines(("σN", "σE", "σD")))
-        self._style(vb.SIGMA_VEL, lines(("σvN", "σvE", "σvD")))
-        self._style(vb.SIGMA_ATT, lines(("σφN (roll-ish)", "σφE (pitch-ish)", "σφD (yaw)")))
-        self._style(vb.OUTAGE, rr.SeriesLines(names=["GNSS withheld"], colors=[OUTAGE_COLOR], widths=[2.0],
-                                              interpolation_mode=rr.components.InterpolationMode.StepAfter))
+        self._rec.log(vb.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)  # NED: x N, y E, z down
+        self._styles(solution_styles())
+
+    def _styles(self, styles: dict) -> None:
+        for path, archetype in styles.items():
+            self._style(path, archetype)
 
     def _maybe_relog(self) -> None:
         if self._dirty and time.monotonic() - self._last_relog >= RELOG_INTERVAL_S[self.mode]:
@@ -288,9 +180,9 @@ class RerunSink:
         self._series(vb.VELOCITY + "/nav", t, sol.v_ned_mps)
         self._series(vb.BIAS_ACCEL, t, sol.b_a_mps2 / MPS2_PER_MG)
         self._series(vb.BIAS_GYRO, t, sol.b_g_rps / RPS_PER_DPH)
-        self._series(vb.SIGMA_POS, t, sol.sigma[:, POS])
-        self._series(vb.SIGMA_VEL, t, sol.sigma[:, VEL])
-        self._series(vb.SIGMA_ATT, t, np.degrees(sol.sigma[:, ATT]))
+        self._series(vb.SIGMA_POS, t, sol.sigma[:, S_POS])
+        self._series(vb.SIGMA_VEL, t, sol.sigma[:, S_VEL])
+        self._series(vb.SIGMA_ATT, t, np.degrees(sol.sigma[:, S_ATT]))
         # Epochs without a position (NaN before the first fix, say) stay in the series as gaps
         # but cannot be placed in the scene or on the map.
         ok = np.isfinite(sol.lat_rad) & np.isfinite(sol.lon_rad) & np.isfinite(sol.h_m)
@@ -305,16 +197,16 @@ class RerunSink:
                                columns=rr.Transform3D.columns(translation=ned, quaternion=q))
         self._rec.send_columns(vb.MAP_POSITION, indexes=self._idx(t),
                                columns=rr.GeoPoints.columns(positions=np.degrees(np.stack([sol.lat_rad, sol.lon_rad], -1))))
-        if self._truth is not None:
+        if self._scene.truth is not None:
             self._log_error(sol, ned)
-        keep, self._trk_last_bin = _decimate_mask(t, self._trk_last_bin)
-        self._trk.append(np.stack([t, sol.lat_rad, sol.lon_rad, sol.h_m], -1)[keep])
+        keep, self._scene.track_last_bin = decimate_mask(t, self._scene.track_last_bin)
+        self._scene.track.append(np.stack([t, sol.lat_rad, sol.lon_rad, sol.h_m], -1)[keep])
         self._dirty = True
         self._maybe_relog()
 
     def _log_error(self, sol: SolutionBatch, ned: np.ndarray) -> None:
         """Solution minus truth (interpolated to the solution epochs; none outside the truth span)."""
-        tr = self._truth
+        tr = self._scene.truth
         t = np.asarray(sol.t_s, dtype=float)
         m = (t >= tr.t_s[0]) & (t <= tr.t_s[-1])
         if not np.any(m):
@@ -322,7 +214,7 @@ class RerunSink:
         ref = [np.interp(t[m], tr.t_s, getattr(tr, k)) for k in ("lat_rad", "lon_rad", "h_m")]
         err = ned[m] - self._ned(*ref)  # both in the one local frame: < 1e-3 relative within 5 km
         self._series(vb.ERROR + "/ned_m", t[m], err)
-        sig_h = np.hypot(sol.sigma[m, 0], sol.sigma[m, 1])
+        sig_h = np.hypot(sol.sigma[m, X_POS], sol.sigma[m, X_POS + 1])
         self._series(vb.ERROR + "/horizontal_m", t[m], np.hypot(err[:, 0], err[:, 1]))
         self._series(vb.ERROR + "/horizontal_3sigma_m", t[m], 3.0 * sig_h)
 
@@ -330,7 +222,7 @@ class RerunSink:
         """Horizontal distance from the solution (interpolated to each usable fix's time) to the
         fix, with the filter's 3σ: during a drill the drift against the withheld fixes, elsewhere
         the residual to the fused ones. The solution is the IMU's position and the fix the
-        antenna's: a lever arm of L m shows as up to L m here (5 cm on drive-0708)."""
+        antenna's: a lever arm of L m shows as up to L m here."""
         if not self.enabled or sol is None or len(sol) < 2 or not fixes:
             return
         ok = np.isfinite(sol.lat_rad) & np.isfinite(sol.lon_rad) & np.isfinite(sol.h_m) & np.isfinite(sol.t_s)
@@ -348,11 +240,8 @@ class RerunSink:
         self._set_origin(fx[0, 1], fx[0, 2], fx[0, 3])
         at = lambda a: np.interp(fx[:, 0], ts, np.asarray(a, dtype=float)[order])
         err = self._ned(at(sol.lat_rad), at(sol.lon_rad), at(sol.h_m)) - self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
-        sig_h = np.hypot(at(sol.sigma[:, 0]), at(sol.sigma[:, 1]))
-        self._style(vb.ERROR + "/gnss_horizontal_m", rr.SeriesPoints(names=["horizontal distance to GNSS fix"],
-                                                                      colors=[FIX_WITHHELD_COLOR], marker_sizes=[1.5]))
-        self._style(vb.ERROR + "/gnss_horizontal_3sigma_m", rr.SeriesLines(names=["3σ horizontal (filter)"],
-                                                                            colors=[OUTAGE_COLOR], widths=[1.5]))
+        sig_h = np.hypot(at(sol.sigma[:, X_POS]), at(sol.sigma[:, X_POS + 1]))
+        self._styles(gnss_error_styles())
         self._series(vb.ERROR + "/gnss_horizontal_m", fx[:, 0], np.hypot(err[:, 0], err[:, 1]))
         self._series(vb.ERROR + "/gnss_horizontal_3sigma_m", fx[:, 0], 3.0 * sig_h)
 
@@ -366,15 +255,9 @@ class RerunSink:
             return
         truth = truth if np.all(ok) else truth[ok]
         t = np.asarray(truth.t_s, dtype=float)
-        self._truth = truth
+        self._scene.truth = truth
         self._set_origin(truth.lat_rad[0], truth.lon_rad[0], truth.h_m[0])
-        self._style(vb.ATTITUDE + "/truth", rr.SeriesLines(names=["roll truth", "pitch truth", "yaw truth"],
-                                                           colors=[(240, 150, 150), (150, 220, 160), (150, 180, 240)], widths=[1.0] * 3))
-        self._style(vb.VELOCITY + "/truth", rr.SeriesLines(names=["vN truth", "vE truth", "vD truth"],
-                                                           colors=[(240, 150, 150), (150, 220, 160), (150, 180, 240)], widths=[1.0] * 3))
-        self._style(vb.ERROR + "/ned_m", rr.SeriesLines(names=["error N", "error E", "error D"], colors=XYZ_COLORS))
-        self._style(vb.ERROR + "/horizontal_m", rr.SeriesLines(names=["horizontal error vs truth"], colors=[(235, 235, 235)], widths=[2.0]))
-        self._style(vb.ERROR + "/horizontal_3sigma_m", rr.SeriesLines(names=["3σ horizontal (filter)"], colors=[OUTAGE_COLOR], widths=[1.5]))
+        self._styles(truth_styles())
         self._series(vb.ATTITUDE + "/truth", t, np.degrees(truth.rpy_rad))
         self._series(vb.VELOCITY + "/truth", t, truth.v_ned_mps)
         self._dirty = True
@@ -386,7 +269,7 @@ class RerunSink:
             if f.usable:
                 self._set_origin(f.lat_rad, f.lon_rad, f.h_m)
             if np.isfinite(f.lat_rad) and np.isfinite(f.lon_rad):
-                self._fixes.append((float(f.t_s), float(f.lat_rad), float(f.lon_rad), float(f.h_m), bool(f.usable)))
+                self._scene.fixes.append((float(f.t_s), float(f.lat_rad), float(f.lon_rad), float(f.h_m), bool(f.usable)))
         self._dirty = True
         self._maybe_relog()
 
@@ -397,32 +280,16 @@ class RerunSink:
         for inn in innovations:
             by_kind.setdefault(inn.kind, []).append(inn)
         for kind, rows in by_kind.items():
-            t = np.array([r.t_s for r in rows], dtype=float)
-            m = max(len(np.atleast_1d(r.z)) for r in rows)
-            z = np.full((len(rows), m), np.nan)
-            for i, r in enumerate(rows):
-                zi = np.atleast_1d(np.asarray(r.z, dtype=float))
-                z[i, :len(zi)] = zi
-            dof = np.sum(np.isfinite(z), axis=1)
-            nis = np.array([r.nis for r in rows], dtype=float)
-            acc = np.array([bool(r.accepted) for r in rows])
+            t, z, dof, nis, acc = innovation_table(rows)
             kp = escape(kind)
-            names = _COMPONENT_NAMES.get(kind, tuple(f"z{j}" for j in range(m)))[:m]
-            if len(names) < m:
-                names = tuple(names) + tuple(f"z{j}" for j in range(len(names), m))
-            self._style(f"{vb.INNOVATION}/{kp}", rr.SeriesLines(names=[f"{kind} {n}" for n in names],
-                                                                 colors=[XYZ_COLORS[j % 3] for j in range(m)]))
+            self._styles(innovation_styles(kind, kp, z.shape[1], self.gate_prob))
             self._series(f"{vb.INNOVATION}/{kp}", t, z)
-            self._style(f"{vb.NIS}/{kp}/accepted", rr.SeriesPoints(names=[f"{kind} NIS"], colors=[FIX_USED_COLOR], marker_sizes=[2.0]))
-            self._style(f"{vb.NIS}/{kp}/rejected", rr.SeriesPoints(names=[f"{kind} NIS rejected"], colors=[FIX_BAD_COLOR],
-                                                                   markers=["Cross"], marker_sizes=[4.0]))
-            self._style(f"{vb.NIS}/{kp}/gate", rr.SeriesLines(names=[f"{kind} gate χ²({self.gate_prob:g})"], colors=[(90, 90, 90)]))
             if np.any(acc):
                 self._series(f"{vb.NIS}/{kp}/accepted", t[acc], nis[acc])
             if np.any(~acc):
                 self._series(f"{vb.NIS}/{kp}/rejected", t[~acc], nis[~acc])
                 if kind.startswith("gnss"):
-                    self._rejected_fix_t.extend(t[~acc].tolist())
+                    self._scene.rejected_fix_t.extend(t[~acc].tolist())
                     self._dirty = True
             self._series(f"{vb.NIS}/{kp}/gate", t, chi2_gate(dof, self.gate_prob))
         self._maybe_relog()
@@ -448,8 +315,8 @@ class RerunSink:
         t0_s, t1_s = float(t0_s), float(t1_s)
         if not (np.isfinite(t0_s) and np.isfinite(t1_s)) or t1_s < t0_s:
             raise InsError(f"rerun sink: outage window [{t0_s}, {t1_s}] is not a finite, ordered interval")
-        first = not self._outages
-        self._outages.append((t0_s, t1_s))
+        first = not self._scene.outages
+        self._scene.outages.append((t0_s, t1_s))
         ts = [t0_s, t1_s]
         vals = [1.0, 0.0]
         if first and self._t0_s is not None and self._t0_s < t0_s:
@@ -482,59 +349,7 @@ class RerunSink:
         self._dirty = False
         if self._origin is None:
             return
-        rec = self._rec
-        extent = 0.0
-        if self._trk:
-            trk = np.concatenate(self._trk)
-            ned = self._ned(trk[:, 1], trk[:, 2], trk[:, 3])
-            ll = np.degrees(trk[:, 1:3])
-            runs = split_by_windows(trk[:, 0], self._outages)
-            colors = [OUTAGE_COLOR if inside else TRACK_COLOR for _, _, inside in runs]
-            rec.log(vb.WORLD_TRACK, rr.LineStrips3D([ned[a:b + 1] for a, b, _ in runs], colors=colors, radii=[-2.5]), static=True)
-            rec.log(vb.MAP_TRACK, rr.GeoLineStrings(lat_lon=[ll[a:b + 1] for a, b, _ in runs], colors=colors, radii=[-3.0]), static=True)
-            extent = float(np.max(np.ptp(ned[:, :2], axis=0))) if len(ned) > 1 else 0.0
-        if self._truth is not None:
-            tr = self._truth
-            keep, _ = _decimate_mask(tr.t_s, -np.inf)
-            ned = self._ned(tr.lat_rad[keep], tr.lon_rad[keep], tr.h_m[keep])
-            rec.log(vb.WORLD_TRUTH, rr.LineStrips3D([ned], colors=[TRUTH_COLOR], radii=[-1.0]), static=True)
-            rec.log(vb.MAP_TRUTH, rr.GeoLineStrings(lat_lon=[np.degrees(np.stack([tr.lat_rad[keep], tr.lon_rad[keep]], -1))],
-                                                    colors=[TRUTH_COLOR], radii=[-1.5]), static=True)
-        if self._fixes:
-            fx = np.array(self._fixes)
-            usable = fx[:, 4] > 0.5
-            withheld = _in_windows(fx[:, 0], self._outages)
-            rejected = _near_any(fx[:, 0], np.array(self._rejected_fix_t), tol_s=1e-3)
-            col = np.tile(np.array(FIX_USED_COLOR, dtype=np.uint8), (len(fx), 1))
-            rad = np.full(len(fx), FIX_RADII_UI["used"], dtype=np.float32)
-            col[withheld], rad[withheld] = FIX_WITHHELD_COLOR, FIX_RADII_UI["withheld"]
-            bad = rejected | ~usable
-            col[bad], rad[bad] = FIX_BAD_COLOR, FIX_RADII_UI["bad"]
-            ned = self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
-            rec.log(vb.WORLD_GNSS, rr.Points3D(ned, colors=col, radii=rad), static=True)
-            rec.log(vb.MAP_GNSS, rr.GeoPoints(lat_lon=np.degrees(fx[:, 1:3]), colors=col, radii=rad), static=True)
-        # Body axes long enough to see at the scale of the drive, short enough not to hide it.
-        length = float(np.clip(extent / 40.0, 2.0, 50.0))
-        rec.log(vb.WORLD_BODY_AXES, rr.Arrows3D(vectors=np.eye(3) * length, colors=XYZ_COLORS, radii=[-2.0]), static=True)
-
-
-def _in_windows(t_s: np.ndarray, windows) -> np.ndarray:
-    t_s = np.asarray(t_s, dtype=float)
-    m = np.zeros(len(t_s), dtype=bool)
-    for t0, t1 in windows:
-        m |= (t_s >= t0) & (t_s <= t1)
-    return m
-
-
-def _near_any(t_s: np.ndarray, ref_s: np.ndarray, tol_s: float) -> np.ndarray:
-    if len(ref_s) == 0:
-        return np.zeros(len(t_s), dtype=bool)
-    ref = np.sort(ref_s)
-    i = np.clip(np.searchsorted(ref, t_s), 1, len(ref) - 1) if len(ref) > 1 else np.zeros(len(t_s), dtype=int)
-    d = np.abs(ref[i] - t_s)
-    if len(ref) > 1:
-        d = np.minimum(d, np.abs(ref[i - 1] - t_s))
-    return d <= tol_s
+        log_static(self._rec, self._scene, self._ned)
 
 
 def escape(part: str) -> str:
