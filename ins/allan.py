@@ -448,6 +448,100 @@ class Spool:
         return out
 
 
+def _channel_major(b, name: str, n_in: int) -> np.ndarray:
+    """(6, n) channels of batch ``b`` (gyro rad/s, accel m/s²), checked finite with its times."""
+    t = b.t_s
+    # channel-major (6, n): each channel's run is one contiguous write to its spool file
+    y = getattr(b, "y", None)  # ins.log.stream.ImuColumns are channel-major already
+    if y is None:
+        y = np.concatenate([b.omega_ib_b_rps.T, b.f_ib_b_mps2.T])
+    if not (np.isfinite(y).all() and np.isfinite(t).all()):
+        bad = ~np.isfinite(y).all(axis=0) | ~np.isfinite(t)
+        k = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{name}: sample {n_in + k}: NaN or infinite value; drop or repair it before "
+                         f"the Allan analysis")
+    return y
+
+
+def _first_tau0(t: np.ndarray, dt_s: np.ndarray, name: str) -> float:
+    """Sample period (s) from the first batch: median positive time step, else its dt."""
+    d = np.diff(t)
+    d = d[d > 0]
+    if d.size == 0:
+        if len(t) > 1:
+            raise InputError(f"{name}: sample 1: time does not advance (t = {t[0]!r} s)")
+        tau0 = float(dt_s[0]) if np.isfinite(dt_s[0]) and dt_s[0] > 0 else None
+    else:
+        # 10 significant digits: timestamps like 1000 + k/50 give 0.0199999999999818,
+        # which would put τ = 1 s at 0.99999999999909 s
+        tau0 = float(f"{float(np.median(d)):.10g}")
+    if tau0 is None:
+        raise InputError(f"{name}: cannot tell the sample period from one sample")
+    return tau0
+
+
+def _chunk_pieces(n: int, gap_local) -> list[tuple[int, int, float | None]]:
+    """A chunk of n samples cut at its gaps [(local index, missing samples)]: (a, z, None) for
+    each run of samples [a, z) and (i, i, missing) for the gap before sample i, in order."""
+    pos = 0
+    pieces = []
+    for gi, miss in gap_local:
+        pieces.append((pos, gi, None))
+        pieces.append((gi, gi, miss))
+        pos = gi
+    pieces.append((pos, n, None))
+    return pieces
+
+
+@dataclass
+class _SpoolWriter:
+    """The six open spool files and what has been written to them."""
+    fhs: list
+    n_out: int = 0
+    prev_row: np.ndarray | None = None
+    seg_starts: list = field(default_factory=lambda: [0])
+    filled: int = 0
+
+    def write(self, sel: np.ndarray) -> None:
+        """Append (6, k) channel-major samples."""
+        for c in range(6):
+            self.fhs[c].write(np.ascontiguousarray(sel[c]))  # no copy when contiguous
+        self.n_out += sel.shape[1]
+        if sel.shape[1]:
+            self.prev_row = sel[:, -1].copy()
+
+    def cut(self) -> None:
+        """Start a new uniform segment (a gap under the "split" policy)."""
+        if self.n_out > self.seg_starts[-1]:
+            self.seg_starts.append(self.n_out)
+
+    def fill(self, k: int, nxt: np.ndarray) -> None:
+        """Insert k samples linearly interpolated from the last written row to ``nxt``."""
+        lo = self.prev_row if self.prev_row is not None else nxt
+        w = (np.arange(1, k + 1) / (k + 1))[:, None]
+        ins = lo[None, :] * (1 - w) + nxt[None, :] * w
+        for c in range(6):
+            self.fhs[c].write(np.ascontiguousarray(ins[:, c]).tobytes())
+        self.n_out += k
+        self.filled += k
+
+    def segments(self) -> list[tuple[int, int]]:
+        bounds = self.seg_starts + [self.n_out]
+        return [(a, z) for a, z in zip(bounds[:-1], bounds[1:]) if z > a]
+
+
+def _check_chunk(rep: SamplingReport, name: str, gaps: str, csv: bool) -> None:
+    """Raise for a backward step, and for gaps or repeats under the "error" policy."""
+    if rep.backwards:
+        i = rep.backwards[0]
+        raise InputError(rep.describe(name) + f" (sample {i}: time goes backwards; "
+                         "sort or repair the record)")
+    if gaps == "error" and (rep.gaps or rep.repeats):
+        where = rep.describe(name) if not csv else rep.describe(name, 2, label="line")
+        raise InputError(where + "; choose --gaps split (analyse the uniform "
+                         "segments and pool them) or --gaps fill (interpolate short gaps)")
+
+
 def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor: float = 1.5,
               progress=None, csv: bool = False) -> Spool:
     """Check the sampling of an IMU stream chunk by chunk and spool it to ``workdir``.
@@ -460,115 +554,60 @@ def spool_imu(batches, workdir: str, name: str, gaps: str = "error", gap_factor:
     ``csv=True`` also gives the file line (sample + 2: one header line, no comment lines).
     """
     import os
+    import tempfile
 
     if gaps not in GAP_POLICIES:
         raise ValueError(f"gaps must be one of {GAP_POLICIES}")
     os.makedirs(workdir, exist_ok=True)
-    import tempfile
-
     # unique names: the same input given twice must not share spool files
-    fhs = [tempfile.NamedTemporaryFile(mode="wb", dir=workdir, prefix=f"{c}_", suffix=".f64", delete=False)
-           for c in CHANNELS]
-    files = [fh.name for fh in fhs]
+    out = _SpoolWriter([tempfile.NamedTemporaryFile(mode="wb", dir=workdir, prefix=f"{c}_", suffix=".f64",
+                                                    delete=False) for c in CHANNELS])
+    files = [fh.name for fh in out.fhs]
     tau0 = None
     n_in = 0  # input samples seen
-    n_out = 0  # samples written
     prev_t = None
-    prev_row = None
     all_gaps: list[tuple[int, float]] = []
     all_rep: list[int] = []
     all_back: list[int] = []
     jit = []
-    seg_starts = [0]
-    filled = dropped = 0
+    dropped = 0
     try:
         for b in batches:
             if len(b) == 0:
                 continue
             t = b.t_s
-            # channel-major (6, n): each channel's run is one contiguous write to its spool file
-            y = getattr(b, "y", None)  # ins.log.stream.ImuColumns are channel-major already
-            if y is None:
-                y = np.concatenate([b.omega_ib_b_rps.T, b.f_ib_b_mps2.T])
-            if not (np.isfinite(y).all() and np.isfinite(t).all()):
-                bad = ~np.isfinite(y).all(axis=0) | ~np.isfinite(t)
-                k = int(np.flatnonzero(bad)[0])
-                raise InputError(f"{name}: sample {n_in + k}: NaN or infinite value; drop or repair it before "
-                                 f"the Allan analysis")
+            y = _channel_major(b, name, n_in)
             if tau0 is None:
-                d = np.diff(t)
-                d = d[d > 0]
-                if d.size == 0:
-                    if len(t) > 1:
-                        raise InputError(f"{name}: sample 1: time does not advance (t = {t[0]!r} s)")
-                    tau0 = float(b.dt_s[0]) if np.isfinite(b.dt_s[0]) and b.dt_s[0] > 0 else None
-                else:
-                    # 10 significant digits: timestamps like 1000 + k/50 give 0.0199999999999818,
-                    # which would put τ = 1 s at 0.99999999999909 s
-                    tau0 = float(f"{float(np.median(d)):.10g}")
-                if tau0 is None:
-                    raise InputError(f"{name}: cannot tell the sample period from one sample")
+                tau0 = _first_tau0(t, b.dt_s, name)
             rep = check_sampling(t, tau0, gap_factor, start_index=n_in, prev_t_s=prev_t)
             jit.append(rep.jitter_rel)
             all_gaps += rep.gaps
             all_rep += rep.repeats
             all_back += rep.backwards
-            if rep.backwards:
-                i = rep.backwards[0]
-                raise InputError(rep.describe(name) + f" (sample {i}: time goes backwards; "
-                                 "sort or repair the record)")
-            if gaps == "error" and (rep.gaps or rep.repeats):
-                where = rep.describe(name) if not csv else rep.describe(name, 2, label="line")
-                raise InputError(where + "; choose --gaps split (analyse the uniform "
-                                 "segments and pool them) or --gaps fill (interpolate short gaps)")
+            _check_chunk(rep, name, gaps, csv)
             keep = np.ones(len(t), dtype=bool)
             if rep.repeats:
                 keep[np.asarray(rep.repeats) - n_in] = False
                 dropped += len(rep.repeats)
             # Walk the gaps of this chunk in order: write the piece before each, then fill or cut.
-            pos = 0
-            gap_local = [(i - n_in, miss) for i, miss in rep.gaps]
-            pieces = []
-            for gi, miss in gap_local:
-                pieces.append((pos, gi, None))
-                pieces.append((gi, gi, miss))
-                pos = gi
-            pieces.append((pos, len(t), None))
-            for a, z, miss in pieces:
+            for a, z, miss in _chunk_pieces(len(t), [(i - n_in, miss) for i, miss in rep.gaps]):
                 if miss is None:
-                    sel = y[:, a:z] if keep[a:z].all() else y[:, a:z][:, keep[a:z]]
-                    for c in range(6):
-                        fhs[c].write(np.ascontiguousarray(sel[c]))  # no copy when contiguous
-                    n_out += sel.shape[1]
-                    if sel.shape[1]:
-                        prev_row = sel[:, -1].copy()
-                    continue
-                if gaps == "split":
-                    if n_out > seg_starts[-1]:
-                        seg_starts.append(n_out)
+                    out.write(y[:, a:z] if keep[a:z].all() else y[:, a:z][:, keep[a:z]])
+                elif gaps == "split":
+                    out.cut()
                 else:  # fill
-                    k = int(miss)
-                    nxt = y[:, a]
-                    lo = prev_row if prev_row is not None else nxt
-                    w = (np.arange(1, k + 1) / (k + 1))[:, None]
-                    ins = lo[None, :] * (1 - w) + nxt[None, :] * w
-                    for c in range(6):
-                        fhs[c].write(np.ascontiguousarray(ins[:, c]).tobytes())
-                    n_out += k
-                    filled += k
+                    out.fill(int(miss), y[:, a])
             prev_t = float(t[-1])
             n_in += len(t)
             if progress is not None:
                 progress(len(t))
     finally:
-        for fh in fhs:
+        for fh in out.fhs:
             fh.close()
-    if tau0 is None or n_out == 0:
+    if tau0 is None or out.n_out == 0:
         raise InputError(f"{name}: no IMU samples")
-    bounds = seg_starts + [n_out]
-    segs = [(a, z) for a, z in zip(bounds[:-1], bounds[1:]) if z > a]
     sampling = SamplingReport(tau0, n_in, all_gaps, all_rep, all_back, float(np.median(jit)) if jit else 0.0)
-    return Spool(name, files, n_out, tau0, segs, sampling, filled, dropped)
+    return Spool(name, files, out.n_out, tau0, out.segments(), sampling, out.filled, dropped)
 
 
 def spool_parts(spool: Spool, c: int, m: np.ndarray, overlapping: bool = True,
