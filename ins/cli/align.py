@@ -18,6 +18,7 @@ import numpy as np
 from ins.cli.common import parser, run_main
 from ins.errors import InputError
 
+
 def _args(argv):
     p = parser("ins-align", __doc__)
     p.add_argument("input", help="MCAP log or IMU CSV (t,gx,gy,gz,ax,ay,az; s, rad/s, m/s²)")
@@ -81,6 +82,86 @@ def _finite(name: str, v: float | None, lo: float | None = None, hi: float | Non
         raise InputError(f"--{name} must be a finite number{rng}, got {v!r}")
 
 
+def _window(imu, C_b_imu: np.ndarray, start_s: float, duration_s: float | None, path: Path):
+    """The IMU samples of the window [start, start + duration] s after the first sample,
+    resolved in body axes (x_b = C_b_imu x_imu)."""
+    from ins.types import ImuBatch
+
+    t_first = float(imu.t_s[0])
+    t_a = t_first + start_s
+    t_b = t_a + duration_s if duration_s is not None else math.inf
+    sel = np.flatnonzero((imu.t_s > t_a) & (imu.t_s <= t_b))
+    span = float(imu.t_s[-1] - t_first)
+    if len(sel) < 2:
+        raise InputError(f"{path}: window --start {start_s:g} s --duration {duration_s if duration_s is not None else 'all'} "
+                         f"holds {len(sel)} IMU samples; the input spans 0–{span:.2f} s from its first sample")
+    win = imu[sel]
+    C = C_b_imu
+    return ImuBatch(t_s=win.t_s, dt_s=win.dt_s, omega_ib_b_rps=win.omega_ib_b_rps @ C.T,
+                    f_ib_b_mps2=win.f_ib_b_mps2 @ C.T, flags=win.flags)
+
+
+def _latitude(lat_deg: float | None, usable, body, t_first: float):
+    """(lat_rad, h_m, source) from --lat, else the usable fix nearest the window's middle,
+    else (None, None, None)."""
+    if lat_deg is not None:
+        return math.radians(lat_deg), 0.0, "--lat"
+    if usable:
+        mid = 0.5 * (body.t_s[0] + body.t_s[-1])
+        fx = min(usable, key=lambda f: abs(f.t_s - mid))
+        return fx.lat_rad, fx.h_m, f"GNSS fix at {fx.t_s - t_first:.2f} s"
+    return None, None, None
+
+
+def _first_cog(usable, t1_s: float, min_speed_mps: float, t_first: float) -> dict:
+    """The first course over ground after the window (as stats["gnss_cog"]), or {}."""
+    from ins.heading import heading_from_cog
+
+    for f in usable:
+        if f.t_s < t1_s:
+            continue
+        cog = heading_from_cog(f, min_speed_mps)
+        if cog is not None:
+            return {"gnss_cog": {"t_rel_s": f.t_s - t_first, "yaw_deg": math.degrees(cog[0]),
+                                 "sigma_deg": math.degrees(cog[1]),
+                                 "speed_mps": float(math.hypot(f.v_ned_mps[0], f.v_ned_mps[1]))}}
+    return {}
+
+
+def _stationary_stretches(imu, C_b_imu: np.ndarray, noise, k: float, platform: str, t_first: float):
+    """Where the whole input is stationary, [(s0, s1)] s from its first sample, ≥ 5 s each (so
+    the user can pick a window)."""
+    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, family_sigma, stationary_segments
+
+    C = C_b_imu
+    vg, va = VIBRATION_ALLOWANCE.get(platform, VIBRATION_ALLOWANCE["other"])
+    w_all, f_all = imu.omega_ib_b_rps @ C.T, imu.f_ib_b_mps2 @ C.T
+    kk = family_sigma(k, 6.0 * len(imu) / max(0.5 / float(np.median(imu.dt_s[np.isfinite(imu.dt_s)])), 1.0))
+    m = detect_stationary(w_all, f_all, imu.dt_s, noise, 0.5, kk, vibration_gyro_rps=vg, vibration_accel_mps2=va)
+    segs: list[list[float]] = []
+    for s0, s1 in stationary_segments(imu.t_s, m):
+        if segs and s0 - segs[-1][1] < 1.0:  # a knock shorter than 1 s does not end a stretch
+            segs[-1][1] = s1
+        else:
+            segs.append([s0, s1])
+    return [(s0 - t_first, s1 - t_first) for s0, s1 in segs if s1 - s0 >= 5.0]
+
+
+def _not_stationary(path: Path, d: dict, res, segs, platform: str) -> InputError:
+    """The error for a moving window: where it moves, and a window or platform to try."""
+    hint = ""
+    if segs:
+        s0, s1 = max(segs, key=lambda s: s[1] - s[0])
+        hint = f"; the longest stationary stretch is {s0:.1f}–{s1:.1f} s: try --start {s0:.1f} --duration {s1 - s0:.1f}"
+    where = (", ".join(f"{x:.2f}–{y:.2f} s" for x, y in d["motion_s"][:5]) + " from the window start"
+             if d["motion_s"] else res.verdict.split(". ")[0].split(": ", 2)[-1])
+    moving_frac = sum(y - x for x, y in d["motion_s"]) / max(res.t1_s - res.t0_s, 1e-9)
+    if platform == "other" and moving_frac > 0.5:
+        hint += ("; judged as a bench platform (no vibration allowance): a vehicle with its engine "
+                 "running needs --platform wheeled (or platform.type = \"wheeled\" in the mounting profile)")
+    return InputError(f"{path}: alignment window is not stationary ({where}){hint}")
+
+
 def _main(argv=None):
     a = _args(argv)
     _finite("lat", a.lat, -90.0, 90.0)
@@ -92,9 +173,7 @@ def _main(argv=None):
     from ins.align import align_static
     from ins.align_report import result_dict, write_outputs
     from ins.config import mounting, noise_model
-    from ins.heading import heading_from_cog, magnetometer_from_profile
-    from ins.stationary import VIBRATION_ALLOWANCE, detect_stationary, family_sigma, stationary_segments
-    from ins.types import ImuBatch
+    from ins.heading import magnetometer_from_profile
 
     path = Path(a.input)
     imu, fixes, logp = _load(path)
@@ -111,27 +190,10 @@ def _main(argv=None):
     _finite("threshold-sigma", k, 0.0)
 
     t_first = float(imu.t_s[0])
-    t_a = t_first + a.start
-    t_b = t_a + a.duration if a.duration is not None else math.inf
-    sel = np.flatnonzero((imu.t_s > t_a) & (imu.t_s <= t_b))
-    span = float(imu.t_s[-1] - t_first)
-    if len(sel) < 2:
-        raise InputError(f"{path}: window --start {a.start:g} s --duration {a.duration if a.duration is not None else 'all'} "
-                         f"holds {len(sel)} IMU samples; the input spans 0–{span:.2f} s from its first sample")
-    win = imu[sel]
     C = mnt.C_b_imu
-    body = ImuBatch(t_s=win.t_s, dt_s=win.dt_s, omega_ib_b_rps=win.omega_ib_b_rps @ C.T,
-                    f_ib_b_mps2=win.f_ib_b_mps2 @ C.T, flags=win.flags)
-
+    body = _window(imu, C, a.start, a.duration, path)
     usable = [f for f in fixes if f.usable]
-    lat = h = None
-    lat_src = None
-    if a.lat is not None:
-        lat, h, lat_src = math.radians(a.lat), 0.0, "--lat"
-    elif usable:
-        mid = 0.5 * (body.t_s[0] + body.t_s[-1])
-        fx = min(usable, key=lambda f: abs(f.t_s - mid))
-        lat, h, lat_src = fx.lat_rad, fx.h_m, f"GNSS fix at {fx.t_s - t_first:.2f} s"
+    lat, h, lat_src = _latitude(a.lat, usable, body, t_first)
     mag = magnetometer_from_profile(imu_p, C @ np.asarray(a.mag)) if a.mag else None
     if a.mag and mag is None:
         raise InputError(f"--mag given but the IMU profile {imu_p.path} has no [magnetometer] present = true")
@@ -144,29 +206,9 @@ def _main(argv=None):
     extra = {"input": str(path), "imu_profile": imu_p.path, "mounting_profile": mnt_p.path, "platform": platform,
              "filter_profile": flt_p.path, "window_start_s": float(body.t_s[0] - body.dt_s[0] - t_first),
              "latitude_source": lat_src}
-    stats_extra = {}
-    for f in usable:
-        if f.t_s < res.t1_s:
-            continue
-        cog = heading_from_cog(f, min_speed)
-        if cog is not None:
-            stats_extra["gnss_cog"] = {"t_rel_s": f.t_s - t_first, "yaw_deg": math.degrees(cog[0]),
-                                       "sigma_deg": math.degrees(cog[1]),
-                                       "speed_mps": float(math.hypot(f.v_ned_mps[0], f.v_ned_mps[1]))}
-            break
+    stats_extra = _first_cog(usable, res.t1_s, min_speed, t_first)
     if not res.stationary:
-        # Where the input IS stationary, so the user can pick a window.
-        vg, va = VIBRATION_ALLOWANCE.get(platform, VIBRATION_ALLOWANCE["other"])
-        w_all, f_all = imu.omega_ib_b_rps @ C.T, imu.f_ib_b_mps2 @ C.T
-        kk = family_sigma(k, 6.0 * len(imu) / max(0.5 / float(np.median(imu.dt_s[np.isfinite(imu.dt_s)])), 1.0))
-        m = detect_stationary(w_all, f_all, imu.dt_s, noise, 0.5, kk, vibration_gyro_rps=vg, vibration_accel_mps2=va)
-        segs: list[list[float]] = []
-        for s0, s1 in stationary_segments(imu.t_s, m):
-            if segs and s0 - segs[-1][1] < 1.0:  # a knock shorter than 1 s does not end a stretch
-                segs[-1][1] = s1
-            else:
-                segs.append([s0, s1])
-        extra["stationary_segments_s"] = [(s0 - t_first, s1 - t_first) for s0, s1 in segs if s1 - s0 >= 5.0]
+        extra["stationary_segments_s"] = _stationary_stretches(imu, C, noise, k, platform, t_first)
     res.stats.update(stats_extra)
     d = result_dict(res, a.expected_roll, a.expected_pitch, extra)
     pj, pm = write_outputs(a.out, d)
@@ -177,18 +219,7 @@ def _main(argv=None):
     print(d["verdict"])
     print(f"wrote {pj} and {pm}")
     if not res.stationary:
-        segs = extra.get("stationary_segments_s") or []
-        hint = ""
-        if segs:
-            s0, s1 = max(segs, key=lambda s: s[1] - s[0])
-            hint = f"; the longest stationary stretch is {s0:.1f}–{s1:.1f} s: try --start {s0:.1f} --duration {s1 - s0:.1f}"
-        where = (", ".join(f"{x:.2f}–{y:.2f} s" for x, y in d["motion_s"][:5]) + " from the window start"
-                 if d["motion_s"] else res.verdict.split(". ")[0].split(": ", 2)[-1])
-        moving_frac = sum(y - x for x, y in d["motion_s"]) / max(res.t1_s - res.t0_s, 1e-9)
-        if platform == "other" and moving_frac > 0.5:
-            hint += ("; judged as a bench platform (no vibration allowance): a vehicle with its engine "
-                     "running needs --platform wheeled (or platform.type = \"wheeled\" in the mounting profile)")
-        raise InputError(f"{path}: alignment window is not stationary ({where}){hint}")
+        raise _not_stationary(path, d, res, extra.get("stationary_segments_s") or [], platform)
     return 0
 
 
