@@ -53,7 +53,7 @@ def _progress(total, desc, quiet):
     return bar, bar.update
 
 
-def _main(argv=None):
+def _args(argv):
     p = parser("ins-allan", __doc__)
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="MCAP logs or IMU CSV files (sessions of one sensor)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
@@ -72,94 +72,87 @@ def _main(argv=None):
     p.add_argument("--chunk", type=int, default=262144, help=argparse_hidden())
     p.add_argument("--no-plot", action="store_true", help="skip allan.png")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    a = p.parse_args(argv)
+    return p.parse_args(argv)
 
-    paths = [Path(x) for x in a.inputs]
+
+def _spool_all(paths, work: str, a) -> list:
+    """Every input checked and spooled to ``work``; all must share one sample period (1 %)."""
+    spools = []
     for x in paths:
-        if not x.is_file():
-            raise InputError(f"{x}: no such file")
-    if not (0 < a.max_frac <= 0.5):
-        raise InputError(f"--max-frac {a.max_frac}: must be in (0, 0.5]")
-    base = resolve_profile(a.imu_profile, "imu") if a.imu_profile else None
-    try:
-        ref = resolve_profile(a.reference, "imu")
-    except ProfileError:
-        ref = None
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    preload(plot=not a.no_plot)
-    work = tempfile.mkdtemp(prefix=".ins-allan-", dir=out)
-    try:
-        spools = []
-        for x in paths:
-            batches, n = _batches(x, a.chunk)
-            bar, upd = _progress(n, x.name, a.quiet)
-            try:
-                spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd, csv=n is None))
-            finally:
-                if bar is not None:
-                    bar.close()
-        tau0 = spools[0].tau0_s
-        for s in spools[1:]:
-            if abs(s.tau0_s / tau0 - 1) > 0.01:
-                raise InputError(f"{s.name}: sample period {s.tau0_s:g} s differs from {spools[0].name}'s "
-                                 f"{tau0:g} s; analyse sessions of different rates separately")
-        longest = max(z - a_ for s in spools for a_, z in s.segments)
-        where = spools[0].name if len(spools) == 1 else "inputs"
-        m = tau_grid(longest, tau0, a.per_decade, a.max_frac, a.tau_max, name=where)
-        cap = float(m.max() * tau0)
+        batches, n = _batches(x, a.chunk)
+        bar, upd = _progress(n, x.name, a.quiet)
+        try:
+            spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd, csv=n is None))
+        finally:
+            if bar is not None:
+                bar.close()
+    tau0 = spools[0].tau0_s
+    for s in spools[1:]:
+        if abs(s.tau0_s / tau0 - 1) > 0.01:
+            raise InputError(f"{s.name}: sample period {s.tau0_s:g} s differs from {spools[0].name}'s "
+                             f"{tau0:g} s; analyse sessions of different rates separately")
+    return spools
 
-        # Each session's sums on the common grid: one phase array in memory at a time.
-        parts = {c: [] for c in CHANNELS}
-        bar, upd = _progress(6 * len(spools), "ADEV", a.quiet)
-        for s in spools:
-            for ci, c in enumerate(CHANNELS):
-                parts[c].append(spool_parts(s, ci, m))
-                if upd:
-                    upd(1)
-        if bar is not None:
-            bar.close()
 
-        def analysis(label, idx):
-            ss = [spools[i] for i in idx]
-            seg_longest = max(z - a_ for s in ss for a_, z in s.segments)
-            cap_s = cap if a.tau_max else min(cap, np.floor(a.max_frac * seg_longest) * tau0)
-            keep = m * tau0 <= cap_s + 1e-9
-            chans = {}
-            for c in CHANNELS:
-                pp = [(sm[keep], cn[keep], L) for i in idx for (sm, cn, L) in parts[c][i]]
-                r = combine_sums(m[keep], tau0, pp, cap_s)
-                if len(r.tau_s) < 3:
-                    raise InputError(f"{label}: record too short for an Allan analysis: {len(r.tau_s)} τ below "
-                                     f"the cap {cap_s:g} s (need ≥ 3)")
-                f = fit_noise(r)
-                if len(f.alpha) == len(r.tau_s):  # intervals for the noise type the fit found
-                    r = r.with_alpha(f.alpha)
-                chans[c] = ChannelResult(c, r, f)
-            sampling, notes = [], []
-            for s in ss:
-                sr = s.sampling
-                sampling.append({"input": s.name, "tau0_s": sr.tau0_s, "samples_in": sr.n, "samples_used": s.n,
-                                 "gaps": len(sr.gaps), "repeats_dropped": s.dropped, "filled": s.filled,
-                                 "segments": len(s.segments), "jitter_rel": sr.jitter_rel, "policy": a.gaps})
-                if not sr.uniform:
-                    notes.append(sr.describe(s.name) + f" — handled by --gaps {a.gaps}: {len(s.segments)} "
-                                 f"segment(s), {s.filled} sample(s) filled, {s.dropped} repeat(s) dropped")
-                if sr.jitter_rel > 0.05:
-                    notes.append(f"{s.name}: sample spacing jitters by {100 * sr.jitter_rel:.1f} % of τ0: the ADEV "
-                                 f"assumes uniform sampling")
-            for c in CHANNELS:
-                if chans[c].fit.note:
-                    notes.append(f"{label}: channel {c}: {chans[c].fit.note}; its profile values are 0")
-            n = sum(s.n for s in ss)
-            return Analysis(label, [s.name for s in ss], tau0, n, n * tau0, cap_s, chans, sampling, notes)
+def _session_sums(spools, m: np.ndarray, quiet: bool) -> dict:
+    """Each session's sums on the common grid m, per channel: one phase array in memory at a time."""
+    parts = {c: [] for c in CHANNELS}
+    bar, upd = _progress(6 * len(spools), "ADEV", quiet)
+    for s in spools:
+        for ci, c in enumerate(CHANNELS):
+            parts[c].append(spool_parts(s, ci, m))
+            if upd:
+                upd(1)
+    if bar is not None:
+        bar.close()
+    return parts
 
-        sessions = [analysis(Path(s.name).name, [i]) for i, s in enumerate(spools)]
-        combined = sessions[0] if len(spools) == 1 else analysis(
-            f"{len(spools)} sessions pooled", list(range(len(spools))))
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
 
+def _sampling_notes(ss, gaps: str) -> tuple[list, list]:
+    """(sampling rows for allan.json, warnings) of the spools ``ss``."""
+    sampling, notes = [], []
+    for s in ss:
+        sr = s.sampling
+        sampling.append({"input": s.name, "tau0_s": sr.tau0_s, "samples_in": sr.n, "samples_used": s.n,
+                         "gaps": len(sr.gaps), "repeats_dropped": s.dropped, "filled": s.filled,
+                         "segments": len(s.segments), "jitter_rel": sr.jitter_rel, "policy": gaps})
+        if not sr.uniform:
+            notes.append(sr.describe(s.name) + f" — handled by --gaps {gaps}: {len(s.segments)} "
+                         f"segment(s), {s.filled} sample(s) filled, {s.dropped} repeat(s) dropped")
+        if sr.jitter_rel > 0.05:
+            notes.append(f"{s.name}: sample spacing jitters by {100 * sr.jitter_rel:.1f} % of τ0: the ADEV "
+                         f"assumes uniform sampling")
+    return sampling, notes
+
+
+def _analysis(label: str, idx, spools, parts: dict, m: np.ndarray, cap: float, a) -> Analysis:
+    """ADEV and noise fit of the sessions ``idx`` pooled, τ capped for their longest segment."""
+    tau0 = spools[0].tau0_s
+    ss = [spools[i] for i in idx]
+    seg_longest = max(z - a_ for s in ss for a_, z in s.segments)
+    cap_s = cap if a.tau_max else min(cap, np.floor(a.max_frac * seg_longest) * tau0)
+    keep = m * tau0 <= cap_s + 1e-9
+    chans = {}
+    for c in CHANNELS:
+        pp = [(sm[keep], cn[keep], L) for i in idx for (sm, cn, L) in parts[c][i]]
+        r = combine_sums(m[keep], tau0, pp, cap_s)
+        if len(r.tau_s) < 3:
+            raise InputError(f"{label}: record too short for an Allan analysis: {len(r.tau_s)} τ below "
+                             f"the cap {cap_s:g} s (need ≥ 3)")
+        f = fit_noise(r)
+        if len(f.alpha) == len(r.tau_s):  # intervals for the noise type the fit found
+            r = r.with_alpha(f.alpha)
+        chans[c] = ChannelResult(c, r, f)
+    sampling, notes = _sampling_notes(ss, a.gaps)
+    for c in CHANNELS:
+        if chans[c].fit.note:
+            notes.append(f"{label}: channel {c}: {chans[c].fit.note}; its profile values are 0")
+    n = sum(s.n for s in ss)
+    return Analysis(label, [s.name for s in ss], tau0, n, n * tau0, cap_s, chans, sampling, notes)
+
+
+def _write(out: Path, combined: Analysis, sessions: list, a, base, ref) -> None:
+    """The output files, the warnings, and the summary lines."""
     name = a.name or (Path(a.inputs[0]).stem + "-allan")
     rule = f"tau <= {a.tau_max:g} s (--tau-max)" if a.tau_max else f"tau <= {a.max_frac:g} * T of the longest uniform segment"
     write_json(out / "allan.json", combined, sessions, rule)
@@ -177,6 +170,39 @@ def _main(argv=None):
         f = g[c].fit
         print(f"  {c}: N = {f.value[1]:.4g}, B = {f.value[2]:.4g}" +
               (f", K = {f.value[3]:.3g}" if f.identifiable[3] else ", K n.i.") + f"  (SI, {g[c].unit})")
+
+
+def _main(argv=None):
+    a = _args(argv)
+    paths = [Path(x) for x in a.inputs]
+    for x in paths:
+        if not x.is_file():
+            raise InputError(f"{x}: no such file")
+    if not (0 < a.max_frac <= 0.5):
+        raise InputError(f"--max-frac {a.max_frac}: must be in (0, 0.5]")
+    base = resolve_profile(a.imu_profile, "imu") if a.imu_profile else None
+    try:
+        ref = resolve_profile(a.reference, "imu")
+    except ProfileError:
+        ref = None
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    preload(plot=not a.no_plot)
+    work = tempfile.mkdtemp(prefix=".ins-allan-", dir=out)
+    try:
+        spools = _spool_all(paths, work, a)
+        tau0 = spools[0].tau0_s
+        longest = max(z - a_ for s in spools for a_, z in s.segments)
+        where = spools[0].name if len(spools) == 1 else "inputs"
+        m = tau_grid(longest, tau0, a.per_decade, a.max_frac, a.tau_max, name=where)
+        cap = float(m.max() * tau0)
+        parts = _session_sums(spools, m, a.quiet)
+        sessions = [_analysis(Path(s.name).name, [i], spools, parts, m, cap, a) for i, s in enumerate(spools)]
+        combined = sessions[0] if len(spools) == 1 else _analysis(
+            f"{len(spools)} sessions pooled", list(range(len(spools))), spools, parts, m, cap, a)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    _write(out, combined, sessions, a, base, ref)
     return 0
 
 
