@@ -17,6 +17,7 @@ import numpy as np
 
 from gnss.gpstime import gps_s_to_week_tow
 from ins.errors import InputError
+from ins.importers.table import is_number
 from ins.imu_csv import read_imu_csv as _read_imu_csv
 from ins.types import FIX_3D, GnssFix, ImuBatch
 
@@ -61,7 +62,7 @@ def read_gnss(path) -> list[GnssFix]:
         try:
             vals = [float(x) for x in toks]
         except ValueError:
-            j = next(j for j, x in enumerate(toks) if not _isnum(x))
+            j = next(j for j, x in enumerate(toks) if not is_number(x))
             raise InputError(f"{p}: line {i + 1}: column {header[j]!r} = {toks[j]!r} is not a number") from None
         if not all(math.isfinite(x) for x in vals[:4]):
             raise InputError(f"{p}: line {i + 1}: t/lat/lon/h must be finite")
@@ -98,10 +99,3 @@ def read_gnss(path) -> list[GnssFix]:
                              "sigma_d_m or h_acc_m,v_acc_m")
     return fixes
 
-
-def _isnum(x: str) -> bool:
-    try:
-        float(x)
-        return True
-    except ValueError:
-        return False

@@ -29,7 +29,7 @@ import numpy as np
 
 from gnss.gpstime import GPS_UNIX_OFFSET_S, GPS_UTC_LEAP_S, SECONDS_PER_WEEK, gps_s_to_week_tow
 from ins.errors import InputError
-from ins.importers.table import DataWarning
+from ins.importers.table import DataWarning, is_number
 from ins.types import (CARRIER_FIXED, CARRIER_FLOAT, CARRIER_NONE, FIX_3D, FIX_NONE, FLAG_REPEATED,
                        GnssFix, ImuBatch)
 
@@ -105,7 +105,7 @@ def fit_tag_clock(device_s: np.ndarray, line_end_pos: np.ndarray, tag: dict,
     the minimum of each ``bin_s`` bin samples the latency's lower envelope, and a least-squares
     line through those minima (with one 3σ rejection pass) is the clock map. By default the
     bins are span/50 long, 0.5–10 s: long enough that each holds a low-latency record (10 s
-    bins reproduce the README's 12.6 ppm / 0.36 ms on drive-0708), short enough for 50 points.
+    bins reproduce the bundled example's clock fit, docs/importers.md), short enough for 50 points.
     """
     rec = tag["records"]
     t_rx = tag["start_gps_s"] + rec[:, 0] * 1e-3
@@ -287,19 +287,19 @@ def _signed_sq(x):
     return x * np.abs(x)
 
 
-def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float | None = 0.25,
-             time_offset_s: float = 0.0) -> list[GnssFix]:
-    """Read an RTKLIB ``.pos`` file into GNSS fixes (ellipsoidal heights, NED velocity, covariance).
+@dataclass
+class _PosText:
+    """The lines of a .pos file, split: header facts and the data rows' tokens."""
+    cols: list
+    utc: bool
+    msl_declared: bool
+    rows: list
+    line_no: list
+    date_fmt: bool | None
 
-    ``geoid_separation_m``: N added to the file's heights when they are above mean sea level
-    (h = H + N; drive-0708: −21.39 m). ``snap_s``: stamps within 1.5 ms below a multiple of it
-    (NAV-PVT times with truncated ms, e.g. .499/.749) are moved onto it.
-    """
-    path = Path(pos_path)
-    try:
-        text = path.read_text(encoding="ascii", errors="replace")
-    except OSError as e:
-        raise InputError(f"{path}: cannot read .pos file: {e.strerror}") from None
+
+def _scan_pos(path: Path, text: str) -> _PosText:
+    """Header (column names, time system, height datum) and tokenized data rows of a .pos file."""
     cols = None
     utc = False
     msl_declared = False
@@ -331,29 +331,19 @@ def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float
         line_no.append(i + 1)
     if not rows:
         raise InputError(f"{path}: no solution epochs")
-    if cols is None:
-        cols = _POS_STD
-    if msl_declared and geoid_separation_m is None:
-        raise InputError(f"{path}: heights are geodetic (above mean sea level): give the geoid "
-                         "separation (--geoid-separation M)")
-    ci = {c.lower(): j for j, c in enumerate(cols)}
+    return _PosText(cols if cols is not None else _POS_STD, utc, msl_declared, rows, line_no, date_fmt)
 
-    def col(name):
-        return ci.get(name.lower())
 
-    need = {"lat": col("latitude(deg)"), "lon": col("longitude(deg)"), "h": col("height(m)"),
-            "q": col("Q")}
-    for k, v in need.items():
-        if v is None:
-            raise InputError(f"{path}: header has no {k} column (have: {' '.join(cols)})")
-    ncol = len(cols)
-    t = np.empty(len(rows))
-    vals = np.full((len(rows), ncol), np.nan)
-    for r, (toks, ln) in enumerate(zip(rows, line_no)):
+def _pos_values(path: Path, pt: _PosText) -> tuple[np.ndarray, np.ndarray]:
+    """(t GPS s as written, (N, ncol) field values, NaN where a row is short) of the data rows."""
+    ncol = len(pt.cols)
+    t = np.empty(len(pt.rows))
+    vals = np.full((len(pt.rows), ncol), np.nan)
+    for r, (toks, ln) in enumerate(zip(pt.rows, pt.line_no)):
         if len(toks) < 2 + 4:
             raise InputError(f"{path}: line {ln}: {len(toks)} fields, expected {2 + ncol}")
         try:
-            if date_fmt:
+            if pt.date_fmt:
                 d = _dt.datetime.strptime(toks[0] + " " + toks[1], "%Y/%m/%d %H:%M:%S.%f")
                 epoch = _dt.datetime(1980, 1, 6)
                 t[r] = (d - epoch).total_seconds()
@@ -361,58 +351,88 @@ def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float
                 t[r] = int(toks[0]) * SECONDS_PER_WEEK + float(toks[1])
         except ValueError:
             raise InputError(f"{path}: line {ln}: time {' '.join(toks[:2])!r} is not "
-                             f"{'yyyy/mm/dd hh:mm:ss.sss' if date_fmt else 'week seconds'}") from None
+                             f"{'yyyy/mm/dd hh:mm:ss.sss' if pt.date_fmt else 'week seconds'}") from None
         f = toks[2:2 + ncol]
         try:
             vals[r, :len(f)] = [float(x) for x in f]
         except ValueError:
-            bad = next(j for j, x in enumerate(f) if not _isfloat(x))
-            raise InputError(f"{path}: line {ln}: field {cols[bad]!r} = {f[bad]!r} is not a number") from None
-    if utc:
+            bad = next(j for j, x in enumerate(f) if not is_number(x))
+            raise InputError(f"{path}: line {ln}: field {pt.cols[bad]!r} = {f[bad]!r} is not a number") from None
+    return t, vals
+
+
+def _snap(t: np.ndarray, snap_s: float | None) -> np.ndarray:
+    """Stamps within 1.5 ms below a multiple of snap_s moved onto it."""
+    if not snap_s:
+        return t
+    g = np.round(t / snap_s) * snap_s
+    near = (g - t >= -1e-9) & (g - t <= 1.5e-3)
+    return np.where(near, g, t)
+
+
+def _cov_ned(sn, se, su, ne, eu, un) -> np.ndarray:
+    """(N,3,3) NED covariance from RTKLIB's ENU σ and (already squared) covariances."""
+    # ENU → NED: D = −U flips the sign of the two covariances that involve U.
+    C = np.empty((len(sn), 3, 3))
+    C[:, 0, 0], C[:, 1, 1], C[:, 2, 2] = sn**2, se**2, su**2
+    C[:, 0, 1] = C[:, 1, 0] = np.nan_to_num(ne)
+    C[:, 1, 2] = C[:, 2, 1] = -np.nan_to_num(eu)
+    C[:, 0, 2] = C[:, 2, 0] = -np.nan_to_num(un)
+    return C
+
+
+def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float | None = 0.25,
+             time_offset_s: float = 0.0) -> list[GnssFix]:
+    """Read an RTKLIB ``.pos`` file into GNSS fixes (ellipsoidal heights, NED velocity, covariance).
+
+    ``geoid_separation_m``: N added to the file's heights when they are above mean sea level
+    (h = H + N; the bundled example's is DRIVE0708_GEOID_SEPARATION_M). ``snap_s``: stamps
+    within 1.5 ms below a multiple of it (NAV-PVT times with truncated ms, e.g. .499/.749) are
+    moved onto it.
+    """
+    path = Path(pos_path)
+    try:
+        text = path.read_text(encoding="ascii", errors="replace")
+    except OSError as e:
+        raise InputError(f"{path}: cannot read .pos file: {e.strerror}") from None
+    pt = _scan_pos(path, text)
+    if pt.msl_declared and geoid_separation_m is None:
+        raise InputError(f"{path}: heights are geodetic (above mean sea level): give the geoid "
+                         "separation (--geoid-separation M)")
+    ci = {c.lower(): j for j, c in enumerate(pt.cols)}
+    need = {"lat": "latitude(deg)", "lon": "longitude(deg)", "h": "height(m)", "q": "q"}
+    for k, v in need.items():
+        if v not in ci:
+            raise InputError(f"{path}: header has no {k} column (have: {' '.join(pt.cols)})")
+    t, vals = _pos_values(path, pt)
+    if pt.utc:
         t = t + GPS_UTC_LEAP_S
-    if snap_s:
-        g = np.round(t / snap_s) * snap_s
-        near = (g - t >= -1e-9) & (g - t <= 1.5e-3)
-        t = np.where(near, g, t)
-    t = t + time_offset_s
+    t = _snap(t, snap_s) + time_offset_s
 
     def c(name):
-        j = col(name)
+        j = ci.get(name)
         return vals[:, j] if j is not None else np.full(len(t), np.nan)
 
     lat, lon, h = c("latitude(deg)") * _D2R, c("longitude(deg)") * _D2R, c("height(m)")
     if geoid_separation_m is not None:
         h = h + geoid_separation_m
-    q = c("Q")
-    ns = c("ns")
+    q, ns = c("q"), c("ns")
     sdn, sde, sdu = c("sdn(m)"), c("sde(m)"), c("sdu(m)")
-    cne, ceu, cun = _signed_sq(c("sdne(m)")), _signed_sq(c("sdeu(m)")), _signed_sq(c("sdun(m)"))
-    vn, ve, vu = c("vn(m/s)"), c("ve(m/s)"), c("vu(m/s)")
     svn, sve, svu = c("sdvn"), c("sdve"), c("sdvu")
-    cvne, cveu, cvun = _signed_sq(c("sdvne")), _signed_sq(c("sdveu")), _signed_sq(c("sdvun"))
-
-    def cov_ned(sn, se, su, ne, eu, un):
-        # ENU → NED: D = −U flips the sign of the two covariances that involve U.
-        C = np.empty((len(t), 3, 3))
-        C[:, 0, 0], C[:, 1, 1], C[:, 2, 2] = sn**2, se**2, su**2
-        C[:, 0, 1] = C[:, 1, 0] = np.nan_to_num(ne)
-        C[:, 1, 2] = C[:, 2, 1] = -np.nan_to_num(eu)
-        C[:, 0, 2] = C[:, 2, 0] = -np.nan_to_num(un)
-        return C
-
-    P = cov_ned(sdn, sde, sdu, cne, ceu, cun)
-    has_vel = col("vn(m/s)") is not None
-    V = cov_ned(svn, sve, svu, cvne, cveu, cvun) if col("sdvn") is not None else None
+    P = _cov_ned(sdn, sde, sdu, _signed_sq(c("sdne(m)")), _signed_sq(c("sdeu(m)")), _signed_sq(c("sdun(m)")))
+    V = (_cov_ned(svn, sve, svu, _signed_sq(c("sdvne")), _signed_sq(c("sdveu")), _signed_sq(c("sdvun")))
+         if "sdvn" in ci else None)
+    v_ned = (np.stack([c("vn(m/s)"), c("ve(m/s)"), -c("vu(m/s)")], -1) if "vn(m/s)" in ci
+             else np.full((len(t), 3), np.nan))
     fixes = []
     for r in range(len(t)):
         qi = int(q[r]) if np.isfinite(q[r]) else 0
         week, tow = gps_s_to_week_tow(float(t[r]))
-        v = np.array([vn[r], ve[r], -vu[r]]) if has_vel else np.full(3, np.nan)
         pc = P[r] if np.all(np.isfinite(P[r].diagonal())) else None
         vc = V[r] if V is not None and np.all(np.isfinite(V[r].diagonal())) else None
         fixes.append(GnssFix(
             t_s=float(t[r]), lat_rad=float(lat[r]), lon_rad=float(lon[r]), h_m=float(h[r]),
-            v_ned_mps=v,
+            v_ned_mps=v_ned[r].copy(),
             h_acc_m=float(math.hypot(sdn[r], sde[r])), v_acc_m=float(sdu[r]),
             s_acc_mps=float(np.sqrt((svn[r] ** 2 + sve[r] ** 2 + svu[r] ** 2) / 3.0)),
             fix_type=FIX_3D if qi > 0 else FIX_NONE,
@@ -421,14 +441,6 @@ def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float
             carrier={1: CARRIER_FIXED, 2: CARRIER_FLOAT}.get(qi, CARRIER_NONE),
             pos_cov_ned_m2=pc, vel_cov_ned_m2ps2=vc, source="rtklib"))
     return fixes
-
-
-def _isfloat(x: str) -> bool:
-    try:
-        float(x)
-        return True
-    except ValueError:
-        return False
 
 
 def load_drive0708(directory) -> tuple[ImuBatch, list[GnssFix]]:

@@ -39,12 +39,12 @@ def read_table(path, ncols: tuple[int, ...], what: str) -> tuple[np.ndarray, np.
         try:
             vals = [float(t) for t in toks]
         except ValueError:
-            if not rows and not any(_isnum(t) for t in toks):
+            if not rows and not any(is_number(t) for t in toks):
                 continue  # a header line of column names
             if i == last:
                 warnings.warn(DataWarning(f"{p}: line {i + 1}: cut last line skipped"), stacklevel=3)
                 break
-            bad = next(j for j, t in enumerate(toks) if not _isnum(t))
+            bad = next(j for j, t in enumerate(toks) if not is_number(t))
             raise InputError(f"{p}: line {i + 1}: field {bad + 1} = {toks[bad]!r} is not a number "
                              f"({what})") from None
         n = len(vals)
@@ -69,9 +69,10 @@ def read_table(path, ncols: tuple[int, ...], what: str) -> tuple[np.ndarray, np.
     return np.asarray(rows, dtype=np.float64), np.asarray(nos, dtype=np.int64)
 
 
-def _isnum(t: str) -> bool:
+def is_number(text: str) -> bool:
+    """True if ``text`` parses as a float (what the table readers accept in a field)."""
     try:
-        float(t)
+        float(text)
         return True
     except ValueError:
         return False
