@@ -62,13 +62,18 @@ def _parse_block(path: Path, lines: list[str], line_nos: list[int], order: list[
                     raise InputError(f"{path}: line {line_nos[k]}: field {j + 1} is not a number: "
                                      f"{f.strip()!r}") from None
     arr = arr[:, order]
+    _check_finite(path, arr, line_nos)
+    return arr
+
+
+def _check_finite(path: Path, arr: np.ndarray, line_nos) -> None:
+    """InputError naming the first row of ``arr`` (COLUMNS order) with a NaN or infinite value."""
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        cols = [COLUMNS[j] for j in range(ncol) if not np.isfinite(arr[k, j])]
+        cols = [COLUMNS[j] for j in range(len(COLUMNS)) if not np.isfinite(arr[k, j])]
         raise InputError(f"{path}: line {line_nos[k]}: NaN or infinite value in {', '.join(cols)}; "
                          f"drop or repair the row")
-    return arr
 
 
 def _data_lines(block: list[str], first_line: int) -> tuple[list[str], list[int]]:
@@ -82,6 +87,70 @@ def _data_lines(block: list[str], first_line: int) -> tuple[list[str], list[int]
     return lines, nos
 
 
+def _checked_batch(path: Path, arr: np.ndarray, block: list[str], first: int, prev_t: float | None,
+                   prev_line: int) -> ImuBatch:
+    """One block's samples (COLUMNS order) as an ImuBatch, checked finite with increasing time
+    (continuing from ``prev_t``, the previous block's last time on its line ``prev_line``); on
+    failure, name the line. The first block's first dt is its median spacing."""
+    t = arr[:, 0]
+    bad = ~np.isfinite(arr).all(axis=1)
+    tt = t if prev_t is None else np.concatenate([[prev_t], t])
+    d = np.diff(tt)
+    nonmono = np.flatnonzero(~(d > 0))
+    if bad.any() or nonmono.size:
+        lines, nos = _data_lines(block, first)
+        _check_finite(path, arr, nos)
+        i = int(nonmono[0])
+        k = i + 1 if prev_t is None else i  # index in this block of the offending sample
+        what = "repeats" if d[i] == 0 else "goes backwards from"
+        pl = nos[k - 1] if k >= 1 else prev_line
+        raise InputError(f"{path}: line {nos[k]}: time t={float(tt[i + 1])!r} s {what} the previous row's "
+                         f"t={float(tt[i])!r} s (line {pl}); time must increase")
+    if prev_t is None:
+        dt0 = float(np.median(d)) if len(d) else 0.0
+        dt = np.diff(t, prepend=t[0] - dt0)
+    else:
+        dt = d
+    return ImuBatch(t_s=t, dt_s=dt, omega_ib_b_rps=arr[:, 1:4], f_ib_b_mps2=arr[:, 4:7])
+
+
+def _block_values(path: Path, block: list[str], first: int) -> np.ndarray:
+    """(n, 7) values of a block's data lines in file column order (one numpy call when clean)."""
+    import warnings
+
+    ncol = len(COLUMNS)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data" for a comment-only block
+            arr = np.loadtxt(block, delimiter=",", comments="#", dtype=np.float64, ndmin=2)
+        if arr.size and arr.shape[1] != ncol:
+            raise ValueError
+    except ValueError:
+        lines, nos = _data_lines(block, first)
+        arr = _parse_block(path, lines, nos, list(range(ncol)))  # raises naming the line
+    return arr
+
+
+def _find_header(path: Path, block: list[str], first: int):
+    """(column order, header line number, the rest of the block, its first line number), or
+    None when the block has only blank and comment lines."""
+    for j, raw in enumerate(block):
+        s = raw.strip()
+        if s and not s.startswith("#"):
+            header_no = first + j
+            return _parse_header(path, s, header_no), header_no, block[j + 1:], header_no + 1
+    return None
+
+
+def _last_data_line(block: list[str], first: int, default: int) -> int:
+    """File line number of the block's last data line (``default`` if it has none)."""
+    for j in range(len(block) - 1, -1, -1):
+        s = block[j].strip()
+        if s and not s.startswith("#"):
+            return first + j
+    return default
+
+
 def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
     """Stream an IMU CSV file as :class:`ImuBatch` chunks of about ``chunk_rows`` samples.
 
@@ -90,7 +159,6 @@ def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
     :func:`read_imu_csv`. A clean block is parsed by numpy in one call; line numbers are worked
     out only when a block has something to report.
     """
-    import warnings
     from itertools import islice
 
     path = Path(path)
@@ -98,43 +166,12 @@ def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
         fh = open(path, "r", encoding="utf-8-sig", newline=None)
     except OSError as e:
         raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
-    ncol = len(COLUMNS)
     order = None
     header_no = 0
     prev_t = None
     prev_line = 0
     n_rows = 0
     line0 = 1  # file line number of the block's first line
-
-    def check(arr, block, first):
-        """Finite values and increasing time; on failure, name the line."""
-        nonlocal prev_t, prev_line
-        t = arr[:, 0]
-        bad = ~np.isfinite(arr).all(axis=1)
-        tt = t if prev_t is None else np.concatenate([[prev_t], t])
-        d = np.diff(tt)
-        nonmono = np.flatnonzero(~(d > 0))
-        if bad.any() or nonmono.size:
-            lines, nos = _data_lines(block, first)
-            if bad.any():
-                k = int(np.flatnonzero(bad)[0])
-                cols = [COLUMNS[j] for j in range(ncol) if not np.isfinite(arr[k, j])]
-                raise InputError(f"{path}: line {nos[k]}: NaN or infinite value in {', '.join(cols)}; "
-                                 f"drop or repair the row")
-            i = int(nonmono[0])
-            k = i + 1 if prev_t is None else i  # index in this block of the offending sample
-            what = "repeats" if d[i] == 0 else "goes backwards from"
-            pl = nos[k - 1] if k >= 1 else prev_line
-            raise InputError(f"{path}: line {nos[k]}: time t={float(tt[i + 1])!r} s {what} the previous row's "
-                             f"t={float(tt[i])!r} s (line {pl}); time must increase")
-        if prev_t is None:
-            dt0 = float(np.median(d)) if len(d) else 0.0
-            dt = np.diff(t, prepend=t[0] - dt0)
-        else:
-            dt = d
-        prev_t = float(t[-1])
-        return ImuBatch(t_s=t, dt_s=dt, omega_ib_b_rps=arr[:, 1:4], f_ib_b_mps2=arr[:, 4:7])
-
     try:
         while True:
             try:
@@ -147,34 +184,16 @@ def iter_imu_csv(path: str | Path, chunk_rows: int = 200_000):
             first = line0
             line0 += len(block)
             if order is None:
-                for j, raw in enumerate(block):
-                    s = raw.strip()
-                    if s and not s.startswith("#"):
-                        header_no = first + j
-                        order = _parse_header(path, s, header_no)
-                        block = block[j + 1:]
-                        first = header_no + 1
-                        break
-                else:
+                found = _find_header(path, block, first)
+                if found is None:
                     continue
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # "input contained no data" for a comment-only block
-                    arr = np.loadtxt(block, delimiter=",", comments="#", dtype=np.float64, ndmin=2)
-                if arr.size and arr.shape[1] != ncol:
-                    raise ValueError
-            except ValueError:
-                lines, nos = _data_lines(block, first)
-                arr = _parse_block(path, lines, nos, list(range(ncol)))  # raises naming the line
+                order, header_no, block, first = found
+            arr = _block_values(path, block, first)
             if arr.size == 0:
                 continue
-            arr = arr[:, order]
-            batch = check(arr, block, first)
-            for j in range(len(block) - 1, -1, -1):  # the block's last data line, for messages
-                s = block[j].strip()
-                if s and not s.startswith("#"):
-                    prev_line = first + j
-                    break
+            batch = _checked_batch(path, arr[:, order], block, first, prev_t, prev_line)
+            prev_t = float(batch.t_s[-1])
+            prev_line = _last_data_line(block, first, prev_line)
             n_rows += len(batch)
             yield batch
         if order is None:
