@@ -54,12 +54,14 @@ def _line(name, n, cpu, wall):
 
 def _kernel(n=200_000, cov_step=0.01):
     from ins import eskf
-    from ins.strapdown import MEM_LEN, NOM_LEN
+    from ins.nav.layout import N_LAT, N_NOM, N_Q, N_VEL, N_X
+    from ins.strapdown import MEM_LEN
 
     rng = np.random.default_rng(0)
     d = 0.005
-    nom = np.zeros(NOM_LEN)
-    nom[0], nom[3], nom[6] = 0.7, 10.0, 1.0
+    nom = np.zeros(N_NOM)
+    # latitude 0.7 rad, v_N 10 m/s, q_nb = identity (scalar first)
+    nom[N_LAT], nom[N_VEL.start], nom[N_Q.start] = 0.7, 10.0, 1.0
     par = np.zeros(eskf.N_PAR)
     par[eskf.P_COV_STEP] = cov_step
     par[eskf.P_QC:eskf.P_QC + 12] = 1e-6
@@ -68,9 +70,9 @@ def _kernel(n=200_000, cov_step=0.01):
     par[eskf.P_CONING] = 1
     dth = rng.normal(0, 1e-4, (n, 3))
     dv = np.tile([0.0, 0.0, -9.8 * d], (n, 1)) + rng.normal(0, 1e-3, (n, 3))
-    args = lambda m: (nom.copy(), np.zeros(MEM_LEN), np.eye(15) * 1e-4, np.zeros(eskf.N_ACC), dth[:m], dv[:m],  # noqa: E731
+    args = lambda m: (nom.copy(), np.zeros(MEM_LEN), np.eye(N_X) * 1e-4, np.zeros(eskf.N_ACC), dth[:m], dv[:m],  # noqa: E731
                       np.full(m, d), np.zeros(m, bool), np.zeros(m, bool), par, np.zeros(eskf.N_STATS, np.int64),
-                      np.empty((1, 16)), np.empty((1, 15)))
+                      np.empty((1, N_NOM)), np.empty((1, N_X)))
     eskf.filter_loop(*args(10))
     a = args(n)
     _, cpu, wall = _timed(lambda: eskf.filter_loop(*a))

@@ -15,6 +15,7 @@ import numpy as np
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
+from ins.nav.layout import N_X  # noqa: E402
 from ins.types import Event, GnssFix, Innovation, SolutionBatch  # noqa: E402
 from ins.viewer import write_rrd  # noqa: E402
 
@@ -26,7 +27,7 @@ def synthetic(n: int, rate_hz: float = 100.0):
     lon = math.radians(-105.1) + 500 * (1 - np.cos(ang)) / 4.9e6
     rng = np.random.default_rng(0)
     sol = SolutionBatch(t, lat, lon, np.full(n, 1600.0), rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
-                        rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-5, np.abs(rng.normal(size=(n, 15))))
+                        rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-5, np.abs(rng.normal(size=(n, N_X))))
     idx = np.arange(0, n, int(rate_hz / 4))
     fixes = [GnssFix(t_s=t[i], lat_rad=lat[i], lon_rad=lon[i], h_m=1600.0, h_acc_m=0.02, v_acc_m=0.03) for i in idx]
     inn = [Innovation(t[i], "gnss_pos", rng.normal(size=3), np.ones(3), float(rng.chisquare(3)), True) for i in idx]

@@ -22,6 +22,7 @@ import numpy as np
 from ins.cli.common import parser, run_main
 from ins.config import dumps_toml, loads_profile, resolve_profile
 from ins.errors import InputError
+from ins.nav.layout import N_X, S_POS, S_VEL
 from ins.types import GnssFix, ImuBatch, SolutionBatch
 
 
@@ -60,10 +61,10 @@ def build_mounting(base: str | None, rpy_deg: str | None, lever_arm_m: str | Non
 def fixes_to_solution(fixes: list[GnssFix]) -> SolutionBatch:
     """GNSS fixes as a reference trajectory (attitude unknown: NaN; σ from the covariances)."""
     n = len(fixes)
-    sig = np.full((n, 15), np.nan)
+    sig = np.full((n, N_X), np.nan)
     for k, f in enumerate(fixes):
-        sig[k, 0:3] = np.sqrt(np.clip(np.diag(f.pos_cov()), 0, None))
-        sig[k, 3:6] = np.sqrt(np.clip(np.diag(f.vel_cov()), 0, None))
+        sig[k, S_POS] = np.sqrt(np.clip(np.diag(f.pos_cov()), 0, None))
+        sig[k, S_VEL] = np.sqrt(np.clip(np.diag(f.vel_cov()), 0, None))
     return SolutionBatch(t_s=np.array([f.t_s for f in fixes]), lat_rad=np.array([f.lat_rad for f in fixes]),
                          lon_rad=np.array([f.lon_rad for f in fixes]), h_m=np.array([f.h_m for f in fixes]),
                          v_ned_mps=np.array([f.v_ned_mps for f in fixes]).reshape(n, 3),

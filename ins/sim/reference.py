@@ -24,6 +24,11 @@ from ins.types import ImuBatch, NavState
 _A, _E2, _OM = earth.A_M, earth.E2, earth.OMEGA_IE_RPS
 _GE, _K, _F, _M = earth.G_EQUATOR_MPS2, earth.K_SOMIGLIANA, earth.F, earth.M_GRAV
 
+# Layout of the integrator's own 10-element state y = [q_nb (4, scalar first), v_ned (3), lat, lon, h]
+# (not the filter's nominal state: ins.nav.layout).
+Y_Q, Y_V, Y_LAT, Y_LON, Y_H = 0, 4, 7, 8, 9
+Y_LEN = 10
+
 
 @numba.njit(cache=True)
 def _rhs(q, v, lat, h, w_b, f_b, out):
@@ -50,49 +55,49 @@ def _rhs(q, v, lat, h, w_b, f_b, out):
     wi0, wi1, wi2 = wie0 + wen0, wen1, wie2 + wen2
     # q̇ = ½ q⊗[0, ω_ib^b] − ½ [0, ω_in^n]⊗q
     a0, a1, a2 = w_b[0], w_b[1], w_b[2]
-    out[0] = 0.5 * (-x * a0 - y * a1 - z * a2) - 0.5 * (-wi0 * x - wi1 * y - wi2 * z)
-    out[1] = 0.5 * (w * a0 + y * a2 - z * a1) - 0.5 * (wi0 * w + wi1 * z - wi2 * y)
-    out[2] = 0.5 * (w * a1 - x * a2 + z * a0) - 0.5 * (-wi0 * z + wi1 * w + wi2 * x)
-    out[3] = 0.5 * (w * a2 + x * a1 - y * a0) - 0.5 * (wi0 * y - wi1 * x + wi2 * w)
+    out[Y_Q] = 0.5 * (-x * a0 - y * a1 - z * a2) - 0.5 * (-wi0 * x - wi1 * y - wi2 * z)
+    out[Y_Q + 1] = 0.5 * (w * a0 + y * a2 - z * a1) - 0.5 * (wi0 * w + wi1 * z - wi2 * y)
+    out[Y_Q + 2] = 0.5 * (w * a1 - x * a2 + z * a0) - 0.5 * (-wi0 * z + wi1 * w + wi2 * x)
+    out[Y_Q + 3] = 0.5 * (w * a2 + x * a1 - y * a0) - 0.5 * (wi0 * y - wi1 * x + wi2 * w)
     fn0 = C00 * f_b[0] + C01 * f_b[1] + C02 * f_b[2]
     fn1 = C10 * f_b[0] + C11 * f_b[1] + C12 * f_b[2]
     fn2 = C20 * f_b[0] + C21 * f_b[1] + C22 * f_b[2]
     c0, c1, c2 = 2 * wie0 + wen0, wen1, 2 * wie2 + wen2
-    out[4] = fn0 - (c1 * v[2] - c2 * v[1])
-    out[5] = fn1 - (c2 * v[0] - c0 * v[2])
-    out[6] = fn2 - (c0 * v[1] - c1 * v[0]) + g
-    out[7] = v[0] / (RN + h)
-    out[8] = v[1] / ((RE + h) * cL)
-    out[9] = -v[2]
+    out[Y_V] = fn0 - (c1 * v[2] - c2 * v[1])
+    out[Y_V + 1] = fn1 - (c2 * v[0] - c0 * v[2])
+    out[Y_V + 2] = fn2 - (c0 * v[1] - c1 * v[0]) + g
+    out[Y_LAT] = v[0] / (RN + h)
+    out[Y_LON] = v[1] / ((RE + h) * cL)
+    out[Y_H] = -v[2]
 
 
 @numba.njit(cache=True)
 def _rk4(y0, dt, w3, f3):
     """y = [q(4), v(3), lat, lon, h]; w3/f3: (N, 3, 3) rates at step start, middle, end."""
     n = w3.shape[0]
-    out = np.empty((n + 1, 10))
+    out = np.empty((n + 1, Y_LEN))
     out[0] = y0
     y = y0.copy()
-    k1 = np.empty(10)
-    k2 = np.empty(10)
-    k3 = np.empty(10)
-    k4 = np.empty(10)
-    yt = np.empty(10)
+    k1 = np.empty(Y_LEN)
+    k2 = np.empty(Y_LEN)
+    k3 = np.empty(Y_LEN)
+    k4 = np.empty(Y_LEN)
+    yt = np.empty(Y_LEN)
     for i in range(n):
-        _rhs(y[0:4], y[4:7], y[7], y[9], w3[i, 0], f3[i, 0], k1)
-        for j in range(10):
+        _rhs(y[Y_Q:Y_Q + 4], y[Y_V:Y_V + 3], y[Y_LAT], y[Y_H], w3[i, 0], f3[i, 0], k1)
+        for j in range(Y_LEN):
             yt[j] = y[j] + 0.5 * dt * k1[j]
-        _rhs(yt[0:4], yt[4:7], yt[7], yt[9], w3[i, 1], f3[i, 1], k2)
-        for j in range(10):
+        _rhs(yt[Y_Q:Y_Q + 4], yt[Y_V:Y_V + 3], yt[Y_LAT], yt[Y_H], w3[i, 1], f3[i, 1], k2)
+        for j in range(Y_LEN):
             yt[j] = y[j] + 0.5 * dt * k2[j]
-        _rhs(yt[0:4], yt[4:7], yt[7], yt[9], w3[i, 1], f3[i, 1], k3)
-        for j in range(10):
+        _rhs(yt[Y_Q:Y_Q + 4], yt[Y_V:Y_V + 3], yt[Y_LAT], yt[Y_H], w3[i, 1], f3[i, 1], k3)
+        for j in range(Y_LEN):
             yt[j] = y[j] + dt * k3[j]
-        _rhs(yt[0:4], yt[4:7], yt[7], yt[9], w3[i, 2], f3[i, 2], k4)
-        for j in range(10):
+        _rhs(yt[Y_Q:Y_Q + 4], yt[Y_V:Y_V + 3], yt[Y_LAT], yt[Y_H], w3[i, 2], f3[i, 2], k4)
+        for j in range(Y_LEN):
             y[j] += dt / 6.0 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j])
-        nq = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2 + y[3] ** 2)
-        for j in range(4):
+        nq = math.sqrt(y[Y_Q] ** 2 + y[Y_Q + 1] ** 2 + y[Y_Q + 2] ** 2 + y[Y_Q + 3] ** 2)
+        for j in range(Y_Q, Y_Q + 4):
             y[j] /= nq
         out[i + 1] = y
     return out
@@ -118,7 +123,7 @@ def integrate_increments(state0: NavState, imu: ImuBatch):
     y0 = np.concatenate([dcm_to_quat(state0.C_bn), state0.v_ned_mps,
                          [state0.lat_rad, state0.lon_rad, state0.h_m]])
     y = _rk4(y0, dt, np.ascontiguousarray(w3), np.ascontiguousarray(f3))[1:]
-    return imu.t_s, y[:, 7], y[:, 8], y[:, 9], y[:, 4:7], y[:, 0:4]
+    return imu.t_s, y[:, Y_LAT], y[:, Y_LON], y[:, Y_H], y[:, Y_V:Y_V + 3], y[:, Y_Q:Y_Q + 4]
 
 
 def attitude_error_rad(q_nb: np.ndarray, C_bn_true: np.ndarray) -> np.ndarray:
