@@ -9,7 +9,7 @@ Conventions (Groves 2013, ch. 2; Savage 1998):
 - Quaternions are scalar-first [w, x, y, z], Hamilton product, q_nb ≡ C_bn.
 - ``rot_x/rot_y/rot_z`` are *passive* elementary rotations (coordinate transforms), as in
   Groves eq. 2.19–2.21, which is how mounting rotations are usually quoted
-  (drive-0708: f_b = Rx(180°)·Ry(−6.79°)·Rz(185.35°)·f_imu).
+  (the bundled example's: f_b = Rx(180°)·Ry(−6.79°)·Rz(185.35°)·f_imu).
 
 Functions take single rotations ((3,3), (4,), (3,)) and where noted stacks ((N,3,3) ...).
 """
@@ -141,7 +141,7 @@ def mounting_dcm(rpy_deg) -> np.ndarray:
     """IMU-to-body DCM from a profile's ``imu_to_body_rpy_deg`` = [r, p, y] (degrees).
 
     Defined as the passive sequence C = Rx(r)·Ry(p)·Rz(y) so that f_b = C·f_imu; this is how
-    drive-0708's recorder builds its matrix (see ../shared/data/README.md).
+    the bundled example's recorder builds its matrix (see ../shared/data/README.md).
     """
     r, p, y = np.radians(np.asarray(rpy_deg, dtype=float))
     return rot_x(r) @ rot_y(p) @ rot_z(y)

@@ -36,7 +36,13 @@ def synthetic(n: int, rate_hz: float = 100.0):
 
 
 def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 100_000
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("epochs", nargs="?", type=int, default=100_000, help="solution epochs (default 100 000)")
+    n = ap.parse_args().epochs
+    if n < 10:
+        ap.error(f"epochs must be at least 10, got {n}")
     sol, fixes, inn, ev = synthetic(n)
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "bench.rrd")

@@ -125,7 +125,7 @@ def _build_parser():
     r.add_argument("--pos", required=True, help="RTKLIB .pos solution")
     r.add_argument("--as-truth", action="store_true", help="store the .pos as /truth instead of GNSS fixes")
     r.add_argument("--geoid-separation", type=float, metavar="M",
-                   help="the .pos heights are above MSL: ellipsoidal = MSL + M (drive-0708: -21.39)")
+                   help="the .pos heights are above MSL: ellipsoidal = MSL + M (the bundled example: -21.39)")
     _add_common(r)
     c = sub.add_parser("csv", help="IMU and GNSS CSV with headers (docs/importers.md)")
     c.add_argument("--imu", required=True, help="header t,gx,gy,gz,ax,ay,az (GPS s, rad/s, m/s²)")

@@ -1,7 +1,7 @@
 """Fault injection for robustness tests: what real IMU streams do to a filter.
 
-drive-0708 has 1 138 rows repeating the previous row (same time, same values) and 8–11 ms
-sample intervals; serial links drop samples; a failing sensor reads NaN or full scale. Each
+Logged IMU streams repeat rows (same time, same values) and have jittering sample intervals
+(figures of the bundled example in docs/simulator.md); serial links drop samples; a failing sensor reads NaN or full scale. Each
 function returns a new :class:`ImuBatch` (the input is not modified) so a test can feed the
 corrupted stream to the pipeline and compare with the clean truth. Indices are sample indices
 of the input batch. Nothing here sets ``flags``: detecting the fault is the consumer's job
@@ -52,7 +52,7 @@ def with_saturation(batch: ImuBatch, idx, *, gyro_range_rps: float, accel_range_
 
 def with_repeats(batch: ImuBatch, idx, *, flag: bool = False) -> ImuBatch:
     """After each sample in ``idx`` insert an exact copy (same t_s, values, seq): a stale
-    re-read, as in drive-0708. The output is longer by len(idx)."""
+    re-read, as logged recorders produce. The output is longer by len(idx)."""
     i = _idx(idx, len(batch))
     order = np.sort(np.concatenate([np.arange(len(batch)), i]))
     out = _copy(batch[order])

@@ -1,10 +1,10 @@
 """Vehicle vibration for the simulated IMU: band-limited random specific force and rate.
 
 A car's engine and road excite the IMU mount at roughly 10–40 Hz with displacements of
-micrometres to a millimetre: large in specific force and rate (drive-0708 shows a tenfold rise of
-the gyro standard deviation once moving), negligible in position. It is therefore modelled as a
-zero-mean, band-limited sensor-level term (4th-order Butterworth band-pass of white noise,
-zero-phase, scaled to the requested RMS) under an envelope that follows the speed — the truth
+micrometres to a millimetre: large in specific force and rate (a logged drive shows the gyro
+standard deviation rising tenfold once moving, docs/simulator.md), negligible in position. It
+is therefore modelled as a zero-mean, band-limited sensor-level term (4th-order Butterworth
+band-pass of white noise, zero-phase, scaled to the requested RMS) under an envelope that follows the speed — the truth
 trajectory does not include the micro-motion (its velocity amplitude is RMS/(2π f) ≈ 4 mm/s for
 0.5 m/s² at 20 Hz). Seeded through ``rng``.
 """
