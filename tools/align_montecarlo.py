@@ -98,7 +98,8 @@ def main():
               f"{math.degrees(s2):6.0f}° with it calibrated away (uniform yaw has σ 104°)")
     for lat in (0, 45, 60):
         w_h_deg_h = math.degrees(OMEGA_IE_RPS * math.cos(D(lat))) * 3600.0
-        print(f"  {lat:2d}° latitude: 1° of yaw needs a gyro bias error ≤ {w_h_deg_h * D(1.0):.3f} °/h; "
+        print(f"  {lat:2d}° latitude: horizontal Earth rate {w_h_deg_h:.1f} °/h; "
+              f"1° of yaw needs a gyro bias error ≤ {w_h_deg_h * D(1.0):.3f} °/h; "
               f"the paper's 5 °/h rule of thumb gives σ_yaw ≈ {math.degrees(5.0 / w_h_deg_h):.0f}°")
     print(f"elapsed {time.perf_counter() - t0:.1f} s")
 

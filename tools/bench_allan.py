@@ -1,6 +1,7 @@
 """Benchmark of the ADEV core against allantools.oadev, and optional studies. Prints figures.
 
-    PYTHONPATH=. .venv/bin/python tools/bench_allan.py            # 8.64 M samples, ~96 τ, one axis
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py            # references, then 8.64 M samples, ~96 τ, one axis
+    PYTHONPATH=. .venv/bin/python tools/bench_allan.py --references-only
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py --no-allantools
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py --six      # + 6-axis spool/ADEV/fit path, 24 h
     PYTHONPATH=. .venv/bin/python tools/bench_allan.py --cli mcap # + the full command on a written file
@@ -30,6 +31,11 @@ from ins.allan import allan_deviation, avar_sums, phase_from_rate  # noqa: E402
 
 FS = 100.0
 N_DAY = 8_640_000
+#: ../shared/data beside the checkout (the ocxo record and Stable32's tables); skipped if absent
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+# NIST SP 1065 §12.1/12.2 (Riley): 9-point set and published ADEV (m = 1, 2), as tests/test_allan.py
+NBS14_F = np.array([892.0, 809.0, 823.0, 798.0, 671.0, 644.0, 883.0, 903.0, 677.0])
+NBS14_REF = {False: [91.22945, 115.8082], True: [91.22945, 85.95287]}
 
 
 def log_m(n: int, k_target: int = 96, max_frac: float = 0.1) -> np.ndarray:
@@ -192,6 +198,27 @@ def bench_six(n: int, tmp: Path, chunk: int = 262_144) -> None:
           f"({axis:.1f} MB; chunk {chunk * 7 * 8 / 1e6:.1f} MB)")
 
 
+def references() -> None:
+    """Print how our ADEV compares with Stable32 (ocxo record) and NIST SP 1065 (NBS14)."""
+    ocxo = SHARED_DATA / "allan" / "ocxo"
+    if (ocxo / "ocxo_frequency.txt").exists():
+        y = (np.loadtxt(ocxo / "ocxo_frequency.txt", comments="#") - 1e7) / 1e7
+        for table, overlapping in (("stable32_oadev_alltau.txt", True), ("stable32_adev_alltau.txt", False)):
+            tab = np.loadtxt(ocxo / table, comments="#")
+            r = allan_deviation(y, 1.0, tab[:, 0].astype(np.int64), overlapping=overlapping)
+            # Stable32 prints 5 significant digits: ours rounded the same way
+            rounded = np.array([float(f"{v:.4e}") for v in r.adev])
+            same = int(np.sum(rounded == tab[:, 5]))
+            print(f"Stable32 {'OADEV' if overlapping else 'ADEV '} ocxo: {same} of {len(tab)} τ equal to its 5 printed "
+                  f"digits, term counts equal: {bool(np.array_equal(r.n_terms, tab[:, 2].astype(np.int64)))}")
+    else:
+        print(f"Stable32 comparison skipped: {ocxo} not present")
+    for overlapping, ref in NBS14_REF.items():
+        r = allan_deviation(NBS14_F, 1.0, np.array([1, 2]), overlapping=overlapping)
+        print(f"NIST SP 1065 NBS14 {'overlapping' if overlapping else 'non-overlapping'}: max relative difference "
+              f"{np.max(np.abs(r.adev / np.array(ref) - 1)):.1e} from the published 7 digits")
+
+
 def study(seeds: int) -> None:
     """Scatter of the fitted N, B, K on the 24 h synthetic record of tests/test_allan_fit.py."""
     from ins.noisefit import fit_noise
@@ -224,10 +251,15 @@ if __name__ == "__main__":
     ap.add_argument("--tmp", default="/tmp/bench_allan", help="where --cli keeps its input file")
     ap.add_argument("--study", type=int, metavar="SEEDS", help="fit scatter over SEEDS seeds instead")
     ap.add_argument("--six", action="store_true", help="also time the 6-axis analysis path on generated chunks")
+    ap.add_argument("--references-only", action="store_true", help="only the Stable32 and NBS14 comparisons")
     a = ap.parse_args()
     if a.study:
         study(a.study)
+    elif a.references_only:
+        references()
     else:
+        if not a.cli_only:
+            references()
         if not a.cli_only:
             bench(a.n, not a.no_allantools)
         if a.six:
