@@ -227,11 +227,18 @@ def summarize(rows: list[dict], lengths: list[float]) -> dict:
             continue
         h = np.array([x["horizontal_error_m"] for x in r])
         s = np.array([x["predicted_horizontal_sigma_m"] for x in r])
-        out[length_key(L)] = {"mean_horizontal_m": round(float(h.mean()), 4),
+        ratio = np.where(s > 0, h / np.where(s > 0, s, 1.0), np.inf)
+        out[length_key(L)] = {"windows": len(r),
+                              "mean_horizontal_m": round(float(h.mean()), 4),
                               "median_horizontal_m": round(float(np.median(h)), 4),
+                              "p95_horizontal_m": round(float(np.percentile(h, 95)), 4),
                               "max_horizontal_m": round(float(h.max()), 4),
                               "rms_horizontal_m": round(float(np.sqrt(np.mean(h**2))), 4),
-                              "within_3sigma_fraction": round(float(np.mean(h <= 3 * s)), 4)}
+                              "within_3sigma_fraction": round(float(np.mean(h <= 3 * s)), 4),
+                              "beyond_5sigma": int(np.sum(ratio > 5.0)),
+                              "worst_error_over_sigma": round(float(ratio.max()), 3),
+                              "worst_start_s": float(r[int(np.argmax(ratio))]["start_s"]),
+                              "mean_predicted_sigma_m": round(float(s.mean()), 4)}
     return out
 
 
@@ -247,11 +254,18 @@ def format_table(rows: list[dict], summary: dict, ref_kind: str) -> str:
         ratio = r["horizontal_error_m"] / r["predicted_horizontal_sigma_m"] if r["predicted_horizontal_sigma_m"] > 0 else math.inf
         lines.append(f"{r['start_s']:8.1f} {r['length_s']:8g} {r['horizontal_error_m']:9.2f} "
                      f"{r['vertical_error_m']:8.2f} {r['predicted_horizontal_sigma_m']:11.2f} {ratio:6.1f}")
-    lines.append(f"{'length_s':>8} {'n':>3} {'mean_m':>8} {'median_m':>8} {'max_m':>8} {'rms_m':>8} {'≤3σ':>5}")
+    lines.append(summary_table(summary))
+    return "\n".join(lines)
+
+
+def summary_table(summary: dict) -> str:
+    """Per length: windows, mean, median, p95, max, the fraction ending inside 3σ, the worst err/σ."""
+    lines = [f"{'length_s':>8} {'n':>4} {'mean_m':>7} {'median_m':>8} {'p95_m':>7} {'max_m':>7} {'≤3σ':>6} "
+             f"{'>5σ':>4} {'worst err/σ':>11}"]
     for k, s in summary.items():
-        n = sum(1 for r in rows if length_key(r["length_s"]) == k)
-        lines.append(f"{k:>8} {n:3d} {s['mean_horizontal_m']:8.2f} {s['median_horizontal_m']:8.2f} "
-                     f"{s['max_horizontal_m']:8.2f} {s['rms_horizontal_m']:8.2f} {s['within_3sigma_fraction']:5.2f}")
+        lines.append(f"{k:>8} {s['windows']:4d} {s['mean_horizontal_m']:7.2f} {s['median_horizontal_m']:8.2f} "
+                     f"{s['p95_horizontal_m']:7.2f} {s['max_horizontal_m']:7.2f} {s['within_3sigma_fraction']:6.1%} "
+                     f"{s['beyond_5sigma']:4d} {s['worst_error_over_sigma']:7.1f} @{s['worst_start_s']:g}")
     return "\n".join(lines)
 
 

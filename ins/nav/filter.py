@@ -56,6 +56,12 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
     par[L.P_GATE2] = chi2_gate(gate_prob, 2)
     par[L.P_GATE3] = chi2_gate(gate_prob, 3)
     par[L.P_C_VB:L.P_C_VB + 9] = np.asarray(mount.C_v_b, dtype=float).ravel()
+    window_s = float(fp.si("zupt.window_s", 0.5))
+    par[L.P_ZUPT_MIN_REST] = float(fp.si("zupt.min_rest_s", window_s))
+    par[L.P_ZUPT_ACC_TAU] = window_s
+    par[L.P_ZUPT_ACC_FLOOR] = float(fp.si("zupt.max_horizontal_accel_floor_mps2", 0.1))
+    par[L.P_ZUPT_DIVERGED_S] = float(fp.si("zupt.diverged_after_s", 2.0))
+    par[L.P_VRW_MAX] = float(np.max(noise.accel_vrw_mps_sqrt_s))
     return par
 
 
@@ -174,6 +180,10 @@ class ErrorStateFilter:
         """Non-finite state or a covariance that could not be repaired since last looked."""
         return (not math.isfinite(float(self.nom.sum()))
                 or self.stats[L.ST_COV_FAIL] > self.stats_seen[L.ST_COV_FAIL])
+
+    def new_reanchors(self) -> int:
+        """ZUPT re-anchors since last looked (the last one's velocity disagreement: ``acc``)."""
+        return int(self.stats[L.ST_ZUPT_REANCHOR] - self.stats_seen[L.ST_ZUPT_REANCHOR])
 
     def new_repairs(self) -> int:
         return int(self.stats[L.ST_COV_REPAIR] - self.stats_seen[L.ST_COV_REPAIR])

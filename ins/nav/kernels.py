@@ -380,14 +380,61 @@ def _nhc_update(nom, P, C, par, stats, ax=0.0):
 
 
 @njit(nogil=True, cache=True)
-def _zupt_update(nom, P, C, par, acc, stats):
+def _zupt_precondition(P, acc, par) -> bool:
+    """A ZUPT needs a rest that has lasted a detector window (a one-sample "rest" while braking is
+    the variance test flickering) and no sustained horizontal acceleration: at rest the low-passed
+    horizontal specific force is only g·(tilt error) + accelerometer bias + noise; 3σ of that from
+    the filter's own covariance, with a floor, bounds it. A car still braking into its stop
+    (0.5–3 m/s²) fails it, a standing one passes."""
+    if acc[A_REST_T] < par[P_ZUPT_MIN_REST]:
+        return False
+    g = 9.80665
+    var = (g * g * (P[X_ATT, X_ATT] + P[X_ATT + 1, X_ATT + 1]) + P[X_BA, X_BA] + P[X_BA + 1, X_BA + 1]
+           + 2.0 * par[P_VRW_MAX] ** 2 / max(par[P_ZUPT_ACC_TAU], 1e-3))
+    bound = max(3.0 * math.sqrt(var), par[P_ZUPT_ACC_FLOOR])
+    return math.sqrt(acc[A_FN_LP] ** 2 + acc[A_FN_LP + 1] ** 2) <= bound
+
+
+@njit(nogil=True, cache=True)
+def _reanchor_velocity(P, dz, R, since_pos_s):
+    """A sustained, trusted rest the filter refuses (its speed above the ZUPT guard, or the ZUPT
+    gated): the filter's velocity is wrong, not the rest. Re-open the velocity covariance to the
+    disagreement (cross terms cleared) and grow the position's by what that velocity error can
+    have integrated since the last position update (½|δv|·T, a ramp from zero)."""
+    m = 0.0
+    for a in range(3):
+        m += dz[a] * dz[a]
+    for a in range(3):
+        for j in range(N_X):
+            P[X_VEL + a, j] = 0.0
+            P[j, X_VEL + a] = 0.0
+    for a in range(3):
+        for b in range(3):
+            P[X_VEL + a, X_VEL + b] = R[a, b]
+        P[X_VEL + a, X_VEL + a] += dz[a] * dz[a]
+    grow = 0.5 * math.sqrt(m) * since_pos_s
+    for a in range(3):
+        P[X_POS + a, X_POS + a] += grow * grow
+    return math.sqrt(m)
+
+
+@njit(nogil=True, cache=True)
+def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
     """Zero velocity and, where enabled, zero angular rate over the rest so far
-    (:func:`ins.nav.aids.zupt_model`, :func:`ins.nav.aids.zaru_model`)."""
+    (:func:`ins.nav.aids.zupt_model`, :func:`ins.nav.aids.zaru_model`). ``diverged``: the rest has
+    lasted long enough to be trusted over the filter; a refused ZUPT then re-anchors it."""
     dz = np.empty(3)
     H = np.empty((3, N_X))
     R = np.empty((3, 3))
     zupt_model(nom, par, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    if diverged and _speed(nom) > par[P_ZUPT_MAX_SPEED]:
+        ok = False
+    else:
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    if not ok and diverged:
+        acc[A_REANCHOR_DV] = _reanchor_velocity(P, dz, R, acc[A_SINCE_POS])
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True)
+        stats[ST_ZUPT_REANCHOR] += 1
     if ok:
         stats[ST_ZUPT] += 1
     else:
@@ -519,21 +566,30 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
     acc[A_ZUPT_T] += d
     if acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
         flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+    # horizontal specific force in NED, low-passed: at rest it is only tilt error, bias and noise
+    a_lp = min(d / par[P_ZUPT_ACC_TAU], 1.0) if par[P_ZUPT_ACC_TAU] > 0.0 else 1.0
+    for r in range(2):
+        fr = (C[r, 0] * v0 + C[r, 1] * v1 + C[r, 2] * v2) / d
+        acc[A_FN_LP + r] += (fr - acc[A_FN_LP + r]) * a_lp
+    acc[A_SINCE_POS] += d
     if zflag:
+        acc[A_REST_T] += d
         acc[A_ZARU_W] += th0
         acc[A_ZARU_W + 1] += th1
         acc[A_ZARU_W + 2] += th2
         acc[A_ZARU_T] += d
-        sp = _speed(nom)
         if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
-                and sp <= par[P_ZUPT_MAX_SPEED]):
-            flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
-            quat_dcm(nom[N_Q0:N_Q0 + 4], C)
-            _zupt_update(nom, P, C, par, acc, stats)
-            rec_post(nom, P, rec, rec_n)
-            acc[A_ZUPT_T] = 0.0
-            acc[A_NHC_T] = 0.0
+                and _zupt_precondition(P, acc, par)):
+            diverged = acc[A_REST_T] >= par[P_ZUPT_DIVERGED_S]
+            if _speed(nom) <= par[P_ZUPT_MAX_SPEED] or diverged:
+                flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+                quat_dcm(nom[N_Q0:N_Q0 + 4], C)
+                _zupt_update(nom, P, C, par, acc, stats, diverged)
+                rec_post(nom, P, rec, rec_n)
+                acc[A_ZUPT_T] = 0.0
+                acc[A_NHC_T] = 0.0
     else:
+        acc[A_REST_T] = 0.0
         acc[A_ZARU_T] = 0.0
         acc[A_ZARU_W] = 0.0
         acc[A_ZARU_W + 1] = 0.0
@@ -788,6 +844,7 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
             _zupt_permission(par, io, zf, R, te)
         elif ok:
             io[IO_LAST_FUSED] = te
+            acc[A_SINCE_POS] = 0.0
             if io[IO_FIX_LOST] > 0.5 or io[IO_REJ_STREAK] > 0.5:
                 io[IO_CODE] = BATCH_RECOVERED
                 break

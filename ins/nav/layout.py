@@ -82,7 +82,12 @@ P_ZUPT_PERIOD = 40
 P_ZUPT_MAX_SPEED = 41  # no ZUPT when the filter's own speed exceeds this (variance-test blind spot)
 P_SAMPLING_K = 42  # rate-sampling error: σ of the increment error per sample = k·|Δrate|·dt
 P_NHC_PITCH_GRAD = 43  # suspension pitch per longitudinal acceleration (rad per m/s², nose up > 0)
-N_PAR = 44
+P_ZUPT_MIN_REST = 44  # a rest stretch must have lasted this long before its first ZUPT (s)
+P_ZUPT_ACC_FLOOR = 45  # floor of the horizontal-acceleration bound a ZUPT needs (m/s²)
+P_ZUPT_DIVERGED_S = 46  # a rest this long whose ZUPT the filter refuses: the filter diverged (s)
+P_ZUPT_ACC_TAU = 47  # time constant of the low-passed horizontal specific force (s)
+P_VRW_MAX = 48  # largest accelerometer VRW (m/s/√s), for that bound's noise term
+N_PAR = 49
 
 # --- kernel statistics ``stats`` (int64 counters) ---------------------------------------------------
 ST_ZUPT = 0
@@ -92,6 +97,7 @@ ST_NHC_REJ = 3
 ST_COV_REPAIR = 4
 ST_COV_FAIL = 5
 ST_ZUPT_REJ = 6
+ST_ZUPT_REANCHOR = 7  # velocity re-anchored on a ZUPT the filter had refused at a sustained rest
 N_STATS = 8
 
 # --- accumulator ``acc`` (float64): what the sample loop carries between covariance steps ----------
@@ -106,7 +112,11 @@ A_SAMP_VAR = 13  # 6: accumulated body-axis variance of Δv (3) and Δθ (3) sam
 A_PREV = 19  # 6: previous sample's rates (f (3), ω (3)); A_PREV_OK says they are set
 A_PREV_OK = 25
 A_NHC_AX = 26  # low-passed longitudinal kinematic acceleration (body x, m/s²) for the pitch gradient
-N_ACC = 27
+A_REST_T = 27  # how long the current rest stretch has lasted (s)
+A_FN_LP = 28  # 2: low-passed horizontal specific force in NED (N, E; m/s²)
+A_SINCE_POS = 30  # time since the last accepted position update (s)
+A_REANCHOR_DV = 31  # velocity disagreement of the last ZUPT re-anchor (m/s)
+N_ACC = 32
 
 # --- smoother recorder rows ``rec`` (float64; :mod:`ins.smoother`) ----------------------------------
 R_T = 0  # time of the record (end of the propagation step)

@@ -62,8 +62,10 @@ class PipelineOutput:
 class Navigator:
     """Push IMU batches and fixes; collect :class:`PipelineOutput` from each call."""
 
-    #: consecutive gated position fixes over this span re-anchor the filter on GNSS (s)
+    #: consecutive gated position fixes over this span re-anchor the filter on GNSS (s) …
     REANCHOR_AFTER_S = 5.0
+    #: … if there were at least this many (one gated fix before an outage is no streak)
+    REANCHOR_MIN_GATED = 3
     #: no position fused for this long: dead reckoning, announced (s)
     FIX_LOST_AFTER_S = 2.0
     #: most GNSS events handed to the filter at once (1: event by event, the same results)
@@ -104,7 +106,8 @@ class Navigator:
         self._last_fused_t = math.nan
         self._zupt_gnss_t = -math.inf
         self._fix_lost = False
-        self._rej_since = math.nan
+        self._rej_since = math.nan  # first of the current streak of gated position fixes
+        self._rej_count = 0
         if cfg.init_state is not None:
             P = cfg.init_state.P if cfg.init_state.P is not None else default_covariance(fp, self.noise)
             self._start(Start(cfg.init_state, P, "given initial state"))
@@ -237,7 +240,8 @@ class Navigator:
         """Run the queued GNSS events due by ``lim`` through the filter; what to do next."""
         b, F = self.buf, self.filter
         meas = self.q.up_to(lim)[:self.MAX_EVENTS]
-        ev = gnss_events(meas, self.pos_scale, self._rej_since, self.REANCHOR_AFTER_S)
+        streak = self._rej_since if self._rej_count >= self.REANCHOR_MIN_GATED else math.nan
+        ev = gnss_events(meas, self.pos_scale, streak, self.REANCHOR_AFTER_S)
         n_ready = len(b) if final else b.n_ready
         n_cand = min(len(b), max(n_ready, 0) + 1)
         mask = np.zeros(len(b), dtype=bool)
@@ -291,11 +295,13 @@ class Navigator:
             if not accepted:
                 self._emit(m.t_s, "nis_gate", f"{name} rejected: NIS {row[L.INN_NIS]:.1f} > gate {self.gate3:.1f} "
                            f"(innovation {np.linalg.norm(dz):.2f})", "warning")
-                if m.kind == POS and not np.isfinite(self._rej_since):
-                    self._rej_since = m.t_s
+                if m.kind == POS:
+                    self._rej_count += 1
+                    if not np.isfinite(self._rej_since):
+                        self._rej_since = m.t_s
                 return
         if m.kind == POS:
-            self._rej_since = math.nan
+            self._rej_since, self._rej_count = math.nan, 0
             if self._fix_lost:
                 self._emit(m.t_s, "fix_regained", f"GNSS fused again after {m.t_s - last_fused:.1f} s")
                 self._fix_lost = False
@@ -314,8 +320,13 @@ class Navigator:
         if n_rep:
             self._emit(t_last, "cov_repaired", f"covariance lost positive definiteness {n_rep} time(s): "
                        "eigenvalues clipped", "warning")
+        n_re = F.new_reanchors()
+        if n_re:
+            self._emit(t_last, "zupt_reanchor", f"at rest the filter refused zero velocity (it had "
+                       f"{F.acc[L.A_REANCHOR_DV]:.2f} m/s): velocity re-anchored, position σ grown "
+                       f"({n_re} time(s))", "warning")
         self._ev.extend(self.announcer.edges(rest, t))
-        if n_rep:
+        if n_rep or n_re:
             F.stats_seen = F.stats.copy()
 
     def _events_after(self, t: float) -> None:
