@@ -118,7 +118,7 @@ def test_report_accelerometer_rows(csv_run):
 
 
 def test_mcap_input_equals_library(tmp_path):
-    log_mod = pytest.importorskip("ins.log")
+    from ins import log as log_mod
     rec = _record(20_000, seed=8)
     p = tmp_path / "static.mcap"
     with log_mod.LogWriter(p) as w:
