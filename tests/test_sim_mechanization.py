@@ -75,8 +75,8 @@ def test_static_on_the_ellipsoid_stays_still():
     imu = ideal_imu(tr, 100.0)
     sol = strapdown.mechanize_batch(tr.nav_state(tr.t0_s), imu)
     d, dv, datt = _errors(tr, sol)
-    print(f"static 10 min @100 Hz: max 3D {np.linalg.norm(d, axis=1).max():.2e} m, max |dv| {np.abs(dv).max():.2e} m/s, "
-          f"max |datt| {np.abs(datt).max():.2e} rad")
+    print(f"static 10 min @100 Hz: max 3D {np.linalg.norm(d, axis=1).max():.2e} m, "
+          f"max |dv| {np.abs(dv).max():.2e} m/s, max |datt| {np.abs(datt).max():.2e} rad")
     # measured 2.8e-8 m, 1.4e-9 m/s, 2.1e-11 rad (round-off only); bounds 35-70× that, still far
     # below what an Earth-rate or gravity slip leaves (1 ppm of g is 1e-5 m/s²: metres in 10 min)
     assert np.linalg.norm(d, axis=1).max() < 1e-6  # m, after 10 min
