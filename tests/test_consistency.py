@@ -91,5 +91,8 @@ def test_monte_carlo_nees_and_normalized_errors(n_runs):
         frac[name] = float(np.mean((nees >= lo) & (nees <= hi)))
     z = E / np.sqrt(np.einsum("rkii->rki", P))
     rms = np.sqrt(np.mean(z**2, axis=(0, 1)))
+    # the figures the README quotes (pytest -s prints them)
+    print(f"{n_runs} runs: epochs with NEES in the 95 % band " + ", ".join(f"{k} {v:.3f}" for k, v in frac.items())
+          + "; RMS(error/σ) per axis " + " ".join(f"{x:.2f}" for x in rms))
     assert all(f >= 0.90 for f in frac.values()), (frac, rms)
     assert np.all((rms >= 0.7) & (rms <= 1.5)), (frac, rms)

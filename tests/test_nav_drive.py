@@ -1,4 +1,4 @@
-"""Real data: GNSS-outage drills on drive-0708 (issue 7 protocol, tools/drive_study.py).
+"""Real data: GNSS-outage drills on drive-0708 (the navigation protocol, tools/drive_study.py).
 
 GNSS withheld for 10, 30 and 60 s windows every 90 s from 60 s after the start of motion (5 per
 duration); error of the antenna position at each window's end against the withheld RTK fix
@@ -52,18 +52,21 @@ def test_protocol_shape(study):
 
 
 def test_outage_errors_regression_guard(study):
-    # measured (docs/navigation.md), errors at t0 + D: 10 s 0.98 m, 30 s 2.02 m, 60 s 7.63 m mean
-    # horizontal (1.16 / 1.82 / 7.61 m, at t0 + D − 0.25 s, before the vehicle frame, time offset,
-    # RTK floor and ZUPT re-arm; 1.26 / 3.38 / 11.4 m before the suspension-pitch NHC); peers on
-    # the same protocol: C++ 21-state 5.9 / 75 / 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m. The guards
-    # sit a little above the measured figures, so a change that costs accuracy shows.
+    # measured (this study; docs/navigation.md), errors at t0 + D: 10 s 0.981 m, 30 s 2.016 m,
+    # 60 s 7.632 m mean horizontal (1.16 / 1.82 / 7.61 m, at t0 + D − 0.25 s, before the vehicle
+    # frame, time offset, RTK floor and ZUPT re-arm; 1.26 / 3.38 / 11.4 m before the
+    # suspension-pitch NHC); peers on the same protocol, quoted from ../shared/data/README.md:
+    # C++ 21-state 5.9 / 75 / 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m. The guards sit 10-15 % above
+    # the measured figures (the run is deterministic: the margin is for round-off across
+    # platforms), so a change that costs accuracy shows.
     assert _mean_h(study, 30) < 2.3
     assert _mean_h(study, 60) < 8.5
     # the third window (straight acceleration 12.7 -> 16.3 m/s) was 4.17 m at 10 s with the NHC pinning
     # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 2.11 m now
     assert study[10][2].err_h_m < 2.4
-    # the 60 s vertical is pure INS + NHC; 3 m is ~2.5x the measured mean (1.15 m)
-    assert np.mean([abs(x.err_v_m) for x in study[60]]) < 3.0
+    # the 60 s vertical is pure INS + NHC: measured mean 1.153 m, bound ~13 % above it like the
+    # horizontal guards (it was 3 m, 2.6× the measured figure)
+    assert np.mean([abs(x.err_v_m) for x in study[60]]) < 1.3
 
 
 def test_outage_10s_target(study):

@@ -148,12 +148,14 @@ def test_outage_cli_errors(short_log, tmp_path, capsys):
     assert "no 60 s window fits" in capsys.readouterr().err
 
 
-def test_drive0708_drill_protocol_and_peer_anchor(tmp_path):
+def test_drive0708_drill_protocol_and_measured_drift(tmp_path):
     """The navigation issue's protocol on the whole bundled drive: 10/30/60 s windows every 90 s
-    from 60 s after the start of motion → 5 windows a length. The bound is the C++ 21-state
-    filter's mean drift on the same windows (../shared/data/README.md: 5.9, 75, 372 m); the
-    issue's own targets (1, 3, 12 m, ≥ 90 % inside 3σ) are the navigation core's to meet and
-    are printed by `make run`, not asserted here."""
+    from 60 s after the start of motion → 5 windows a length. Bounds are this run's own measured
+    mean drift (0.994 / 1.891 / 7.587 m, 15/15 inside 3σ; the figures `make run` prints) plus
+    about 10 %: the run is deterministic, so the margin only absorbs round-off differences across
+    platforms and library versions, and a change that costs more accuracy than that fails. (The
+    C++ 21-state filter's 5.9 / 75 / 372 m on the same windows, ../shared/data/README.md, which
+    this test used to bound by, sit 6-49× above and caught nothing.)"""
     from ins.outage import drill
 
     L = load_log(EXAMPLE)
@@ -163,8 +165,10 @@ def test_drive0708_drill_protocol_and_peer_anchor(tmp_path):
     assert res["starts"][0] == pytest.approx(96.3, abs=3.0)
     assert len(res["starts"]) == 5 and np.diff(res["starts"]) == pytest.approx(np.full(4, 90.0))
     summ = json.loads((tmp_path / "outages.json").read_text())["summary"]
-    for key, peer in (("10", 5.9), ("30", 75.0), ("60", 372.0)):
-        assert summ[key]["mean_horizontal_m"] < peer, (key, summ[key])
+    for key, bound in (("10", 1.1), ("30", 2.1), ("60", 8.4)):
+        assert summ[key]["mean_horizontal_m"] < bound, (key, summ[key])
+        # the issue's target ≥ 90 % inside the filter's own 3σ: with 5 windows a length, all 5 (as measured)
+        assert summ[key]["within_3sigma_fraction"] >= 0.9, (key, summ[key])
 
 
 def test_reference_kind_from_truth_attitude():
