@@ -8,6 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 
 export RERUN_ANALYTICS ?= 0
 export MPLBACKEND ?= Agg
+# the base of numba's kernel cache: `import ins` uses a subdirectory keyed by the sources (ins/kernel_cache.py)
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 
 .PHONY: run test venv bench clean firmware-test

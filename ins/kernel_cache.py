@@ -9,7 +9,7 @@ a fresh cache directory; switching back to an earlier checkout finds its kernels
 
 The key hashes file *contents*, not (path, size, mtime): a git checkout rewrites mtimes without
 changing the code, which would throw away good kernels, and a same-size edit within the mtime
-resolution would keep a stale one. Reading the ~0.8 MB of sources costs about 1-2 ms per start.
+resolution would keep a stale one. (What the hashing costs per start: docs/navigation.md.)
 
 ``base`` is ``NUMBA_CACHE_DIR`` when set; otherwise ``ins/__pycache__/numba`` (in the tree, as
 numba's own default ``__pycache__`` beside each source, so that each checkout prunes only its own

@@ -2,7 +2,7 @@
 
 Each run draws its own IMU errors (Gauss–Markov biases with the profile's σ and τ, white noise
 at the profile's ARW/VRW, turn-on biases), its own GNSS noise and an initial error drawn from the
-filter's own P₀. Acceptance (issue 7): the ensemble-average NEES of position, velocity and
+filter's own P₀. Acceptance: the ensemble-average NEES of position, velocity and
 attitude (3 dof each, full 3×3 blocks of P) inside the two-sided 95 % χ² band for ≥ 90 % of the
 epochs, and RMS(error/σ) in [0.7, 1.5] on every axis.
 

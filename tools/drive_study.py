@@ -1,4 +1,4 @@
-"""GNSS-outage study on drive-0708 (the protocol of issue 7), printing its figures.
+"""GNSS-outage study on drive-0708 (the navigation protocol: docs/navigation.md), printing its figures.
 
 Protocol: GNSS withheld for D = 10, 30, 60 s windows every 90 s from 60 s after the start of
 motion (one filter run per D, all its windows in that run); at each window's end the horizontal
