@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-import shutil
 import sys
 from pathlib import Path
 
@@ -74,6 +73,7 @@ def cache_base(root: Path, environ) -> Path:
 def prune(base: Path, current: Path, keep: int = KEEP) -> list[Path]:
     """Remove keyed directories under ``base`` beyond the ``keep`` most recently used (by mtime;
     ``current`` always stays). Other entries of ``base`` are never touched. Returns those removed."""
+    import shutil  # here, not at import: only a new key prunes, and every start imports this module
     dirs = [p for p in base.iterdir() if p.is_dir() and _KEY_DIR.fullmatch(p.name) and p != current]
     dirs.sort(key=lambda p: p.stat().st_mtime_ns, reverse=True)
     gone = dirs[max(keep - 1, 0):]
