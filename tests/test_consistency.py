@@ -96,3 +96,9 @@ def test_monte_carlo_nees_and_normalized_errors(n_runs):
           + "; RMS(error/σ) per axis " + " ".join(f"{x:.2f}" for x in rms))
     assert all(f >= 0.90 for f in frac.values()), (frac, rms)
     assert np.all((rms >= 0.7) & (rms <= 1.5)), (frac, rms)
+    if n_runs == 50:
+        # The default ensemble is seeded, so its figures only move when the filter does: measured
+        # NEES fractions pos 0.987 / vel 0.900 / att 0.933 (vel at the acceptance edge) and RMS
+        # 0.99–1.06. The acceptance band [0.7, 1.5] alone lets a σ drift by 30 % from its error;
+        # 0.9–1.15 fails when one moves by about a tenth.
+        assert np.all((rms > 0.9) & (rms < 1.15)), (frac, rms)
