@@ -2,7 +2,7 @@
 
 Each run draws its own IMU errors (Gauss–Markov biases with the profile's σ and τ, white noise
 at the profile's ARW/VRW, turn-on biases), its own GNSS noise and an initial error drawn from the
-filter's own P₀. Acceptance (issue 7): the ensemble-average NEES of position, velocity and
+filter's own P₀. Acceptance: the ensemble-average NEES of position, velocity and
 attitude (3 dof each, full 3×3 blocks of P) inside the two-sided 95 % χ² band for ≥ 90 % of the
 epochs, and RMS(error/σ) in [0.7, 1.5] on every axis.
 
@@ -91,5 +91,14 @@ def test_monte_carlo_nees_and_normalized_errors(n_runs):
         frac[name] = float(np.mean((nees >= lo) & (nees <= hi)))
     z = E / np.sqrt(np.einsum("rkii->rki", P))
     rms = np.sqrt(np.mean(z**2, axis=(0, 1)))
+    # the figures the README quotes (pytest -s prints them)
+    print(f"{n_runs} runs: epochs with NEES in the 95 % band " + ", ".join(f"{k} {v:.3f}" for k, v in frac.items())
+          + "; RMS(error/σ) per axis " + " ".join(f"{x:.2f}" for x in rms))
     assert all(f >= 0.90 for f in frac.values()), (frac, rms)
     assert np.all((rms >= 0.7) & (rms <= 1.5)), (frac, rms)
+    if n_runs == 50:
+        # The default ensemble is seeded, so its figures only move when the filter does: measured
+        # NEES fractions pos 0.987 / vel 0.900 / att 0.933 (vel at the acceptance edge) and RMS
+        # 0.99–1.06. The acceptance band [0.7, 1.5] alone lets a σ drift by 30 % from its error;
+        # 0.9–1.15 fails when one moves by about a tenth.
+        assert np.all((rms > 0.9) & (rms < 1.15)), (frac, rms)
