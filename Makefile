@@ -1,6 +1,8 @@
 # Two entry points, both self-contained on a fresh machine:
 #   make run   — set up .venv and run the main job on the bundled example (no hardware, no ../shared)
 #   make test  — set up .venv with test extras and run the whole suite
+#   make firmware — build the ADIS16354 bridge sketch for the ATmega328P (needs gcc-avr, avr-libc,
+#                   arduino-core-avr) and print its flash and RAM use
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -10,7 +12,7 @@ export RERUN_ANALYTICS ?= 0
 export MPLBACKEND ?= Agg
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 
-.PHONY: run test venv bench clean firmware-test
+.PHONY: run test venv bench clean firmware-test firmware
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -29,6 +31,9 @@ run: $(STAMP)
 
 firmware-test:
 	$(MAKE) -C drivers/firmware test
+
+firmware:
+	$(MAKE) -C drivers/firmware avr
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider

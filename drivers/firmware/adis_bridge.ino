@@ -1,6 +1,7 @@
 /* ADIS16354 serial bridge firmware, protocol version 1 (docs/drivers.md,
- * ../shared/docs/adis16354-serial.md). Arduino-compatible (tested on the host only: the framing
- * in adis_frame.c is what `make test` checks; this file is the glue to SPI and the UART).
+ * ../shared/docs/adis16354-serial.md). Arduino-compatible: `make test` runs it on the host
+ * against stand-ins for the Arduino core, `make avr` builds it for an ATmega328P at 16 MHz and
+ * tests/test_firmware_avr.py runs that build in simavr against a simulated sensor.
  *
  * On every data-ready edge it reads the 11 output registers SUPPLY_OUT..AUX_ADC (0x02..0x16),
  * each with its own 16-bit SPI transfer (the ADIS16354 has no burst read), reads DIAG_STAT when
@@ -11,8 +12,18 @@
  *
  * Wiring (Arduino Uno/Nano style; change the pins for your board): SPI SCK/MOSI/MISO, CS on
  * pin 10, the sensor's data-ready output (DIO1) on pin 2 (interrupt 0). SPI mode 3, MSB first;
- * 1 MHz keeps well inside the sensor's SCLK limit at any SMPL_PRD. UART 460800 baud: 36 bytes at
- * 819.2 samples/s are 29 491 B/s; 460800 baud 8N1 carries 46 080 B/s.
+ * 1 MHz keeps well inside the sensor's SCLK limit at any SMPL_PRD.
+ *
+ * UART 500 000 baud, 8N1. A frame is 36 bytes of 10 bits: 819.2 samples/s need 294 912 bit/s,
+ * so this rate carries them with 41 % to spare. The rate must be one the AVR makes exactly:
+ * its UART divides the clock by an integer (ATmega328P datasheet, "Equations for Calculating
+ * Baud Rate Register Setting": BAUD = f_osc / (8 (UBRRn + 1)) with U2Xn = 1), so at 16 MHz
+ * 500 000 is UBRRn = 3 with 0.0 % error, as the datasheet's UBRRn-settings table for
+ * f_osc = 16.0000 MHz lists it. 460 800 is not reachable: UBRRn = 3 gives 500 000 (+8.5 %),
+ * UBRRn = 4 gives 400 000 (-13.2 %), far beyond the receiver tolerance of about ±2 % the
+ * datasheet gives ("Asynchronous Operational Range"). 1 000 000 (UBRRn = 1) is exact too, but
+ * not every USB-serial adapter makes it, and 500 000 leaves enough margin. Arduino's
+ * Serial.begin picks U2X and UBRRn = 3 for this rate by itself.
  *
  * The data-ready configuration (MSC_CTRL) is left at the sensor's power-on setting; check the
  * datasheet's MSC_CTRL table for the DIO line and polarity your board needs.
@@ -26,7 +37,7 @@ extern "C" {
 
 static const uint8_t PIN_CS = 10;
 static const uint8_t PIN_DATA_READY = 2;
-static const uint32_t BAUD = 460800;
+static const uint32_t BAUD = 500000;
 static const uint8_t REG_FIRST_OUT = 0x02, REG_DIAG_STAT = 0x3C;
 static const uint16_t EA_BIT = 0x4000;
 /* SPI stall time between 16-bit transfers (datasheet timing: t_STALL ≥ 9 µs in normal mode) */
@@ -103,7 +114,9 @@ void setup() {
     attachInterrupt(digitalPinToInterrupt(PIN_DATA_READY), on_data_ready, RISING);
 }
 
-static void send_sample(uint16_t seq, uint32_t clock_us) {
+/* Kept out of line (it is called once and the compiler would inline it into loop()) so that
+ * the simavr test can tell the cycles spent on a sample from the cycles loop() spends polling. */
+__attribute__((noinline)) static void send_sample(uint16_t seq, uint32_t clock_us) {
     uint16_t words[ADIS_N_WORDS];
     uint16_t any = 0;
     /* pipelined reads: each transfer sends the next address and returns the previous one */

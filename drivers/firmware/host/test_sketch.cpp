@@ -111,7 +111,8 @@ int main() {
     set16(0x36, 0x0001);
     set16(0x38, 0x0402);
     setup();
-    CHECK(serial_baud == 460800, "baud %lu", serial_baud);
+    /* 500 000: the rate a 16 MHz ATmega328P makes exactly (see the sketch header) */
+    CHECK(serial_baud == 500000, "baud %lu", serial_baud);
     CHECK(isr != nullptr && isr_mode == RISING, "data-ready interrupt not attached on a rising edge");
 
     /* ten samples: seq 0..9, the clock latched at the edge, words as the sensor held them */
