@@ -87,5 +87,17 @@ avr: $(AVR_ELF)
 
 -include $(AVR_OBJS:.o=.d)
 
+# --- the simavr harness (libsimavr-dev) ----------------------------------------------------------
+SIM := $(BUILD)/adis_sim
+SIM_CFLAGS ?= -std=gnu99 -O2 -Wall -Wextra -Werror
+# (not pkg-config: Debian's simavr.pc requires a libelf.pc that only libelf-dev installs, and
+# the shared libsimavr brings its libelf along by itself)
+SIMAVR_INC ?= /usr/include/simavr
+$(SIM): sim/adis_sim.c
+	@mkdir -p $(@D)
+	$(CC) $(SIM_CFLAGS) -I$(SIMAVR_INC) -o $@ sim/adis_sim.c -lsimavr
+
+sim: $(SIM) $(AVR_ELF)
+
 clean:
 	rm -rf $(BUILD)

@@ -5,13 +5,19 @@
 
 #include <string.h>
 
+/* A byte at a time instead of a bit at a time: the shift-and-xor form of poly 0x1021 that
+ * avr-libc documents for _crc_xmodem_update (<util/crc16.h>; XMODEM is this CRC with init 0).
+ * With the bitwise loop the ATmega328P bridge ran out of time and missed samples at 819.2 /s
+ * (measured in simavr, figures in docs/drivers.md). */
 uint16_t adis_crc16(const uint8_t *data, size_t n)
 {
     uint16_t crc = 0xFFFFu;
     for (size_t i = 0; i < n; i++) {
-        crc ^= (uint16_t)((uint16_t)data[i] << 8);
-        for (int b = 0; b < 8; b++)
-            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
+        crc = (uint16_t)((crc >> 8) | (crc << 8));
+        crc ^= data[i];
+        crc ^= (uint16_t)((crc & 0xFFu) >> 4);
+        crc ^= (uint16_t)(crc << 12);
+        crc ^= (uint16_t)((crc & 0xFFu) << 5);
     }
     return crc;
 }
