@@ -1,0 +1,147 @@
+"""The bridge firmware as the MCU runs it: the AVR build of adis_bridge.ino (``make -C
+drivers/firmware avr``) executed in simavr as an ATmega328P at 16 MHz, against the simulated
+ADIS16354 of drivers/firmware/sim/adis_sim.c (SPI slave, data-ready at 819.2 Hz, UART capture).
+The UART bytes go through the host decoder, drivers.adis16354.AdisDecoder."""
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.adis16354 import AdisDecoder, N_WORDS
+
+REPO = Path(__file__).resolve().parents[1]
+FW = REPO / "drivers" / "firmware"
+APT = "apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev"
+NEEDED = {"avr-gcc": "gcc-avr", "avr-nm": "binutils-avr", "make": "make", "gcc": "gcc"}
+FILES = {"/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h": "arduino-core-avr",
+         "/usr/lib/avr/include/avr/io.h": "avr-libc", "/usr/include/simavr/sim_avr.h": "libsimavr-dev"}
+missing = sorted({p for t, p in NEEDED.items() if shutil.which(t) is None}
+                 | {p for f, p in FILES.items() if not Path(f).exists()})
+pytestmark = pytest.mark.skipif(bool(missing), reason=f"{', '.join(missing)} not installed: {APT}")
+
+F_CPU = 16_000_000
+SAMPLE_HZ = 819.2
+SECONDS = 10
+BAUD = 500_000
+# what loop() does while no sample is pending: the cycles spent here are the headroom
+IDLE_SYMBOLS = ("main", "loop", "HardwareSerial::available()", "serialEventRun()", "Serial0_available()")
+
+
+def pattern(k, i):
+    """adis_sim.c's pattern_word(): register i of sample k (12-bit registers: 0 and 7…10)."""
+    mask = 0x0FFF if (i == 0 or i >= 7) else 0x3FFF
+    return (k * 7 + i * 1000 + 123) & mask
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    build = tmp_path_factory.mktemp("fw_avr")
+    r = subprocess.run(["make", "-C", str(FW), "sim", f"BUILD={build}"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    elf = build / "avr" / "adis_bridge.elf"
+    nm = subprocess.run(["avr-nm", "-S", "-C", str(elf)], capture_output=True, text=True, check=True).stdout
+    ranges = []
+    for line in nm.splitlines():
+        parts = line.split(maxsplit=3)
+        if len(parts) == 4 and parts[3] in IDLE_SYMBOLS:
+            lo, size = int(parts[0], 16), int(parts[1], 16)
+            ranges.append(f"{lo:x}:{lo + size:x}")
+    assert len(ranges) == len(IDLE_SYMBOLS), nm
+    out = build / "run"
+    r = subprocess.run([str(build / "adis_sim"), str(elf), str(SECONDS), str(out), *ranges],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    info = json.loads(r.stdout.strip().splitlines()[-1])
+    load = lambda ext: np.fromfile(str(out) + ext, dtype="<u8")  # noqa: E731
+    return {"info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
+            "edges": load(".edges"), "busy": load(".busy"), "size": subprocess.run(
+                ["avr-size", str(elf)], capture_output=True, text=True).stdout}
+
+
+def test_every_sample_arrives_decoded(sim):
+    info, edges = sim["info"], sim["edges"]
+    n = int(round(SECONDS * SAMPLE_HZ))
+    assert info["edges"] == len(edges) == n  # 8192 data-ready edges in 10 s of simulated time
+    # the edges are where they should be: period 1/819.2 s to within the one cycle of rounding
+    assert np.abs(np.diff(edges.astype(np.int64)) - F_CPU / SAMPLE_HZ).max() <= 1.0
+    dec = AdisDecoder(nominal_rate_hz=SAMPLE_HZ)
+    frames = dec.feed(sim["uart"])
+    st = dec.stats
+    # every byte the UART sent is part of a good frame: nothing lost, nothing garbled
+    assert (st.crc_errors, st.length_errors, st.garbage_bytes, st.samples_lost, st.duplicates, st.restarts) == (0,) * 6
+    assert len(frames) == n and len(sim["uart"]) == 36 * n
+    seq = np.array([f.seq for f in frames])
+    assert np.array_equal(seq, np.arange(n) % 65536)  # 819.2 frames/s, no sequence number lost
+    words = np.array([f.words for f in frames], dtype=np.int64)
+    want = np.array([[pattern(kk, i) for i in range(N_WORDS)] for kk in range(n)])
+    alarm = (np.arange(n) % info["alarm_every"]) == info["alarm_every"] - 1
+    # every register read once per sample, after its edge: ND on every word
+    assert ((words & 0x8000) != 0).all()
+    assert np.array_equal((words & 0x4000) != 0, np.repeat(alarm[:, None], N_WORDS, axis=1))
+    assert np.array_equal(words & 0x3FFF, want), "words differ from the simulated sensor's pattern"
+    assert np.array_equal(np.array([f.diag_stat for f in frames]), np.where(alarm, info["diag_pattern"], 0))
+    # the bridge clock latched at the edge. Against the simulated edge time it lags by a
+    # varying amount: micros() counts in 4 µs steps, and INT0 may wait behind the timer0 and
+    # UART ISRs (about 100 cycles, 6 µs, each): at most 4 + 2 × 6 = 16 µs of spread
+    clock = np.array([f.clock_us_unwrapped for f in frames], dtype=np.float64)
+    lag = clock - edges * 1e6 / F_CPU
+    assert np.ptp(lag) <= 16.0, f"clock latch spread {np.ptp(lag):.1f} µs"
+    print(f"\nclock latch: {np.ptp(lag):.1f} µs spread (edge → micros(), the 4 µs tick included)")
+
+
+def test_uart_rate_is_exact(sim):
+    info, cyc = sim["info"], sim["uart_cycles"].astype(np.int64)
+    # the divisor the firmware set: BAUD = f_osc / (8 (UBRR0 + 1)) with U2X0 (ATmega328P
+    # datasheet, baud-rate equations): 500 000 exactly, 0.0 % error
+    baud = F_CPU / ((8 if info["u2x0"] else 16) * (info["ubrr0"] + 1))
+    assert baud == BAUD
+    # the bit time on the simulated line: bytes of a frame leave back to back, one word apart.
+    # simavr's UART counts a parity slot in every word whether parity is on or not, so its word
+    # is 11 bit times for 8N1 (on the wire it is 10)
+    gaps = np.diff(cyc)
+    word = np.median(gaps[gaps < 2 * 11 * F_CPU / BAUD])
+    bit_s = word / 11 / F_CPU
+    assert abs(1 / bit_s - BAUD) / BAUD < 1e-9  # an integer number of cycles: exact
+    print(f"\nUART: UBRR0 = {info['ubrr0']}, U2X0 = {info['u2x0']}: {baud:.0f} baud, error "
+          f"{(baud - BAUD) / BAUD:+.1%} (460 800 would be {(BAUD - 460800) / 460800:+.1%}); "
+          f"bit time {bit_s * 1e6:.3f} µs; frame budget 36 × 10 × 819.2 = 294 912 bit/s = "
+          f"{294912 / baud:.0%} of the line")
+
+
+def test_spi_timing_within_the_sensor_limits(sim):
+    info = sim["info"]
+    assert info["spi_bad_transfers"] == info["spi_stray_bytes"] == info["spi_bad_mode"] == 0
+    n = len(sim["edges"])
+    n_alarm = n // info["alarm_every"]
+    # 12 transfers a sample (11 pipelined reads + the last answer), 2 more when DIAG_STAT is read
+    assert info["spi_transfers"] == 12 * n + 2 * n_alarm
+    assert info["sclk_hz"] == 1_000_000
+    # the stall between transfers the firmware promises (its STALL_US, from the datasheet's
+    # t_STALL ≥ 9 µs), measured from CS high to the next CS low
+    assert info["min_stall_cycles"] / F_CPU >= 9e-6
+
+
+def test_latency_and_headroom(sim):
+    edges, cyc, busy = (sim[x].astype(np.int64) for x in ("edges", "uart_cycles", "busy"))
+    n = len(edges)
+    first = cyc[0::36][:n] - edges
+    last = cyc[35::36][:n] - edges
+    period = F_CPU / SAMPLE_HZ
+    assert (first > 0).all() and (last < 2 * period).all()
+    # the cycles busy in each frame period (the program counter outside the polling loop), the
+    # last period cut short by the end of the run left out
+    b = busy[:-1]
+    headroom = 1 - b.max() / period
+    # The accounting sees the real work: at least the SPI clocking and stalls of 12 transfers
+    # (12 × (16 SCK periods at 1 MHz + the 10 µs STALL_US)), and never more than the period.
+    # Whether the firmware keeps up is test_every_sample_arrives_decoded's sequence check.
+    assert (b >= 12 * (16 + 10) * F_CPU // 1_000_000).all() and (b <= period + 1).all()
+    to_us = 1e6 / F_CPU
+    print(f"\n{sim['size'].strip()}\nsample → first UART byte: median {np.median(first) * to_us:.0f} µs, "
+          f"max {first.max() * to_us:.0f} µs; → last byte written: median {np.median(last) * to_us:.0f} µs, "
+          f"max {last.max() * to_us:.0f} µs (simavr's 11-bit word: on the wire 35 × 20 µs, not 35 × 22)\n"
+          f"CPU busy per frame period: median {np.median(b):.0f}, max {b.max()} of {period:.0f} cycles "
+          f"(headroom {1 - np.median(b) / period:.1%} median, {headroom:.1%} worst)")
