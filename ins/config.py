@@ -151,6 +151,11 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                      "max_h_acc_m": NONNEG, "max_v_acc_m": NONNEG, "min_num_sv_count": NONNEG},
         "timing": {"velocity_lag_s": NUM, "latency_s": NUM},
         "datasheet": "*open*",
+        # the standalone-error model of ins.sim.degrade (DegradeParams field names)
+        "degrade": {k: NONNEG for k in ("rate_hz", "grid_tolerance_s", "sigma_gm_m", "tau_s", "white_m",
+                                        "vertical_ratio", "sigma_vel_mps", "jump_rate_hz", "jump_size_m",
+                                        "jump_duration_s", "h_acc_scale_ratio", "v_acc_scale_ratio",
+                                        "s_acc_scale_ratio", "acc_wander_ratio", "acc_wander_tau_s")},
     },
     "mounting": {
         "platform": {"type": Spec("str", choices=("wheeled", "other"))},
