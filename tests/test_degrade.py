@@ -150,6 +150,8 @@ def test_multipath_jumps():
     for t0, t1, step in jumps:
         assert np.hypot(*step[:2]) == pytest.approx(4.0, abs=1e-12)
         assert 15.0 <= t1 - t0 <= 45.0
+        inside = (t >= t0) & (t < t1)
+        np.testing.assert_allclose(off[inside], np.broadcast_to(step, (inside.sum(), 3)), atol=1e-12)
     on = np.any(off != 0, axis=1)
     assert np.mean(on) == pytest.approx(30.0 / 630.0, abs=0.02)  # ≈ 4.8 % of the time in a jump
     fx = rtk_fixes(3000, 1.0)
