@@ -10,7 +10,8 @@ fixes are :func:`ins.sim.degrade.degrade_fixes` of the input's (defaults from th
 their own rate as an antenna-point trajectory (attitude NaN), which is what
 :func:`ins.outage.reference_of` then measures against. A log that already has /truth (a
 simulated one) keeps it: that truth is better than its fixes. Metadata "degrade" records the
-parameters, the seed and the source log.
+parameters, the seed and the source log. The source's raw frames (/imu/raw, /gnss/ubx) and
+/events are not copied: raw UBX would contradict the degraded fixes.
 
 If the source GNSS profile declares a velocity lag (``timing.velocity_lag_s``) the lag is kept
 in the new profile: the degraded velocity is the RTK velocity plus noise and still lags.
