@@ -1,6 +1,6 @@
 """`ins-align`: leveling and gyrocompassing from a stationary window, with an honest verdict.
 
-    ins-align INPUT --out DIR [--imu P] [--mounting P] [--filter P] [--lat DEG]
+    ins-align INPUT --out DIR [--imu-profile P] [--mounting P] [--filter P] [--lat DEG]
               [--start S] [--duration S] [--block S] [--heading DEG] [--expected-roll DEG] ...
 
 INPUT is a project MCAP log (its profiles and GNSS fixes are used unless overridden) or the IMU
@@ -23,7 +23,8 @@ def _args(argv):
     p = parser("ins-align", __doc__)
     p.add_argument("input", help="MCAP log or IMU CSV (t,gx,gy,gz,ax,ay,az; s, rad/s, m/s²)")
     p.add_argument("--out", required=True, help="output directory (alignment.json, report.md)")
-    p.add_argument("--imu", help="IMU profile (name or .toml); default: the log's, else adis16354")
+    p.add_argument("--imu-profile", "--imu", dest="imu", metavar="P",
+                   help="IMU profile (name or .toml; --imu is the old name); default: the log's, else adis16354")
     p.add_argument("--mounting", help="mounting profile; default: the log's, else default (identity)")
     p.add_argument("--filter", dest="filter_profile", help="filter profile ([alignment] settings); default: the log's, else config/filter.toml")
     p.add_argument("--lat", type=float, help="latitude, degrees (default: the log's first GNSS fix)")
@@ -147,14 +148,43 @@ def _stationary_stretches(imu, C_b_imu: np.ndarray, noise, k: float, platform: s
     return [(s0 - t_first, s1 - t_first) for s0, s1 in segs if s1 - s0 >= 5.0]
 
 
-def _not_stationary(path: Path, d: dict, res, segs, platform: str) -> InputError:
-    """The error for a moving window: where it moves, and a window or platform to try."""
+def _bias_advice(path: Path, body, noise, imu_p) -> str:
+    """Advice for a window refused on its means alone: the units, or a turn-on bias the IMU
+    profile does not cover (measure it with ins-allan), or ""."""
+    from ins.static_checks import accel_looks_like_g
+
+    f_norm = float(np.linalg.norm(body.f_ib_b_mps2.mean(axis=0)))
+    if accel_looks_like_g(f_norm):
+        return (f"; the mean specific force {f_norm:.3f} looks like g, not m/s²: the IMU CSV is SI "
+                f"(convert the file, or measure it with ins-allan --accel-unit g)")
+    w = np.degrees(np.abs(body.omega_ib_b_rps.mean(axis=0))) * 3600.0
+    g0 = np.degrees(noise.gyro_bias_sigma0_rps) * 3600.0
+    if np.any(w > g0):
+        i = int(np.argmax(w - g0))
+        return (f"; if the IMU was at rest, its gyro {'xyz'[i]} bias ({w[i]:.4g} °/h) is beyond the turn-on "
+                f"bias σ {g0[i]:.4g} °/h of the IMU profile {imu_p.path}: measure it with "
+                f"`ins-allan {path} --out D` and pass --imu-profile D/noise.toml")
+    return (f"; if the IMU was at rest, its accelerometer bias is beyond the turn-on bias of the IMU profile "
+            f"{imu_p.path}: measure it with `ins-allan {path} --out D` and pass --imu-profile D/noise.toml")
+
+
+def _refusal_reasons(verdict: str) -> str:
+    """The reasons of a refused window, out of the verdict's sentences (which may begin with the
+    short disturbances that were dropped, not a reason)."""
+    key = "the window is not stationary: "
+    return (verdict.split(key, 1)[1] if key in verdict else verdict).split(". ")[0]
+
+
+def _not_stationary(path: Path, d: dict, res, segs, platform: str, advice: str = "") -> InputError:
+    """The error for a moving window: where it moves, and a window, platform or profile to try."""
     hint = ""
+    if advice and not d["motion_s"]:  # refused on the means alone: moving to another window will not help
+        return InputError(f"{path}: alignment window is not stationary ({_refusal_reasons(res.verdict)}){advice}")
     if segs:
         s0, s1 = max(segs, key=lambda s: s[1] - s[0])
         hint = f"; the longest stationary stretch is {s0:.1f}–{s1:.1f} s: try --start {s0:.1f} --duration {s1 - s0:.1f}"
     where = (", ".join(f"{x:.2f}–{y:.2f} s" for x, y in d["motion_s"][:5]) + " from the window start"
-             if d["motion_s"] else res.verdict.split(". ")[0].split(": ", 2)[-1])
+             if d["motion_s"] else _refusal_reasons(res.verdict))
     moving_frac = sum(y - x for x, y in d["motion_s"]) / max(res.t1_s - res.t0_s, 1e-9)
     if platform == "other" and moving_frac > 0.5:
         hint += ("; judged as a bench platform (no vibration allowance): a vehicle with its engine "
@@ -219,7 +249,8 @@ def _main(argv=None):
     print(d["verdict"])
     print(f"wrote {pj} and {pm}")
     if not res.stationary:
-        raise _not_stationary(path, d, res, extra.get("stationary_segments_s") or [], platform)
+        raise _not_stationary(path, d, res, extra.get("stationary_segments_s") or [], platform,
+                              _bias_advice(path, body, noise, imu_p))
     return 0
 
 
