@@ -20,10 +20,10 @@ each τ, and χ² quantiles (SP 1065 eq. 45) — not σ/√n, which is far too n
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
 
 from ins.errors import InputError
 from ins.stats import chi2_ppf
@@ -31,58 +31,38 @@ from ins.stats import chi2_ppf
 #: Confidence level of the default interval: ±1σ of a normal distribution.
 ONE_SIGMA_CI = 0.6826894921370859
 
-#: Block length of the summation. Every τ is summed block by block and the blocks run in
-#: parallel: a block of x and its neighbours at +m, +2m stay in cache while all τ use them, so
-#: the 69 MB phase array of a 24 h axis is streamed from memory a few times rather than once per
-#: τ; and the error of the sum grows like (B + L/B)·ε instead of L·ε for one running sum.
-_BLOCK = 2048
+#: Below this many second differences (Σ over τ of L − 2m) the overlapping sums are taken with
+#: numpy (about a 10 min, 100 Hz axis on the default grid), unless the compiled kernel of
+#: :mod:`ins.allan_kernels` is loaded already. Above it the parallel kernel wins even counting
+#: the import of numba and the load of its cache, which a short record never pays.
+NUMPY_MAX_TERMS = 2_000_000
 
 
-@njit(fastmath=True, inline="always", cache=True)
-def _sq2diff(a, b, c):  # pragma: no cover - compiled
-    """Σ (a_i − 2b_i + c_i)² over equal-length views (vectorizes: no index arithmetic)."""
-    s = 0.0
-    for i in range(a.shape[0]):
-        d = a[i] - 2.0 * b[i] + c[i]
-        s += d * d
-    return s
+def _oavar_sums_numpy(x: np.ndarray, ms: np.ndarray) -> np.ndarray:
+    """Σ (x_{i+2m} − 2x_{i+m} + x_i)² at each m (overlapping estimator), numpy."""
+    L = len(x)
+    out = np.zeros(len(ms))
+    for j, m in enumerate(ms):
+        m = int(m)
+        d = x[2 * m:] - 2.0 * x[m:L - m] + x[:L - 2 * m]
+        out[j] = float(d @ d)
+    return out
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def _oavar_block_sums(x, ms):  # pragma: no cover - compiled
-    """(blocks, K) partial sums of squared second differences, overlapping estimator."""
-    L = x.shape[0]
-    K = ms.shape[0]
-    nt_max = L - 2 * ms.min()
-    nb = (nt_max + _BLOCK - 1) // _BLOCK
-    part = np.zeros((nb, K))
-    for b in prange(nb):
-        i0 = b * _BLOCK
-        for j in range(K):
-            m = ms[j]
-            i1 = min(i0 + _BLOCK, L - 2 * m)
-            if i1 > i0:
-                part[b, j] = _sq2diff(x[i0 + 2 * m:i1 + 2 * m], x[i0 + m:i1 + m], x[i0:i1])
-    return part
-
-
-@njit(cache=True)
-def _avar_plain_sums(x, ms):  # pragma: no cover - compiled
-    """Sums and counts of the plain (non-overlapping, stride m) estimator."""
-    L = x.shape[0]
-    K = ms.shape[0]
-    sums = np.zeros(K)
-    counts = np.zeros(K, dtype=np.int64)
-    for j in range(K):
-        m = ms[j]
-        n_terms = (L - 1) // m - 1
-        total = 0.0
-        for t in range(max(n_terms, 0)):
-            i = t * m
-            d = x[i + 2 * m] - 2.0 * x[i + m] + x[i]
-            total += d * d
-        sums[j] = total
-        counts[j] = max(n_terms, 0)
+def _avar_plain_sums(x: np.ndarray, ms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sums and counts of the plain (non-overlapping, stride m) estimator: the phase at every
+    m-th point, its second differences."""
+    L = len(x)
+    sums = np.zeros(len(ms))
+    counts = np.zeros(len(ms), dtype=np.int64)
+    for j, m in enumerate(ms):
+        m = int(m)
+        n_terms = max((L - 1) // m - 1, 0)
+        if n_terms:
+            xs = x[:(n_terms + 1) * m + 1:m]
+            d = xs[2:] - 2.0 * xs[1:-1] + xs[:-2]
+            sums[j] = float(d @ d)
+        counts[j] = n_terms
     return sums, counts
 
 
@@ -135,7 +115,12 @@ def avar_sums(x: np.ndarray, m: np.ndarray, overlapping: bool = True) -> tuple[n
     ok = counts > 0
     sums = np.zeros(len(m))
     if ok.any():
-        sums[ok] = _oavar_block_sums(x, m[ok]).sum(axis=0)  # pairwise sum over blocks
+        if int(counts[ok].sum()) <= NUMPY_MAX_TERMS and "ins.allan_kernels" not in sys.modules:
+            sums[ok] = _oavar_sums_numpy(x, m[ok])
+        else:
+            from ins.allan_kernels import oavar_block_sums
+
+            sums[ok] = oavar_block_sums(x, m[ok]).sum(axis=0)  # pairwise sum over blocks
     return sums, counts
 
 

@@ -279,14 +279,13 @@ def write_json(path: str | Path, combined: Analysis, sessions: list[Analysis], t
 
 # --- allan.png ----------------------------------------------------------------------------------
 def preload(plot: bool = True):
-    """Import what the fit, the intervals and the plot need (scipy.optimize, scipy.special,
-    matplotlib's Agg stack: ~2 s of imports) in a background thread, to overlap with reading the
-    log, which spends its time in GIL-free file reads and compiled extraction."""
+    """Import what the intervals and the plot need (scipy.special, matplotlib's Agg stack: the
+    bulk of the start-up imports) in a background thread, to overlap with reading the input,
+    which spends its time in GIL-free file reads and compiled extraction."""
     import threading
 
     def work():
         try:
-            import scipy.optimize  # noqa: F401
             import scipy.special  # noqa: F401
             if plot:
                 import matplotlib.backends.backend_agg  # noqa: F401

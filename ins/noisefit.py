@@ -7,7 +7,7 @@ Model (IEEE 952 Annex C, two-sided PSD convention, rate units):
 Q quantization (rad or m/s), N white rate noise (ARW/VRW, rad/s/√Hz or m/s²/√Hz), B bias
 instability (rad/s or m/s²), K rate random walk (rad/s/√s or m/s²/√s), R rate ramp (rad/s² or
 m/s³). The unknowns c = (Q², N², B², K², R²) enter linearly and must be ≥ 0: a weighted
-non-negative least-squares fit (Lawson–Hanson, scipy ``nnls``). The weight of each τ is the
+non-negative least-squares fit (exact, over the 2⁵ supports: :func:`nnls_small`). The weight of each τ is the
 inverse variance of its AVAR estimate, var(σ̂²) ≈ 2σ⁴/EDF, with σ² from the model of the previous
 iteration (iteratively reweighted, so low points are not favoured as they are when the data
 weigh themselves) plus a small model-error floor, and the EDF recomputed for the noise type the model says dominates at that τ.
@@ -127,16 +127,57 @@ class NoiseFit:
         return d
 
 
+def _support_solutions(A: np.ndarray, b: np.ndarray, sups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares solutions (C, k) and residual norms² (C,) of ``b`` on each column support
+    in ``sups`` (C, k), batched: QR of every (m, k) submatrix at once."""
+    As = np.ascontiguousarray(np.moveaxis(A[:, sups], 1, 0))  # (C, m, k)
+    try:
+        Q, R = np.linalg.qr(As)
+        c = np.linalg.solve(R, np.einsum("cmk,m->ck", Q, b)[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a rank-deficient support in the batch: one at a time
+        c = np.array([np.linalg.lstsq(M, b, rcond=None)[0] for M in As])
+    r = np.einsum("cmk,ck->cm", As, c) - b
+    return c, np.einsum("cm,cm->c", r, r)
+
+
+def nnls_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """min ‖Ac − b‖ subject to c ≥ 0, exactly, for a few columns (≤ 8).
+
+    The problem is convex, so its minimum is the unconstrained least-squares solution on its own
+    support S, which is then ≥ 0; every support whose least-squares solution is ≥ 0 gives a
+    feasible point, so the best of those is the minimum. With the 5 IEEE-952 terms that is 31
+    small solves, batched by support size: faster than importing scipy.optimize (which
+    Lawson–Hanson would need), and the same answer to rounding (tests/test_noise_tools.py).
+    """
+    from itertools import combinations
+
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n = A.shape[1]
+    if n > 8:
+        raise ValueError(f"nnls_small: {n} columns; it enumerates 2^n supports (≤ 8 columns)")
+    best, best_r = np.zeros(n), float(b @ b)
+    for k in range(1, n + 1):
+        sups = np.array(list(combinations(range(n), k)), dtype=np.int64)
+        c, rr = _support_solutions(A, b, sups)
+        ok = np.flatnonzero(np.all(c >= 0, axis=1) & np.isfinite(rr))
+        if ok.size == 0:
+            continue
+        j = int(ok[np.argmin(rr[ok])])
+        if rr[j] < best_r * (1.0 - 1e-12):  # strictly better; ties keep the smaller support
+            best_r = float(rr[j])
+            best = np.zeros(n)
+            best[sups[j]] = c[j]
+    return best
+
+
 def _wnnls(Phi: np.ndarray, s2: np.ndarray, w: np.ndarray) -> np.ndarray:
     """min Σ w (Φc − s²)² subject to c ≥ 0, with column scaling for conditioning."""
     A = Phi * np.sqrt(w)[:, None]
     b = s2 * np.sqrt(w)
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
-    from scipy.optimize import nnls  # here: importing scipy.optimize costs ~0.5 s (ins-allan preloads it)
-
-    c, _ = nnls(A / scale, b, maxiter=50 * A.shape[1])
-    return c / scale
+    return nnls_small(A / scale, b) / scale
 
 
 def _weights(edf: np.ndarray, model: np.ndarray, floor: float) -> np.ndarray:

@@ -108,7 +108,7 @@ def test_report_accelerometer_rows(csv_run):
     cells = {r.split("|")[1].strip(): [x.strip() for x in r.split("|")[2:-1]] for r in table.splitlines()[2:]}
     assert set(cells) == {"ax", "ay", "az"}
     for c, row in cells.items():
-        assert len(row) == 10, c  # ten columns after the axis name, as in the header
+        assert len(row) == 11, c  # eleven columns after the axis name, as in the header
         # simulated N_A = 0.25 m/s/√h: 3 % as in test_outputs_and_json_contract, +1 % for 3 digits
         assert float(row[0].split("±")[0]) == pytest.approx(0.25, rel=0.04), c
         # simulated B_A = 0.3 mg: 15 % as for the gyro B
@@ -123,7 +123,8 @@ def test_mcap_input_equals_library(tmp_path):
     p = tmp_path / "static.mcap"
     with log_mod.LogWriter(p) as w:
         w.write_imu(rec)
-    assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-plot"]) == 0
+    # 400 s: too short for imu.yaml (exit 1 without --no-kalibr, tests/test_noise_tools.py)
+    assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-plot", "--no-kalibr"]) == 0
     j = json.loads((tmp_path / "o" / "allan.json").read_text())
     from ins.allan import allan_deviation
 
@@ -138,7 +139,7 @@ def test_sessions_analysed_alone_and_pooled(tmp_path):
     p1, p2 = tmp_path / "s1.csv", tmp_path / "s2.csv"
     write_imu_csv(p1, _record(45_000, seed=2))
     write_imu_csv(p2, _record(30_000, seed=3, t0=9e4))
-    assert main([str(p1), str(p2), "--out", str(tmp_path / "o"), "-q", "--no-plot"]) == 0
+    assert main([str(p1), str(p2), "--out", str(tmp_path / "o"), "-q", "--no-plot", "--no-kalibr"]) == 0
     j = json.loads((tmp_path / "o" / "allan.json").read_text())
     assert [s["inputs"] for s in j["sessions"]] == [[str(p1)], [str(p2)]]
     assert j["n_samples"] == 75_000
@@ -180,7 +181,7 @@ def test_bad_time_gap_is_named_and_split_works(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "gap.csv: non-uniform sampling: 1 time gap" in err and "line 12002 (50 samples missing)" in err
     assert "--gaps split" in err
-    assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-plot", "--gaps", "split"]) == 0
+    assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-plot", "--gaps", "split", "--no-kalibr"]) == 0
     j = json.loads((tmp_path / "o" / "allan.json").read_text())
     assert j["sampling"][0]["segments"] == 2 and j["sampling"][0]["gaps"] == 1
     assert any("non-uniform" in n for n in j["notes"])  # the choice is reported, not silent
@@ -205,7 +206,7 @@ def test_dead_channel_is_reported_not_a_traceback(tmp_path, capsys):
     b.f_ib_b_mps2[:, 2] = -9.80665  # and one stuck at a constant
     p = tmp_path / "dead.csv"
     write_imu_csv(p, b)
-    assert main([str(p), "--out", str(tmp_path / "o"), "-q"]) == 0
+    assert main([str(p), "--out", str(tmp_path / "o"), "-q", "--no-kalibr"]) == 0
     err = capsys.readouterr().err
     assert "channel ax: fewer than 3 τ with a nonzero Allan deviation" in err and "channel az" in err
     j = json.loads((tmp_path / "o" / "allan.json").read_text())
