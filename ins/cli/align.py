@@ -175,7 +175,8 @@ def _refusal_reasons(verdict: str) -> str:
     return (verdict.split(key, 1)[1] if key in verdict else verdict).split(". ")[0]
 
 
-def _not_stationary(path: Path, d: dict, res, segs, platform: str, advice: str = "") -> InputError:
+def _not_stationary(path: Path, d: dict, res, segs, platform: str, advice: str = "",
+                    imu_path: str = "") -> InputError:
     """The error for a moving window: where it moves, and a window, platform or profile to try."""
     hint = ""
     if advice and not d["motion_s"]:  # refused on the means alone: moving to another window will not help
@@ -189,6 +190,9 @@ def _not_stationary(path: Path, d: dict, res, segs, platform: str, advice: str =
     if platform == "other" and moving_frac > 0.5:
         hint += ("; judged as a bench platform (no vibration allowance): a vehicle with its engine "
                  "running needs --platform wheeled (or platform.type = \"wheeled\" in the mounting profile)")
+        if imu_path:  # at rest everywhere, a sensor noisier than its profile looks like this too
+            hint += (f"; a sensor at rest that is noisier than the IMU profile {imu_path} says looks the same: "
+                     f"measure it with `ins-allan {path} --out D` and pass --imu-profile D/noise.toml")
     return InputError(f"{path}: alignment window is not stationary ({where}){hint}")
 
 
@@ -250,7 +254,7 @@ def _main(argv=None):
     print(f"wrote {pj} and {pm}")
     if not res.stationary:
         raise _not_stationary(path, d, res, extra.get("stationary_segments_s") or [], platform,
-                              _bias_advice(path, body, noise, imu_p))
+                              _bias_advice(path, body, noise, imu_p), imu_p.path)
     return 0
 
 
