@@ -104,12 +104,15 @@ class Shock:
                 f"{self.peak_sigma:.3g}σ)")
 
 
-def white_sigma(y: np.ndarray, piece: int = 1 << 20) -> float:
-    """White-noise σ per sample from the first differences, robust to bumps: 1.4826·MAD/√2
-    (median over pieces of 2^20 samples, to keep memory at one piece); the plain RMS of the
-    differences/√2 when the MAD is 0 (a quantized signal quieter than its LSB)."""
+def white_sigma(y: np.ndarray, piece: int = 1 << 16, pieces: int = 16) -> float:
+    """White-noise σ per sample from the first differences, robust to bumps: 1.4826·MAD/√2,
+    the median over at most ``pieces`` pieces of ``piece`` samples spread over the record (1 M
+    differences fix σ to ~0.1 %, plenty for a 4σ threshold; a 24 h axis is not read twice);
+    the plain RMS of the differences/√2 when the MAD is 0 (a quantized signal quieter than its
+    LSB)."""
     mads, rms = [], []
-    for a in range(0, max(len(y) - 1, 1), piece):
+    starts = np.unique(np.linspace(0, max(len(y) - piece - 1, 0), pieces).astype(np.int64))
+    for a in starts:
         d = np.diff(y[a:a + piece + 1])
         if d.size:
             mads.append(float(np.median(np.abs(d - np.median(d)))))
@@ -128,14 +131,16 @@ def shock_blocks(y: np.ndarray, tau0_s: float, sigma_w: float, k: float = SHOCK_
     if nblk < 3 or sigma_w <= 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     z = y[:nblk * nb].reshape(nblk, nb)
-    c0 = float(z.mean())
-    bm = z.mean(axis=1) - c0
-    ms = ((z - c0) ** 2).mean(axis=1)
+    bm = z.mean(axis=1)
+    # raw mean squares (no temporary of the record): 9.8² against a 0.03² variance costs five
+    # of the sixteen digits, leaving ten for a 4σ threshold
+    ms = np.einsum("ij,ij->i", z, z) / nb
     h = max(int(round(SHOCK_LEVEL_S / (nb * tau0_s))) // 2, 1)
-    cs = np.concatenate([[0.0], np.cumsum(bm)])
+    c0 = float(bm.mean())  # the running sum of the levels about their mean keeps its digits
+    cs = np.concatenate([[0.0], np.cumsum(bm - c0)])
     j = np.arange(nblk)
     lo, hi = np.clip(j - h, 0, nblk), np.clip(j + h + 1, 0, nblk)
-    level = (cs[hi] - cs[lo]) / (hi - lo)
+    level = c0 + (cs[hi] - cs[lo]) / (hi - lo)
     rms = np.sqrt(np.maximum(ms - 2.0 * level * bm + level * level, 0.0)) / sigma_w
     sel = np.flatnonzero(rms > k)
     return sel * nb, rms[sel]
