@@ -32,7 +32,8 @@ from ins.nav.layout import S_ATT, S_POS, S_VEL, X_POS
 from ins.types import Event, GnssFix, Innovation, SolutionBatch
 from ins.viewer_blueprint import blueprint
 from ins.viewer_math import (TRACK_DT_S, chi2_gate, chi2_sf, decimate_mask, in_windows,  # noqa: F401 (re-exported)
-                             innovation_table, near_any, rpy_to_quat_xyzw, split_by_windows)
+                             event_time_labels, horizontal_sigma_m, innovation_table, lever_arm_ned, near_any,
+                             nearest_index, roll_pitch_yaw_deg, rpy_to_quat_xyzw, split_by_windows)
 from ins.viewer_static import StaticScene, log_static
 from ins.viewer_style import (FIX_BAD_COLOR, FIX_RADII_UI, FIX_USED_COLOR, FIX_WITHHELD_COLOR,  # noqa: F401
                               OUTAGE_COLOR, TRACK_COLOR, TRUTH_COLOR, XYZ_COLORS, gnss_error_styles,
@@ -151,9 +152,18 @@ class RerunSink:
         for path, archetype in styles.items():
             self._style(path, archetype)
 
+    def _timed(self, t_s: np.ndarray, texts: list[str]) -> list[str]:
+        # the time inside the row's text: rerun's timestamp column is cut to its first digits
+        return [f"{lab}  {txt}" for lab, txt in zip(event_time_labels(t_s, self._t0_s), texts)]
+
     def _maybe_relog(self) -> None:
         if self._dirty and time.monotonic() - self._last_relog >= RELOG_INTERVAL_S[self.mode]:
             self._relog_static()
+
+    def _attitude(self, which: str, t_s: np.ndarray, rpy_rad: np.ndarray) -> None:
+        rp_deg, yaw_deg = roll_pitch_yaw_deg(rpy_rad)
+        self._series(f"{vb.ATTITUDE}/{which}", t_s, rp_deg)
+        self._series(f"{vb.YAW}/{which}", t_s, yaw_deg)
 
     def _set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
         if self._origin is None and np.isfinite(lat_rad) and np.isfinite(lon_rad):
@@ -176,7 +186,7 @@ class RerunSink:
         if not self.enabled or sol is None or len(sol) == 0:
             return
         t = np.asarray(sol.t_s, dtype=float)
-        self._series(vb.ATTITUDE + "/nav", t, np.degrees(sol.rpy_rad))
+        self._attitude("nav", t, sol.rpy_rad)
         self._series(vb.VELOCITY + "/nav", t, sol.v_ned_mps)
         self._series(vb.BIAS_ACCEL, t, sol.b_a_mps2 / MPS2_PER_MG)
         self._series(vb.BIAS_GYRO, t, sol.b_g_rps / RPS_PER_DPH)
@@ -214,15 +224,17 @@ class RerunSink:
         ref = [np.interp(t[m], tr.t_s, getattr(tr, k)) for k in ("lat_rad", "lon_rad", "h_m")]
         err = ned[m] - self._ned(*ref)  # both in the one local frame: < 1e-3 relative within 5 km
         self._series(vb.ERROR + "/ned_m", t[m], err)
-        sig_h = np.hypot(sol.sigma[m, X_POS], sol.sigma[m, X_POS + 1])
+        sig_h = horizontal_sigma_m(sol.sigma[m, X_POS], sol.sigma[m, X_POS + 1])
         self._series(vb.ERROR + "/horizontal_m", t[m], np.hypot(err[:, 0], err[:, 1]))
         self._series(vb.ERROR + "/horizontal_3sigma_m", t[m], 3.0 * sig_h)
 
-    def log_gnss_errors(self, sol: SolutionBatch, fixes: list[GnssFix]) -> None:
-        """Horizontal distance from the solution (interpolated to each usable fix's time) to the
-        fix, with the filter's 3σ: during a drill the drift against the withheld fixes, elsewhere
-        the residual to the fused ones. The solution is the IMU's position and the fix the
-        antenna's: a lever arm of L m shows as up to L m here."""
+    def log_gnss_errors(self, sol: SolutionBatch, fixes: list[GnssFix], lever_arm_b_m=None) -> None:
+        """Horizontal distance from the solution's antenna point to each usable fix, beside the
+        filter's per-axis 3σ (:func:`horizontal_sigma_m`): during a drill the drift against the
+        withheld fixes, elsewhere the residual to the fused ones. The antenna point is the IMU
+        position interpolated to the fix's time plus C_bn · ``lever_arm_b_m`` (body FRD, m; the
+        mounting profile's ``antenna.lever_arm_b_m``) at the nearest epoch; without it (None)
+        the IMU point is compared and a lever arm of L m shows as up to L m here."""
         if not self.enabled or sol is None or len(sol) < 2 or not fixes:
             return
         ok = np.isfinite(sol.lat_rad) & np.isfinite(sol.lon_rad) & np.isfinite(sol.h_m) & np.isfinite(sol.t_s)
@@ -240,7 +252,9 @@ class RerunSink:
         self._set_origin(fx[0, 1], fx[0, 2], fx[0, 3])
         at = lambda a: np.interp(fx[:, 0], ts, np.asarray(a, dtype=float)[order])
         err = self._ned(at(sol.lat_rad), at(sol.lon_rad), at(sol.h_m)) - self._ned(fx[:, 1], fx[:, 2], fx[:, 3])
-        sig_h = np.hypot(at(sol.sigma[:, X_POS]), at(sol.sigma[:, X_POS + 1]))
+        if lever_arm_b_m is not None:
+            err += lever_arm_ned(np.asarray(sol.rpy_rad)[order][nearest_index(ts, fx[:, 0])], lever_arm_b_m)
+        sig_h = horizontal_sigma_m(at(sol.sigma[:, X_POS]), at(sol.sigma[:, X_POS + 1]))
         self._styles(gnss_error_styles())
         self._series(vb.ERROR + "/gnss_horizontal_m", fx[:, 0], np.hypot(err[:, 0], err[:, 1]))
         self._series(vb.ERROR + "/gnss_horizontal_3sigma_m", fx[:, 0], 3.0 * sig_h)
@@ -258,7 +272,7 @@ class RerunSink:
         self._scene.truth = truth
         self._set_origin(truth.lat_rad[0], truth.lon_rad[0], truth.h_m[0])
         self._styles(truth_styles())
-        self._series(vb.ATTITUDE + "/truth", t, np.degrees(truth.rpy_rad))
+        self._attitude("truth", t, truth.rpy_rad)
         self._series(vb.VELOCITY + "/truth", t, truth.v_ned_mps)
         self._dirty = True
 
@@ -304,8 +318,9 @@ class RerunSink:
             by_kind.setdefault(str(e.kind), []).append(e)
         for kind, evs in by_kind.items():
             t = np.array([e.t_s for e in evs], dtype=float)
-            self._rec.send_columns(f"{vb.EVENTS}/{escape(kind)}", indexes=self._idx(t), columns=rr.TextLog.columns(
-                text=[e.text for e in evs], level=[_LEVELS.get(str(e.level).lower(), "INFO") for e in evs]))
+            idx = self._idx(t)  # sets t0 when this is the first time logged
+            self._rec.send_columns(f"{vb.EVENTS}/{escape(kind)}", indexes=idx, columns=rr.TextLog.columns(
+                text=self._timed(t, [e.text for e in evs]), level=[_LEVELS.get(str(e.level).lower(), "INFO") for e in evs]))
 
     def mark_outage(self, t0_s: float, t1_s: float) -> None:
         """A GNSS outage window [t0, t1] (GPS s): a 0/1 step series, two log lines, and the
@@ -323,8 +338,9 @@ class RerunSink:
             ts, vals = [self._t0_s] + ts, [0.0] + vals
         self._series(vb.OUTAGE, np.array(ts), np.array(vals))
         length = t1_s - t0_s
-        self._rec.send_columns(vb.EVENTS + "/outage", indexes=self._idx(np.array([t0_s, t1_s])), columns=rr.TextLog.columns(
-            text=[f"GNSS withheld for {length:.1f} s", f"GNSS back after {length:.1f} s"],
+        t = np.array([t0_s, t1_s])
+        self._rec.send_columns(vb.EVENTS + "/outage", indexes=self._idx(t), columns=rr.TextLog.columns(
+            text=self._timed(t, [f"GNSS withheld for {length:.1f} s", f"GNSS back after {length:.1f} s"]),
             level=["WARN", "INFO"]))
         self._dirty = True
 
@@ -359,26 +375,29 @@ def escape(part: str) -> str:
 
 def write_rrd(path, solution: SolutionBatch, fixes: list[GnssFix], innovations: list[Innovation],
               events: list[Event], outages=(), truth: SolutionBatch | None = None, origin=None,
-              *, gate_prob: float = 0.9999, app_id: str = "ins", recording_name: str | None = None):
+              *, gate_prob: float = 0.9999, app_id: str = "ins", recording_name: str | None = None,
+              lever_arm_b_m=None):
     """Write a whole run (replay or drill) to an .rrd with the default blueprint; returns path.
 
     ``origin`` (lat_rad, lon_rad, h_m) of the 3D view's NED frame, default the first usable fix
     (else the first placed solution epoch). ``outages`` are [(t0_s, t1_s)] GPS-time windows in
-    which GNSS was withheld. See :func:`send_run`.
+    which GNSS was withheld. ``lever_arm_b_m``: the mounting's IMU-to-antenna lever arm (body,
+    m) for the distance-to-fix plot. See :func:`send_run`.
     """
     send_run("save", str(path), solution, fixes, innovations, events, outages, truth, origin,
-             gate_prob=gate_prob, app_id=app_id, recording_name=recording_name)
+             gate_prob=gate_prob, app_id=app_id, recording_name=recording_name, lever_arm_b_m=lever_arm_b_m)
     return path
 
 
 def send_run(mode: str, target: str | None, solution: SolutionBatch, fixes: list[GnssFix],
              innovations: list[Innovation], events: list[Event], outages=(), truth: SolutionBatch | None = None,
              origin=None, *, gate_prob: float = 0.9999, app_id: str = "ins",
-             recording_name: str | None = None) -> RerunSink:
+             recording_name: str | None = None, lever_arm_b_m=None) -> RerunSink:
     """A whole run to any sink mode ("save" = :func:`write_rrd`, "spawn" for ``--viewer``).
 
     Knowing the whole run, it aims the 3D eye at the whole track, opens the plots on the whole
-    run, adds the distance to every GNSS fix (:meth:`RerunSink.log_gnss_errors`), and leaves
+    run, adds the distance from the antenna point (``lever_arm_b_m``) to every GNSS fix
+    (:meth:`RerunSink.log_gnss_errors`), and leaves
     event kinds with more than EVENT_VIEW_MAX rows out of the default event view (saying so in
     one ``events/viewer`` line). Returns the closed sink: its ``.warning`` says whether a viewer
     could not be reached.
@@ -411,7 +430,7 @@ def send_run(mode: str, target: str | None, solution: SolutionBatch, fixes: list
             sink.log_truth(truth)
         sink.log_fixes(list(fixes))
         sink.log_solution(solution)
-        sink.log_gnss_errors(solution, list(fixes))
+        sink.log_gnss_errors(solution, list(fixes), lever_arm_b_m)
         sink.log_innovations(list(innovations))
         sink.log_events(list(events))
         if hidden and t0 is not None:

@@ -33,7 +33,8 @@ MAP_GNSS = "map/gnss"  # static GeoPoints
 MAP_POSITION = "map/position"  # GeoPoints per epoch: the current position
 
 # Time series.
-ATTITUDE = "plots/attitude"  # /nav and /truth: roll, pitch, yaw in degrees
+ATTITUDE = "plots/attitude"  # /nav and /truth: roll, pitch in degrees
+YAW = "plots/yaw"  # /nav and /truth: yaw (heading of body x) in degrees, wrapped to [0, 360)
 VELOCITY = "plots/velocity"  # /nav and /truth: vN, vE, vD in m/s
 BIAS_ACCEL = "plots/bias/accel_mg"  # body x, y, z, mg (1 mg = 9.80665e-3 m/s²)
 BIAS_GYRO = "plots/bias/gyro_dph"  # body x, y, z, °/h
@@ -97,16 +98,23 @@ def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_eve
         rrb.MapView(origin=MAP, name="map", zoom=15.0),
         row_shares=[1, 1],
     )
+    # Yaw alone: on one axis with roll and pitch its ±180° swings flattened them to a line.
     middle = rrb.Vertical(
-        ts(ATTITUDE, "attitude (°)"),
+        ts(ATTITUDE, "roll, pitch (°)"),
+        ts(YAW, "yaw (°, 0 = north, 90 = east)"),
         ts(VELOCITY, "velocity NED (m/s)"),
         rrb.Tabs(*nav_tabs),
+        row_shares=[2, 2, 2, 3],
     )
     right = rrb.Vertical(
         rrb.Tabs(ts(NIS, "NIS and gate"), ts(INNOVATION, "innovations (SI)")),
         rrb.Tabs(ts(BIAS_ACCEL, "accel bias (mg)"), ts(BIAS_GYRO, "gyro bias (°/h)")),
         ts(OUTAGE, "GNSS outage (1 = withheld)"),
-        rrb.TextLogView(origin=EVENTS, name="events", contents=events_contents),
+        # No timeline column (rerun cuts its timestamp to "20…"): each row's text starts with
+        # its seconds since the start and UTC (ins.viewer_math.event_time_labels), monospace.
+        rrb.TextLogView(origin=EVENTS, name="events", contents=events_contents,
+                        columns=rrb.TextLogColumns(timeline_columns=[], text_log_columns=["loglevel", "body"]),
+                        format_options=rrb.TextLogFormat(monospace_body=True)),
         row_shares=[3, 3, 1, 2],
     )
     return rrb.Blueprint(

@@ -125,3 +125,57 @@ def innovation_table(rows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     nis = np.array([r.nis for r in rows], dtype=float)
     acc = np.array([bool(r.accepted) for r in rows])
     return t, z, dof, nis, acc
+
+
+def roll_pitch_yaw_deg(rpy_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,3) roll, pitch, yaw (rad) → ((N,2) roll, pitch in °, (N,) yaw in ° wrapped to [0, 360)).
+
+    Yaw goes to its own plot as a compass heading (docs/viewer.md says why [0, 360) and not
+    unwrapped); NaN stays NaN."""
+    deg = np.degrees(np.atleast_2d(np.asarray(rpy_rad, dtype=float)))
+    return deg[:, :2], np.mod(deg[:, 2], 360.0)
+
+
+def horizontal_sigma_m(sigma_n_m: np.ndarray, sigma_e_m: np.ndarray) -> np.ndarray:
+    """Per-axis horizontal 1σ √((σN² + σE²)/2), as :func:`ins.outage.evaluate_window` uses: a
+    consistent filter's horizontal error exceeds 3 of it with probability exp(−4.5) = 1.1 %
+    (Rayleigh, σN = σE); √(σN² + σE²) would make that 0.01 % and flatter the filter."""
+    return np.sqrt(0.5 * (np.square(sigma_n_m) + np.square(sigma_e_m)))
+
+
+def lever_arm_ned(rpy_rad: np.ndarray, lever_arm_b_m) -> np.ndarray:
+    """(N,3) C_bn · l_b (m, NED): the IMU-to-antenna lever arm rotated by the ZYX attitude of
+    each row, vectorised :func:`ins.rotation.euler_to_dcm` (Groves eq. 2.22)."""
+    a = np.atleast_2d(np.asarray(rpy_rad, dtype=float))
+    cr, sr = np.cos(a[:, 0]), np.sin(a[:, 0])
+    cp, sp = np.cos(a[:, 1]), np.sin(a[:, 1])
+    cy, sy = np.cos(a[:, 2]), np.sin(a[:, 2])
+    lx, ly, lz = np.asarray(lever_arm_b_m, dtype=float)
+    n = cp * cy * lx + (sr * sp * cy - cr * sy) * ly + (cr * sp * cy + sr * sy) * lz
+    e = cp * sy * lx + (sr * sp * sy + cr * cy) * ly + (cr * sp * sy - sr * cy) * lz
+    d = -sp * lx + sr * cp * ly + cr * cp * lz
+    return np.stack([n, e, d], axis=-1)
+
+
+def nearest_index(t_ref_s: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """Index into the sorted t_ref_s of the epoch nearest to each of t_s (ties: the earlier)."""
+    k = np.clip(np.searchsorted(t_ref_s, t_s), 1, len(t_ref_s) - 1)
+    return np.where(np.abs(t_ref_s[k - 1] - t_s) <= np.abs(t_ref_s[k] - t_s), k - 1, k)
+
+
+def event_time_labels(t_s: np.ndarray, t0_s: float) -> list[str]:
+    """"   123.456 s  10:23:45.678 UTC" per GPS time: seconds since t0_s with fixed decimals, wide
+    enough for 27 h, and UTC (GPST − 18 s, the leap seconds since 2017), for the event rows."""
+    from gnss.gpstime import GPS_UTC_LEAP_S
+
+    out = []
+    for t in np.asarray(t_s, dtype=float):
+        if not np.isfinite(t):
+            out.append(f"{'?':>9} s  {'?':>12} UTC")
+            continue
+        # whole milliseconds of the UTC day (the GPS epoch, 1980-01-06, is a UTC midnight), so
+        # 59.9996 s reads 00.000 of the next minute and not 60.000
+        ms = int(round((t - GPS_UTC_LEAP_S) * 1000.0)) % 86_400_000
+        hh, mm, ss = ms // 3_600_000, ms // 60_000 % 60, ms % 60_000 / 1000.0
+        out.append(f"{t - t0_s:9.3f} s  {hh:02d}:{mm:02d}:{ss:06.3f} UTC")
+    return out

@@ -36,10 +36,17 @@ def xyz_lines(names, width: float = 1.5, colors=XYZ_COLORS) -> rr.SeriesLines:
     return rr.SeriesLines(names=list(names), colors=list(colors)[:len(names)], widths=[width] * len(names))
 
 
+def yaw_points(name: str, color, size: float) -> rr.SeriesPoints:
+    """Yaw as dots, not a line: wrapped to [0, 360) a line would draw a full-height stroke at
+    every crossing of north; at the solution rate the dots read as a line everywhere else."""
+    return rr.SeriesPoints(names=[name], colors=[color], marker_sizes=[size])
+
+
 def solution_styles() -> dict:
     """Styles logged when a sink opens: entity path → archetype."""
     return {
-        vb.ATTITUDE + "/nav": xyz_lines(("roll", "pitch", "yaw")),
+        vb.ATTITUDE + "/nav": xyz_lines(("roll", "pitch")),
+        vb.YAW + "/nav": yaw_points("yaw", XYZ_COLORS[2], 1.5),
         vb.VELOCITY + "/nav": xyz_lines(("vN", "vE", "vD")),
         vb.BIAS_ACCEL: xyz_lines(("b_a x", "b_a y", "b_a z")),
         vb.BIAS_GYRO: xyz_lines(("b_g x", "b_g y", "b_g z")),
@@ -54,7 +61,8 @@ def solution_styles() -> dict:
 def truth_styles() -> dict:
     """Styles of the truth series and of the solution-minus-truth error plots."""
     return {
-        vb.ATTITUDE + "/truth": xyz_lines(["roll truth", "pitch truth", "yaw truth"], 1.0, TRUTH_XYZ_COLORS),
+        vb.ATTITUDE + "/truth": xyz_lines(["roll truth", "pitch truth"], 1.0, TRUTH_XYZ_COLORS),
+        vb.YAW + "/truth": yaw_points("yaw truth", TRUTH_XYZ_COLORS[2], 1.0),
         vb.VELOCITY + "/truth": xyz_lines(["vN truth", "vE truth", "vD truth"], 1.0, TRUTH_XYZ_COLORS),
         vb.ERROR + "/ned_m": rr.SeriesLines(names=["error N", "error E", "error D"], colors=XYZ_COLORS),
         vb.ERROR + "/horizontal_m": rr.SeriesLines(names=["horizontal error vs truth"], colors=[ERROR_COLOR], widths=[2.0]),

@@ -14,8 +14,10 @@ from ins import viewer_blueprint as vb
 from ins.errors import InputError, InsError
 from ins.rotation import dcm_to_quat, euler_to_dcm
 from ins.types import Event, GnssFix, Innovation, SolutionBatch
+from gnss.gpstime import gps_s_to_utc_datetime
 from ins.viewer import (RerunSink, TRACK_DT_S, blueprint, chi2_gate, rpy_to_quat_xyzw, split_by_windows,
                         write_rrd)
+from ins.viewer_math import event_time_labels, lever_arm_ned
 
 rrc = pytest.importorskip("rerun.chunk")
 
@@ -96,6 +98,7 @@ def test_rrd_has_every_entity_with_one_row_per_epoch(bulk):
     # One row per solution epoch on every per-epoch entity: nothing dropped, nothing duplicated.
     for ent in (vb.ATTITUDE + "/nav", vb.VELOCITY + "/nav", vb.BIAS_ACCEL, vb.BIAS_GYRO, vb.SIGMA_POS,
                 vb.SIGMA_VEL, vb.SIGMA_ATT, vb.WORLD_BODY, vb.MAP_POSITION, vb.ATTITUDE + "/truth",
+                vb.YAW + "/nav", vb.YAW + "/truth",
                 vb.ERROR + "/horizontal_m", vb.ERROR + "/horizontal_3sigma_m"):
         assert rows["/" + ent] == N, ent
     assert rows["/plots/innovation/gnss_pos"] == n_pos
@@ -116,7 +119,13 @@ def test_rrd_has_every_entity_with_one_row_per_epoch(bulk):
 def test_rrd_values_are_in_the_documented_units(bulk):
     _, (_, _, chunks), (sol, _, _, _) = bulk
     att = np.array(column(chunks, "/" + vb.ATTITUDE + "/nav", False, "scalars"))
-    np.testing.assert_allclose(att, np.degrees(sol.rpy_rad), atol=1e-9)  # float64 throughout
+    np.testing.assert_allclose(att, np.degrees(sol.rpy_rad[:, :2]), atol=1e-9)  # float64 throughout
+    yaw = np.array(column(chunks, "/" + vb.YAW + "/nav", False, "scalars")).ravel()
+    # yaw alone, as a compass heading: the circle's (−180°, 180°] yaw lands in [0, 360) unchanged
+    # modulo 360 (1e-9: float64 round-off of degrees and mod)
+    assert np.min(yaw) >= 0.0 and np.max(yaw) < 360.0
+    np.testing.assert_allclose(np.exp(1j * np.radians(yaw)), np.exp(1j * sol.rpy_rad[:, 2]), atol=1e-9)
+    assert np.max(yaw) - np.min(yaw) > 300.0  # the circle goes all the way round: a wrap is really in the data
     ba = np.array(column(chunks, "/" + vb.BIAS_ACCEL, False, "scalars"))
     np.testing.assert_allclose(ba, 1.0, rtol=1e-12)  # 9.80665e-3 m/s² is exactly 1 mg
     bg = np.array(column(chunks, "/" + vb.BIAS_GYRO, False, "scalars"))
@@ -124,7 +133,7 @@ def test_rrd_values_are_in_the_documented_units(bulk):
     herr = np.array(column(chunks, "/" + vb.ERROR + "/horizontal_m", False, "scalars")).ravel()
     assert np.max(np.abs(herr)) < 1e-6  # truth = solution: interpolation at its own epochs is exact
     h3s = np.array(column(chunks, "/" + vb.ERROR + "/horizontal_3sigma_m", False, "scalars")).ravel()
-    np.testing.assert_allclose(h3s, 3 * math.hypot(0.3, 0.3), rtol=1e-12)
+    np.testing.assert_allclose(h3s, 3 * 0.3, rtol=1e-12)  # per-axis: √((0.3² + 0.3²)/2), not their hypot
     gate = np.array(column(chunks, "/plots/nis/gnss_pos/gate", False, "scalars")).ravel()
     np.testing.assert_allclose(gate, 21.108, atol=5e-3)  # χ²₃ 0.9999 quantile (tables: 21.108)
     # The body pose: translation is NED about the first usable fix, rotation q_nb of C_bn.
@@ -290,7 +299,22 @@ def test_chatty_event_kinds_stay_in_the_file_but_out_of_the_default_view(tmp_pat
     assert rows["/events/imu_bad"] == EVENT_VIEW_MAX + 10  # nothing dropped from the file
     assert rows["/events/aligned"] == 1
     note = column(chunks, "/events/viewer", False, "text")
-    assert note == [[f"left out of this view, still in the file under events/<kind>: imu_bad: {EVENT_VIEW_MAX + 10} events"]]
+    utc = gps_s_to_utc_datetime(T0).strftime("%H:%M:%S.%f")[:-3]  # the note sits at the run's start
+    assert note == [[f"    0.000 s  {utc} UTC  left out of this view, still in the file under events/<kind>: "
+                     f"imu_bad: {EVENT_VIEW_MAX + 10} events"]]
+
+
+def test_event_rows_start_with_fixed_width_seconds_since_start_and_utc():
+    t0 = T0 + 0.25
+    t = np.array([t0, t0 + 123.4567, t0 + 86399.9996, np.nan])
+    labels = event_time_labels(t, t0)
+    # fixed width, so the texts after them line up in the monospace body column
+    assert len({len(lab) for lab in labels}) == 1
+    assert labels[1].startswith("  123.457 s  ")  # 3 decimals, rounded
+    for lab, ti in zip(labels[:3], t[:3]):  # UTC against the datetime path of gnss.gpstime, to the ms
+        d = gps_s_to_utc_datetime(float(np.round(ti, 3)))
+        assert lab.endswith(d.strftime("%H:%M:%S.%f")[:-3] + " UTC"), lab
+    assert labels[3].strip().startswith("? s")
 
 
 def test_unreachable_viewer_is_a_warning_not_a_crash():
@@ -322,7 +346,52 @@ def test_distance_to_gnss_fixes_shows_the_drift_in_an_outage(tmp_path):
     np.testing.assert_allclose(d[in_win], 3.0, atol=0.02)
     assert np.max(d[~in_win]) < 1e-6
     s3 = np.array(column(chunks, "/plots/error/gnss_horizontal_3sigma_m", False, "scalars")).ravel()
-    np.testing.assert_allclose(s3, 3 * math.hypot(0.3, 0.3), rtol=1e-9)
+    np.testing.assert_allclose(s3, 3 * 0.3, rtol=1e-9)  # per-axis horizontal σ, as ins.outage
+
+
+def test_lever_arm_is_c_bn_times_l():
+    rng = np.random.default_rng(3)
+    rpy = rng.uniform([-0.5, -0.5, -math.pi], [0.5, 0.5, math.pi], size=(50, 3))
+    lever = np.array([0.8, -0.3, -1.1])
+    ref = np.array([euler_to_dcm(*a) @ lever for a in rpy])
+    np.testing.assert_allclose(lever_arm_ned(rpy, lever), ref, atol=1e-14)  # the same products, round-off only
+
+
+LEVER_B_M = np.array([1.2, 0.4, -1.5])  # antenna 1.2 m ahead, 0.4 m right, 1.5 m above the IMU
+
+
+def lever_arm_drive(sigma_m: float = 0.3):
+    """The circle drive with a fix at every epoch at the antenna (IMU + C_bn · LEVER_B_M), and a
+    solution whose horizontal IMU position is off by N(0, σ²) per axis, σ being its stated σN = σE:
+    a consistent filter."""
+    from gnss.geodesy import geodetic_to_ned, ned_to_geodetic
+
+    sol = circle_drive()[0]
+    ned = geodetic_to_ned(sol.lat_rad, sol.lon_rad, sol.h_m, LAT0, LON0, H0)
+    ant = ned_to_geodetic(ned + lever_arm_ned(sol.rpy_rad, LEVER_B_M), LAT0, LON0, H0)
+    fixes = [GnssFix(t_s=t, lat_rad=a, lon_rad=o, h_m=h, h_acc_m=0.02, v_acc_m=0.03, source="sim")
+             for t, a, o, h in zip(sol.t_s, *ant)]
+    noisy = ned + np.c_[np.random.default_rng(11).normal(0.0, sigma_m, (N, 2)), np.zeros(N)]
+    sol.lat_rad, sol.lon_rad, sol.h_m = ned_to_geodetic(noisy, LAT0, LON0, H0)
+    return sol, fixes
+
+
+def test_distance_to_gnss_fix_is_antenna_to_antenna_and_consistent(tmp_path):
+    sol, fixes = lever_arm_drive()
+    frac = {}
+    for name, lever in (("imu point", None), ("antenna", LEVER_B_M)):
+        _, _, chunks = read_rrd(write_rrd(tmp_path / f"{name}.rrd", sol, fixes, [], [], lever_arm_b_m=lever))
+        d = np.array(column(chunks, "/plots/error/gnss_horizontal_m", False, "scalars")).ravel()
+        s3 = np.array(column(chunks, "/plots/error/gnss_horizontal_3sigma_m", False, "scalars")).ravel()
+        assert len(d) == N
+        frac[name] = float(np.mean(d > s3))
+    # IMU point vs antenna: the 1.26 m horizontal lever arm against a 3σ of 0.9 m puts (nearly)
+    # every point above it, the overconfident-looking filter of the old plot.
+    assert frac["imu point"] > 0.9
+    # antenna vs antenna: a consistent filter's 2-D error is Rayleigh, P(|e_h| > 3σ) = exp(−4.5)
+    # = 1.11 %; 3000 samples give a binomial σ of 0.19 %, the tolerance is 4 of it (0.8 %).
+    # The old 3σ of √(σN² + σE²) would give exp(−9) = 0.01 % and fail the lower bound.
+    assert abs(frac["antenna"] - math.exp(-4.5)) < 0.008, frac
 
 
 def test_live_sink_resends_the_growing_track(tmp_path, monkeypatch):
