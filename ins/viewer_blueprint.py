@@ -113,7 +113,7 @@ def blueprint(has_truth: bool = False, *, scene: tuple | None = None, hidden_eve
         # No timeline column (rerun cuts its timestamp to "20…"): each row's text starts with
         # its seconds since the start and UTC (ins.viewer_math.event_time_labels), monospace.
         rrb.TextLogView(origin=EVENTS, name="events", contents=events_contents,
-                        columns=rrb.TextLogColumns(timeline_columns=[], text_log_columns=["loglevel", "body"]),
+                        columns=rrb.TextLogColumns(timeline_columns=[ELAPSED], text_log_columns=["loglevel", "body"]),
                         format_options=rrb.TextLogFormat(monospace_body=True)),
         row_shares=[3, 3, 1, 2],
     )

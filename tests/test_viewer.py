@@ -447,3 +447,17 @@ def test_connect_mode_delivers_to_a_local_grpc_server():
 
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
+
+
+def test_screenshot_tool_says_in_one_sentence_what_is_missing(monkeypatch):
+    import importlib.util
+    import shutil
+
+    spec = importlib.util.spec_from_file_location("screenshot_rerun", Path(__file__).parents[1] / "tools" / "screenshot_rerun.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    monkeypatch.setattr(shutil, "which", lambda exe: None)  # a machine without Xvfb
+    with pytest.raises(SystemExit) as e:
+        tool.main(["--rrd", "unused.rrd"])
+    msg = str(e.value.code)  # a string code: printed to stderr, exit status 1
+    assert "Xvfb is not installed" in msg and msg.count(". ") == 0 and msg.endswith(".")

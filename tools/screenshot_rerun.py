@@ -35,6 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def replay_to_rrd(log: Path, rrd: Path, withhold: tuple[float, float] | None) -> None:
     sys.path.insert(0, str(REPO))
+    from ins.config import mounting
     from ins.log import LogReader
     from ins.pipeline import PipelineConfig, run
     from ins.viewer import write_rrd
@@ -50,7 +51,7 @@ def replay_to_rrd(log: Path, rrd: Path, withhold: tuple[float, float] | None) ->
     cfg = PipelineConfig(prof["imu"], prof["filter"], prof.get("mounting"), prof.get("gnss"), withheld=windows)
     out = run(cfg, imu, fixes)
     write_rrd(rrd, out.solution, fixes, out.innovations, out.events, outages=windows, truth=r.truth(),
-              gate_prob=gate, recording_name=log.stem)
+              gate_prob=gate, recording_name=log.stem, lever_arm_b_m=mounting(prof.get("mounting")).lever_arm_b_m)
     print(f"replayed {log}: {len(imu)} IMU samples, {len(fixes)} fixes -> {len(out.solution)} epochs, "
           f"{len(out.innovations)} innovations, {len(out.events)} events in {time.perf_counter() - t:.1f} s -> {rrd}")
 
@@ -77,13 +78,25 @@ def free_display() -> int:
     raise SystemExit("screenshot: no free X display number in :90..:139")
 
 
-def screenshot(rrd: Path, png: Path, size: str, timeout_s: float = 240.0) -> None:
-    for exe in ("Xvfb",):
-        if shutil.which(exe) is None:
-            raise SystemExit(f"screenshot: {exe} not found (apt-get install xvfb mesa-vulkan-drivers)")
+#: Where Mesa's software Vulkan driver (lavapipe) registers itself.
+LAVAPIPE_ICD = "/usr/share/vulkan/icd.d/lvp_icd.*.json"
+
+
+def missing() -> str:
+    """One sentence saying what this machine lacks for a headless screenshot, "" if nothing."""
     rerun = Path(sys.executable).with_name("rerun")
+    if shutil.which("Xvfb") is None:
+        return "screenshot: no X server to render into: Xvfb is not installed (apt-get install xvfb)."
+    if not list(Path("/").glob(LAVAPIPE_ICD.lstrip("/"))):
+        return ("screenshot: no software Vulkan driver for rerun's renderer: Mesa's lavapipe is not installed "
+                "(apt-get install mesa-vulkan-drivers).")
     if not rerun.exists():
-        raise SystemExit(f"screenshot: rerun viewer not found at {rerun}")
+        return f"screenshot: no rerun viewer binary at {rerun} (it comes with the rerun-sdk wheel of the venv)."
+    return ""
+
+
+def screenshot(rrd: Path, png: Path, size: str, timeout_s: float = 240.0) -> None:
+    rerun = Path(sys.executable).with_name("rerun")
     w, h = (int(v) for v in size.lower().split("x"))
     disp = free_display()
     with tempfile.TemporaryDirectory() as run_dir:
@@ -143,6 +156,8 @@ def main(argv=None) -> None:
     ap.add_argument("--keep-rrd", type=Path, help="also keep the replay's .rrd here")
     a = ap.parse_args(argv)
     os.environ.setdefault("RERUN_ANALYTICS", "0")
+    if missing():  # before the replay: minutes of work for a picture that cannot be taken
+        raise SystemExit(missing())
     if a.rrd is not None:
         screenshot(a.rrd, a.out, a.size)
         return
