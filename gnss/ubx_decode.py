@@ -30,7 +30,7 @@ from pyubx2 import UBXReader
 
 from gnss.gpstime import GPS_UTC_LEAP_S, SECONDS_PER_WEEK, gpst_datetime_to_gps_s
 from gnss.ubx_framing import UbxFrame, UbxFramer
-from ins.errors import InputError
+from ins.errors import InputError, run_main
 from ins.types import CARRIER_FIXED, CARRIER_FLOAT, CARRIER_NONE, FIX_2D, FIX_3D, FIX_GNSS_DR, FIX_NONE, GnssFix
 
 #: (class, id) → identity of the messages the assembler reads.
@@ -305,8 +305,6 @@ def main(argv=None) -> int:
     """``python -m gnss.ubx_decode LOG.ubx``: print the framing and decoding counters as JSON."""
     import argparse
     import json
-
-    from ins.cli.common import run_main
 
     def run(args) -> int:
         fixes, stats = decode_file(args.log)

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from drivers import adis16354 as adis
-from drivers.emulator import AdisEmulator, FaultInjector, Faults, PtyEndpoint, UbloxEmulator, static_script
+from drivers.emulator import AdisEmulator, FaultInjector, Faults, PtyEndpoint, UbloxEmulator
 from drivers.ublox import cfg_msg, cfg_rate, mon_ver_poll, parse_mon_ver
 from gnss.ubx_decode import UbxEpochAssembler
 from gnss.ubx_framing import UbxFramer
 from ins.config import resolve_profile
+from ins.sim.emulation import static_script
 
 IMU = resolve_profile("adis16354", "imu")
 
@@ -188,7 +189,8 @@ def test_plays_a_log_at_real_rate_on_the_grid(tmp_path):
     import threading
     import time
 
-    from drivers.emulator import Emulator, log_script
+    from drivers.emulator import Emulator
+    from ins.sim.emulation import log_script
     from ins.log import LogWriter
     from ins.types import GnssFix, ImuBatch
 

@@ -57,7 +57,8 @@ def build_parser():
 
 
 def _main(argv=None):
-    from drivers.emulator import Emulator, Faults, drive_script, log_script, static_script
+    from drivers.emulator import Emulator, Faults
+    from ins.sim.emulation import drive_script, log_script, static_script
 
     a = build_parser().parse_args(argv)
     for name in ("imu_rate_hz", "gnss_rate_hz"):
