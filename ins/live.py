@@ -58,7 +58,7 @@ from ins.errors import DeviceError, InsError
 from ins.predictor import TOPIC as RT_TOPIC
 from ins.predictor import PredictorState, advance_navigator, body_samples, extend, newest_state
 from ins.predictor import solution as predicted_solution
-from ins.replay import encode_nav_state, write_solution_fast
+from ins.log.solution import encode_nav_state, first_in_bins, write_solution_fast
 from ins.timebase import HostClock, TimeBase
 from ins.types import Event, GnssFix, ImuBatch, SolutionBatch, FIX_3D
 
@@ -742,11 +742,9 @@ class LiveSession:
             return
         rate = self.cfg.output_rate_hz
         if rate and rate > 0:
-            b = np.floor(t * rate + 1e-9)
-            first = np.r_[True, b[1:] != b[:-1]] & (b > self._rt_last_bin)
+            first, self._rt_last_bin = first_in_bins(t, rate, self._rt_last_bin, eps=1e-9)
             if not first.any():
                 return
-            self._rt_last_bin = max(self._rt_last_bin, float(b[-1]))
             t, noms = t[first], noms[first]
         sig = self.pred.sigma.copy()
         self._log.put(self._write_rt, t, noms, sig)

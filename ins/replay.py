@@ -16,12 +16,16 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from numba import njit
 
 from ins.config import Profile, resolve_profile
 from ins.errors import InputError
+# the solution encoders, the decimation and the CSV writer live in ins.log; their names stay
+# importable from here for the callers of the replay's sinks
+from ins.log.solution import _log_ns, decimate, encode_nav_fix, encode_nav_state, write_solution_fast  # noqa: F401
+from ins.log.trajectory_csv import (  # noqa: F401
+    _CSV_DECIMALS, _CSV_INT_LIMIT, _R2D, TRAJECTORY_COLUMNS, _csv_rows, write_trajectory_csv)
 from ins.states import ATT, BA, BG, POS, VEL
-from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
+from ins.types import GnssFix, ImuBatch, SolutionBatch
 
 
 @dataclass
@@ -105,210 +109,6 @@ def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], Non
 
 
 # --- sinks -----------------------------------------------------------------------------------
-_R2D = 180.0 / math.pi
-#: trajectory.csv columns: name, unit-conversion, source (docs/replay.md)
-TRAJECTORY_COLUMNS = (
-    ["t_gps_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg",
-     "sigma_n_m", "sigma_e_m", "sigma_d_m", "sigma_vn_mps", "sigma_ve_mps", "sigma_vd_mps",
-     "sigma_att_n_deg", "sigma_att_e_deg", "sigma_att_d_deg",
-     "ba_x_mps2", "ba_y_mps2", "ba_z_mps2", "bg_x_deg_h", "bg_y_deg_h", "bg_z_deg_h",
-     "sigma_ba_x_mps2", "sigma_ba_y_mps2", "sigma_ba_z_mps2",
-     "sigma_bg_x_deg_h", "sigma_bg_y_deg_h", "sigma_bg_z_deg_h"])
-
-
-#: decimals written per column group: 10 µs, 1e-10° (≈ 11 µm), 0.1 mm, 10 µm/s, 1e-5°, σ 1 µm /
-#: 1 µm/s / 1e-6°, accel bias 1e-7 m/s² (0.01 µg), gyro bias 1e-4 °/h
-_CSV_DECIMALS = [5, 10, 10, 4] + [5] * 3 + [5] * 3 + [6] * 9 + [7] * 3 + [4] * 3 + [7] * 3 + [4] * 3
-
-
-#: |value| · 10^decimals must stay below this for the integer formatter (int64, with margin)
-_CSV_INT_LIMIT = 9.0e17
-
-
-@njit(nogil=True, cache=True)
-def _csv_rows(M, decimals, out):
-    """Rows of M as CSV text into ``out`` (uint8); returns the byte count.
-
-    Each value is rounded to its column's decimals (round half to even on x·10^d, what
-    ``np.round`` does) and written as an integer part, and a fraction without trailing zeros
-    when it has one: the shortest text that reads back as that rounded value. Non-finite values
-    are written ``nan``/``inf``/``-inf``. drive-0708's 1.6 M values: 0.13 s CPU against 0.24 s for
-    pyarrow's float formatting (the CSV had become more of a replay's CPU than the decode)."""
-    n, k = M.shape
-    o = 0
-    digits = np.empty(24, np.uint8)
-    for i in range(n):
-        for j in range(k):
-            if j:
-                out[o] = 44  # ','
-                o += 1
-            x = M[i, j]
-            if not math.isfinite(x):
-                if x != x:
-                    out[o], out[o + 1], out[o + 2] = 110, 97, 110  # nan
-                    o += 3
-                else:
-                    if x < 0:
-                        out[o] = 45
-                        o += 1
-                    out[o], out[o + 1], out[o + 2] = 105, 110, 102  # inf
-                    o += 3
-                continue
-            d = decimals[j]
-            p = 1
-            for _ in range(d):
-                p *= 10
-            v = np.int64(np.rint(x * p))
-            if v < 0:
-                out[o] = 45  # '-'
-                o += 1
-                v = -v
-            ip = v // p
-            fp = v - ip * p
-            nd = 0
-            while True:
-                digits[nd] = 48 + ip % 10
-                nd += 1
-                ip //= 10
-                if ip == 0:
-                    break
-            for q in range(nd - 1, -1, -1):
-                out[o] = digits[q]
-                o += 1
-            if fp:
-                out[o] = 46  # '.'
-                o += 1
-                w = d
-                while fp % 10 == 0:
-                    fp //= 10
-                    w -= 1
-                for q in range(w - 1, -1, -1):
-                    digits[q] = 48 + fp % 10
-                    fp //= 10
-                for q in range(w):
-                    out[o] = digits[q]
-                    o += 1
-        out[o] = 10  # newline
-        o += 1
-    return o
-
-
-def write_trajectory_csv(path, sol: SolutionBatch) -> None:
-    """The solution as CSV (one row per epoch; header :data:`TRAJECTORY_COLUMNS`).
-
-    σ of attitude are those of the error-state tilt about N, E, D (rad → °); for a level vehicle
-    the D one is the yaw σ. Gyro biases and their σ in °/h, accelerometer in m/s². Values are
-    rounded to :data:`_CSV_DECIMALS` and written as the shortest text of that rounded value
-    (:func:`_csv_rows`, compiled; a value too large for its decimals' integer form sends the
-    whole file through the plain formatter).
-    """
-    s = sol.sigma
-    dph = _R2D * 3600.0
-    M = np.column_stack([
-        sol.t_s, sol.lat_rad * _R2D, sol.lon_rad * _R2D, sol.h_m, sol.v_ned_mps, sol.rpy_rad * _R2D,
-        s[:, POS], s[:, VEL], s[:, ATT] * _R2D, sol.b_a_mps2, sol.b_g_rps * dph, s[:, BA], s[:, BG] * dph])
-    M = np.ascontiguousarray(M, dtype=float)
-    header = (",".join(TRAJECTORY_COLUMNS) + "\n").encode()
-    dec = np.asarray(_CSV_DECIMALS, dtype=np.int64)
-    with np.errstate(invalid="ignore"):
-        fits = not np.any(np.abs(M) * 10.0 ** dec >= _CSV_INT_LIMIT)
-    if fits:
-        # per value at most: sign, 18 digits, point, and a comma or newline
-        buf = np.empty(max(M.size, 1) * 24 + 16, dtype=np.uint8)
-        nb = _csv_rows(M, dec, buf)
-        with open(path, "wb") as f:
-            f.write(header)
-            f.write(buf[:nb].tobytes())
-        return
-    row = ",".join(f"%.{d}f" for d in _CSV_DECIMALS) + "\n"
-    with open(path, "w") as f:
-        f.write(header.decode())
-        for i in range(0, len(M), 4096):
-            blk = M[i:i + 4096]
-            f.write((row * len(blk)) % tuple(blk.ravel().tolist()))
-
-
-def decimate(sol: SolutionBatch, rate_hz: float | None) -> SolutionBatch:
-    """The first epoch of every 1/rate_hz bin of GPS time (all epochs for None or 0)."""
-    if not rate_hz or len(sol) == 0:
-        return sol
-    b = np.floor(sol.t_s * rate_hz)
-    keep = np.r_[True, b[1:] != b[:-1]]
-    return sol[keep]
-
-
-# --- vectorized CDR of /nav/state and /nav/fix (byte-identical to the generic encoder, tested):
-# the generic one costs ~100 µs a message, more than a filter step; fixed layouts make it numpy.
-_ENCAP = b"\x00\x01\x00\x00"
-
-
-def _log_ns(t_s: np.ndarray) -> np.ndarray:
-    """The writer's stamp_of(): GPST as Unix ns, same float arithmetic, non-finite → 0."""
-    from gnss.gpstime import GPS_UNIX_OFFSET_S
-
-    t = np.asarray(t_s, float)
-    ns = np.zeros(len(t), np.int64)
-    ok = np.isfinite(t)
-    ns[ok] = np.round((t[ok] + GPS_UNIX_OFFSET_S) * 1e9).astype(np.int64)
-    return np.maximum(ns, 0)
-
-
-def encode_nav_state(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
-    """ins_msgs/NavState rows: header(stamp, "ned"), t, lat, lon, h, v[3], rpy[3], b_a[3], b_g[3],
-    sigma[15] — 31 float64 that start 8-aligned right after the 16-byte header."""
-    n = len(sol)
-    ns = _log_ns(sol.t_s)
-    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"), ("f", "<f8", (31,))])
-    a = np.zeros(n, dt)
-    a["e"] = np.void(_ENCAP)
-    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
-    a["len"], a["fid"] = 4, b"ned"
-    a["f"] = np.column_stack([sol.t_s, sol.lat_rad, sol.lon_rad, sol.h_m, sol.v_ned_mps, sol.rpy_rad,
-                              sol.b_a_mps2, sol.b_g_rps, sol.sigma])
-    b = a.tobytes()
-    w = dt.itemsize
-    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
-
-
-def encode_nav_fix(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
-    """sensor_msgs/NavSatFix of the solution as the writer makes it: frame "imu", status 0 /
-    service 1, degrees, ENU diagonal covariance from σ (type 2 when σ is finite, non-finite → 0)."""
-    n = len(sol)
-    ns = _log_ns(sol.t_s)
-    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"),
-                   ("status", "i1"), ("pad", "V1"), ("service", "<u2"), ("pad2", "V4"),
-                   ("llh", "<f8", (3,)), ("cov", "<f8", (9,)), ("ctype", "u1")])
-    a = np.zeros(n, dt)
-    a["e"] = np.void(_ENCAP)
-    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
-    a["len"], a["fid"] = 4, b"imu"
-    a["service"] = 1
-    deg = np.array([math.degrees(x) for x in sol.lat_rad]), np.array([math.degrees(x) for x in sol.lon_rad])
-    a["llh"] = np.column_stack([deg[0], deg[1], sol.h_m])
-    sig = sol.sigma
-    cov = np.zeros((n, 9))
-    cov[:, 0], cov[:, 4], cov[:, 8] = sig[:, 1] ** 2, sig[:, 0] ** 2, sig[:, 2] ** 2  # NED σ → ENU
-    a["cov"] = np.where(np.isfinite(cov), cov, 0.0)
-    a["ctype"] = np.where(np.all(np.isfinite(sig[:, :3]), axis=1), 2, 0)
-    b = a.tobytes()
-    w = dt.itemsize
-    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
-
-
-def write_solution_fast(w, sol: SolutionBatch, state_topic: str = "/nav/state", fix_topic: str = "/nav/fix") -> None:
-    """LogWriter.write_nav with the vectorized encoders (falls back to write_nav without
-    LogWriter.write_encoded); the topics alternate in blocks of 50 epochs so the file stays
-    close to time order."""
-    if not hasattr(w, "write_encoded"):
-        w.write_nav(sol)
-        return
-    ns, st = encode_nav_state(sol)
-    _, fx = encode_nav_fix(sol)
-    for i in range(0, len(sol), 50):
-        w.write_encoded(state_topic, ns[i:i + 50], st[i:i + 50])
-        w.write_encoded(fix_topic, ns[i:i + 50], fx[i:i + 50])
-
-
 #: /nav/* rate in the replay's MCAP: even with the numpy encoders the mcap writer costs about
 #: 50 µs a message (two per epoch), more than the filter's ~35 µs a sample, so the log gets 5 Hz
 #: (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
@@ -430,7 +230,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
     if smooth:
         out = _smooth(cfg, loaded, out)
     t0 = time.process_time()
-    # the CSV (pyarrow's C++ writer, which drops the GIL) in a thread beside the MCAP encoding
+    # the CSV (a compiled writer that releases the GIL) in a thread beside the MCAP encoding
     # (Python): on two cores the sinks then take the longer of the two, not the sum
     import threading
 

@@ -269,3 +269,22 @@ def test_fast_innovation_encoder_is_byte_identical(z):
         msg = {"header": {"stamp": {"sec": 12, "nanosec": 34}, "frame_id": ""}, "t_gps_s": 1.5e9, "kind": kind,
                "z": z, "s_diag": [2.0] * len(z), "nis": 3.25, "accepted": kind != "nhc"}
         assert encode_innovation(12, 34, 1.5e9, kind, z, [2.0] * len(z), 3.25, kind != "nhc") == gen(msg)
+
+
+def test_output_decimation_in_pieces_equals_one_pass():
+    """Live decimates /nav/state_rt read by read (first_in_bins with the bin it last saw); the
+    rows must be those one pass over the whole stream keeps: the first of each 0.1 s bin."""
+    from ins.log.solution import first_in_bins
+
+    t = 1000.0 + np.arange(0, 5.0, 1 / 819.2)
+    whole, last = first_in_bins(t, 10.0, eps=1e-9)
+    assert whole.sum() == 50 and last == 10049.0  # exact bin counts: 5 s at 10 Hz from 1000.0 s
+    pieces, after = [], -np.inf
+    for i in range(0, len(t), 37):  # reads of 37 samples straddle the bin edges
+        m, after = first_in_bins(t[i:i + 37], 10.0, after, eps=1e-9)
+        pieces.append(m)
+    assert np.array_equal(np.concatenate(pieces), whole)
+    # a time a rounding error below an edge counts in the next bin with eps, not without
+    edge = np.array([0.3 - 1e-12, 0.31])
+    assert first_in_bins(edge, 10.0, eps=1e-9)[0].tolist() == [True, False]
+    assert first_in_bins(edge, 10.0)[0].tolist() == [True, True]
