@@ -4,8 +4,7 @@ Walks the data section record by record (unchunked records and chunks, compresse
 lz4 or not) and stops cleanly at the first record that is cut or malformed, reporting its byte
 offset. It never needs the summary or footer, so a file killed mid-write (SIGKILL, power loss)
 yields every complete message before the damage: the basis of ``ins-log recover`` and of
-replaying a damaged log. Record layouts: MCAP specification, "Records" (opcode u8, length u64,
-body).
+replaying a damaged log. Record layouts and the compiled walker: :mod:`ins.log.records`.
 
 Speed: the record walk is a numba loop (the Python loop cost 1.4 µs a record, more than the
 navigation filter spends on an IMU epoch); message headers are then parsed with numpy, and the
@@ -20,11 +19,13 @@ from typing import Iterator
 import numba
 import numpy as np
 
-MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
-_MAX_RECORD = 1 << 40
-_MSG_HDR = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
+from ins.log.records import (  # noqa: F401  (MAGIC and the opcodes: names the readers import from here)
+    MAGIC, MESSAGE_CHANNEL_ID, MESSAGE_HEADER, MESSAGE_LOG_TIME, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER,
+    OP_HEADER, OP_MESSAGE, OP_METADATA, OP_SCHEMA, RECORD_PREFIX, SCHEMA_NAME, channel_topic, chunk_records,
+    decompress, read_str, walk_records)
+
+# the walker and its string parse under the names this module has always had
+_walk, _str, _decompress = walk_records, read_str, decompress
 
 
 @dataclass
@@ -77,38 +78,6 @@ class ScanResult:
 
 
 @numba.njit(nogil=True, cache=True)
-def _walk(b, start, end):  # pragma: no cover - compiled
-    """Record boundaries in b[start:end]: (opcodes, body offsets, body lengths, stop offset)."""
-    cap = 1024
-    ops = np.empty(cap, np.uint8)
-    offs = np.empty(cap, np.int64)
-    lens = np.empty(cap, np.int64)
-    k = 0
-    o = start
-    while o + 9 <= end:
-        ln = np.int64(0)
-        for i in range(8):
-            ln |= np.int64(b[o + 1 + i]) << np.int64(8 * i)
-        if ln < 0 or ln > end - o - 9:
-            break
-        if k == cap:
-            cap *= 2
-            ops2 = np.empty(cap, np.uint8)
-            offs2 = np.empty(cap, np.int64)
-            lens2 = np.empty(cap, np.int64)
-            ops2[:k] = ops[:k]
-            offs2[:k] = offs[:k]
-            lens2[:k] = lens[:k]
-            ops, offs, lens = ops2, offs2, lens2
-        ops[k] = b[o]
-        offs[k] = o + 9
-        lens[k] = ln
-        k += 1
-        o += 9 + ln
-    return ops[:k], offs[:k], lens[:k], o
-
-
-@numba.njit(nogil=True, cache=True)
 def gather_cols(b, off, length, cols):  # pragma: no cover - compiled
     """(n, len(cols)) bytes of n payloads at ``off`` (lengths ``length``); a negative column
     counts from the payload's end. The bulk-decode primitive of the high-rate topics."""
@@ -122,14 +91,6 @@ def gather_cols(b, off, length, cols):  # pragma: no cover - compiled
             c = cols[j]
             out[i, j] = b[o + (c + ln if c < 0 else c)]
     return out
-
-
-def _str(b, o: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from("<I", b, o)
-    o += 4
-    if o + n > len(b):
-        raise ValueError("string runs past its record")
-    return bytes(b[o:o + n]).decode("utf-8", errors="replace"), o + n
 
 
 def _map(b, o: int) -> tuple[dict, int]:
@@ -146,20 +107,6 @@ def _map(b, o: int) -> tuple[dict, int]:
     return out, end
 
 
-def _decompress(comp: str, data: bytes, size: int) -> bytes:
-    if comp == "":
-        return data
-    if comp == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if comp == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise ValueError(f"unknown chunk compression '{comp}'")
-
-
 class _Cut(Exception):
     def __init__(self, offset: int, reason: str):
         self.offset = offset
@@ -174,45 +121,65 @@ def _u16_at(b: np.ndarray, offs: np.ndarray) -> np.ndarray:
     return (b[offs].astype(np.int64) | (b[offs + 1].astype(np.int64) << 8))
 
 
+def _meta_record(res: ScanResult, op: int, off_file: int, body) -> None:
+    """A Schema, Channel, Metadata or Header record into ``res``; malformed: :class:`_Cut`."""
+    try:
+        if op == OP_SCHEMA:
+            (sid,) = struct.unpack_from("<H", body, 0)
+            name, o = _str(body, SCHEMA_NAME)
+            enc, o = _str(body, o)
+            (dl,) = struct.unpack_from("<I", body, o)
+            if o + 4 + dl > len(body):
+                raise ValueError("schema data runs past its record")
+            res.schemas[sid] = Schema(sid, name, enc, bytes(body[o + 4:o + 4 + dl]))
+        elif op == OP_CHANNEL:
+            cid, sid, topic, o = channel_topic(body)
+            menc, o = _str(body, o)
+            meta, o = _map(body, o)
+            res.channels[cid] = Channel(cid, sid, topic, menc, meta)
+        elif op == OP_METADATA:
+            name, o = _str(body, 0)
+            meta, o = _map(body, o)
+            res.metadata.append((name, meta))
+        elif op == OP_HEADER:
+            res.profile, o = _str(body, 0)
+            res.library, o = _str(body, o)
+    except (struct.error, ValueError) as e:
+        raise _Cut(off_file, f"malformed record (opcode 0x{op:02x}: {e})") from None
+
+
+def _index_messages(res: ScanResult, data: np.ndarray, msg_parts: list) -> None:
+    """Per-channel index of the message records (body offsets, lengths in ``data``), read
+    from their headers with numpy: channel id and log time of each."""
+    if not msg_parts:
+        return
+    offs = np.concatenate([p[0] for p in msg_parts])
+    lens = np.concatenate([p[1] for p in msg_parts])
+    ok = lens >= MESSAGE_HEADER
+    offs, lens = offs[ok], lens[ok]
+    cids = _u16_at(data, offs + MESSAGE_CHANNEL_ID)
+    log_ns = _u64_at(data, offs + MESSAGE_LOG_TIME)
+    order = np.arange(len(offs))
+    for cid in np.unique(cids):
+        sel = cids == cid
+        if int(cid) not in res.channels:
+            continue  # message before its channel record: unreadable, skipped
+        res.index[int(cid)] = ChannelIndex(log_ns[sel], offs[sel] + MESSAGE_HEADER, lens[sel] - MESSAGE_HEADER,
+                                           order[sel])
+
+
 def index_file(raw: bytes) -> ScanResult:
     """Index every complete message of an MCAP file held in memory (bytes or mmap)."""
     res = ScanResult(file_size=len(raw))
-    if len(raw) < 8 or bytes(raw[:8]) != MAGIC:
+    if len(raw) < len(MAGIC) or bytes(raw[:len(MAGIC)]) != MAGIC:
         res.damage_offset = 0
         res.damage_reason = "not an MCAP file (no magic bytes)"
         res.data = np.zeros(0, np.uint8)
         return res
     filebuf = np.frombuffer(raw, dtype=np.uint8)
     segments = [filebuf]
-    seg_base = [0]
     total = len(filebuf)
     msg_parts: list[tuple[np.ndarray, np.ndarray]] = []  # (body offsets, lengths) in combined space
-
-    def meta_record(op: int, off_file: int, body) -> None:
-        try:
-            if op == OP_SCHEMA:
-                (sid,) = struct.unpack_from("<H", body, 0)
-                name, o = _str(body, 2)
-                enc, o = _str(body, o)
-                (dl,) = struct.unpack_from("<I", body, o)
-                if o + 4 + dl > len(body):
-                    raise ValueError("schema data runs past its record")
-                res.schemas[sid] = Schema(sid, name, enc, bytes(body[o + 4:o + 4 + dl]))
-            elif op == OP_CHANNEL:
-                cid, sid = struct.unpack_from("<HH", body, 0)
-                topic, o = _str(body, 4)
-                menc, o = _str(body, o)
-                meta, o = _map(body, o)
-                res.channels[cid] = Channel(cid, sid, topic, menc, meta)
-            elif op == OP_METADATA:
-                name, o = _str(body, 0)
-                meta, o = _map(body, o)
-                res.metadata.append((name, meta))
-            elif op == OP_HEADER:
-                res.profile, o = _str(body, 0)
-                res.library, o = _str(body, o)
-        except (struct.error, ValueError) as e:
-            raise _Cut(off_file, f"malformed record (opcode 0x{op:02x}: {e})") from None
 
     def walk_segment(seg: np.ndarray, base: int, start: int, file_off_of) -> None:
         ops, offs, lens, stop = _walk(seg, start, len(seg))
@@ -230,9 +197,9 @@ def index_file(raw: bytes) -> ScanResult:
                 res.complete = True
                 raise _Done()
             if op == OP_CHUNK:
-                walk_chunk(body, file_off_of(o - 9))
+                walk_chunk(body, file_off_of(o - RECORD_PREFIX))
             else:
-                meta_record(op, file_off_of(o - 9), body)
+                _meta_record(res, op, file_off_of(o - RECORD_PREFIX), body)
             last = j + 1
         if stop < len(seg):
             raise _Cut(file_off_of(stop), "record runs past the end of the data (cut off)")
@@ -240,23 +207,16 @@ def index_file(raw: bytes) -> ScanResult:
     def walk_chunk(body, off_file: int) -> None:
         nonlocal total
         try:
-            _, _, usize, _ = struct.unpack_from("<QQQI", body, 0)
-            comp, o = _str(body, 28)
-            (rl,) = struct.unpack_from("<Q", body, o)
-            o += 8
-            if o + rl > len(body):
-                raise ValueError("chunk records run past the chunk")
-            inner = np.frombuffer(_decompress(comp, bytes(body[o:o + rl]), usize), dtype=np.uint8)
+            inner = chunk_records(body)
         except Exception as e:
             raise _Cut(off_file, f"chunk does not decode ({e})") from None
         base = total
         segments.append(inner)
-        seg_base.append(base)
         total += len(inner)
         walk_segment(inner, base, 0, lambda _o: off_file)
 
     try:
-        walk_segment(filebuf, 0, 8, lambda o: o)
+        walk_segment(filebuf, 0, len(MAGIC), lambda o: o)
         res.damage_offset = len(raw)
         res.damage_reason = "file ends without a DataEnd/Footer record (recording was not finished)"
     except _Done:
@@ -264,22 +224,8 @@ def index_file(raw: bytes) -> ScanResult:
     except _Cut as c:
         res.damage_offset = c.offset
         res.damage_reason = c.reason
-
-    data = segments[0] if len(segments) == 1 else np.concatenate(segments)
-    res.data = data
-    if msg_parts:
-        offs = np.concatenate([p[0] for p in msg_parts])
-        lens = np.concatenate([p[1] for p in msg_parts])
-        ok = lens >= _MSG_HDR
-        offs, lens = offs[ok], lens[ok]
-        cids = _u16_at(data, offs)
-        log_ns = _u64_at(data, offs + 6)
-        order = np.arange(len(offs))
-        for cid in np.unique(cids):
-            sel = cids == cid
-            if int(cid) not in res.channels:
-                continue  # message before its channel record: unreadable, skipped
-            res.index[int(cid)] = ChannelIndex(log_ns[sel], offs[sel] + _MSG_HDR, lens[sel] - _MSG_HDR, order[sel])
+    res.data = segments[0] if len(segments) == 1 else np.concatenate(segments)
+    _index_messages(res, res.data, msg_parts)
     return res
 
 

@@ -8,6 +8,22 @@ from __future__ import annotations
 
 SEP = "=" * 80
 
+# --- byte offsets in the CDR payloads the compiled /imu extractors read (ins.log.stream) ------
+#: CDR encapsulation header before the first field of every payload
+CDR_ENCAPSULATION = 4
+#: sensor_msgs/Imu: the header stamp (sec i32, nanosec u32) right after the encapsulation; the
+#: payload ends in 37 float64 (orientation 4, its covariance 9, angular_velocity 3, covariance 9,
+#: linear_acceleration 3, covariance 9), counted from the end because frame_id's length varies
+IMU_STAMP = CDR_ENCAPSULATION
+IMU_TAIL_DOUBLES = 37
+IMU_OMEGA_FROM_END = 24 * 8  # angular_velocity: doubles 13..15 of the tail
+IMU_F_FROM_END = 12 * 8  # linear_acceleration: doubles 25..27
+IMU_MIN_PAYLOAD = CDR_ENCAPSULATION + 8 + IMU_TAIL_DOUBLES * 8
+#: ins_msgs/ImuMeta: a fixed 58-byte tail, t_gps_s, dt_s, device_time_s (f8), seq (i8),
+#: temp_c (3 f8), flags (u2)
+IMU_META_TAIL = 58
+IMU_META_MIN_PAYLOAD = CDR_ENCAPSULATION + 8 + IMU_META_TAIL
+
 _TIME = "int32 sec\nuint32 nanosec\n"
 _HEADER = "builtin_interfaces/Time stamp\nstring frame_id\n"
 _VECTOR3 = "float64 x\nfloat64 y\nfloat64 z\n"

@@ -23,7 +23,10 @@ import numpy as np
 
 from gnss.gpstime import GPS_UNIX_OFFSET_S
 from ins.errors import InputError
-from ins.log.scan import MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, _decompress, _str, _walk
+from ins.log import schemas as S
+from ins.log.records import (FOOTER_RECORD, MAGIC, MESSAGE_CHANNEL_ID, MESSAGE_HEADER, OP_CHANNEL, OP_CHUNK,
+                             OP_DATA_END, OP_FOOTER, OP_MESSAGE, OP_STATISTICS, RECORD_PREFIX,
+                             STATISTICS_CHANNEL_COUNTS, channel_topic, chunk_records, record_at, walk_records)
 from ins.types import ImuBatch
 
 _WINDOW = 8 << 20
@@ -39,25 +42,58 @@ _META_ROW = 64
 @numba.njit(nogil=True, cache=True, inline="always")
 def _message_at(b, o, end, lut):  # pragma: no cover - compiled
     """One step of the record walk of :func:`_extract` and :func:`_extract_cols` (inlined into
-    both, so the walk stays one compiled loop): the record at ``b[o]``, ``o + 9 <= end``.
+    both, so the walk stays one compiled loop): the record at ``b[o]``, ``o + RECORD_PREFIX <= end``.
 
     Returns (status, kind, p, pl, next_o). status -1: a message record; ``kind`` is
     ``lut[channel_id]`` (0 when the record is too short for a Message header), its payload is
     ``b[p:p + pl]`` and the next record starts at ``next_o``. status 0: the record is cut off at
-    ``end`` (or its length is impossible); 1: not a message record. Lengths are u64 LE (MCAP).
+    ``end`` (or its length is impossible); 1: not a message record.
     """
-    ln = np.int64(0)
-    for i in range(8):
-        ln |= np.int64(b[o + 1 + i]) << np.int64(8 * i)
-    if ln < 0 or ln > end - o - 9:
+    op, body, ln = record_at(b, o, end)
+    if ln < 0:
         return 0, 0, o, 0, o
-    if b[o] != 0x05:  # OP_MESSAGE
+    if op != OP_MESSAGE:
         return 1, 0, o, 0, o
-    body = o + 9
-    if ln < 22:  # shorter than a Message header (channel id, sequence, two stamps): skip it
+    if ln < MESSAGE_HEADER:  # shorter than a Message header: skip it
         return -1, 0, body, 0, body + ln
-    kind = lut[np.int64(b[body]) | (np.int64(b[body + 1]) << 8)]
-    return -1, kind, body + 22, ln - 22, body + ln
+    c = body + MESSAGE_CHANNEL_ID
+    kind = lut[np.int64(b[c]) | (np.int64(b[c + 1]) << 8)]
+    return -1, kind, body + MESSAGE_HEADER, ln - MESSAGE_HEADER, body + ln
+
+
+@numba.njit(nogil=True, cache=True, inline="always")
+def _next_row(b, o, end, lut, n_imu, cap_i, n_meta, cap_m):  # pragma: no cover - compiled
+    """The extractors' step: :func:`_message_at`, and for an /imu (kind 1) or /imu/meta
+    (kind 2) message whether its row fits. Statuses as :func:`_extract` returns them (0 also
+    when no record starts before ``end``; -1: go on, copy the row of ``kind`` if any)."""
+    if o + RECORD_PREFIX > end:
+        return 0, 0, o, 0, o
+    st, kind, p, pl, nxt = _message_at(b, o, end, lut)
+    if st < 0 and kind == 1:
+        if n_imu == cap_i:
+            st = 2
+        elif pl < S.IMU_MIN_PAYLOAD:
+            st = 3
+    elif st < 0 and kind == 2:
+        if n_meta == cap_m:
+            st = 2
+        elif pl < S.IMU_META_MIN_PAYLOAD:
+            st = 3
+    return st, kind, p, pl, nxt
+
+
+@numba.njit(nogil=True, cache=True, inline="always")
+def _imu_row(b, p, pl, row):  # pragma: no cover - compiled
+    """The /imu payload ``b[p:p + pl]`` as one :data:`_IMU_ROW` row of bytes: the header stamp
+    (sec i32, nanosec u32), ω (3 f8), f (3 f8) (offsets: :mod:`ins.log.schemas`)."""
+    for j in range(8):
+        row[j] = b[p + S.IMU_STAMP + j]
+    q = p + pl - S.IMU_OMEGA_FROM_END
+    for j in range(24):
+        row[8 + j] = b[q + j]
+    q = p + pl - S.IMU_F_FROM_END
+    for j in range(24):
+        row[32 + j] = b[q + j]
 
 
 @numba.njit(nogil=True, cache=True)
@@ -70,37 +106,19 @@ def _extract(b, o, end, lut, imu, n_imu, meta, n_meta):  # pragma: no cover - co
     (the caller decodes it and resumes after it), 2 = a row buffer is full, 3 = a message of an
     IMU channel too short for its type (offset points at it).
     """
-    cap_i = imu.shape[0]
-    cap_m = meta.shape[0]
-    while o + 9 <= end:
-        st, kind, p, pl, nxt = _message_at(b, o, end, lut)
+    while True:
+        st, kind, p, pl, nxt = _next_row(b, o, end, lut, n_imu, imu.shape[0], n_meta, meta.shape[0])
         if st >= 0:
             return o, n_imu, n_meta, st
         if kind == 1:
-            if n_imu == cap_i:
-                return o, n_imu, n_meta, 2
-            if pl < 4 + 8 + 37 * 8:  # CDR encapsulation, stamp, the 37 trailing f8 (ImuCodec)
-                return o, n_imu, n_meta, 3
-            for j in range(8):
-                imu[n_imu, j] = b[p + 4 + j]
-            q = p + pl - 24 * 8
-            for j in range(24):
-                imu[n_imu, 8 + j] = b[q + j]
-            q = p + pl - 12 * 8
-            for j in range(24):
-                imu[n_imu, 32 + j] = b[q + j]
+            _imu_row(b, p, pl, imu[n_imu])
             n_imu += 1
         elif kind == 2:
-            if n_meta == cap_m:
-                return o, n_imu, n_meta, 2
-            if pl < 4 + 8 + 58:  # encapsulation, stamp, the fixed tail (ImuMetaCodec)
-                return o, n_imu, n_meta, 3
-            q = p + pl - 58
-            for j in range(58):
+            q = p + pl - S.IMU_META_TAIL
+            for j in range(S.IMU_META_TAIL):
                 meta[n_meta, j] = b[q + j]
             n_meta += 1
         o = nxt
-    return o, n_imu, n_meta, 0
 
 
 def count_imu(path: str | Path) -> int:
@@ -119,28 +137,28 @@ def _count_from_summary(path: str | Path, topic: str) -> int | None:
         with open(path, "rb") as f:
             f.seek(0, 2)
             size = f.tell()
-            if size < 8 + 29 + 8:
+            m = len(MAGIC)
+            if size < m + FOOTER_RECORD + m:
                 return None
-            f.seek(size - 8 - 29)
-            tail = f.read(29 + 8)
-            if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
+            f.seek(size - m - FOOTER_RECORD)
+            tail = f.read(FOOTER_RECORD + m)
+            if tail[-m:] != MAGIC or tail[0] != OP_FOOTER:
                 return None
-            summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
+            summary_start, _, _ = struct.unpack_from("<QQI", tail, RECORD_PREFIX)
             if summary_start == 0 or summary_start >= size:
                 return None
             f.seek(summary_start)
-            summ = np.frombuffer(f.read(size - 8 - 29 - summary_start), np.uint8)
-        ops, offs, lens, _ = _walk(summ, 0, len(summ))
+            summ = np.frombuffer(f.read(size - m - FOOTER_RECORD - summary_start), np.uint8)
+        ops, offs, lens, _ = walk_records(summ, 0, len(summ))
         ids, counts = set(), {}
         for op, o, ln in zip(ops.tolist(), offs.tolist(), lens.tolist()):
             body = memoryview(summ[o:o + ln])
             if op == OP_CHANNEL:
-                cid, _ = struct.unpack_from("<HH", body, 0)
-                t, _ = _str(body, 4)
+                cid, _, t, _ = channel_topic(body)
                 if t == topic:
                     ids.add(cid)
-            elif op == 0x0B:  # Statistics
-                k = 8 + 2 + 4 + 4 + 4 + 4 + 8 + 8
+            elif op == OP_STATISTICS:
+                k = STATISTICS_CHANNEL_COUNTS
                 (mlen,) = struct.unpack_from("<I", body, k)
                 k += 4
                 for j in range(mlen // 10):
@@ -189,21 +207,17 @@ def _walk_file(p: Path, f, lut: np.ndarray, extract, full) -> Iterator[None]:
                 raise InputError(f"{p}: log damaged at {where}: an /imu or /imu/meta message too short for its type")
             op = int(seg[o])
             (ln,) = struct.unpack_from("<Q", seg, o + 1)
-            body = memoryview(seg[o + 9:o + 9 + ln])
+            body = memoryview(seg[o + RECORD_PREFIX:o + RECORD_PREFIX + ln])
             if op == OP_CHANNEL:
-                cid, _ = struct.unpack_from("<HH", body, 0)
-                topic, _ = _str(body, 4)
+                cid, _, topic, _ = channel_topic(body)
                 lut[cid] = 1 if topic == "/imu" else 2 if topic == "/imu/meta" else 0
             elif op == OP_CHUNK:
-                _, _, usize, _ = struct.unpack_from("<QQQI", body, 0)
-                comp, q = _str(body, 28)
-                (rl,) = struct.unpack_from("<Q", body, q)
-                inner = np.frombuffer(_decompress(comp, bytes(body[q + 8:q + 8 + rl]), usize), np.uint8)
+                inner = chunk_records(body)
                 records(inner, 0, len(inner), None)
             elif op in (OP_DATA_END, OP_FOOTER):
                 done = True
                 return o
-            o += 9 + ln
+            o += RECORD_PREFIX + ln
 
     # Two window buffers: a thread reads the next window into one (readinto releases the GIL)
     # while the extractor (nogil) walks the other, so reading and decoding overlap on two cores.
@@ -426,43 +440,25 @@ def _extract_cols(b, o, end, lut, ns, y, k_imu, t, dt, k_meta):  # pragma: no co
     is viewed as numbers once (LLVM turns the fixed-length copies into wide moves); faster than
     a ``.view`` of each slice or assembling words from bytes. Releases the GIL.
     """
-    cap_i = ns.shape[0]
-    cap_m = t.shape[0]
     sc = np.empty(64, np.uint8)
     f8 = sc.view(np.float64)
     i4 = sc.view(np.int32)
     u4 = sc.view(np.uint32)
-    while o + 9 <= end:
-        st, kind, p, pl, nxt = _message_at(b, o, end, lut)
+    while True:
+        st, kind, p, pl, nxt = _next_row(b, o, end, lut, k_imu, ns.shape[0], k_meta, t.shape[0])
         if st >= 0:
             return o, k_imu, k_meta, st
         if kind == 1:
-            if k_imu == cap_i:
-                return o, k_imu, k_meta, 2
-            if pl < 4 + 8 + 37 * 8:
-                return o, k_imu, k_meta, 3
-            for i in range(8):  # stamp: sec i32, nsec u32
-                sc[i] = b[p + 4 + i]
+            _imu_row(b, p, pl, sc)  # stamp: sec i32, nsec u32; then ω, f
             ns[k_imu] = np.int64(i4[0]) * 1_000_000_000 + np.int64(u4[1])
-            q = p + pl - 24 * 8  # angular_velocity: doubles 13..15 of the trailing 37
-            for i in range(24):
-                sc[8 + i] = b[q + i]
-            q = p + pl - 12 * 8  # linear_acceleration: doubles 25..27
-            for i in range(24):
-                sc[32 + i] = b[q + i]
             for c in range(6):
                 y[c, k_imu] = f8[1 + c]
             k_imu += 1
         elif kind == 2:
-            if k_meta == cap_m:
-                return o, k_imu, k_meta, 2
-            if pl < 4 + 8 + 58:
-                return o, k_imu, k_meta, 3
-            q = p + pl - 58  # fixed tail: t_gps_s, dt_s, ...
+            q = p + pl - S.IMU_META_TAIL  # fixed tail: t_gps_s, dt_s, ...
             for i in range(16):
                 sc[i] = b[q + i]
             t[k_meta] = f8[0]
             dt[k_meta] = f8[1]
             k_meta += 1
         o = nxt
-    return o, k_imu, k_meta, 0
