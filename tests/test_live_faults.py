@@ -1,5 +1,5 @@
-"""Faults between the devices and ``ins-run`` (issue 5 acceptance), two runs at once (~30 s,
-more under load: each run is ended when its status lines show it got what the test needs):
+"""Faults between the devices and ``ins-run``, two runs at once (~30 s, more under load: each
+run is ended when its status lines show it got what the test needs):
 
 - corruption on both streams (bit flips, cut frames, garbage) and over-range shocks: only the
   damaged frames are lost, counted and reported; saturated samples are flagged, not fused;
@@ -9,6 +9,7 @@ more under load: each run is ended when its status lines show it got what the te
 """
 from __future__ import annotations
 
+import ast
 import json
 import re
 import signal
@@ -135,7 +136,17 @@ def test_corrupt_gnss_loses_only_damaged_messages(runs):
     expected = sum(n - d for t, n, d in ep)
     assert sum(d for _t, _n, d in ep) >= 1  # some UBX message was damaged
     assert len(raw_t) == expected
-    assert r["stats"]["ubx_checksum_errors"] + r["stats"].get("ubx_resyncs", 0) >= 0
+    # each damaged message is one rejection the framer counts (a bad checksum, a cut frame given
+    # up, an impossible header), except when the damage hit its two sync bytes (a flip there, or
+    # a cut to one byte: it is then skipped as garbage, uncounted). Of the messages damaged while
+    # ins-run listened, that is 2 bytes of 24-60 per flip and 1 cut length in 23-59: under 10 %;
+    # the bound allows 25 % (and 2 messages) so a seeded run on another schedule still passes.
+    # The framer also saw the start-up and the last epochs (outside ep): at most all damaged.
+    fr = ast.literal_eval(log.metadata["live_summary"]["ubx_framer"])
+    rejected = fr["checksum_errors"] + fr["cut_frames"] + fr["bad_headers"] + fr["oversize"]
+    d_listen = sum(d for _t, _n, d in ep)
+    assert d_listen - max(2, 0.25 * d_listen) <= rejected <= rep["gps"]["frames_damaged"]
+    assert r["stats"]["ubx_checksum_errors"] == fr["checksum_errors"]
     # an epoch with one damaged message still yields its fix from the others
     assert len(log.fixes()) >= len(ep) - 1
 
