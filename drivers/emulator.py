@@ -490,6 +490,8 @@ class Emulator:
         self._stop = False
         self._cum = None
         self._t_prev = math.nan
+        self._t_imu = 0.0
+        self._fix_i = 0
 
     def stop(self, *_a) -> None:
         self._stop = True
@@ -530,8 +532,7 @@ class Emulator:
         if self._cum is None:
             dt = np.diff(s.imu_t_s, prepend=s.imu_t_s[0] - (s.imu_t_s[1] - s.imu_t_s[0]))
             # one contiguous row per axis: np.interp copies a strided column (c[:, k]) whole on
-            # every call, 4 MB for a 10-min script at 819.2/s, 12 of the emulator's ~36 s busy
-            # per 70 s (cProfile) and most of its 0.9 core in the 10-min benchmark
+            # every call, which was most of the emulator's CPU (docs/live.md)
             self._cum = (np.ascontiguousarray(np.vstack([np.zeros(3), np.cumsum(s.omega_imu_rps * dt[:, None], axis=0)]).T),
                          np.ascontiguousarray(np.vstack([np.zeros(3), np.cumsum(s.f_imu_mps2 * dt[:, None], axis=0)]).T),
                          np.r_[s.imu_t_s[0] - dt[0], s.imu_t_s],
@@ -551,141 +552,36 @@ class Emulator:
         """Play the script. ``wait_host_s`` > 0: the devices stay silent until the host first
         writes to either port (at most that long), so a script's first second is the host's
         first second too (tests, demos); 0 plays from power-up as real devices do."""
-        clock = HostClock()
-        s = self.script
         if on_ready and wait_host_s > 0:
             on_ready(self)
             on_ready = None
-            fds = [self.imu_port.fd, self.gps_port.fd]
-            t_end = time.monotonic() + wait_host_s
-            while not self._stop and time.monotonic() < t_end:
-                try:
-                    r, _, _ = select.select(fds, [], [], 0.1)
-                except InterruptedError:
-                    continue
-                if r:
-                    break
-        # Start when the host's GPS-time estimate has the script's sub-second phase (a whole
-        # second for a simulation): the script is then shifted by whole seconds, and its fixes
-        # stay on the GPS-second grid a receiver's epochs sit on.
-        phase0 = (s.t0_gps_s % 1.0) if math.isfinite(s.t0_gps_s) else 0.0
-        t_try = time.monotonic() + 0.2  # a moment for the host to open the ports
-        t0_mono = t_try + ((phase0 - clock.to_gps_estimate(t_try)) % 1.0)
-        gps_start = clock.to_gps_estimate(t0_mono)
-        if math.isfinite(s.t0_gps_s):
-            gps_start = s.t0_gps_s + round(gps_start - s.t0_gps_s)
-        else:
-            gps_start = float(round(gps_start))
+            self._wait_for_host(wait_host_s)
+        t0_mono, gps_start = self._start_time(HostClock())
         self.report.imu_path, self.report.gps_path = self.imu_port.path, self.gps_port.path
         self.report.t_start_gps_s = gps_start
         self.report.script_shift_s = gps_start
         if on_ready:
             on_ready(self)
-        if self.truth_path and s.truth is not None:
-            tr = s.truth
-            np.savez(self.truth_path, t_s=tr[:, 0] + gps_start, lat_rad=tr[:, 1], lon_rad=tr[:, 2], h_m=tr[:, 3],
-                     v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
-        t_imu = 0.0  # emulator time of the next IMU sample (s since start)
-        fix_i = 0
-        # next GNSS epoch: the first grid point of the current period after the start
-        ports = {"imu": self.imu_port, "gps": self.gps_port}
-        counts = {"imu": self.adis.counts, "gps": self.ublox.counts}
-        plans = list(self.faults.reopen)
-        if math.isfinite(self.faults.reopen_at_s):
-            plans.append((self.faults.reopen_at_s, "both"))
-        unplugs = [{"t": float(t), "ports": ("imu", "gps") if w == "both" else (w,), "state": "none"}
-                   for t, w in plans]
+        self._write_truth(gps_start)
+        self._t_imu = 0.0  # emulator time of the next IMU sample (s since start)
+        self._fix_i = 0  # the script's next fix
+        unplugs = self._unplug_plans()
         last_report = 0.0
-        chunk: list[tuple[float, int]] = []
         while not self._stop:
             now = time.monotonic() - t0_mono
             if now >= self.duration_s:
                 break
-            # host commands
-            for port, dev in ((self.imu_port, self.adis), (self.gps_port, self.ublox)):
-                data = port.read()
-                if data:
-                    for ans in dev.handle(data):
-                        port.write(ans)
-                port.flush()
-            # unplug / replug
-            for plan in unplugs:
-                if plan["state"] == "none" and now >= plan["t"]:
-                    for name in plan["ports"]:
-                        ports[name].close()
-                    plan["state"] = "closed"
-                elif plan["state"] == "closed" and now >= plan["t"] + self.faults.reopen_gap_s:
-                    for name in plan["ports"]:
-                        ports[name].open()
-                        counts[name].reopens += 1
-                        print(f"{name}: {ports[name].path}", flush=True)
-                    if "imu" in plan["ports"]:
-                        self.adis.power_cycle(now)
-                    plan["state"] = "done"
-            # IMU samples due
-            while t_imu <= now and t_imu < self.duration_s:
-                chunk.append((t_imu, 0))
-                t_imu += 1.0 / self.adis.rate_hz
-            if chunk:
-                tt = np.array([c[0] for c in chunk])
-                self.report.max_late_s = max(self.report.max_late_s, now - float(tt[0]))
-                # a stopped or unplugged bridge does not sample: no frames, no sequence numbers
-                if self.adis.streaming and self.imu_port.is_open:
-                    om, f, tc = self._imu_at(tt)
-                    shock = np.zeros(len(tt), dtype=bool)
-                    if self.faults.saturate_rate:
-                        shock = self.imu_faults.rng.random(len(tt)) < self.faults.saturate_rate
-                        f[shock, 2] = -4.0 * 9.80665  # a knock: beyond the ±1.7 g range
-                    k_fr = 0
-                    for fr, seq in self.adis.frames(tt, om, f, tc):
-                        c = self.adis.counts
-                        if c.first_seq_since_start < 0:
-                            c.first_seq_since_start = seq
-                        c.last_seq_sent = seq
-                        kind = self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
-                        if shock[k_fr] and kind in ("", "garbage"):
-                            c.saturated += 1
-                        k_fr += 1
-                chunk.clear()
-            # GNSS epochs due
-            while fix_i < len(s.fix_t_s) and s.fix_t_s[fix_i] + self.gnss_latency_s <= now:
-                ft = float(s.fix_t_s[fix_i])
-                gps_t = round((ft + gps_start) * 1000.0) / 1000.0
-                on_grid = abs(gps_t * 1000.0 - round(gps_t * 1000.0 / self.ublox.period_ms) * self.ublox.period_ms) < 1.5
-                if on_grid and self.gps_port.is_open and ft >= 0:
-                    msgs = self.ublox.epoch(gps_t, s.fix_llh[fix_i], s.fix_v_ned_mps[fix_i], s.fix_acc[fix_i],
-                                            int(s.fix_num_sv[fix_i]), int(s.fix_type[fix_i]), bool(s.fix_ok[fix_i]),
-                                            now + 30.0)
-                    c = self.ublox.counts
-                    n0, d0 = c.frames_sent, c.frames_damaged
-                    for m in msgs:
-                        self._send(self.gps_port, self.gps_faults, c, m, True)
-                    self.report.gps_epochs.append([gps_t, c.frames_sent - n0, c.frames_damaged - d0])
-                fix_i += 1
+            self._serve_commands()
+            self._unplug_step(unplugs, now)
+            self._send_imu(now, gps_start)
+            self._send_gnss(now, gps_start)
             if now - last_report >= 1.0:
-                self.report.duration_s = now
-                self.report.imu_rate_hz = self.adis.rate_hz
-                self.report.gnss_rate_hz = self.ublox.rate_hz
+                self._update_report(now)
                 self.report.write(self.report_path)
                 last_report = now
-            # sleep to the next due event or a command
-            nxt = min(t_imu, self.duration_s)
-            if fix_i < len(s.fix_t_s):
-                nxt = min(nxt, s.fix_t_s[fix_i] + self.gnss_latency_s)
-            wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))
-            fds = [p.fd for p in (self.imu_port, self.gps_port) if p.is_open]
-            if wait > 0:
-                if fds:
-                    try:
-                        select.select(fds, [], [], wait)
-                    except (OSError, ValueError):
-                        time.sleep(wait)
-                else:
-                    time.sleep(wait)
-        self.report.duration_s = time.monotonic() - t0_mono
+            self._sleep_until_due(t0_mono)
+        self._update_report(time.monotonic() - t0_mono)
         self.report.t_end_gps_s = gps_start + self.report.duration_s
-        self.report.imu_rate_hz = self.adis.rate_hz
-        self.report.gnss_rate_hz = self.ublox.rate_hz
         # let the host drain what is queued before the ports go away
         t_end = time.monotonic() + 0.5
         while (self.imu_port.pending or self.gps_port.pending) and time.monotonic() < t_end:
@@ -695,6 +591,142 @@ class Emulator:
         self.report.finished = True
         self.report.write(self.report_path)
         return self.report
+
+    def _wait_for_host(self, wait_host_s: float) -> None:
+        """Until the host first writes to either port (at most ``wait_host_s``) or a stop."""
+        fds = [self.imu_port.fd, self.gps_port.fd]
+        t_end = time.monotonic() + wait_host_s
+        while not self._stop and time.monotonic() < t_end:
+            try:
+                r, _, _ = select.select(fds, [], [], 0.1)
+            except InterruptedError:
+                continue
+            if r:
+                break
+
+    def _start_time(self, clock: HostClock) -> tuple[float, float]:
+        """(monotonic start, GPS time of the script's t = 0). The start is when the host's
+        GPS-time estimate has the script's sub-second phase (a whole second for a simulation):
+        the script is then shifted by whole seconds, and its fixes stay on the GPS-second grid a
+        receiver's epochs sit on."""
+        s = self.script
+        phase0 = (s.t0_gps_s % 1.0) if math.isfinite(s.t0_gps_s) else 0.0
+        t_try = time.monotonic() + 0.2  # a moment for the host to open the ports
+        t0_mono = t_try + ((phase0 - clock.to_gps_estimate(t_try)) % 1.0)
+        gps_start = clock.to_gps_estimate(t0_mono)
+        if math.isfinite(s.t0_gps_s):
+            gps_start = s.t0_gps_s + round(gps_start - s.t0_gps_s)
+        else:
+            gps_start = float(round(gps_start))
+        return t0_mono, gps_start
+
+    def _write_truth(self, gps_start: float) -> None:
+        if self.truth_path and self.script.truth is not None:
+            tr = self.script.truth
+            np.savez(self.truth_path, t_s=tr[:, 0] + gps_start, lat_rad=tr[:, 1], lon_rad=tr[:, 2], h_m=tr[:, 3],
+                     v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
+
+    def _unplug_plans(self) -> list[dict]:
+        plans = list(self.faults.reopen)
+        if math.isfinite(self.faults.reopen_at_s):
+            plans.append((self.faults.reopen_at_s, "both"))
+        return [{"t": float(t), "ports": ("imu", "gps") if w == "both" else (w,), "state": "none"}
+                for t, w in plans]
+
+    def _serve_commands(self) -> None:
+        """Answer what the host wrote to either device."""
+        for port, dev in ((self.imu_port, self.adis), (self.gps_port, self.ublox)):
+            data = port.read()
+            if data:
+                for ans in dev.handle(data):
+                    port.write(ans)
+            port.flush()
+
+    def _unplug_step(self, unplugs: list[dict], now: float) -> None:
+        """Close the ports of a plan at its time, reopen them ``reopen_gap_s`` later."""
+        ports = {"imu": self.imu_port, "gps": self.gps_port}
+        counts = {"imu": self.adis.counts, "gps": self.ublox.counts}
+        for plan in unplugs:
+            if plan["state"] == "none" and now >= plan["t"]:
+                for name in plan["ports"]:
+                    ports[name].close()
+                plan["state"] = "closed"
+            elif plan["state"] == "closed" and now >= plan["t"] + self.faults.reopen_gap_s:
+                for name in plan["ports"]:
+                    ports[name].open()
+                    counts[name].reopens += 1
+                    print(f"{name}: {ports[name].path}", flush=True)
+                if "imu" in plan["ports"]:
+                    self.adis.power_cycle(now)
+                plan["state"] = "done"
+
+    def _send_imu(self, now: float, gps_start: float) -> None:
+        """The data frames of the IMU samples due by ``now``."""
+        chunk = []
+        while self._t_imu <= now and self._t_imu < self.duration_s:
+            chunk.append(self._t_imu)
+            self._t_imu += 1.0 / self.adis.rate_hz
+        if not chunk:
+            return
+        tt = np.array(chunk)
+        self.report.max_late_s = max(self.report.max_late_s, now - float(tt[0]))
+        # a stopped or unplugged bridge does not sample: no frames, no sequence numbers
+        if not (self.adis.streaming and self.imu_port.is_open):
+            return
+        om, f, tc = self._imu_at(tt)
+        shock = np.zeros(len(tt), dtype=bool)
+        if self.faults.saturate_rate:
+            shock = self.imu_faults.rng.random(len(tt)) < self.faults.saturate_rate
+            f[shock, 2] = -4.0 * 9.80665  # a knock: beyond the ±1.7 g range
+        c = self.adis.counts
+        for k_fr, (fr, seq) in enumerate(self.adis.frames(tt, om, f, tc)):
+            if c.first_seq_since_start < 0:
+                c.first_seq_since_start = seq
+            c.last_seq_sent = seq
+            kind = self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
+            if shock[k_fr] and kind in ("", "garbage"):
+                c.saturated += 1
+
+    def _send_gnss(self, now: float, gps_start: float) -> None:
+        """The NAV messages of the epochs due by ``now`` (on the receiver's rate grid)."""
+        s = self.script
+        while self._fix_i < len(s.fix_t_s) and s.fix_t_s[self._fix_i] + self.gnss_latency_s <= now:
+            i = self._fix_i
+            ft = float(s.fix_t_s[i])
+            gps_t = round((ft + gps_start) * 1000.0) / 1000.0
+            on_grid = abs(gps_t * 1000.0 - round(gps_t * 1000.0 / self.ublox.period_ms) * self.ublox.period_ms) < 1.5
+            if on_grid and self.gps_port.is_open and ft >= 0:
+                msgs = self.ublox.epoch(gps_t, s.fix_llh[i], s.fix_v_ned_mps[i], s.fix_acc[i], int(s.fix_num_sv[i]),
+                                        int(s.fix_type[i]), bool(s.fix_ok[i]), now + 30.0)
+                c = self.ublox.counts
+                n0, d0 = c.frames_sent, c.frames_damaged
+                for m in msgs:
+                    self._send(self.gps_port, self.gps_faults, c, m, True)
+                self.report.gps_epochs.append([gps_t, c.frames_sent - n0, c.frames_damaged - d0])
+            self._fix_i += 1
+
+    def _update_report(self, now: float) -> None:
+        self.report.duration_s = now
+        self.report.imu_rate_hz = self.adis.rate_hz
+        self.report.gnss_rate_hz = self.ublox.rate_hz
+
+    def _sleep_until_due(self, t0_mono: float) -> None:
+        """Sleep to the next due sample or epoch (at most 50 ms), waking for a host command."""
+        s = self.script
+        nxt = min(self._t_imu, self.duration_s)
+        if self._fix_i < len(s.fix_t_s):
+            nxt = min(nxt, s.fix_t_s[self._fix_i] + self.gnss_latency_s)
+        wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))
+        if wait <= 0:
+            return
+        fds = [p.fd for p in (self.imu_port, self.gps_port) if p.is_open]
+        if fds:
+            try:
+                select.select(fds, [], [], wait)
+            except (OSError, ValueError):
+                time.sleep(wait)
+        else:
+            time.sleep(wait)
 
     def close(self) -> None:
         self.imu_port.close()
