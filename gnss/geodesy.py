@@ -1,5 +1,5 @@
-"""Geodetic conversions, vectorized through pymap3d (its scalar calls cost ~450 µs; arrays ~0.4 µs
-a point, see ../shared/docs/ecosystem-notes.md). Radians and metres in, radians and metres out.
+"""Geodetic conversions, vectorized through pymap3d (its scalar calls cost about a thousand times
+more a point than array calls: docs/drivers.md). Radians and metres in, radians and metres out.
 
 This is the one place the project converts between geodetic, ECEF and local NED; the Earth model
 (radii, gravity, rates) is in :mod:`ins.earth`.

@@ -109,8 +109,8 @@ def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], Non
 
 
 # --- sinks -----------------------------------------------------------------------------------
-#: /nav/* rate in the replay's MCAP: even with the numpy encoders the mcap writer costs about
-#: 50 µs a message (two per epoch), more than the filter's ~35 µs a sample, so the log gets 5 Hz
+#: /nav/* rate in the replay's MCAP: even with the numpy encoders the mcap writer costs more a
+#: message (two per epoch) than the filter a sample (docs/log-format.md), so the log gets 5 Hz
 #: (for Foxglove; above the 4 Hz GNSS) and trajectory.csv and the .rrd every epoch.
 NAV_MCAP_RATE_HZ = 5.0
 

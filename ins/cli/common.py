@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from typing import Sequence
 
 from ins.errors import run_main  # noqa: F401  (the commands' entry: one error style)
 
@@ -11,12 +9,3 @@ from ins.errors import run_main  # noqa: F401  (the commands' entry: one error s
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
     return argparse.ArgumentParser(prog=prog, description=description,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
-
-
-def not_built(prog: str, issue: str, argv: Sequence[str] | None, description: str) -> int:
-    """Placeholder body for a command whose issue has not landed: parses --help, then says so."""
-    p = parser(prog, description)
-    p.add_argument("args", nargs="*")
-    p.parse_known_args(argv)
-    print(f"{prog}: not built yet ({issue})", file=sys.stderr)
-    return 2

@@ -5,9 +5,7 @@
 """
 from __future__ import annotations
 
-import datetime as dt
 import math
-import sys
 
 from ins.cli.common import parser, run_main
 

@@ -6,8 +6,8 @@ offset. It never needs the summary or footer, so a file killed mid-write (SIGKIL
 yields every complete message before the damage: the basis of ``ins-log recover`` and of
 replaying a damaged log. Record layouts and the compiled walker: :mod:`ins.log.records`.
 
-Speed: the record walk is a numba loop (the Python loop cost 1.4 µs a record, more than the
-navigation filter spends on an IMU epoch); message headers are then parsed with numpy, and the
+Speed: the record walk is a numba loop (a Python loop cost more a record than the navigation
+filter spends on an IMU epoch, docs/log-format.md); message headers are then parsed with numpy, and the
 result is an index (offsets into one byte buffer) that callers decode in bulk.
 """
 from __future__ import annotations
