@@ -346,4 +346,5 @@ def write_drill_rrd(path, loaded: LoadedLog, starts: list[float], length_s: floa
     out = feed(cfg, loaded.imu, loaded.fixes)
     gate = float(cfg.filter_profile.get("gnss.gate_prob", 0.9999))
     V.write_rrd(path, out.solution, loaded.fixes, out.innovations, out.events, outages=wins,
-                truth=loaded.truth, gate_prob=gate, recording_name=f"{Path(loaded.path).name} drill")
+                truth=loaded.truth, gate_prob=gate, recording_name=f"{Path(loaded.path).name} drill",
+                lever_arm_b_m=mounting(cfg.mounting_profile).lever_arm_b_m)

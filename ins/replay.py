@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from ins.config import Profile, resolve_profile
+from ins.config import mounting, Profile, resolve_profile
 from ins.errors import InputError
 # the solution encoders, the decimation and the CSV writer live in ins.log; their names stay
 # importable from here for the callers of the replay's sinks
@@ -283,11 +283,13 @@ def _to_rerun(cfg, loaded: LoadedLog, out, rrd: str | None, viewer: bool, outage
 
     gate = float(cfg.filter_profile.get("gnss.gate_prob", 0.9999))
     name = Path(loaded.path).name
+    lever = mounting(cfg.mounting_profile).lever_arm_b_m  # the fix is the antenna's: compare antennas
     if rrd:
         V.write_rrd(rrd, out.solution, loaded.fixes, out.innovations, out.events, outages=outages,
-                    truth=loaded.truth, gate_prob=gate, recording_name=name)
+                    truth=loaded.truth, gate_prob=gate, recording_name=name, lever_arm_b_m=lever)
     if viewer:
         sink = V.send_run("spawn", None, out.solution, loaded.fixes, out.innovations, out.events,
-                          outages=outages, truth=loaded.truth, gate_prob=gate, recording_name=name)
+                          outages=outages, truth=loaded.truth, gate_prob=gate, recording_name=name,
+                          lever_arm_b_m=lever)
         if getattr(sink, "warning", ""):
             print(f"ins-replay: warning: {sink.warning}", file=sys.stderr)

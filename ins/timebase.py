@@ -277,7 +277,7 @@ class TimeBase:
         self.gnss_latency_s = float(gnss_latency_s)
         self.unlocked_sigma_s = float(unlocked_sigma_s)
         # a frame's last byte reaches the host its length × 10 bits / baud after the data-ready
-        # edge (0.78 ms for 36 bytes at 460 800 baud): a known constant, removed here
+        # edge (0.72 ms for 36 bytes at 500 000 baud): a known constant, removed here
         self.imu_transport_s = float(imu_transport_s)
         self._last_dev: float = np.nan
 

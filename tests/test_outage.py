@@ -34,14 +34,19 @@ def test_json_contract_exact_keys(tmp_path):
     assert set(d["outages"][0]) == {"start_s", "length_s", "horizontal_error_m", "vertical_error_m",
                                     "predicted_horizontal_sigma_m"}
     assert list(d["summary"]) == ["10", "30", "60"]
+    # the original keys are the contract; the dense-drill statistics are added beside them
     assert set(d["summary"]["30"]) == {"mean_horizontal_m", "median_horizontal_m", "max_horizontal_m",
-                                       "rms_horizontal_m", "within_3sigma_fraction"}
+                                       "rms_horizontal_m", "within_3sigma_fraction", "windows",
+                                       "p95_horizontal_m", "beyond_5sigma", "worst_error_over_sigma",
+                                       "worst_start_s", "mean_predicted_sigma_m"}
     e1, e2 = 0.05 * 30**1.5, 0.3 * 30**1.5
     s = d["summary"]["30"]
     assert s["mean_horizontal_m"] == pytest.approx((e1 + e2) / 2, abs=1e-3)
     assert s["max_horizontal_m"] == pytest.approx(e2, abs=1e-3)
     assert s["rms_horizontal_m"] == pytest.approx(math.sqrt((e1**2 + e2**2) / 2), abs=1e-3)
     assert s["within_3sigma_fraction"] == 0.5  # the first window is within 3σ, the second is not
+    assert s["windows"] == 2 and s["p95_horizontal_m"] == pytest.approx(e1 + 0.95 * (e2 - e1), abs=1e-3)
+    assert s["worst_start_s"] == 100.0 and s["beyond_5sigma"] == int(s["worst_error_over_sigma"] > 5)
     assert d["outages"][1]["length_s"] == 30 and d["outages"][1]["start_s"] == 100.0
     txt = format_table(rows, summ, "fixes")
     assert "withheld fixes" in txt and txt.count("\n") == 1 + 6 + 1 + 3

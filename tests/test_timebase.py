@@ -24,7 +24,7 @@ def _scenario(seed, duration_s=300.0, rate_hz=819.2, bridge_ppm=80.0, host_ppm=-
     # plus 0.37 s (its NTP-less error)
     dev = 123.456 + (t_true - gps0) * (1 + bridge_ppm * 1e-6)
     host_of_gps = lambda t: gps0 + 0.37 + (t - gps0) * (1 + host_ppm * 1e-6)  # noqa: E731
-    arrive = host_of_gps(t_true) + 36 * 10 / 460800 + _usb_latency(rng, n)
+    arrive = host_of_gps(t_true) + 36 * 10 / 500000 + _usb_latency(rng, n)
     # the host reads the port in chunks: every frame of a chunk gets the read's time
     arrive = np.maximum.accumulate(arrive)
     h_imu = arrive.copy()
@@ -45,7 +45,7 @@ def _run_online(seed, **kw):
     """Feed the time base as the live session does (1 s of IMU, then the fixes that arrived),
     and map each chunk with the fit available at that moment (causal)."""
     t_true, dev, h_imu, t_fix, h_fix = _scenario(seed, **kw)
-    tb = TimeBase(gnss_latency_s=0.060, imu_transport_s=36 * 10 / 460800)
+    tb = TimeBase(gnss_latency_s=0.060, imu_transport_s=36 * 10 / 500000)
     mapped = np.full(len(dev), np.nan)
     sig = np.full(len(dev), np.nan)
     step = 819

@@ -34,7 +34,7 @@ def build_parser():
     p.add_argument("--gnss-profile", default="lea-6t", help="GNSS profile name or .toml (default lea-6t)")
     p.add_argument("--mounting", default="default", help="mounting profile name or .toml (default: default)")
     p.add_argument("--filter", default="filter", help="filter profile name or .toml (default: filter)")
-    p.add_argument("--imu-baud", type=int, default=None, help="bridge baud (default: the IMU profile's, 460800)")
+    p.add_argument("--imu-baud", type=int, default=None, help="bridge baud (default: the IMU profile's, 500000)")
     p.add_argument("--gps-baud", type=int, default=None, help="receiver baud (default: the GNSS profile's)")
     p.add_argument("--imu-rate-hz", type=float, default=None,
                    help="configure this sample rate (SMPL_PRD; default the profile's sampling.rate_hz)")

@@ -40,7 +40,7 @@ class LiveSession:
         self._q: queue.Queue = queue.Queue()
         self._error: BaseException | None = None
         gl = float(cfg.gnss_profile.si("timing.latency_s", 0.0) or 0.0)
-        imu_baud = int(cfg.imu_baud or cfg.imu_profile.get("device.baud", 460800))
+        imu_baud = int(cfg.imu_baud or cfg.imu_profile.get("device.baud", 500000))
         gps_baud = int(cfg.gps_baud or cfg.gnss_profile.get("device.baud", 115200))
         self.time = LiveTimeBase(gl, adis.DATA_FRAME_LEN * 10.0 / imu_baud, self._event)
         self.clock, self.tb = self.time.clock, self.time.tb

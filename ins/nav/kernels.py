@@ -397,8 +397,8 @@ def _zupt_precondition(P, acc, par) -> bool:
 
 @njit(nogil=True, cache=True)
 def _reanchor_velocity(P, dz, R, since_pos_s):
-    """A sustained, trusted rest the filter refuses (its speed above the ZUPT guard, or the ZUPT
-    gated): the filter's velocity is wrong, not the rest. Re-open the velocity covariance to the
+    """A sustained, trusted rest whose ZUPT the filter gates: the filter's velocity is wrong, not
+    the rest. Re-open the velocity covariance to the
     disagreement (cross terms cleared) and grow the position's by what that velocity error can
     have integrated since the last position update (½|δv|·T, a ramp from zero)."""
     m = 0.0
@@ -427,10 +427,7 @@ def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
     H = np.empty((3, N_X))
     R = np.empty((3, 3))
     zupt_model(nom, par, dz, H, R)
-    if diverged and _speed(nom) > par[P_ZUPT_MAX_SPEED]:
-        ok = False
-    else:
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
     if not ok and diverged:
         acc[A_REANCHOR_DV] = _reanchor_velocity(P, dz, R, acc[A_SINCE_POS])
         nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True)
@@ -580,8 +577,10 @@ def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C
         acc[A_ZARU_T] += d
         if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
                 and _zupt_precondition(P, acc, par)):
+            # above the speed guard the filter is trusted over the detector: a perfectly smooth
+            # motion (constant speed, no vibration) is the variance test's blind spot
             diverged = acc[A_REST_T] >= par[P_ZUPT_DIVERGED_S]
-            if _speed(nom) <= par[P_ZUPT_MAX_SPEED] or diverged:
+            if _speed(nom) <= par[P_ZUPT_MAX_SPEED]:
                 flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
                 quat_dcm(nom[N_Q0:N_Q0 + 4], C)
                 _zupt_update(nom, P, C, par, acc, stats, diverged)

@@ -6,23 +6,20 @@ import math
 
 import numpy as np
 
+from ins.log.solution import first_in_bins
 from ins.strapdown import nom_to_solution
 from ins.types import SolutionBatch
 
 
-def first_in_bins(ts: np.ndarray, rate_hz: float | None, last_bin: float):
+def output_mask(ts: np.ndarray, rate_hz: float | None, last_bin: float):
     """(mask, last bin): every sample for no rate, else the first sample of each 1/rate bin after
-    ``last_bin`` (bins numbered floor(t·rate), with 1e-9 so a stamp on a bin edge opens it)."""
-    n = len(ts)
+    ``last_bin`` (:func:`ins.log.solution.first_in_bins`; 1e-9 so a stamp a rounding error below
+    a bin edge opens the next bin)."""
     if rate_hz is None or rate_hz <= 0:
-        return np.ones(n, dtype=bool), last_bin
-    out = np.zeros(n, dtype=bool)
-    if n == 0:
-        return out, last_bin
-    b = np.floor(ts * rate_hz + 1e-9)
-    first = np.r_[True, b[1:] != b[:-1]] & (b > last_bin)
-    out[first] = True
-    return out, max(last_bin, float(b[-1]))
+        return np.ones(len(ts), dtype=bool), last_bin
+    if len(ts) == 0:
+        return np.zeros(0, dtype=bool), last_bin
+    return first_in_bins(ts, rate_hz, last_bin, eps=1e-9)
 
 
 class OutputRows:
@@ -33,12 +30,12 @@ class OutputRows:
 
     def mask(self, ts: np.ndarray) -> np.ndarray:
         """Output mask of samples about to be run; the bin moves past them."""
-        m, self.last_bin = first_in_bins(ts, self.rate_hz, self.last_bin)
+        m, self.last_bin = output_mask(ts, self.rate_hz, self.last_bin)
         return m
 
     def peek(self, ts: np.ndarray) -> np.ndarray:
         """Output mask of samples that may be run (the bin does not move: :meth:`ran` says how far)."""
-        return first_in_bins(ts, self.rate_hz, self.last_bin)[0]
+        return output_mask(ts, self.rate_hz, self.last_bin)[0]
 
     def ran(self, t_last: float) -> None:
         """The samples up to t_last were run."""
