@@ -46,7 +46,7 @@ def test_json_contract_exact_keys(tmp_path):
     assert s["rms_horizontal_m"] == pytest.approx(math.sqrt((e1**2 + e2**2) / 2), abs=1e-3)
     assert s["within_3sigma_fraction"] == 0.5  # the first window is within 3σ, the second is not
     assert s["windows"] == 2 and s["p95_horizontal_m"] == pytest.approx(e1 + 0.95 * (e2 - e1), abs=1e-3)
-    assert s["worst_start_s"] == 100.0 and s["beyond_5sigma"] == int(s["worst_error_over_sigma"] > 5)
+    assert s["worst_start_s"] == 190.0 and s["beyond_5sigma"] == 1  # the 15σ window
     assert d["outages"][1]["length_s"] == 30 and d["outages"][1]["start_s"] == 100.0
     txt = format_table(rows, summ, "fixes")
     assert "withheld fixes" in txt and txt.count("\n") == 1 + 6 + 1 + 3

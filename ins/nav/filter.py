@@ -57,7 +57,6 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
     par[L.P_GATE3] = chi2_gate(gate_prob, 3)
     par[L.P_C_VB:L.P_C_VB + 9] = np.asarray(mount.C_v_b, dtype=float).ravel()
     window_s = float(fp.si("zupt.window_s", 0.5))
-    par[L.P_ZUPT_MIN_REST] = float(fp.si("zupt.min_rest_s", window_s))
     par[L.P_ZUPT_ACC_TAU] = window_s
     par[L.P_ZUPT_ACC_FLOOR] = float(fp.si("zupt.max_horizontal_accel_floor_mps2", 0.1))
     par[L.P_ZUPT_DIVERGED_S] = float(fp.si("zupt.diverged_after_s", 2.0))

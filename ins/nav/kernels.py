@@ -381,13 +381,11 @@ def _nhc_update(nom, P, C, par, stats, ax=0.0):
 
 @njit(nogil=True, cache=True)
 def _zupt_precondition(P, acc, par) -> bool:
-    """A ZUPT needs a rest that has lasted a detector window (a one-sample "rest" while braking is
-    the variance test flickering) and no sustained horizontal acceleration: at rest the low-passed
-    horizontal specific force is only g·(tilt error) + accelerometer bias + noise; 3σ of that from
-    the filter's own covariance, with a floor, bounds it. A car still braking into its stop
-    (0.5–3 m/s²) fails it, a standing one passes."""
-    if acc[A_REST_T] < par[P_ZUPT_MIN_REST]:
-        return False
+    """A ZUPT needs no sustained horizontal acceleration: at rest the low-passed horizontal
+    specific force is only g·(tilt error) + accelerometer bias + noise; 3σ of that from the
+    filter's own covariance, with a floor, bounds it. A car still braking into its stop
+    (0.5–3 m/s²) fails it, a standing one passes. (That the rest has lasted a detector window is
+    the rest flag's own rule, :class:`ins.nav.rest.RestDetector`.)"""
     g = 9.80665
     var = (g * g * (P[X_ATT, X_ATT] + P[X_ATT + 1, X_ATT + 1]) + P[X_BA, X_BA] + P[X_BA + 1, X_BA + 1]
            + 2.0 * par[P_VRW_MAX] ** 2 / max(par[P_ZUPT_ACC_TAU], 1e-3))

@@ -82,7 +82,6 @@ P_ZUPT_PERIOD = 40
 P_ZUPT_MAX_SPEED = 41  # no ZUPT when the filter's own speed exceeds this (variance-test blind spot)
 P_SAMPLING_K = 42  # rate-sampling error: σ of the increment error per sample = k·|Δrate|·dt
 P_NHC_PITCH_GRAD = 43  # suspension pitch per longitudinal acceleration (rad per m/s², nose up > 0)
-P_ZUPT_MIN_REST = 44  # a rest stretch must have lasted this long before its first ZUPT (s)
 P_ZUPT_ACC_FLOOR = 45  # floor of the horizontal-acceleration bound a ZUPT needs (m/s²)
 P_ZUPT_DIVERGED_S = 46  # a rest this long whose ZUPT the filter refuses: the filter diverged (s)
 P_ZUPT_ACC_TAU = 47  # time constant of the low-passed horizontal specific force (s)

@@ -112,6 +112,16 @@ def moving_mean_rows(x, w, lo, hi):
     return out
 
 
+def held_runs(z: np.ndarray, dt_s: float, min_s: float, carry_s: float):
+    """(z where its run of True has lasted ≥ min_s, the run carried out): ``carry_s`` is the run
+    that ended the previous call (s), samples ``dt_s`` apart."""
+    k = np.arange(len(z))
+    last_false = np.maximum.accumulate(np.where(~z, k, -1)) if len(z) else k
+    run_s = (k - last_false) * dt_s + np.where(last_false < 0, carry_s, 0.0)
+    out = z & (run_s >= min_s - 1e-9)
+    return out, (float(run_s[-1]) if len(z) and z[-1] else 0.0)
+
+
 class RestDetector:
     """Fills the buffer's ``rest``/``still`` flags as their detector windows complete."""
 
@@ -127,6 +137,10 @@ class RestDetector:
         self.align_sigma = float(fp.get("alignment.stationary_threshold_sigma", 5.0))
         self.zupt_on = bool(fp.get("zupt.enabled", True))
         self.vib = VIBRATION_ALLOWANCE.get(platform, (0.0, 0.0))
+        #: a rest flag needs this long a run of rest (a one-sample "rest" while braking is the
+        #: variance test flickering); one detector window by default
+        self.min_rest_s = float(fp.si("zupt.min_rest_s", self.window_s))
+        self._run_s = 0.0  # the rest run carried into the next call (s)
         self._st = np.zeros(N_RR)
         self._off = np.array([math.inf])
         self._thr_key = None
@@ -179,6 +193,7 @@ class RestDetector:
         # the reference survives flickers of the variance test: it is reset only after the test
         # has said "moving" for REST_RESET_S without a break
         rest_reference(z, mf, mw, thr_f, thr_w, med, self.REST_RESET_S, self.REST_REARM_S, self._st, self._off)
+        z, self._run_s = held_runs(z, med, self.min_rest_s, self._run_s)
         return z
 
 
