@@ -64,7 +64,8 @@ def load_log(path, *, warn: bool = False) -> LoadedLog:
 def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = None,
                     filter_profile: str | None = None, mounting_profile: str | None = None,
                     gnss_profile: str | None = None, withheld=(), output_rate_hz: float | None = None,
-                    heading_deg: float | None = None, source: str = "log"):
+                    heading_deg: float | None = None, heading_sigma_deg: float | None = None,
+                    source: str = "log"):
     """PipelineConfig from the log's profiles, each overridable by a path or bundled name."""
     from ins.pipeline import PipelineConfig
 
@@ -81,6 +82,7 @@ def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = N
     return PipelineConfig(imu_profile=imu, filter_profile=pick("filter", filter_profile, "filter"),
                           mounting_profile=pick("mounting", mounting_profile, "default"),
                           gnss_profile=pick("gnss", gnss_profile, None), heading_deg=heading_deg,
+                          heading_sigma_deg=heading_sigma_deg,
                           withheld=[(float(a), float(b)) for a, b in withheld],
                           output_rate_hz=output_rate_hz)
 

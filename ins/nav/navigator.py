@@ -41,7 +41,9 @@ class PipelineConfig:
     filter_profile: Profile
     mounting_profile: Profile | None = None
     gnss_profile: Profile | None = None
+    #: the user's heading (deg from north) and its 1σ (deg; None: the filter profile's init.yaw_sigma_deg)
     heading_deg: float | None = None
+    heading_sigma_deg: float | None = None
     #: GNSS drill windows [a, b) (GPS s): :func:`ins.nav.feed.run` withholds their fixes
     withheld: list[tuple[float, float]] = field(default_factory=list)
     output_rate_hz: float | None = None

@@ -129,7 +129,9 @@ class Startup:
                 st.yaw_sigma_rad = yaw[1]
                 st.source = "levelling + gyrocompass"
         else:
-            st.yaw_sigma_rad = math.radians(float(self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
+            sig = self.cfg.heading_sigma_deg
+            st.yaw_sigma_rad = math.radians(float(sig if sig is not None
+                                                  else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
         self.level = st
         self.emit(t, "aligned", f"levelled over {st.duration_s:.1f} s at rest: roll {math.degrees(st.roll_rad):.3f}°, "
                   f"pitch {math.degrees(st.pitch_rad):.3f}° (σ {math.degrees(st.roll_pitch_sigma_rad):.3f}°); "
