@@ -16,6 +16,7 @@ import numpy as np
 
 from ins.config import NoiseModel, Profile
 from ins.earth import gravity_magnitude
+from ins.nav import layout as L
 from ins.nav.alignment import level, level_static  # noqa: F401 - ins.init.level stays importable
 from ins.rotation import euler_to_dcm, rot_z, wrap_pi
 from ins.types import GnssFix
@@ -83,23 +84,23 @@ def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min
 def initial_covariance(filter_profile: Profile | None, noise: NoiseModel, *, pos_cov: np.ndarray | None,
                        vel_cov: np.ndarray | None, roll_pitch_sigma_rad: float, yaw_sigma_rad: float,
                        b_g_sigma_rps: np.ndarray | None = None) -> np.ndarray:
-    """15×15 P₀ (order of :mod:`ins.states`)."""
+    """P₀ (N_X × N_X, blocks of :mod:`ins.nav.layout`)."""
     fp = filter_profile
     get = (lambda k, d: fp.si(k, d)) if fp is not None else (lambda k, d: d)
-    P = np.zeros((15, 15))
-    P[0:3, 0:3] = pos_cov if pos_cov is not None else np.eye(3) * get("init.pos_sigma_m", 5.0) ** 2
-    P[3:6, 3:6] = vel_cov if vel_cov is not None else np.eye(3) * get("init.vel_sigma_mps", 0.5) ** 2
-    P[6, 6] = P[7, 7] = roll_pitch_sigma_rad**2
-    P[8, 8] = yaw_sigma_rad**2
+    P = np.zeros((L.N_X, L.N_X))
+    P[L.S_POS, L.S_POS] = pos_cov if pos_cov is not None else np.eye(3) * get("init.pos_sigma_m", 5.0) ** 2
+    P[L.S_VEL, L.S_VEL] = vel_cov if vel_cov is not None else np.eye(3) * get("init.vel_sigma_mps", 0.5) ** 2
+    P[L.X_ATT, L.X_ATT] = P[L.X_ATT + 1, L.X_ATT + 1] = roll_pitch_sigma_rad**2
+    P[L.X_YAW, L.X_YAW] = yaw_sigma_rad**2
     ba = get("init.accel_bias_sigma_mg", None)
-    P[9:12, 9:12] = np.diag(np.full(3, ba) ** 2 if ba is not None else noise.accel_bias_sigma0_mps2**2)
+    P[L.S_BA, L.S_BA] = np.diag(np.full(3, ba) ** 2 if ba is not None else noise.accel_bias_sigma0_mps2**2)
     bg = get("init.gyro_bias_sigma_deg_h", None)
     if bg is not None:
-        P[12:15, 12:15] = np.eye(3) * bg**2
+        P[L.S_BG, L.S_BG] = np.eye(3) * bg**2
     elif b_g_sigma_rps is not None:
-        P[12:15, 12:15] = np.diag(np.asarray(b_g_sigma_rps) ** 2)
+        P[L.S_BG, L.S_BG] = np.diag(np.asarray(b_g_sigma_rps) ** 2)
     else:
-        P[12:15, 12:15] = np.diag(noise.gyro_bias_sigma0_rps**2)
+        P[L.S_BG, L.S_BG] = np.diag(noise.gyro_bias_sigma0_rps**2)
     # a σ of exactly zero would make P singular: floor every variance at a tiny positive value
     d = np.diag(P).copy()
     for i in np.nonzero(~(d > 1e-20))[0]:
@@ -133,14 +134,14 @@ def correlate_level_bias(P: np.ndarray, C_bn: np.ndarray, g_mps2: float, noise_s
         J[:, k] = np.array([M[2, 1], M[0, 2], M[1, 0]]) / eps
     L = np.array([[0.0, 1.0 / g_mps2, 0.0], [-1.0 / g_mps2, 0.0, 0.0]])  # (δroll, δpitch) per δb_a
     A = J @ L  # φ per δb_a
-    Pbb = P[9:12, 9:12]
-    yaw_var = P[8, 8]
+    Pbb = P[L.S_BA, L.S_BA]
+    yaw_var = P[L.X_YAW, L.X_YAW]
     P = P.copy()
-    P[6:9, :] = 0.0
-    P[:, 6:9] = 0.0
-    P[6:9, 6:9] = A @ Pbb @ A.T + J @ J.T * noise_sigma_rad**2
+    P[L.S_ATT, :] = 0.0
+    P[:, L.S_ATT] = 0.0
+    P[L.S_ATT, L.S_ATT] = A @ Pbb @ A.T + J @ J.T * noise_sigma_rad**2
     # the yaw part stays as given (heading source)
-    P[6:9, 6:9] += np.outer([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]) * yaw_var
-    P[6:9, 9:12] = A @ Pbb
-    P[9:12, 6:9] = (A @ Pbb).T
+    P[L.S_ATT, L.S_ATT] += np.outer([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]) * yaw_var
+    P[L.S_ATT, L.S_BA] = A @ Pbb
+    P[L.S_BA, L.S_ATT] = (A @ Pbb).T
     return P

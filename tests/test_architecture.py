@@ -56,12 +56,23 @@ def _bare_index(sl) -> bool:
     return False
 
 
+#: state arrays stacked over time: their first index is an epoch, not a state element
+STACKED = {"noms", "out_nom", "out_sig", "sigma"}
+
+
 def _bare_state_indices(tree):
     for n in ast.walk(tree):
         if isinstance(n, ast.Subscript):
             v = n.value
             name = v.id if isinstance(v, ast.Name) else v.attr if isinstance(v, ast.Attribute) else None
-            if name in STATE_NAMES and _bare_index(n.slice):
+            if name not in STATE_NAMES:
+                continue
+            sl = n.slice
+            if name in STACKED:
+                if not isinstance(sl, ast.Tuple):
+                    continue  # a row (epoch)
+                sl = ast.Tuple(elts=sl.elts[1:])
+            if _bare_index(sl):
                 yield n
 
 
@@ -77,6 +88,7 @@ def test_no_bare_numeric_index_into_a_state_vector():
 
 @pytest.mark.parametrize("code, caught", [("nom[13:16]", True), ("P[8, 8]", True), ("inn[i, 7]", True),
                                           ("nom[N_BG]", False), ("P[X_YAW, X_YAW]", False), ("sig[:k]", False),
-                                          ("nom[N_VEL0 + 1]", False), ("C[0, 1]", False)])
+                                          ("nom[N_VEL0 + 1]", False), ("C[0, 1]", False),
+                                          ("sol.sigma[-1]", False), ("sol.sigma[:, 2]", True)])
 def test_the_index_rule_catches_what_it_is_for(code, caught):
     assert bool(list(_bare_state_indices(ast.parse(code)))) is caught

@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from gnss.gpstime import GPS_UNIX_OFFSET_S
+from ins.nav.layout import S_POS, X_POS
 from ins.types import SolutionBatch
 
 
@@ -88,9 +89,10 @@ def encode_nav_fix(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
     a["llh"] = np.column_stack([deg[0], deg[1], sol.h_m])
     sig = sol.sigma
     cov = np.zeros((n, 9))
-    cov[:, 0], cov[:, 4], cov[:, 8] = sig[:, 1] ** 2, sig[:, 0] ** 2, sig[:, 2] ** 2  # NED σ → ENU
+    e, n_, u = sig[:, X_POS + 1], sig[:, X_POS], sig[:, X_POS + 2]  # NED σ → ENU
+    cov[:, 0], cov[:, 4], cov[:, 8] = e ** 2, n_ ** 2, u ** 2
     a["cov"] = np.where(np.isfinite(cov), cov, 0.0)
-    a["ctype"] = np.where(np.all(np.isfinite(sig[:, :3]), axis=1), 2, 0)
+    a["ctype"] = np.where(np.all(np.isfinite(sig[:, S_POS]), axis=1), 2, 0)
     b = a.tobytes()
     w = dt.itemsize
     return ns, [b[i * w:(i + 1) * w] for i in range(n)]

@@ -25,6 +25,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
+
+from ins.nav.layout import S_POS, X_POS
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
@@ -236,11 +238,11 @@ class LogWriter:
                       "accel_bias_mps2": sol.b_a_mps2[k].tolist(), "gyro_bias_rps": sol.b_g_rps[k].tolist(),
                       "sigma": sig.tolist()}
                 self._put(state_topic, ns, enc_s(st))
-                cov = np.diag([sig[1] ** 2, sig[0] ** 2, sig[2] ** 2])  # NED σ → ENU diagonal
+                cov = np.diag([sig[X_POS + 1] ** 2, sig[X_POS] ** 2, sig[X_POS + 2] ** 2])  # NED σ → ENU
                 fx = {"header": {"stamp": hdr["stamp"], "frame_id": "imu"}, "status": {"status": 0, "service": 1},
                       "latitude": math.degrees(sol.lat_rad[k]), "longitude": math.degrees(sol.lon_rad[k]),
                       "altitude": float(sol.h_m[k]), "position_covariance": _clean(cov.ravel()),
-                      "position_covariance_type": 2 if np.all(np.isfinite(sig[:3])) else 0}
+                      "position_covariance_type": 2 if np.all(np.isfinite(sig[S_POS])) else 0}
                 self._put(fix_topic, ns, enc_f(fx))
             self._maybe_flush()
 
