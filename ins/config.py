@@ -178,7 +178,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "nhc": {"enabled": BOOL, "lateral_sigma_mps": NONNEG, "vertical_sigma_mps": NONNEG,
                 "rate_hz": NONNEG, "min_speed_mps": NONNEG},
         "alignment": {"window_s": NONNEG, "block_s": NONNEG, "yaw_sigma_limit_deg": NONNEG,
-                      "cog_min_speed_mps": NONNEG, "stationary_threshold_sigma": NONNEG},
+                      "cog_min_speed_mps": NONNEG, "stationary_threshold_sigma": NONNEG,
+                      "cog_sigma_limit_deg": NONNEG, "in_motion_after_s": NONNEG, "in_motion_window_s": NONNEG,
+                      "in_motion_accel_mps2": NONNEG},
         "smoother": {"enabled": BOOL},
     },
 }

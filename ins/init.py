@@ -10,12 +10,12 @@ velocity from GNSS, initial covariance from the profiles.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ins.config import NoiseModel, Profile
-from ins.earth import gravity_magnitude
+from ins.earth import gravity_magnitude, radii
 from ins.nav import layout as L
 from ins.nav.alignment import level, level_static  # noqa: F401 - ins.init.level stays importable
 from ins.rotation import euler_to_dcm, rot_z, wrap_pi
@@ -59,7 +59,42 @@ def static_attitude(omega_b: np.ndarray, f_b: np.ndarray, duration_s: float, noi
                           tilt_noise_sigma_rad=lv.tilt_noise_sigma_rad)
 
 
-def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float):
+def course_fix(fix: GnssFix, prev: GnssFix | None, max_baseline_s: float = 5.0) -> GnssFix | None:
+    """The fix with a velocity: its own, else the mean velocity since an earlier usable position
+    fix ``prev`` (Δp/Δt over ≤ ``max_baseline_s``; it refers to the chord's midpoint), its
+    covariance (C₁ + C₂)/Δt² from the two fixes' own: independent errors, the conservative reading
+    of a standalone receiver's slowly correlated ones. None when neither exists."""
+    if fix.has_velocity or prev is None or not prev.usable:
+        return fix if fix.has_velocity else None
+    dt = float(fix.t_s - prev.t_s)
+    if not (0.0 < dt <= max_baseline_s + 1e-6):
+        return None
+    RN, RE = radii(float(fix.lat_rad))
+    d = np.array([(fix.lat_rad - prev.lat_rad) * (RN + fix.h_m),
+                  (fix.lon_rad - prev.lon_rad) * (RE + fix.h_m) * math.cos(fix.lat_rad),
+                  -(fix.h_m - prev.h_m)])
+    cov = (np.asarray(fix.pos_cov()) + np.asarray(prev.pos_cov())) / dt**2
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(cov))):
+        return None
+    return replace(fix, v_ned_mps=d / dt, vel_cov_ned_m2ps2=cov, s_acc_mps=float(np.sqrt(np.max(np.diag(cov)))))
+
+
+def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float,
+                          sigma_limit_rad: float = math.inf, dpsi_ref_rad: float = 0.0):
+    """(C_corr, yaw_sigma_rad) rotating a yaw-unknown attitude so the vehicle x axis follows the
+    GNSS course, or None below ``min_speed_mps`` or while the course's own σ (≈ σ_v⊥ / speed)
+    exceeds ``sigma_limit_rad``: a walker's course at 1.3 m/s with 0.05 m/s velocity noise is
+    as good as a car's at 3 m/s with 0.1 m/s. C_bn_true ≈ Rz(Δψ)ᵀ-active · C_bn."""
+    r = _cog_rotation(C_bn, C_v_b, fix, min_speed_mps, dpsi_ref_rad)
+    if r is None or r[1] > sigma_limit_rad:
+        return None
+    return r
+
+
+def _cog_rotation(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float,
+                  dpsi_ref_rad: float = 0.0):
+    """``dpsi_ref_rad``: how far the vehicle has turned since the instant the course refers to
+    (a course from positions refers to its chord's midpoint)."""
     """(C_corr, yaw_sigma_rad) rotating a yaw-unknown attitude so the vehicle x axis follows the
     GNSS course, or None below ``min_speed_mps``. C_bn_true ≈ Rz(Δψ)ᵀ-active · C_bn."""
     if not fix.usable or not fix.has_velocity:
@@ -69,7 +104,7 @@ def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min
     if speed < min_speed_mps:
         return None
     x_v_n = C_bn @ np.asarray(C_v_b).T @ np.array([1.0, 0.0, 0.0])
-    psi_now = math.atan2(x_v_n[1], x_v_n[0])
+    psi_now = math.atan2(x_v_n[1], x_v_n[0]) - dpsi_ref_rad
     d = float(wrap_pi(math.atan2(ve, vn) - psi_now))
     if fix.vel_cov_ned_m2ps2 is not None:
         u = np.array([-ve, vn]) / speed
@@ -132,8 +167,8 @@ def correlate_level_bias(P: np.ndarray, C_bn: np.ndarray, g_mps2: float, noise_s
         Ch = euler_to_dcm(r + d[0], p + d[1], y)
         M = np.eye(3) - Ch @ C_bn.T
         J[:, k] = np.array([M[2, 1], M[0, 2], M[1, 0]]) / eps
-    L = np.array([[0.0, 1.0 / g_mps2, 0.0], [-1.0 / g_mps2, 0.0, 0.0]])  # (δroll, δpitch) per δb_a
-    A = J @ L  # φ per δb_a
+    tilt_per_bias = np.array([[0.0, 1.0 / g_mps2, 0.0], [-1.0 / g_mps2, 0.0, 0.0]])  # (δroll, δpitch) per δb_a
+    A = J @ tilt_per_bias  # φ per δb_a
     Pbb = P[L.S_BA, L.S_BA]
     yaw_var = P[L.X_YAW, L.X_YAW]
     P = P.copy()

@@ -17,11 +17,11 @@ import numpy as np
 
 from ins.earth import dpos_ned_to_dllh
 from ins.errors import InsError
-from ins.init import correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
+from ins.init import course_fix, correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
 from ins.nav import layout as L
 from ins.nav.buffer import SampleBuffer
 from ins.nav.queue import POS, MeasurementQueue
-from ins.rotation import dcm_to_quat, euler_to_dcm, quat_to_dcm
+from ins.rotation import dcm_to_quat, euler_to_dcm, quat_to_dcm, wrap_pi
 from ins.strapdown import mech_step
 from ins.types import GnssFix, ImuBatch, NavState
 
@@ -41,12 +41,28 @@ class Startup:
         self.pos_floor, self.vel_floor = pos_floor, vel_floor
         self.emit = emit  # emit(t, kind, text, level="info")
         self.window_s = float(fp.si("alignment.window_s", 30.0))
-        self.cog_min_mps = float(fp.si("alignment.cog_min_speed_mps", 3.0))
+        self.cog_min_mps = float(fp.si("alignment.cog_min_speed_mps", 0.5))
+        self.cog_sigma_limit_rad = math.radians(float(fp.get("alignment.cog_sigma_limit_deg", 10.0)))
+        # no rest this long after the first fix: level in motion from the mean specific force
+        self.in_motion_after_s = float(fp.si("alignment.in_motion_after_s", 10.0))
+        self.motion_window_s = float(fp.si("alignment.in_motion_window_s", 5.0))
+        self.motion_accel_mps2 = float(fp.si("alignment.in_motion_accel_mps2", 0.5))
         self.lat_guess = math.radians(cfg.lat_deg) if cfg.lat_deg is not None else None
         self.omega_last = np.zeros(3)
         self.reset()
 
     def reset(self) -> None:
+        self._in_motion = False  # levelled in motion (its tilt σ is the start's)
+        self._t_first_fix = math.nan
+        self._prev_pos = None  # the last usable position fix (a course from two positions)
+        self._pos_hist: list = []  # (t, fix, attitude yaw) of the last 5 s of position fixes
+        self._lvl_pos: list = []  # position fixes of the last 5 s while levelling
+        self._moving_t = -math.inf  # the last time GNSS said the vehicle moves
+        self._t_start = math.inf  # start of the stationary stretch being accumulated
+        self._stretch_fix = None  # the first position fix inside that stretch
+        self._courses: list[tuple[float, np.ndarray, float]] = []  # (t, v_NE, σ_v) while levelling
+        self._tail: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # the last samples (w, f, dt)
+        self._tail_T = 0.0
         self._w: list[np.ndarray] = []  # the stationary stretch's samples (body)
         self._f: list[np.ndarray] = []
         self._T = 0.0
@@ -76,6 +92,8 @@ class Startup:
                 j = i
                 while j < k_lim and z[j]:
                     j += 1
+                if self._T == 0.0:
+                    self._t_start = float(buf.t[i] - buf.dt[i])
                 # stop exactly where the stretch reaches the window (the same sample however the
                 # stream was chunked)
                 cs = self._T + np.cumsum(buf.dt[i:j])
@@ -96,11 +114,86 @@ class Startup:
                 self._w, self._f, self._T = [], [], 0.0
             i += 1
         self._fixes_while_levelling(buf, q, k_lim)
+        self._keep_tail(buf, k_lim)
+        t_last = float(buf.t[k_lim - 1])
         buf.consume(k_lim)
+        # a rest in progress long enough to level at (a shorter one may be a flicker of the test)
+        resting = self._T >= min(5.0, self.window_s) and self._moving_t < self._t_start
+        if (math.isfinite(self._t_first_fix) and self._tail_T >= self.motion_window_s and not resting
+                and t_last - self._t_first_fix >= self.in_motion_after_s):
+            self._w, self._f, self._T = [], [], 0.0
+            self._level_in_motion(t_last)
+            return True
         return False
+
+    def _moved_since_stretch(self, m) -> None:
+        """GNSS says "moving" when the position has left the one at the start of the stationary
+        stretch by 5σ of the two fixes' difference (at least 0.5 m): the displacement grows with
+        the stretch where a speed from a few seconds of noisy positions might not show."""
+        if m.t_s < self._t_start:
+            return
+        if self._stretch_fix is None or self._stretch_fix.t_s < self._t_start:
+            self._stretch_fix = m.fix
+            return
+        cf = course_fix(m.fix, self._stretch_fix, max_baseline_s=math.inf)
+        if cf is None:
+            return
+        T = m.t_s - self._stretch_fix.t_s
+        d_h = float(np.linalg.norm(cf.v_ned_mps[:2])) * T
+        s_d = float(np.sqrt(np.max(np.diag(cf.vel_cov())[:2]))) * T
+        if d_h > max(0.5, 5.0 * s_d):
+            self._moving_t = m.t_s
+
+    def _keep_tail(self, buf, k: int) -> None:
+        self._tail.append((buf.w[:k], buf.f[:k], buf.dt[:k]))
+        self._tail_T += float(np.sum(buf.dt[:k]))
+        while len(self._tail) > 1 and self._tail_T - float(np.sum(self._tail[0][2])) >= self.motion_window_s:
+            self._tail_T -= float(np.sum(self._tail.pop(0)[2]))
+
+    def _level_in_motion(self, t: float) -> None:
+        """No rest to level at (a hand-held or moving start): level from the mean specific force
+        of the last ``alignment.in_motion_window_s``. Its tilt error is the mean horizontal
+        acceleration over g, which the GNSS velocities over the window bound (|Δv|/T plus twice the
+        noise of that difference), or the profile's allowance without them; the gyro bias is the
+        profile's turn-on σ about zero. The filter then resolves the tilt from GNSS."""
+        w = np.vstack([x[0] for x in self._tail])
+        f = np.vstack([x[1] for x in self._tail])
+        T = self._tail_T
+        lat = self.lat_guess if self.lat_guess is not None else 0.0
+        st = static_attitude(w, f, T, self.noise, lat, None)
+        c = [x for x in self._courses if x[0] >= t - T - 1.0]
+        if len(c) >= 2 and c[-1][0] > c[0][0]:
+            dT = c[-1][0] - c[0][0]
+            a_h = float(np.linalg.norm(c[-1][1] - c[0][1])) / dT + 2.0 * math.hypot(c[0][2], c[-1][2]) / dT
+        else:
+            a_h = self.motion_accel_mps2
+        g = float(np.linalg.norm(np.mean(f, axis=0)))
+        st.roll_pitch_sigma_rad = math.hypot(a_h / max(g, 1.0), st.roll_pitch_sigma_rad)
+        st.b_g_rps = np.zeros(3)
+        st.b_g_sigma_rps = np.asarray(self.noise.gyro_bias_sigma0_rps, dtype=float).copy()
+        st.source = "in-motion levelling"
+        if self.cfg.heading_deg is not None:
+            st.yaw_rad = math.radians(self.cfg.heading_deg)
+            sig = self.cfg.heading_sigma_deg
+            st.yaw_sigma_rad = math.radians(float(sig if sig is not None
+                                                  else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
+            st.source += " + given heading"
+        self._in_motion = True
+        self._set_level(st, f, lat, t, f"levelled in motion over {T:.1f} s (no rest {self.in_motion_after_s:g} s "
+                        f"after the first fix)")
 
     def _levelled(self, buf, q, k) -> bool:
         self._fixes_while_levelling(buf, q, k)
+        if self._moving_t >= self._t_start:
+            # GNSS saw motion inside the "rest": a perfectly smooth motion (constant speed, no
+            # vibration) is the variance test's blind spot, and levelling there reads the
+            # acceleration as tilt; drop the stretch
+            self.emit(self._t_end, "imu_bad", f"{self._T:.1f} s that looked like rest to the IMU, but GNSS "
+                      "says the vehicle moved: not used for levelling", "debug")
+            self._w, self._f, self._T = [], [], 0.0
+            self._keep_tail(buf, k)
+            buf.consume(k)
+            return True
         self._finish_level(buf, self._t_end)
         buf.consume(k)
         return True
@@ -112,8 +205,25 @@ class Startup:
         t_lim = buf.t[k - 1]
         while len(q) and q[0].t_s <= t_lim:
             m = q.pop()
-            if m.kind == POS and self.lat_guess is None:
+            if m.kind != POS or not m.fix.usable:
+                continue
+            if self.lat_guess is None:
                 self.lat_guess = m.fix.lat_rad
+            if not math.isfinite(self._t_first_fix):
+                self._t_first_fix = m.t_s
+            self._lvl_pos = [x for x in self._lvl_pos if m.t_s - x.t_s <= 5.0 + 1e-6]
+            cf = course_fix(m.fix, self._lvl_pos[0] if self._lvl_pos else None)
+            self._lvl_pos.append(m.fix)
+            if cf is not None:
+                v = np.asarray(cf.v_ned_mps[:2], dtype=float)
+                sv = float(np.sqrt(np.max(np.diag(cf.vel_cov())[:2])))
+                self._courses.append((m.t_s, v, sv))
+                del self._courses[:-20]
+                # 5σ of the speed's noise (Rayleigh: a false "moving" once in 2.7e5 fixes at rest)
+                if float(np.linalg.norm(v)) > max(0.2, 5.0 * sv):
+                    self._moving_t = m.t_s
+            self._moved_since_stretch(m)
+            self._prev_pos = m.fix
 
     def _finish_level(self, buf, t: float) -> None:
         w, f = np.vstack(self._w), np.vstack(self._f)
@@ -121,7 +231,6 @@ class Startup:
         lat = self.lat_guess if self.lat_guess is not None else 0.0
         heading = math.radians(self.cfg.heading_deg) if self.cfg.heading_deg is not None else None
         st = static_attitude(w[-W:], f[-W:], self._T, self.noise, lat, heading)
-        self._lvl_f = f[-W:]
         if heading is None:
             yaw = self._gyrocompass(buf, w[-W:], f[-W:], lat)
             if yaw is not None:
@@ -132,8 +241,13 @@ class Startup:
             sig = self.cfg.heading_sigma_deg
             st.yaw_sigma_rad = math.radians(float(sig if sig is not None
                                                   else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
+        self._in_motion = False
+        self._set_level(st, f[-W:], lat, t, f"levelled over {st.duration_s:.1f} s at rest")
+
+    def _set_level(self, st, f_level, lat: float, t: float, how: str) -> None:
         self.level = st
-        self.emit(t, "aligned", f"levelled over {st.duration_s:.1f} s at rest: roll {math.degrees(st.roll_rad):.3f}°, "
+        self._lvl_f = f_level
+        self.emit(t, "aligned", f"{how}: roll {math.degrees(st.roll_rad):.3f}°, "
                   f"pitch {math.degrees(st.pitch_rad):.3f}° (σ {math.degrees(st.roll_pitch_sigma_rad):.3f}°); "
                   f"gyro bias {np.degrees(st.b_g_rps) * 3600} °/h")
         self._att_nom = np.zeros(L.N_NOM)
@@ -142,6 +256,7 @@ class Startup:
         self._att_nom[L.N_BG] = st.b_g_rps
         self._att_mem = np.zeros(L.N_MEM)
         self._w, self._f, self._T = [], [], 0.0
+        self._tail, self._tail_T = [], 0.0
 
     def _gyrocompass(self, buf, w, f, lat):
         """(yaw, σ) where gyrocompassing is feasible with this IMU, else None."""
@@ -174,18 +289,35 @@ class Startup:
             if m.kind != POS:
                 continue
             C = quat_to_dcm(self._att_nom[L.N_Q])
+            psi_att = _yaw(C)
+            cf, dpsi = self._course(m.fix, psi_att) if m.fix.usable else (None, 0.0)
             if st.yaw_rad is not None:
-                buf.consume(i0)
-                return self._from_fix(m.fix, C, st.yaw_sigma_rad, m.t_s)
-            r = yaw_rotation_from_cog(C, self.mount.C_v_b, m.fix, self.cog_min_mps)
+                buf.consume(i0)  # the heading is known: start at this fix, with its velocity if any
+                return self._from_fix(cf if cf is not None else m.fix, C, st.yaw_sigma_rad, m.t_s)
+            r = (yaw_rotation_from_cog(C, self.mount.C_v_b, cf, self.cog_min_mps, self.cog_sigma_limit_rad, dpsi)
+                 if cf is not None else None)
             if r is not None:
                 Cc, sig = r
                 buf.consume(i0)
-                self.emit(m.t_s, "heading", f"heading from GNSS course over ground at "
-                          f"{math.hypot(*m.fix.v_ned_mps[:2]):.1f} m/s: σ {math.degrees(sig):.2f}°")
-                return self._from_fix(m.fix, Cc @ C, sig, m.t_s)
+                how = "course over ground" if m.fix.has_velocity else "course between successive positions"
+                self.emit(m.t_s, "heading", f"heading from the GNSS {how} at "
+                          f"{math.hypot(*cf.v_ned_mps[:2]):.1f} m/s: σ {math.degrees(sig):.2f}°")
+                return self._from_fix(cf, Cc @ C, sig, m.t_s)
         buf.consume(i0)
         return None
+
+    def _course(self, fix: GnssFix, psi_att: float):
+        """(the fix with a course velocity, how far the attitude has turned since the instant that
+        course refers to). Without GNSS velocity the course is the chord from the oldest position
+        of the last 5 s (its noise falls as 1/baseline), referred to the chord's midpoint: the
+        attitude-only strapdown's own yaw change since then is taken out."""
+        if fix.has_velocity:
+            self._pos_hist = [(fix.t_s, fix, psi_att)]
+            return fix, 0.0
+        self._pos_hist = [x for x in self._pos_hist if fix.t_s - x[0] <= 5.0 + 1e-6] + [(fix.t_s, fix, psi_att)]
+        t0, f0, psi0 = self._pos_hist[0]
+        cf = course_fix(fix, f0) if t0 < fix.t_s else None
+        return cf, 0.5 * float(wrap_pi(psi_att - psi0))
 
     def _att_propagate(self, buf, i0, i1):
         """Attitude-only strapdown (velocity and height held at zero) while waiting for heading."""
@@ -224,7 +356,9 @@ class Startup:
                                b_g_sigma_rps=st.b_g_sigma_rps)
         g = float(np.linalg.norm(np.mean(self._lvl_f, axis=0))) if self._lvl_f is not None else 9.8
         vrw = float(np.max(self.noise.accel_vrw_mps_sqrt_s))
-        P = correlate_level_bias(P, C_bn, g, vrw / g / math.sqrt(max(st.duration_s, 1e-3)))
+        tilt_noise = (st.roll_pitch_sigma_rad if self._in_motion
+                      else vrw / g / math.sqrt(max(st.duration_s, 1e-3)))
+        P = correlate_level_bias(P, C_bn, g, tilt_noise)
         return Start(s, P, st.source)
 
 
@@ -233,3 +367,7 @@ def default_covariance(fp, noise) -> np.ndarray:
     return initial_covariance(fp, noise, pos_cov=None, vel_cov=None,
                               roll_pitch_sigma_rad=math.radians(float(fp.get("init.roll_pitch_sigma_deg", 1.0))),
                               yaw_sigma_rad=math.radians(float(fp.get("init.yaw_sigma_deg", 10.0))))
+
+
+def _yaw(C_bn: np.ndarray) -> float:
+    return math.atan2(C_bn[1, 0], C_bn[0, 0])
