@@ -1,18 +1,20 @@
 """GPS time: the project's one time base.
 
 ``t_s`` everywhere is GPS time in seconds since the GPS epoch 1980-01-06T00:00:00 (continuous,
-no leap seconds). MCAP log times are the same instant written as "GPST as Unix seconds"
-(t_s + GPS_UNIX_OFFSET_S), the convention RTKLIB's time tags use, so Foxglove shows the right
-date (18 s ahead of UTC since 2017, as GPST is).
+no leap seconds). MCAP log times and ROS header stamps are the same instant in ROS time, Unix
+UTC (:func:`gps_s_to_log_ns`, through the dated leap-second table of :mod:`gnss.leapseconds`);
+logs written before that convention hold "GPST as Unix seconds" (t_s + GPS_UNIX_OFFSET_S, the
+convention RTKLIB's time tags use), which :mod:`ins.log.reader` still reads.
 """
 from __future__ import annotations
 
 import datetime as _dt
 
-GPS_UNIX_OFFSET_S = 315964800  # Unix time of the GPS epoch
+import numpy as np
+
+from gnss.leapseconds import GPS_UNIX_OFFSET_S, GPS_UTC_LEAP_S, gps_minus_utc_s, gps_s_to_unix_s, unix_s_to_gps_s  # noqa: F401
+
 SECONDS_PER_WEEK = 604800
-#: GPS − UTC in seconds, valid since 2017-01-01 (IERS Bulletin C: no leap second announced since).
-GPS_UTC_LEAP_S = 18
 
 
 def week_tow_to_gps_s(week: int, tow_s: float) -> float:
@@ -24,13 +26,23 @@ def gps_s_to_week_tow(t_s: float) -> tuple[int, float]:
     return week, t_s - week * SECONDS_PER_WEEK
 
 
-def gps_s_to_log_ns(t_s: float) -> int:
-    """MCAP log_time (ns, GPST as Unix time) of a GPS time."""
-    return int(round((t_s + GPS_UNIX_OFFSET_S) * 1e9))
+def gps_s_to_log_ns(t_s):
+    """MCAP log_time / ROS stamp (ns, Unix UTC) of GPS time(s): int, or an int64 array for an
+    array; a non-finite or pre-1970 time gives 0 (the writer's "unknown")."""
+    t = np.asarray(t_s, dtype=np.float64)
+    ns = np.zeros(t.shape, np.int64)
+    ok = np.isfinite(t)
+    ns[ok] = np.round(gps_s_to_unix_s(t[ok]) * 1e9).astype(np.int64)
+    ns = np.maximum(ns, 0)
+    return int(ns) if ns.ndim == 0 else ns
 
 
-def log_ns_to_gps_s(ns: int) -> float:
-    return ns * 1e-9 - GPS_UNIX_OFFSET_S
+def log_ns_to_gps_s(ns, *, stamps_gpst: bool = False):
+    """GPS seconds of log times / stamps (ns): Unix UTC, or with ``stamps_gpst`` the old
+    "GPST as Unix" convention (no leap seconds)."""
+    u = np.asarray(ns, dtype=np.float64) * 1e-9
+    t = u - GPS_UNIX_OFFSET_S if stamps_gpst else unix_s_to_gps_s(u)
+    return float(t) if np.ndim(t) == 0 else t
 
 
 def gpst_datetime_to_gps_s(d: _dt.datetime) -> float:
@@ -43,4 +55,4 @@ def gpst_datetime_to_gps_s(d: _dt.datetime) -> float:
 
 def gps_s_to_utc_datetime(t_s: float) -> _dt.datetime:
     epoch = _dt.datetime(1980, 1, 6, tzinfo=_dt.timezone.utc)
-    return epoch + _dt.timedelta(seconds=t_s - GPS_UTC_LEAP_S)
+    return epoch + _dt.timedelta(seconds=float(t_s - gps_minus_utc_s(t_s)))

@@ -16,7 +16,7 @@ from typing import Iterator
 
 import numpy as np
 
-from gnss.gpstime import GPS_UNIX_OFFSET_S
+from gnss.gpstime import log_ns_to_gps_s
 from ins.config import Profile, ProfileError, loads_profile
 from ins.errors import InputError
 from ins.log import schemas as S
@@ -25,10 +25,6 @@ from ins.log.scan import ChannelIndex, index_file
 from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 
 _LEVEL_NAMES = {10: "debug", 20: "info", 30: "warning", 40: "error", 50: "fatal"}
-
-
-def _ns_to_gps(ns: np.ndarray) -> np.ndarray:
-    return np.asarray(ns, dtype=np.float64) * 1e-9 - GPS_UNIX_OFFSET_S
 
 
 class LogReader:
@@ -81,6 +77,24 @@ class LogReader:
         c = np.arange(L) if cols is None else np.where(cols < 0, cols + L, cols)
         return self._res.data[ix.off[:, None] + c]
 
+    # --- time scale of the stamps ------------------------------------------------------------
+    @cached_property
+    def stamps_gpst(self) -> bool:
+        """True for the project's logs written before the ``time`` metadata record: their
+        stamps are "GPST as Unix". Logs that declare ``stamps = utc`` and other tools' bags
+        (ROS time) are UTC."""
+        declared = self.metadata.get("time", {}).get("stamps")
+        if declared:
+            return declared == "gpst"
+        return self.metadata.get("software", {}).get("name") == "ins-gnss"
+
+    def _ns_to_gps(self, ns) -> np.ndarray:
+        """GPS seconds of log times or header stamps (ns) in this file's time scale."""
+        return log_ns_to_gps_s(np.asarray(ns, dtype=np.int64), stamps_gpst=self.stamps_gpst)
+
+    def _stamp_to_gps(self, stamp) -> float:
+        return float(self._ns_to_gps(stamp.sec * 1_000_000_000 + stamp.nanosec))
+
     # --- what is in the file ---------------------------------------------------------------
     @property
     def complete(self) -> bool:
@@ -107,7 +121,7 @@ class LogReader:
         out = {}
         for t, ix in sorted(self._by_topic.items()):
             if len(ix.off):
-                out[t] = (len(ix.off), float(_ns_to_gps(ix.log_ns.min())), float(_ns_to_gps(ix.log_ns.max())))
+                out[t] = (len(ix.off), float(self._ns_to_gps(ix.log_ns.min())), float(self._ns_to_gps(ix.log_ns.max())))
         return out
 
     @property
@@ -158,7 +172,7 @@ class LogReader:
             ns, w, f = ImuCodec.decode_cols(rows)
         else:
             ns, w, f = ImuCodec.decode_many(self._payloads("/imu"))
-        t = _ns_to_gps(ns)
+        t = self._ns_to_gps(ns)
         nm = self.count("/imu/meta")
         if nm:
             m = min(nm, n)  # a damaged tail may cut /imu/meta one message short: common prefix
@@ -227,14 +241,14 @@ class LogReader:
     def events(self) -> list[Event]:
         out = []
         for ns, m in self._decoded("/events"):
-            t = (m.stamp.sec * 1_000_000_000 + m.stamp.nanosec) * 1e-9 - GPS_UNIX_OFFSET_S
+            t = self._stamp_to_gps(m.stamp)
             out.append(Event(t_s=t, kind=m.name, text=m.msg, level=_LEVEL_NAMES.get(m.level, "info")))
         return out
 
     def raw(self, topic: str) -> Iterator[tuple[float, float, bytes]]:
         """(t_s, host_time_s, bytes) of every frame on a raw topic (/imu/raw, /gnss/ubx)."""
         for _, m in self._decoded(topic):
-            t = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) * 1e-9 - GPS_UNIX_OFFSET_S
+            t = self._stamp_to_gps(m.header.stamp)
             yield t, m.host_time_s, bytes(m.data)
 
     def messages(self, topic: str):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from gnss.gpstime import GPS_UNIX_OFFSET_S
+from gnss.gpstime import gps_s_to_log_ns
 from ins.types import SolutionBatch
 
 
@@ -46,12 +46,8 @@ _ENCAP = b"\x00\x01\x00\x00"
 
 
 def _log_ns(t_s: np.ndarray) -> np.ndarray:
-    """The writer's stamp_of(): GPST as Unix ns, same float arithmetic, non-finite → 0."""
-    t = np.asarray(t_s, float)
-    ns = np.zeros(len(t), np.int64)
-    ok = np.isfinite(t)
-    ns[ok] = np.round((t[ok] + GPS_UNIX_OFFSET_S) * 1e9).astype(np.int64)
-    return np.maximum(ns, 0)
+    """The writer's stamp_of(): ROS time (Unix UTC) ns, the same function, non-finite → 0."""
+    return np.atleast_1d(gps_s_to_log_ns(np.asarray(t_s, float)))
 
 
 def encode_nav_state(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:

@@ -21,7 +21,7 @@ from typing import Iterator
 import numba
 import numpy as np
 
-from gnss.gpstime import GPS_UNIX_OFFSET_S
+from gnss.gpstime import log_ns_to_gps_s
 from ins.errors import InputError
 from ins.log import schemas as S
 from ins.log.records import (FOOTER_RECORD, MAGIC, MESSAGE_CHANNEL_ID, MESSAGE_HEADER, OP_CHANNEL, OP_CHUNK,
@@ -319,7 +319,7 @@ def stream_imu(path: str | Path, chunk_size: int = 65536, *, decode: bool = True
                                 device_time_s=mf[:, 2].copy(), seq=mt.view("<i8")[:, 3].copy(),
                                 temp_c=mf[:, 4:7].copy(), flags=mt.view("<u2")[:, 28].copy())
             ns = w.view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + w.view("<u4")[:, 1].astype(np.int64)
-            return ImuBatch.from_rates(ns.astype(np.float64) * 1e-9 - GPS_UNIX_OFFSET_S, om, fb)
+            return ImuBatch.from_rates(log_ns_to_gps_s(ns), om, fb)  # no /imu/meta: another tool's bag, ROS time
 
         for _ in _walk_file(p, f, lut, extract, flush):
             flush()
@@ -385,7 +385,7 @@ def stream_imu_columns(path: str | Path, chunk_size: int = 262144) -> Iterator[I
             if km >= n:
                 tt, dd = t[:n], dt[:n]
             else:  # no meta for these samples: times from the header stamps (as stream_imu)
-                b = ImuBatch.from_rates(ns[:n].astype(np.float64) * 1e-9 - GPS_UNIX_OFFSET_S, np.zeros((n, 3)),
+                b = ImuBatch.from_rates(log_ns_to_gps_s(ns[:n]), np.zeros((n, 3)),
                                         np.zeros((n, 3)))
                 tt, dd = b.t_s, b.dt_s
             out = ImuColumns(tt, dd, y[:, :n])

@@ -8,7 +8,9 @@ For bulk conversion (importers, replay output) ``crash_safe=False`` writes zstd 
 files, same reader.
 
 All times in messages are the project's GPS time; MCAP log_time/publish_time and ROS header
-stamps are "GPST as Unix" ns (gnss.gpstime). The format is documented in docs/log-format.md.
+stamps are ROS time (Unix UTC ns, gnss.gpstime.gps_s_to_log_ns), declared by the metadata record
+``time`` so readers tell these logs from older ones stamped "GPST as Unix". The format is
+documented in docs/log-format.md.
 """
 from __future__ import annotations
 
@@ -29,7 +31,8 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 import ins
-from gnss.gpstime import GPS_UNIX_OFFSET_S
+from gnss.gpstime import gps_s_to_log_ns
+from gnss.leapseconds import GPS_UTC_LEAP_S, TABLE_VALID_UNTIL
 from ins.config import Profile
 from ins.log import schemas as S
 from ins.log.cdr import ImuCodec, ImuMetaCodec, encode_innovation, encoder
@@ -38,10 +41,19 @@ from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "warn": 30, "error": 40, "fatal": 50}
 
 
+#: metadata record naming the stamps' time scale (absent in logs stamped "GPST as Unix")
+TIME_METADATA = "time"
+
+
+def time_metadata() -> dict[str, str]:
+    """The ``time`` metadata record: stamps are ROS time (UTC), t_gps_s fields GPS time."""
+    return {"stamps": "utc", "message_times": "gps", "gps_minus_utc_s": str(GPS_UTC_LEAP_S),
+            "leap_table_valid_until": TABLE_VALID_UNTIL}
+
+
 def stamp_of(t_s: float) -> tuple[int, int, int]:
-    """(sec, nanosec, log_time_ns) of a GPS time, written as GPST-as-Unix."""
-    ns = int(round((float(t_s) + GPS_UNIX_OFFSET_S) * 1e9)) if math.isfinite(t_s) else 0
-    ns = max(ns, 0)
+    """(sec, nanosec, log_time_ns) of a GPS time, in ROS time (Unix UTC)."""
+    ns = gps_s_to_log_ns(float(t_s))
     return ns // 1_000_000_000, ns % 1_000_000_000, ns
 
 
@@ -84,6 +96,7 @@ class LogWriter:
         meta = software_version()
         meta["source"] = source
         self.write_metadata("software", meta)
+        self.write_metadata(TIME_METADATA, time_metadata())
         if profiles:
             self.write_profiles(profiles)
         if config:
@@ -156,8 +169,9 @@ class LogWriter:
             add = self._w.add_message
             seq_i, seq_m = self._seq["/imu"], self._seq["/imu/meta"]
             t = batch.t_s
+            all_ns = gps_s_to_log_ns(np.asarray(t, dtype=float)).tolist()
             for k in range(len(batch)):
-                ns = int(round((t[k] + GPS_UNIX_OFFSET_S) * 1e9))
+                ns = all_ns[k]
                 sec, nsec = divmod(ns, 1_000_000_000)
                 add(channel_id=cid_i, log_time=ns, publish_time=ns, sequence=(seq_i + k) & 0xFFFFFFFF,
                     data=self._imu.encode(sec, nsec, batch.omega_ib_b_rps[k], batch.f_ib_b_mps2[k], vw, vf))
