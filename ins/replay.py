@@ -119,19 +119,35 @@ NAV_MCAP_RATE_HZ = 5.0
 
 def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] | None = None,
                   rate_hz: float | None = NAV_MCAP_RATE_HZ) -> dict:
-    """The replay's MCAP: /nav/state + /nav/fix (at ``rate_hz``), /nav/innovation, /events and the
-    profiles used (metadata ``config`` names the source log). The fixes and truth stay in the
-    source log (open both in Foxglove): re-encoding them would cost more than the filter."""
+    """The replay's MCAP: /nav/state + /nav/fix and the same epochs as standard messages
+    (/nav/odom nav_msgs/Odometry, /tf map → base_link; ins.log.ros_pose) at ``rate_hz``,
+    /tf_static (the mounting and the antenna), the log's fixes as /gnss/fix, /nav/innovation,
+    /events and the profiles used (metadata ``config`` names the source log, ``map_origin`` the
+    ENU origin). Truth and raw data stay in the source log."""
     from ins.log import LogWriter
+    from ins.log import ros_pose
 
     profiles = {"imu": cfg.imu_profile, "filter": cfg.filter_profile, "mounting": cfg.mounting_profile,
                 "gnss": cfg.gnss_profile}
     meta = {"source_log": loaded.path, "withheld": json.dumps(cfg.withheld),
             "nav_rate_hz": str(rate_hz or "every epoch")}
     meta.update(extra_meta or {})
+    sol = decimate(out.solution, rate_hz)
     with LogWriter(path, profiles={k: v for k, v in profiles.items() if v is not None},
                    config=meta, source="ins-replay", crash_safe=False) as w:
-        write_solution_fast(w, decimate(out.solution, rate_hz))
+        write_solution_fast(w, sol)
+        if len(sol):
+            origin = ros_pose.map_origin(sol, loaded.fixes)
+            w.write_metadata("map_origin", ros_pose.origin_metadata(origin))
+            ns = _log_ns(sol.t_s)
+            odom = ros_pose.odometry_messages(sol, origin, ns)
+            w.write_messages("/nav/odom", ns, odom)
+            w.write_messages("/tf", ns, ros_pose.tf_messages(odom))
+            m = mounting(cfg.mounting_profile)
+            # latched mounting: stamped at the file's first message so a player has it from the start
+            t0 = int(min([ns[0]] + [_log_ns([f.t_s])[0] for f in loaded.fixes[:1]]))
+            w.write_messages("/tf_static", [t0], [ros_pose.tf_static_message(m.C_b_imu, m.lever_arm_b_m, t0)])
+        w.write_navsatfix(loaded.fixes)
         w.write_innovations(out.innovations)
         w.write_events(out.events)
         counts = dict(w.counts)

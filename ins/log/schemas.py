@@ -37,6 +37,11 @@ _DEPS = {
     "sensor_msgs/NavSatStatus": "int8 status\nuint16 service\n",
     "geometry_msgs/Twist": "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
     "geometry_msgs/TwistWithCovariance": "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+    "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z\n",
+    "geometry_msgs/Pose": "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
+    "geometry_msgs/PoseWithCovariance": "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
+    "geometry_msgs/Transform": "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n",
+    "geometry_msgs/TransformStamped": "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n",
 }
 
 
@@ -90,6 +95,20 @@ TWIST_COV_STAMPED = _msgdef(
      "geometry_msgs/Twist", "geometry_msgs/Vector3"],
 )
 
+ODOMETRY = _msgdef(
+    "std_msgs/Header header\nstring child_frame_id\n"
+    "geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+    ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance", "geometry_msgs/Pose",
+     "geometry_msgs/Point", "geometry_msgs/Quaternion", "geometry_msgs/TwistWithCovariance",
+     "geometry_msgs/Twist", "geometry_msgs/Vector3"],
+)
+
+TF_MESSAGE = _msgdef(
+    "geometry_msgs/TransformStamped[] transforms\n",
+    ["geometry_msgs/TransformStamped", "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Transform",
+     "geometry_msgs/Vector3", "geometry_msgs/Quaternion"],
+)
+
 GNSS_SOLUTION = _msgdef(
     "# A receiver epoch, lossless (ins.types.GnssFix). SI: radians, metres, m/s.\n"
     "std_msgs/Header header\n"
@@ -140,6 +159,10 @@ TOPICS: dict[str, tuple[str, str]] = {
     # live only: the output predictor's real-time state (ins/predictor.py, docs/live.md)
     "/nav/state_rt": ("ins_msgs/msg/NavState", NAV_STATE),
     "/nav/fix": ("sensor_msgs/msg/NavSatFix", NAV_SAT_FIX),
+    # the solution as standard messages (REP-103/105: map ENU, base_link FLU; ins/log/ros_pose.py)
+    "/nav/odom": ("nav_msgs/msg/Odometry", ODOMETRY),
+    "/tf": ("tf2_msgs/msg/TFMessage", TF_MESSAGE),
+    "/tf_static": ("tf2_msgs/msg/TFMessage", TF_MESSAGE),
     "/nav/innovation": ("ins_msgs/msg/Innovation", INNOVATION),
     "/truth/state": ("ins_msgs/msg/NavState", NAV_STATE),
     "/truth/fix": ("sensor_msgs/msg/NavSatFix", NAV_SAT_FIX),

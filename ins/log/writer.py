@@ -91,7 +91,9 @@ class LogWriter:
         self._closed = False
         self._imu = ImuCodec(imu_frame_id)
         self._meta = ImuMetaCodec(imu_frame_id)
-        self._imu_var: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
+        self._imu_var: tuple[np.ndarray, np.ndarray] | None = None  # fixed variances (set_imu_noise)
+        #: white-noise densities (gyro rad/√s, accel m/s/√s) of the IMU profile, for /imu covariances
+        self._imu_density: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
         self.counts: dict[str, int] = {}
         meta = software_version()
         meta["source"] = source
@@ -155,15 +157,29 @@ class LogWriter:
                 continue
             texts[role] = p if isinstance(p, str) else p.text()
         self.write_metadata("profiles", texts)
+        if "imu" in texts:
+            self._imu_density = _white_noise_densities(profiles["imu"])
 
     def set_imu_noise(self, gyro_var_rps2: np.ndarray, accel_var_mps4: np.ndarray) -> None:
-        """Per-sample variances written on the Imu covariance diagonals (informational)."""
+        """Fixed per-sample variances for the Imu covariance diagonals, instead of those the
+        IMU profile's white-noise densities give (:meth:`_imu_variances`)."""
         self._imu_var = (np.asarray(gyro_var_rps2, float), np.asarray(accel_var_mps4, float))
+
+    def _imu_variances(self, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,3) per-sample variances of ω and f: white noise of density N (unit/√Hz) averaged
+        over a sample interval dt has variance N²/dt (IEEE Std 952-1997, Annex C); 0 where dt
+        is unknown, which ROS reads as "covariance unknown"."""
+        n = len(dt_s)
+        if self._imu_var is not None:
+            return np.tile(self._imu_var[0], (n, 1)), np.tile(self._imu_var[1], (n, 1))
+        dt = np.asarray(dt_s, dtype=float)
+        inv = np.where(np.isfinite(dt) & (dt > 0), 1.0 / np.where(dt > 0, dt, 1.0), 0.0)[:, None]
+        return self._imu_density[0] ** 2 * inv, self._imu_density[1] ** 2 * inv
 
     # --- topics --------------------------------------------------------------------------
     def write_imu(self, batch: ImuBatch) -> None:
         """/imu (sensor_msgs/Imu in the IMU's own axes, SI) and /imu/meta for every sample."""
-        vw, vf = self._imu_var
+        vw, vf = self._imu_variances(batch.dt_s)
         with self._lock:
             cid_i, cid_m = self._channel("/imu"), self._channel("/imu/meta")
             add = self._w.add_message
@@ -174,7 +190,7 @@ class LogWriter:
                 ns = all_ns[k]
                 sec, nsec = divmod(ns, 1_000_000_000)
                 add(channel_id=cid_i, log_time=ns, publish_time=ns, sequence=(seq_i + k) & 0xFFFFFFFF,
-                    data=self._imu.encode(sec, nsec, batch.omega_ib_b_rps[k], batch.f_ib_b_mps2[k], vw, vf))
+                    data=self._imu.encode(sec, nsec, batch.omega_ib_b_rps[k], batch.f_ib_b_mps2[k], vw[k], vf[k]))
                 add(channel_id=cid_m, log_time=ns, publish_time=ns, sequence=(seq_m + k) & 0xFFFFFFFF,
                     data=self._meta.encode(sec, nsec, t[k], batch.dt_s[k], batch.device_time_s[k], int(batch.seq[k]),
                                            batch.temp_c[k], int(batch.flags[k])))
@@ -199,19 +215,26 @@ class LogWriter:
     def write_ubx_raw(self, t_s: float, data: bytes, host_time_s: float = math.nan) -> None:
         self._write_raw("/gnss/ubx", t_s, data, host_time_s, "ublox")
 
+    def write_messages(self, topic: str, log_ns: Iterable[int], msgs: Iterable[dict]) -> None:
+        """Messages of ``topic`` (dicts in its schema, ins.log.schemas.TOPICS) at log times (ns)."""
+        enc = encoder(*S.TOPICS[topic])
+        with self._lock:
+            for ns, m in zip(log_ns, msgs):
+                self._put(topic, int(ns), enc(m))
+            self._maybe_flush()
+
+    def write_navsatfix(self, fixes: Iterable[GnssFix]) -> None:
+        """/gnss/fix alone (sensor_msgs/NavSatFix) for each fix: the copy of a log's fixes a
+        replay's nav.mcap carries beside the solution."""
+        fixes = list(fixes)
+        self.write_messages("/gnss/fix", [stamp_of(f.t_s)[2] for f in fixes], [_navsat(f) for f in fixes])
+
     def write_fix(self, fix: GnssFix) -> None:
         """/gnss/fix (NavSatFix, ENU covariance per REP-145), /gnss/velocity (ENU twist, REP-103)
         and /gnss/solution (lossless)."""
         sec, nsec, ns = stamp_of(fix.t_s)
         hdr = {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "gnss_antenna"}
-        P = fix.pos_cov()
-        enu = _ned_to_enu_cov(P)
-        known = fix.pos_cov_ned_m2 is not None
-        status = -1 if not fix.usable else (2 if fix.carrier else 0)
-        navsat = {"header": hdr, "status": {"status": status, "service": 1},
-                  "latitude": math.degrees(fix.lat_rad), "longitude": math.degrees(fix.lon_rad),
-                  "altitude": float(fix.h_m), "position_covariance": _clean(enu.ravel()),
-                  "position_covariance_type": 3 if known else (2 if np.all(np.isfinite(enu)) else 0)}
+        navsat = _navsat(fix)
         sol = {"header": hdr, "t_gps_s": float(fix.t_s), "gps_week": int(fix.gps_week), "tow_s": float(fix.tow_s),
                "latitude_rad": float(fix.lat_rad), "longitude_rad": float(fix.lon_rad), "height_m": float(fix.h_m),
                "v_ned_mps": [float(x) for x in fix.v_ned_mps], "h_acc_m": float(fix.h_acc_m),
@@ -333,6 +356,33 @@ def install_signal_handlers(writer: LogWriter, on_stop=None) -> None:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+def _navsat(fix: GnssFix) -> dict:
+    """sensor_msgs/NavSatFix of a receiver epoch: antenna frame, degrees, ellipsoidal height, ENU
+    covariance (REP-145 order), status −1 (no fix) for fixes not to be used, 2 (GBAS) with a
+    carrier solution."""
+    sec, nsec, _ = stamp_of(fix.t_s)
+    enu = _ned_to_enu_cov(fix.pos_cov())
+    known = fix.pos_cov_ned_m2 is not None
+    status = -1 if not fix.usable else (2 if fix.carrier else 0)
+    return {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "gnss_antenna"},
+            "status": {"status": status, "service": 1},
+            "latitude": math.degrees(fix.lat_rad), "longitude": math.degrees(fix.lon_rad),
+            "altitude": float(fix.h_m), "position_covariance": _clean(enu.ravel()),
+            "position_covariance_type": 3 if known else (2 if np.all(np.isfinite(enu)) else 0)}
+
+
+def _white_noise_densities(p: Profile | str) -> tuple[np.ndarray, np.ndarray]:
+    """(gyro ARW rad/√s, accel VRW m/s/√s) per axis of an IMU profile; zeros when the profile
+    has no usable [noise] section (the covariances then say "unknown")."""
+    from ins.config import ProfileError, loads_profile, noise_model
+
+    try:
+        nm = noise_model(loads_profile(p, "imu profile", "imu") if isinstance(p, str) else p)
+        return np.asarray(nm.gyro_arw_rad_sqrt_s, float), np.asarray(nm.accel_vrw_mps_sqrt_s, float)
+    except (ProfileError, KeyError, TypeError, ValueError):
+        return np.zeros(3), np.zeros(3)
 
 
 def _ned_to_enu_cov(P: np.ndarray) -> np.ndarray:

@@ -1,0 +1,139 @@
+"""The solution as ROS poses: NED/FRD → REP-103/105 frames, and the standard messages built from it.
+
+Frames (REP-103, REP-105): the world frame ``map`` is a local East-North-Up tangent plane about
+an origin (the first usable GNSS fix, recorded in the log's ``map_origin`` metadata); the body
+frame ``base_link`` is the project's body frame at the IMU point in Forward-Left-Up axes. The
+project's solution is NED / Forward-Right-Down, so with
+
+    T_enu_ned = [[0, 1, 0], [1, 0, 0], [0, 0, −1]]   (swap N and E, flip D)
+    F_flu_frd = diag(1, −1, −1)                       (flip right and down)
+
+a position is r_enu = T·r_ned, the orientation is R_map_base = T · C_bn · F (C_bn: body FRD →
+NED, from the ZYX roll/pitch/yaw), and Odometry's twist is in ``child_frame_id`` axes (REP-105):
+v_base = F · C_bnᵀ · v_ned. Quaternions are ROS order (x, y, z, w).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from gnss.geodesy import geodetic_to_ned
+from ins.nav.layout import S_ATT, S_POS, S_VEL
+from ins.types import GnssFix, SolutionBatch
+
+MAP_FRAME = "map"
+BASE_FRAME = "base_link"
+IMU_FRAME = "imu"
+ANTENNA_FRAME = "gnss_antenna"
+
+T_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+F_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+#: NED column order of an ENU vector of variances (E from N's σ, N from E's, U from D's)
+_NED_TO_ENU = [1, 0, 2]
+#: variance written for a quantity the solution does not estimate (angular rate): "ignore it",
+#: the robot_localization habit for unmeasured axes
+UNKNOWN_VARIANCE = 1e6
+
+
+def map_origin(sol: SolutionBatch, fixes: list[GnssFix] = ()) -> tuple[float, float, float]:
+    """(lat_rad, lon_rad, h_m) of the ``map`` origin: the first usable fix, else the first epoch."""
+    for f in fixes:
+        if f.usable:
+            return float(f.lat_rad), float(f.lon_rad), float(f.h_m)
+    if len(sol) == 0:
+        raise ValueError("no solution epoch and no usable fix to place the map origin at")
+    return float(sol.lat_rad[0]), float(sol.lon_rad[0]), float(sol.h_m[0])
+
+
+def origin_metadata(origin: tuple[float, float, float]) -> dict[str, str]:
+    lat, lon, h = origin
+    return {"frame": MAP_FRAME, "axes": "ENU", "latitude_deg": repr(float(np.degrees(lat))),
+            "longitude_deg": repr(float(np.degrees(lon))), "height_m": repr(float(h)),
+            "child_frame": BASE_FRAME, "child_axes": "FLU, IMU point"}
+
+
+def origin_from_metadata(meta: dict[str, str]) -> tuple[float, float, float]:
+    return (float(np.radians(float(meta["latitude_deg"]))), float(np.radians(float(meta["longitude_deg"]))),
+            float(meta["height_m"]))
+
+
+def C_bn_of(rpy_rad: np.ndarray) -> np.ndarray:
+    """(N,3,3) body FRD → NED of ZYX roll, pitch, yaw (C_bn = Rz(ψ)·Ry(θ)·Rx(φ))."""
+    rpy = np.atleast_2d(rpy_rad)
+    return Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix()
+
+
+def enu_position(sol: SolutionBatch, origin: tuple[float, float, float]) -> np.ndarray:
+    """(N,3) ENU metres of the solution about ``origin`` (exact, through ECEF)."""
+    ned = geodetic_to_ned(sol.lat_rad, sol.lon_rad, sol.h_m, *origin)
+    return ned @ T_ENU_NED.T
+
+
+def quat_map_base(rpy_rad: np.ndarray) -> np.ndarray:
+    """(N,4) x, y, z, w of base_link (FLU) in map (ENU)."""
+    R = T_ENU_NED @ C_bn_of(rpy_rad) @ F_FLU_FRD
+    return Rotation.from_matrix(R).as_quat()
+
+
+def _velocity_base(sol: SolutionBatch) -> tuple[np.ndarray, np.ndarray]:
+    """(N,3) velocity in base_link axes and (N,3,3) its covariance from the NED velocity σ."""
+    M = F_FLU_FRD @ np.transpose(C_bn_of(sol.rpy_rad), (0, 2, 1))
+    v = np.einsum("nij,nj->ni", M, sol.v_ned_mps)
+    var = np.nan_to_num(sol.sigma[:, S_VEL] ** 2)
+    return v, np.einsum("nij,nj,nkj->nik", M, var, M)
+
+
+def _msg_stamp(ns: int) -> dict:
+    return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
+
+
+def odometry_messages(sol: SolutionBatch, origin, log_ns: np.ndarray) -> list[dict]:
+    """nav_msgs/Odometry dicts of every epoch: pose in ``map`` with the diagonal covariance of
+    the position σ and the tilt σ (about E, N, U), twist in ``base_link`` (angular rate not in
+    the solution: zero with :data:`UNKNOWN_VARIANCE`)."""
+    p = enu_position(sol, origin)
+    q = quat_map_base(sol.rpy_rad)
+    v, v_cov = _velocity_base(sol)
+    pos_var = np.nan_to_num(sol.sigma[:, S_POS] ** 2)[:, _NED_TO_ENU]
+    att_var = np.nan_to_num(sol.sigma[:, S_ATT] ** 2)[:, _NED_TO_ENU]
+    out = []
+    for k in range(len(sol)):
+        pc = np.zeros((6, 6))
+        pc[:3, :3] = np.diag(pos_var[k])
+        pc[3:, 3:] = np.diag(att_var[k])
+        tc = np.zeros((6, 6))
+        tc[:3, :3] = v_cov[k]
+        tc[3:, 3:] = UNKNOWN_VARIANCE * np.eye(3)
+        out.append({
+            "header": {"stamp": _msg_stamp(log_ns[k]), "frame_id": MAP_FRAME}, "child_frame_id": BASE_FRAME,
+            "pose": {"pose": {"position": dict(zip("xyz", p[k].tolist())),
+                              "orientation": dict(zip("xyzw", q[k].tolist()))},
+                     "covariance": pc.ravel().tolist()},
+            "twist": {"twist": {"linear": dict(zip("xyz", v[k].tolist())), "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                      "covariance": tc.ravel().tolist()}})
+    return out
+
+
+def _transform(ns: int, parent: str, child: str, t: np.ndarray, R: np.ndarray) -> dict:
+    q = Rotation.from_matrix(R).as_quat()
+    return {"header": {"stamp": _msg_stamp(ns), "frame_id": parent}, "child_frame_id": child,
+            "transform": {"translation": dict(zip("xyz", np.asarray(t, float).tolist())),
+                          "rotation": dict(zip("xyzw", q.tolist()))}}
+
+
+def tf_static_message(C_b_imu: np.ndarray, lever_arm_b_m: np.ndarray, ns: int) -> dict:
+    """tf2_msgs/TFMessage of the mounting: base_link → imu (v_base = F·C_b_imu·v_imu; the IMU
+    is the base_link origin) and base_link → gnss_antenna (the lever arm, FRD → FLU)."""
+    return {"transforms": [
+        _transform(ns, BASE_FRAME, IMU_FRAME, np.zeros(3), F_FLU_FRD @ np.asarray(C_b_imu, float)),
+        _transform(ns, BASE_FRAME, ANTENNA_FRAME, F_FLU_FRD @ np.asarray(lever_arm_b_m, float), np.eye(3))]}
+
+
+def tf_messages(odom: list[dict]) -> list[dict]:
+    """/tf (map → base_link) of each Odometry message, for viewers that place frames by tf."""
+    out = []
+    for m in odom:
+        pose = m["pose"]["pose"]
+        out.append({"transforms": [{"header": m["header"], "child_frame_id": BASE_FRAME,
+                                    "transform": {"translation": pose["position"], "rotation": pose["orientation"]}}]})
+    return out
