@@ -41,23 +41,39 @@ class LoadedLog:
     decode_s: float = 0.0
 
 
-def load_log(path, *, warn: bool = False) -> LoadedLog:
+def load_log(path, *, warn: bool = False, topics: dict[str, str] | None = None) -> LoadedLog:
     """Read a log with :class:`ins.log.LogReader` (tolerant: a damaged tail is cut off and
-    reported in ``warning``)."""
+    reported in ``warning``). The project's own logs are read from /imu (+ /imu/meta) and
+    /gnss/solution; any other ROS 2 bag, or any file with ``topics`` (role → topic, see
+    :mod:`ins.log.rosbag`), from its standard Imu / NavSatFix / TwistWithCovarianceStamped
+    topics. InputError names the input that is missing."""
+    from ins.config import loads_profile
     from ins.log import LogReader
+    from ins.log import rosbag
 
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such log file")
     t0 = time.process_time()
     r = LogReader(p, warn=warn)
-    imu = r.imu()
-    fixes = r.fixes()
+    profiles = dict(r.profiles)
+    damage = f" ({r.warning})" if r.warning else ""
+    if topics is None and r.count("/imu") and r.count("/gnss/solution"):
+        imu, fixes = r.imu(), r.fixes()
+    else:
+        try:
+            b = rosbag.read_bag(r, topics)
+        except InputError as e:
+            raise InputError(f"{e}{damage}") from None
+        imu, fixes = b.imu, b.fixes
+        if "mounting" not in profiles:
+            profiles["mounting"] = loads_profile(rosbag.ROS_FLU_MOUNTING, f"{p}:ros-flu-imu", "mounting")
     truth = r.truth()
-    profiles = r.profiles
     dt = time.process_time() - t0
     if len(imu) == 0:
-        raise InputError(f"{p}: no /imu samples" + (f" ({r.warning})" if r.warning else ""))
+        raise InputError(f"{p}: no /imu samples" + damage)
+    if not fixes:
+        raise InputError(f"{p}: no GNSS fixes (nothing to navigate from)" + damage)
     return LoadedLog(str(p), imu, fixes, truth, profiles, r.warning, dt)
 
 
@@ -154,6 +170,18 @@ def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] 
     return counts
 
 
+def write_exports(out_dir, loaded: LoadedLog, sol: SolutionBatch, formats) -> list[Path]:
+    """DIR/trajectory.{tum,kml,gpx,geojson} of every solution epoch; TUM in the map frame of
+    nav.mcap (the same origin: the first usable fix). Nothing is written without a solution."""
+    from ins.log import export as X
+    from ins.log import ros_pose
+
+    if not formats or len(sol) == 0:
+        return []
+    origin = ros_pose.map_origin(sol, loaded.fixes)
+    return [X.export(sol, f, Path(out_dir) / X.FILE_NAMES[f], origin) for f in formats]
+
+
 @dataclass
 class ReplaySummary:
     duration_s: float
@@ -218,9 +246,12 @@ def format_summary(s: ReplaySummary) -> str:
 def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str | None = None,
            viewer: bool = False, smooth: bool = False, progress: bool = False,
            write_mcap: bool = True, output_rate_hz: float | None = None,
-           mcap_rate_hz: float | None = NAV_MCAP_RATE_HZ) -> tuple[ReplaySummary, object]:
+           mcap_rate_hz: float | None = NAV_MCAP_RATE_HZ, exports=(),
+           topics: dict[str, str] | None = None) -> tuple[ReplaySummary, object]:
     """The whole ``ins-replay``: read, navigate, write DIR/trajectory.csv, DIR/nav.mcap,
-    DIR/summary.json and (optionally) an .rrd or a live viewer. Returns (summary, output).
+    DIR/summary.json, DIR/trajectory.<fmt> for each of ``exports`` (ins.log.export) and
+    (optionally) an .rrd or a live viewer. ``topics`` picks a ROS 2 bag's input topics
+    (:func:`load_log`). Returns (summary, output).
 
     Timings are process CPU seconds (the machine may be shared; CPU time is what the stage
     costs), plus ``wall`` for the whole call.
@@ -229,7 +260,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
     t_start = time.process_time()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    loaded = load_log(log_path)
+    loaded = load_log(log_path, topics=topics)
     cfg = pipeline_config(loaded.profiles, output_rate_hz=output_rate_hz, source=str(log_path),
                           **(profiles_override or {}))
     bar = None
@@ -269,6 +300,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
         th.join()
     if err:
         raise err[0]
+    write_exports(out_dir, loaded, out.solution, exports)
     t_write = time.process_time() - t0
     timings = {"decode": loaded.decode_s, "filter": t_filter, "write": t_write}
     if rrd or viewer:

@@ -2,6 +2,9 @@
 
   ins-log info LOG.mcap                 topics, message counts, time span, profiles, damage
   ins-log recover BROKEN.mcap FIXED.mcap  salvage every complete message of a cut file
+  ins-log export NAV.mcap --format tum|kml|gpx|geojson --out FILE
+                                        the /nav/state solution as a TUM trajectory (map ENU,
+                                        Unix UTC s: what evo reads) or a WGS-84 track
 """
 from __future__ import annotations
 
@@ -60,6 +63,23 @@ def cmd_recover(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from ins.errors import InputError
+    from ins.log import LogReader
+    from ins.log import ros_pose
+    from ins.log.export import export
+
+    r = LogReader(args.log)
+    sol = r.nav()
+    if sol is None or len(sol) == 0:
+        raise InputError(f"{args.log}: no /nav/state solution to export (is it a replay's nav.mcap?)")
+    meta = r.metadata.get("map_origin")
+    origin = ros_pose.origin_from_metadata(meta) if meta else ros_pose.map_origin(sol, r.fixes())
+    export(sol, args.format, args.out, origin)
+    print(f"{args.log} → {args.out} ({args.format}, {len(sol)} epochs)")
+    return 0
+
+
 def _main(argv=None) -> int:
     p = parser("ins-log", __doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -68,8 +88,12 @@ def _main(argv=None) -> int:
     pr = sub.add_parser("recover", help="salvage every complete message of a truncated log")
     pr.add_argument("broken")
     pr.add_argument("fixed")
+    pe = sub.add_parser("export", help="the solution as TUM, KML, GPX or GeoJSON")
+    pe.add_argument("log", metavar="NAV.mcap")
+    pe.add_argument("--format", required=True, choices=["tum", "kml", "gpx", "geojson"])
+    pe.add_argument("--out", required=True, metavar="FILE")
     args = p.parse_args(argv)
-    return {"info": cmd_info, "recover": cmd_recover}[args.cmd](args)
+    return {"info": cmd_info, "recover": cmd_recover, "export": cmd_export}[args.cmd](args)
 
 
 def main(argv=None) -> int:

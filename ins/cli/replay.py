@@ -1,6 +1,7 @@
 """`ins-replay`: replay a recorded MCAP log through the navigation pipeline.
 
-    ins-replay LOG.mcap [--out DIR] [--smooth] [--rrd FILE | --viewer]
+    ins-replay LOG.mcap [--out DIR] [--smooth] [--rrd FILE | --viewer] [--export tum,kml,gpx,geojson]
+    ins-replay BAG.mcap --topics imu=/imu/data,fix=/gps/fix,vel=/gps/vel --imu-profile P
 
 The live pipeline fed from the log, as fast as the machine allows. Writes DIR/trajectory.csv
 (time, position, velocity, attitude, their σ, biases), DIR/nav.mcap (/nav/state, /nav/fix,
@@ -33,19 +34,33 @@ def _main(argv=None):
                    help="/nav/* rate in DIR/nav.mcap (default 5; 0 = every epoch, about 125 µs each)")
     p.add_argument("--no-mcap", action="store_true", help="do not write DIR/nav.mcap")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--export", metavar="FORMATS",
+                   help="also write DIR/trajectory.{tum,kml,gpx,geojson} (comma-separated list)")
+    p.add_argument("--topics", metavar="ROLE=TOPIC,...",
+                   help="a ROS 2 bag's topics: imu= (sensor_msgs/Imu), fix= (NavSatFix), vel= "
+                        "(TwistWithCovarianceStamped, ENU); default: found by message type")
     a = p.parse_args(argv)
+    from ins.errors import InputError
+    from ins.log.export import parse_formats
+    from ins.log.rosbag import parse_topics
     from ins.replay import format_summary, replay
+
+    try:
+        exports = parse_formats(a.export) if a.export else []
+        topics = parse_topics(a.topics) if a.topics else None
+    except ValueError as e:
+        raise InputError(f"ins-replay: {e}") from None
 
     out = Path(a.out) if a.out else Path(Path(a.log).stem + "-replay")  # in the working directory
     over = {"imu_profile": a.imu_profile, "filter_profile": a.filter_profile,
             "mounting_profile": a.mounting, "gnss_profile": a.gnss_profile}
     s, _ = replay(a.log, out, profiles_override=over, rrd=a.rrd, viewer=a.viewer, smooth=a.smooth,
                   progress=not a.no_progress and sys.stderr.isatty(), write_mcap=not a.no_mcap,
-                  output_rate_hz=a.rate, mcap_rate_hz=a.mcap_rate or None)
+                  output_rate_hz=a.rate, mcap_rate_hz=a.mcap_rate or None, exports=exports, topics=topics)
     if s.warning:
         print(f"ins-replay: warning: {s.warning}", file=sys.stderr)
     print(f"{a.log} → {out}/trajectory.csv" + ("" if a.no_mcap else f", {out}/nav.mcap")
-          + (f", {a.rrd}" if a.rrd else ""))
+          + (f", {a.rrd}" if a.rrd else "") + "".join(f", {out}/trajectory.{x}" for x in exports))
     print(format_summary(s))
     return 0
 

@@ -149,11 +149,20 @@ class LogReader:
         return out
 
     # --- decoding --------------------------------------------------------------------------
+    def topic_schema(self, topic: str) -> tuple[str, str]:
+        """(schema name, ros2msg text) the file stores for ``topic`` ("", "" if none)."""
+        for c in self._res.channels.values():
+            sch = self._res.schemas.get(c.schema_id)
+            if c.topic == topic and sch is not None:
+                return sch.name, bytes(sch.data).decode("utf-8", errors="replace")
+        return "", ""
+
     def _decoded(self, topic: str):
         ix = self._by_topic.get(topic)
         if ix is None:
             return []
-        dec = decoder(*S.TOPICS[topic])
+        # the project's own topics by their definitions; any other (a ROS 2 bag's) by its schema
+        dec = decoder(*(S.TOPICS.get(topic) or self.topic_schema(topic)))
         out = []
         for ns, data in zip(ix.log_ns.tolist(), self._payloads(topic)):
             try:
