@@ -253,8 +253,14 @@ def test_standard_ros2_bag_replays_to_a_solution(example_part, replayed, tmp_pat
     np.testing.assert_allclose(L.fixes[5].pos_cov_ned_m2, fixes[5].pos_cov(), rtol=1e-12)
     np.testing.assert_allclose(L.fixes[5].v_ned_mps, fixes[5].v_ned_mps, atol=1e-12)
     out = tmp_path / "out"
+    # a car's mounting for the FLU IMU (heading from the GNSS course needs a wheeled platform)
+    mnt = tmp_path / "ros-car.toml"
+    mnt.write_text('kind = "mounting"\nname = "ros-car"\n[platform]\ntype = "wheeled"\n'
+                   '[imu]\nimu_to_body_rpy_deg = [180.0, 0.0, 0.0]\n'
+                   '[vehicle]\nbody_to_vehicle_rpy_deg = [0.0, -0.087, 0.0]\n')
     rc = replay_main([str(bag), "--out", str(out), "--topics", "imu=/imu/data,fix=/gps/fix,vel=/gps/vel",
-                      "--imu-profile", "drive-0708-imu", "--gnss-profile", "drive-0708-rtk", "--no-progress"])
+                      "--imu-profile", "drive-0708-imu", "--gnss-profile", "drive-0708-rtk", "--mounting", str(mnt),
+                      "--no-progress"])
     assert rc == 0
     a = LogReader(out / "nav.mcap").nav()
     b = LogReader(replayed[1] / "nav.mcap").nav()
