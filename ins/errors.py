@@ -11,8 +11,14 @@ import sys
 from typing import Callable, Sequence
 
 
+#: Exit statuses of every command: a result; no result or a failed check; bad input.
+EXIT_OK, EXIT_NO_RESULT, EXIT_BAD_INPUT = 0, 1, 2
+
+
 class InsError(Exception):
-    """Base class: the CLI prints ``error: <message>`` and exits with status 2."""
+    """Base class: the CLI prints ``error: <message>`` and exits with :attr:`exit_status`."""
+
+    exit_status = EXIT_BAD_INPUT
 
 
 class InputError(InsError):
@@ -23,8 +29,18 @@ class DeviceError(InsError):
     """A serial device that cannot be opened, configured or read."""
 
 
+class NoResultError(InsError):
+    """The input was usable but gave no result (no solution, a check that failed): status 1.
+
+    The message says why and, where one exists, which option would give a result."""
+
+    exit_status = EXIT_NO_RESULT
+
+
 def run_main(fn: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None = None) -> int:
-    """Call a command body; turn project errors into ``prog: error: …`` and exit status 2."""
+    """Call a command body; turn project errors into ``prog: error: …`` and their exit status
+    (2 for bad input, 1 for no result), and an operating-system error on a named file (cannot
+    create, is a directory, disk full) into one sentence and status 2."""
     from ins.config import ProfileError  # here, not at the top: every module can import ins.errors
 
     os.environ.setdefault("RERUN_ANALYTICS", "0")  # never let rerun reach the network
@@ -34,9 +50,14 @@ def run_main(fn: Callable[[Sequence[str] | None], int | None], argv: Sequence[st
         return 0 if rc is None else int(rc)
     except (InsError, ProfileError) as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
-        return 2
+        return getattr(e, "exit_status", EXIT_BAD_INPUT)
+    except BrokenPipeError:  # before OSError: a closed pipe (| head) is the reader's choice
+        return 0
+    except OSError as e:
+        if e.filename is None:  # not about a file the user named: a bug or the machine, keep the trace
+            raise
+        print(f"{prog}: error: {e.filename}: {e.strerror or e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
