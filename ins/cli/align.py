@@ -1,7 +1,7 @@
 """`ins-align`: leveling and gyrocompassing from a stationary window, with an honest verdict.
 
     ins-align INPUT --out DIR [--imu-profile P] [--mounting P] [--filter P] [--lat DEG]
-              [--start S] [--duration S] [--block S] [--heading DEG] [--expected-roll DEG] ...
+              [--start S] [--duration S] [--block S] [--heading DEG[,SIGMA_DEG]] [--expected-roll DEG] ...
 
 INPUT is a project MCAP log (its profiles and GNSS fixes are used unless overridden) or the IMU
 CSV of ``ins-allan`` (``t,gx,gy,gz,ax,ay,az``, SI, IMU axes). ``--start``/``--duration`` are
@@ -15,8 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ins.cli.common import parser, run_main
+from ins.cli.common import heading_spec, parser, run_main
+from ins.cli.outputs import out_dir, staged_dir
 from ins.errors import InputError
+
+#: what ins-align writes into DIR
+OUTPUTS = ("alignment.json", "report.md")
 
 
 def _args(argv):
@@ -26,7 +30,9 @@ def _args(argv):
     p.add_argument("--imu-profile", "--imu", dest="imu", metavar="P",
                    help="IMU profile (name or .toml; --imu is the old name); default: the log's, else adis16354")
     p.add_argument("--mounting", help="mounting profile; default: the log's, else default (identity)")
-    p.add_argument("--filter", dest="filter_profile", help="filter profile ([alignment] settings); default: the log's, else config/filter.toml")
+    p.add_argument("--filter-profile", "--filter", dest="filter_profile",
+                   help="filter profile ([alignment] settings; --filter is the old name); default: the log's, "
+                        "else config/filter.toml")
     p.add_argument("--lat", type=float, help="latitude, degrees (default: the log's first GNSS fix)")
     p.add_argument("--start", type=float, default=0.0, help="window start, s from the first IMU sample (default 0)")
     p.add_argument("--duration", type=float, help="window length, s (default: to the end of the input)")
@@ -34,8 +40,10 @@ def _args(argv):
     p.add_argument("--yaw-sigma-limit", type=float, help="gyrocompass feasible when σ_yaw ≤ this, degrees "
                    "(default: filter alignment.yaw_sigma_limit_deg)")
     p.add_argument("--threshold-sigma", type=float, help="stationarity threshold k (default: filter alignment.stationary_threshold_sigma)")
-    p.add_argument("--heading", type=float, help="heading from the user, degrees (overrides gyrocompassing)")
-    p.add_argument("--heading-sigma", type=float, default=5.0, help="σ of --heading, degrees (default 5)")
+    p.add_argument("--heading", "--heading-deg", dest="heading", type=heading_spec, metavar="DEG[,SIGMA_DEG]",
+                   help="heading from the user, degrees, and its σ (overrides gyrocompassing)")
+    p.add_argument("--heading-sigma", type=float, default=None,
+                   help="σ of --heading, degrees, when --heading gives none (default 5)")
     p.add_argument("--mag", type=float, nargs=3, metavar=("MX", "MY", "MZ"),
                    help="mean magnetic field in IMU axes (any unit); needs [magnetometer] present in the IMU profile")
     p.add_argument("--platform", choices=("other", "wheeled"),
@@ -198,12 +206,15 @@ def _not_stationary(path: Path, d: dict, res, segs, platform: str, advice: str =
 
 def _main(argv=None):
     a = _args(argv)
+    out_dir(a.out)  # before the work: a --out naming a file is a sentence
     _finite("lat", a.lat, -90.0, 90.0)
     _finite("start", a.start, 0.0)
     _finite("duration", a.duration, 0.0)
     _finite("block", a.block, 1e-3)
-    _finite("heading", a.heading)
     _finite("heading-sigma", a.heading_sigma, 0.0)
+    heading_deg, heading_sigma_deg = a.heading if a.heading is not None else (None, None)
+    if heading_sigma_deg is None:
+        heading_sigma_deg = a.heading_sigma if a.heading_sigma is not None else 5.0
     from ins.align import align_static
     from ins.align_report import result_dict, write_outputs
     from ins.config import mounting, noise_model
@@ -233,8 +244,8 @@ def _main(argv=None):
         raise InputError(f"--mag given but the IMU profile {imu_p.path} has no [magnetometer] present = true")
     platform = a.platform or mnt.platform
     res = align_static(body, noise, lat, yaw_sigma_limit_rad=math.radians(limit_deg), block_s=block_s,
-                       heading_rad=None if a.heading is None else math.radians(a.heading),
-                       heading_sigma_rad=math.radians(a.heading_sigma), magnetometer=mag, C_b_imu=C,
+                       heading_rad=None if heading_deg is None else math.radians(heading_deg),
+                       heading_sigma_rad=math.radians(heading_sigma_deg), magnetometer=mag, C_b_imu=C,
                        h_m=h or 0.0, threshold_sigma=k, platform=platform,
                        gnss_available=not a.no_gnss)
     extra = {"input": str(path), "imu_profile": imu_p.path, "mounting_profile": mnt_p.path, "platform": platform,
@@ -245,7 +256,9 @@ def _main(argv=None):
         extra["stationary_segments_s"] = _stationary_stretches(imu, C, noise, k, platform, t_first)
     res.stats.update(stats_extra)
     d = result_dict(res, a.expected_roll, a.expected_pitch, extra)
-    pj, pm = write_outputs(a.out, d)
+    with staged_dir(a.out, OUTPUTS) as stage:
+        write_outputs(stage, d)
+    pj, pm = (Path(a.out) / n for n in OUTPUTS)
     yaw_txt = ("not determined" if d["yaw_deg"] is None
                else f"{d['yaw_deg']:.3f}° ± {d['yaw_sigma_deg']:.3f}°")
     print(f"roll {d['roll_deg']:.4f}° ± {d['roll_sigma_deg']:.4f}°, pitch {d['pitch_deg']:.4f}° ± "

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
@@ -25,7 +24,8 @@ import numpy as np
 from ins.allan import CHANNELS, GAP_POLICIES, combine_sums, spool_imu, spool_parts, tau_grid
 from ins.allan_report import (Analysis, ChannelResult, kalibr_refusal, kalibr_yaml, noise_profile_toml, plot_png,
                               preload, report_md, write_json)
-from ins.cli.common import parser, run_main
+from ins.cli.common import logger, parser, run_main
+from ins.cli.outputs import out_dir, staged_dir
 from ins.config import ProfileError, resolve_profile
 from ins.earth import G0_MPS2
 from ins.errors import InputError
@@ -35,6 +35,8 @@ from ins.static_checks import SHOCK_SIGMA, cut_spans, record_stats, turn_on_bias
 #: Unit flag value → factor to SI.
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACCEL_UNITS = {"m/s2": 1.0, "g": G0_MPS2, "mg": 1e-3 * G0_MPS2}
+#: what ins-allan writes into DIR (one not written this run is removed: no stale plot or imu.yaml)
+OUTPUTS = ("allan.json", "noise.toml", "imu.yaml", "report.md", "allan.png")
 #: A fit worse than this reduced χ² is flagged on the console (the IEEE-952 terms do not
 #: describe the curve: a bump, a filter, a temperature cycle).
 CHI2_WARN = 5.0
@@ -57,16 +59,11 @@ def _batches(path: Path, chunk: int):
     return iter_imu_csv(path, chunk), None  # streamed: one chunk in memory
 
 
-def _progress(total, desc, quiet):
-    if quiet:
-        return None, None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return None, None
-    bar = tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, file=sys.stderr,
-               disable=not sys.stderr.isatty())
-    return bar, bar.update
+def _progress(total, desc):
+    from ins.cli.progress import bar, update_fn
+
+    b = bar(total, desc)
+    return b, update_fn(b)
 
 
 def _args(argv):
@@ -94,7 +91,6 @@ def _args(argv):
     p.add_argument("--topic", default="/imu", help="rostopic written into imu.yaml")
     p.add_argument("--chunk", type=int, default=262144, help=argparse_hidden())
     p.add_argument("--no-plot", action="store_true", help="skip allan.png")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return p.parse_args(argv)
 
 
@@ -120,7 +116,7 @@ def _spool_all(paths, work: str, a) -> list:
         batches, n = _batches(x, a.chunk)
         if k_g != 1.0 or k_a != 1.0:
             batches = _scaled(batches, k_g, k_a)
-        bar, upd = _progress(n, x.name, a.quiet)
+        bar, upd = _progress(n, x.name)
         try:
             spools.append(spool_imu(batches, work, str(x), a.gaps, progress=upd, csv=n is None))
         finally:
@@ -160,10 +156,10 @@ def _shock_text(shocks, tau0_s: float, limit: int = 5) -> str:
             f"{'; '.join(sh.describe(tau0_s) for sh in shocks[:limit])}{more}, s from the first sample")
 
 
-def _session_sums(spools, m: np.ndarray, quiet: bool) -> dict:
+def _session_sums(spools, m: np.ndarray) -> dict:
     """Each session's sums on the common grid m, per channel: one phase array in memory at a time."""
     parts = {c: [] for c in CHANNELS}
-    bar, upd = _progress(6 * len(spools), "ADEV", quiet)
+    bar, upd = _progress(6 * len(spools), "ADEV")
     for s in spools:
         for ci, c in enumerate(CHANNELS):
             parts[c].append(spool_parts(s, ci, m))
@@ -228,23 +224,22 @@ def _analysis(label: str, idx, spools, parts: dict, m: np.ndarray, cap: float, a
     return Analysis(label, [s.name for s in ss], tau0, n, n * tau0, cap_s, chans, sampling, notes, turn_on)
 
 
-def _write(out: Path, combined: Analysis, sessions: list, a, base, ref) -> None:
-    """The output files, the warnings, and the summary lines."""
+def _write(stage: Path, out: Path, combined: Analysis, sessions: list, a, base, ref) -> int:
+    """The output files (into ``stage``, renamed into ``out`` by the caller), the warnings, the
+    summary lines; status 1 when imu.yaml was refused."""
     name = a.name or (Path(a.inputs[0]).stem + "-allan")
     rule = f"tau <= {a.tau_max:g} s (--tau-max)" if a.tau_max else f"tau <= {a.max_frac:g} * T of the longest uniform segment"
-    write_json(out / "allan.json", combined, sessions, rule)
-    (out / "noise.toml").write_text(noise_profile_toml(combined, name, base))
+    write_json(stage / "allan.json", combined, sessions, rule)
+    (stage / "noise.toml").write_text(noise_profile_toml(combined, name, base))
     refusal = None if a.no_kalibr else kalibr_refusal(combined)
     kalibr = not a.no_kalibr and refusal is None
-    if kalibr:
-        (out / "imu.yaml").write_text(kalibr_yaml(combined, a.topic))
-    else:
-        (out / "imu.yaml").unlink(missing_ok=True)  # never leave a stale one beside the new results
-    (out / "report.md").write_text(report_md(combined, sessions, ref))
+    if kalibr:  # one not written is removed from DIR with the staging: never a stale one beside new results
+        (stage / "imu.yaml").write_text(kalibr_yaml(combined, a.topic))
+    (stage / "report.md").write_text(report_md(combined, sessions, ref))
     if not a.no_plot:
-        plot_png(out / "allan.png", combined)
+        plot_png(stage / "allan.png", combined)
     for note in combined.notes:
-        print(f"ins-allan: warning: {note}", file=sys.stderr)
+        logger().warning(note)
     g = combined.channels
     print(f"ins-allan: {combined.n_samples} samples, {combined.duration_s / 3600:.3g} h, τ ≤ {combined.tau_cap_s:g} s; "
           f"wrote {out}/allan.json, noise.toml" + (", imu.yaml" if kalibr else "") + ", report.md"
@@ -254,7 +249,7 @@ def _write(out: Path, combined: Analysis, sessions: list, a, base, ref) -> None:
         print(f"  {c}: N = {f.value[1]:.4g}, B = {f.value[2]:.4g}" +
               (f", K = {f.value[3]:.3g}" if f.identifiable[3] else ", K n.i.") + f"  (SI, {g[c].unit})")
     if refusal:
-        print(f"ins-allan: error: imu.yaml not written: {refusal}", file=sys.stderr)
+        logger().error(f"imu.yaml not written: {refusal}")
         return 1
     return 0
 
@@ -274,8 +269,7 @@ def _main(argv=None):
         if a.reference:
             raise
         ref = None
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir(a.out)
     preload(plot=not a.no_plot)
     work = tempfile.mkdtemp(prefix=".ins-allan-", dir=out)
     try:
@@ -286,13 +280,14 @@ def _main(argv=None):
         where = spools[0].name if len(spools) == 1 else "inputs"
         m = tau_grid(longest, tau0, a.per_decade, a.max_frac, a.tau_max, name=where)
         cap = float(m.max() * tau0)
-        parts = _session_sums(spools, m, a.quiet)
+        parts = _session_sums(spools, m)
         sessions = [_analysis(Path(s.name).name, [i], spools, parts, m, cap, a, checks) for i, s in enumerate(spools)]
         combined = sessions[0] if len(spools) == 1 else _analysis(
             f"{len(spools)} sessions pooled", list(range(len(spools))), spools, parts, m, cap, a, checks)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return _write(out, combined, sessions, a, base, ref)
+    with staged_dir(out, OUTPUTS) as stage:
+        return _write(stage, out, combined, sessions, a, base, ref)
 
 
 def argparse_hidden():

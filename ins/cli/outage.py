@@ -1,20 +1,24 @@
 """`ins-outage`: GNSS-outage drills: drift against outage length.
 
-    ins-outage LOG.mcap --length 10,30,60 [--every 90] [--start S] [--out DIR]
+    ins-outage LOG.mcap --length 10,30,60 [--every 90] [--start S] [--out DIR] [--heading DEG[,SIGMA_DEG]]
 
 S is in seconds from the log's first IMU sample (default: 60 s after the start of motion). For
 each window GNSS is withheld, the pipeline navigates on the IMU alone (with its ZUPT/NHC aids),
 and the solution at the window's end is compared with /truth when the log has it, else with the
 withheld fixes (through the lever arm). Writes DIR/outages.json, DIR/outages.png (error growth
-with the predicted 3σ envelope) and prints the table. Windows run in parallel processes.
+with the predicted 3σ envelope) and prints the table. Windows run in parallel processes. When no
+window has a solution (the filter never navigated) it exits with status 1 naming why; a damaged
+log is drilled up to the damage and exits with status 1 naming it.
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from ins.cli.common import parser, run_main
-from ins.errors import InputError
+from ins.cli.common import add_heading, logger, parser, run_main
+from ins.errors import InputError, NoResultError
+
+#: what ins-outage writes into DIR
+OUTPUTS = ("outages.json", "outages.png")
 
 
 def _lengths(s: str) -> list[float]:
@@ -40,24 +44,55 @@ def _main(argv=None):
     p.add_argument("--imu-profile", help="override the log's IMU profile")
     p.add_argument("--filter-profile", help="override the log's filter profile")
     p.add_argument("--mounting", help="override the log's mounting profile")
+    p.add_argument("--gnss-profile", help="override the log's GNSS profile")
+    add_heading(p)
     a = p.parse_args(argv)
     if a.every is not None and not a.every > 0:
         raise InputError(f"--every: {a.every!r} must be positive seconds")
     lengths = _lengths(a.length)
     from ins import outage as O
+    from ins.cli.kernels import compile_notice
+    from ins.cli.outputs import atomic_file, out_dir, staged_dir
     from ins.replay import load_log
 
-    out = Path(a.out) if a.out else Path(Path(a.log).stem + "-outage")  # in the working directory
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir(a.out if a.out else Path(a.log).stem + "-outage")  # default: in the working directory
     loaded = load_log(a.log)
     if loaded.warning:
-        print(f"ins-outage: warning: {loaded.warning}", file=sys.stderr)
-    cfg_kw = {"imu_profile": a.imu_profile, "filter_profile": a.filter_profile, "mounting_profile": a.mounting}
-    res = O.drill(loaded, lengths, every_s=a.every, start_s=a.start, count=a.count, jobs=a.jobs,
-                  cfg_kw=cfg_kw, out_dir=out, rrd=a.rrd)
+        logger().warning(loaded.warning)
+    cfg_kw = {"imu_profile": a.imu_profile, "filter_profile": a.filter_profile, "mounting_profile": a.mounting,
+              "gnss_profile": a.gnss_profile}
+    if a.heading is not None:
+        cfg_kw.update(heading_deg=a.heading[0], heading_sigma_deg=a.heading[1])
+    with staged_dir(out, OUTPUTS) as stage, compile_notice():
+        with atomic_file(a.rrd, "--rrd") if a.rrd else _no_file() as rrd:
+            res = O.drill(loaded, lengths, every_s=a.every, start_s=a.start, count=a.count, jobs=a.jobs,
+                          cfg_kw=cfg_kw, out_dir=stage, rrd=str(rrd) if rrd else None)
     print(res["table"])
     print(f"wrote {out / 'outages.json'}, {out / 'outages.png'}" + (f", {a.rrd}" if a.rrd else ""))
+    if all(len(w.curve_t_s) == 0 for w in res["runs"]):
+        raise NoResultError(f"{a.log}: no window could be evaluated: " + _why(loaded, res, lengths, cfg_kw, a))
+    if loaded.warning:
+        raise NoResultError(f"{a.log}: the log is damaged ({loaded.warning}); drilled up to the damage")
     return 0
+
+
+def _no_file():
+    import contextlib
+
+    return contextlib.nullcontext(None)
+
+
+def _why(loaded, res, lengths, cfg_kw: dict, a) -> str:
+    """Why the filter never navigated: the first window's run again, up to its end, for its events."""
+    from ins.cli.nosolution import no_solution_reason
+    from ins.replay import feed, pipeline_config
+
+    cfg = pipeline_config(loaded.profiles, source=a.log, **cfg_kw)
+    t_stop = float(loaded.imu.t_s[0]) + min(res["starts"] or [0.0]) + max(lengths)
+    run = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t_stop)
+    if len(run.solution):
+        return "the filter navigated, but no reference point (truth or withheld fix) falls in the windows"
+    return no_solution_reason(run.events, loaded.fixes, cfg.filter_profile, heading_given=a.heading is not None)
 
 
 def main(argv=None) -> int:

@@ -1,19 +1,23 @@
 """`ins-replay`: replay a recorded MCAP log through the navigation pipeline.
 
-    ins-replay LOG.mcap [--out DIR] [--smooth] [--rrd FILE | --viewer]
+    ins-replay LOG.mcap [--out DIR] [--smooth] [--rrd FILE | --viewer] [--heading DEG[,SIGMA_DEG]]
 
 The live pipeline fed from the log, as fast as the machine allows. Writes DIR/trajectory.csv
 (time, position, velocity, attitude, their σ, biases), DIR/nav.mcap (/nav/state, /nav/fix,
 /nav/innovation, /events beside the log's fixes) and DIR/summary.json, and prints a summary.
 The profiles stored in the log are used unless overridden. A log with a damaged tail replays up
-to the damage, with a warning.
+to the damage, writes its outputs and exits with status 1 naming the damage; so does a run that
+never navigated (no solution), naming why and the option that would give one.
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from ins.cli.common import parser, run_main
+from ins.cli.common import add_heading, logger, parser, run_main
+from ins.errors import NoResultError
+
+#: what ins-replay writes into DIR (all replaced together; one not written this time is removed)
+OUTPUTS = ("trajectory.csv", "nav.mcap", "summary.json")
 
 
 def _main(argv=None):
@@ -28,26 +32,65 @@ def _main(argv=None):
     p.add_argument("--filter-profile", help="override the log's filter profile")
     p.add_argument("--mounting", help="override the log's mounting profile")
     p.add_argument("--gnss-profile", help="override the log's GNSS profile")
-    p.add_argument("--rate", type=float, metavar="HZ", help="solution output rate (default: every IMU sample)")
+    p.add_argument("--nav-rate-hz", "--rate", dest="rate", type=float, metavar="HZ",
+                   help="solution output rate (default: every IMU sample; --rate is the old name)")
+    add_heading(p)
     p.add_argument("--mcap-rate", type=float, default=5.0, metavar="HZ",
                    help="/nav/* rate in DIR/nav.mcap (default 5; 0 = every epoch, about 125 µs each)")
     p.add_argument("--no-mcap", action="store_true", help="do not write DIR/nav.mcap")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
-    from ins.replay import format_summary, replay
-
     out = Path(a.out) if a.out else Path(Path(a.log).stem + "-replay")  # in the working directory
     over = {"imu_profile": a.imu_profile, "filter_profile": a.filter_profile,
             "mounting_profile": a.mounting, "gnss_profile": a.gnss_profile}
-    s, _ = replay(a.log, out, profiles_override=over, rrd=a.rrd, viewer=a.viewer, smooth=a.smooth,
-                  progress=not a.no_progress and sys.stderr.isatty(), write_mcap=not a.no_mcap,
-                  output_rate_hz=a.rate, mcap_rate_hz=a.mcap_rate or None)
-    if s.warning:
-        print(f"ins-replay: warning: {s.warning}", file=sys.stderr)
+    if a.heading is not None:
+        over.update(heading_deg=a.heading[0], heading_sigma_deg=a.heading[1])
+    s, res = _run(a, out, over)
     print(f"{a.log} → {out}/trajectory.csv" + ("" if a.no_mcap else f", {out}/nav.mcap")
           + (f", {a.rrd}" if a.rrd else ""))
+    from ins.replay import format_summary
+
     print(format_summary(s))
+    _verdict(a, s, res)
     return 0
+
+
+def _run(a, out: Path, over: dict):
+    """The replay, its files staged and renamed into ``out`` (and the .rrd) when all are written."""
+    import contextlib
+
+    from ins.cli.kernels import compile_notice
+    from ins.cli.outputs import atomic_file, out_dir, staged_dir
+    from ins.cli.progress import wanted
+    from ins.replay import replay
+
+    out_dir(out)  # before the slow part: a --out that names a file is a sentence, not a traceback
+    with contextlib.ExitStack() as st:
+        stage = st.enter_context(staged_dir(out, OUTPUTS))
+        rrd = str(st.enter_context(atomic_file(a.rrd, "--rrd"))) if a.rrd else None
+        st.enter_context(compile_notice())
+        return replay(a.log, stage, profiles_override=over, rrd=rrd, viewer=a.viewer, smooth=a.smooth,
+                      progress=not a.no_progress and wanted(), write_mcap=not a.no_mcap,
+                      output_rate_hz=a.rate, mcap_rate_hz=a.mcap_rate or None)
+
+
+def _verdict(a, s, res) -> None:
+    """Status 1 for a run without a solution (why, and the option that fixes it) or a cut log."""
+    k = s.warning.find("no solution:")  # the replay appends its own no-solution note to the log's warning
+    damage = (s.warning[:k] if k >= 0 else s.warning).rstrip("; ")
+    if len(res.solution):
+        if damage:
+            raise NoResultError(f"{a.log}: the log is damaged ({damage}); the outputs cover it up to the damage")
+        return
+    from ins.cli.nosolution import no_solution_reason
+    from ins.replay import load_log, pipeline_config
+
+    loaded = load_log(a.log)
+    cfg = pipeline_config(loaded.profiles, source=a.log, filter_profile=a.filter_profile)
+    if damage:
+        logger().warning(f"{a.log}: the log is damaged ({damage})")
+    raise NoResultError(f"{a.log}: " + no_solution_reason(res.events, loaded.fixes, cfg.filter_profile,
+                                                          heading_given=a.heading is not None))
 
 
 def main(argv=None) -> int:

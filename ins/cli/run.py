@@ -14,7 +14,7 @@ import datetime as _dt
 import os
 import signal
 
-from ins.cli.common import parser, run_main
+from ins.cli.common import add_heading, parser, run_main
 from ins.config import resolve_profile
 from ins.errors import DeviceError, InputError
 
@@ -33,7 +33,8 @@ def build_parser():
     p.add_argument("--imu-profile", default="adis16354", help="IMU profile name or .toml (default adis16354)")
     p.add_argument("--gnss-profile", default="lea-6t", help="GNSS profile name or .toml (default lea-6t)")
     p.add_argument("--mounting", default="default", help="mounting profile name or .toml (default: default)")
-    p.add_argument("--filter", default="filter", help="filter profile name or .toml (default: filter)")
+    p.add_argument("--filter-profile", "--filter", dest="filter", default="filter",
+                   help="filter profile name or .toml (default: filter; --filter is the old name)")
     p.add_argument("--imu-baud", type=int, default=None, help="bridge baud (default: the IMU profile's, 500000)")
     p.add_argument("--gps-baud", type=int, default=None, help="receiver baud (default: the GNSS profile's)")
     p.add_argument("--imu-rate-hz", type=float, default=None,
@@ -41,9 +42,8 @@ def build_parser():
     p.add_argument("--gnss-rate-hz", type=float, default=None,
                    help="configure this navigation rate (CFG-RATE, ≤ 5 Hz; default the profile's)")
     p.add_argument("--no-configure", action="store_true", help="do not configure the devices, just listen")
-    p.add_argument("--heading-deg", type=float, default=None, help="initial heading if known (else GNSS course)")
+    add_heading(p)
     p.add_argument("--nav-rate-hz", type=float, default=10.0, help="solution output rate to log and viewer (default 10)")
-    p.add_argument("--quiet", action="store_true", help="no status line")
     p.add_argument("--stats", metavar="FILE.json", help="write a summary (counts, latency percentiles) at the end")
     return p
 
@@ -85,15 +85,20 @@ def _main(argv=None):
         mounting_profile=resolve_profile(a.mounting, "mounting"), filter_profile=resolve_profile(a.filter, "filter"),
         record_path=record, duration_s=a.duration, viewer_mode=mode, viewer_target=target,
         imu_baud=a.imu_baud, gps_baud=a.gps_baud, configure=not a.no_configure, imu_rate_hz=a.imu_rate_hz,
-        gnss_rate_hz=a.gnss_rate_hz, heading_deg=a.heading_deg, output_rate_hz=a.nav_rate_hz,
+        gnss_rate_hz=a.gnss_rate_hz, heading_deg=a.heading[0] if a.heading else None,
+        heading_sigma_deg=a.heading[1] if a.heading else None, output_rate_hz=a.nav_rate_hz,
         status=not a.quiet, stats_path=a.stats)
+    if os.path.exists(record):  # a recording is never overwritten
+        raise InputError(f"--record {record}: exists; a recording is never replaced: choose another name")
     try:
         open(record, "ab").close()
     except OSError as e:
         raise InputError(f"{record}: cannot create the log ({e.strerror})") from None
+    from ins.cli.kernels import notice_if_cold
     from ins.live import LiveSession
 
     sess = LiveSession(cfg)
+    notice_if_cold("navigation")  # the session's warm-up compiles them before the ports open
     old = {s: signal.signal(s, sess.stop) for s in (signal.SIGINT, signal.SIGTERM)}
     print(f"ins-run: recording to {record}", flush=True)
     try:
