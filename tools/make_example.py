@@ -33,7 +33,7 @@ def main(argv=None) -> int:
                       "--pos", str(src / "gnss_1934_sf.pos"), "--geoid-separation", "-21.39",
                       "--mounting", "drive-0708", "--imu-profile", "drive-0708-imu",
                       "--gnss-profile", "drive-0708-rtk", "--filter-profile", "filter",
-                      "--compress", "--out", str(log)])
+                      "--compress", "--force", "--out", str(log)])
     if rc:
         return rc
     shutil.copyfile(src / "LICENSE.txt", out / "LICENSE-drive-0708.txt")

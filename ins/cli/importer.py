@@ -20,10 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from ins.cli.common import parser, run_main
+from ins.cli.outputs import atomic_file, same_file
 from ins.config import dumps_toml, loads_profile, resolve_profile
 from ins.errors import InputError
 from ins.nav.layout import N_X, S_POS, S_VEL
 from ins.types import GnssFix, ImuBatch, SolutionBatch
+
+#: IMU samples written per progress step
+IMU_CHUNK = 50_000
 
 
 def _vec3(s: str, opt: str) -> list[float]:
@@ -79,20 +83,29 @@ def write_log(out: str | Path, imu: ImuBatch, fixes: list[GnssFix], truth: Solut
     out = Path(out)
     if out.parent and not out.parent.exists():
         raise InputError(f"--out {out}: directory {out.parent} does not exist")
+    from ins.cli.progress import bar
+
     w = LogWriter(out, profiles=profiles, config=config, source=source, crash_safe=crash_safe)
+    b = bar(len(imu), "import")
     try:
-        w.write_imu(imu)
+        for k in range(0, len(imu), IMU_CHUNK):  # in chunks, for the progress bar
+            w.write_imu(imu[k:k + IMU_CHUNK])
+            if b is not None:
+                b.update(min(IMU_CHUNK, len(imu) - k))
         for f in fixes:
             w.write_fix(f)
         if truth is not None and len(truth):
             w.write_truth(truth)
     finally:
         w.close()
+        if b is not None:
+            b.close()
     return dict(w.counts)
 
 
 def _add_common(p):
-    p.add_argument("--out", required=True, help="output MCAP log")
+    p.add_argument("--out", required=True, help="output MCAP log (written under a temporary name, then renamed)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out log")
     p.add_argument("--imu-profile", default="adis16354",
                    help="IMU noise profile (TOML path as ins-allan writes it, or a bundled name; default adis16354)")
     p.add_argument("--filter-profile", default="filter", help="filter profile (default config/filter.toml)")
@@ -140,6 +153,8 @@ def _main(argv=None):
         v = getattr(a, opt, None)
         if v is not None and not Path(v).is_file():
             raise InputError(f"--{opt.replace('_', '-')} {v}: no such file")
+        if v is not None and same_file(v, a.out):
+            raise InputError(f"--out {a.out}: is the input --{opt.replace('_', '-')}; an import never replaces its input")
     mount = build_mounting(a.mounting, a.imu_rotation_rpy_deg, a.lever_arm_m, a.time_offset_s, a.platform)
     profiles = {"imu": resolve_profile(a.imu_profile, "imu"), "mounting": mount,
                 "filter": resolve_profile(a.filter_profile, "filter")}
@@ -191,8 +206,9 @@ def _main(argv=None):
               f"({min(ref_t):.1f}-{max(ref_t):.1f} s) times do not overlap"
               + (": without --imu-tag the IMU keeps its device clock" if a.format == "rtklib" and not a.imu_tag else
                  ": check --gps-week" if a.format == "kfgins" else ""), file=sys.stderr)
-    counts = write_log(a.out, imu, fixes, truth, profiles, source=f"ins-import {a.format}", config=config,
-                       crash_safe=not a.compress)
+    with atomic_file(a.out, force=a.force) as tmp:
+        counts = write_log(tmp, imu, fixes, truth, profiles, source=f"ins-import {a.format}", config=config,
+                           crash_safe=not a.compress)
     dur = imu.t_s[-1] - imu.t_s[0] if len(imu) else 0.0
     print(f"{a.out}: {len(imu)} IMU samples over {dur:.1f} s, {len(fixes)} GNSS fixes"
           + (f", {len(truth)} truth epochs" if truth is not None else "")
