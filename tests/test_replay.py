@@ -104,9 +104,9 @@ def test_replay_truncated_log_runs_up_to_the_damage(short_log, tmp_path, capsys)
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.7) + 13])  # mid-record
     d = tmp_path / "rc"
-    assert replay_main([str(cut), "--out", str(d), "--no-mcap"]) == 0
+    assert replay_main([str(cut), "--out", str(d), "--no-mcap"]) == 1  # outputs written, yet not a whole result
     err = capsys.readouterr().err
-    assert "warning" in err and "damaged at byte" in err
+    assert "the log is damaged" in err and "damaged at byte" in err
     M = np.loadtxt(d / "trajectory.csv", delimiter=",", skiprows=1)
     full = load_log(short_log).imu
     # IMU and fixes interleave in the file, so 70 % of the bytes is about 70 % of the time
