@@ -51,7 +51,7 @@ def cmd_info(args) -> int:
 def cmd_recover(args) -> int:
     from ins.log.recover import recover
 
-    rep = recover(args.broken, args.fixed)
+    rep = recover(args.broken, args.fixed, force=args.force)
     state = "complete" if rep.complete else f"damaged at byte {rep.damage_offset} of {rep.file_size} ({rep.damage_reason})"
     print(f"{args.broken}: {state}")
     print(f"recovered {rep.messages} messages into {args.fixed}:")
@@ -67,7 +67,8 @@ def _main(argv=None) -> int:
     pi.add_argument("log")
     pr = sub.add_parser("recover", help="salvage every complete message of a truncated log")
     pr.add_argument("broken")
-    pr.add_argument("fixed")
+    pr.add_argument("fixed", help="a new file: never the input, never a complete log")
+    pr.add_argument("--force", action="store_true", help="replace an existing FIXED that is no complete log")
     args = p.parse_args(argv)
     return {"info": cmd_info, "recover": cmd_recover}[args.cmd](args)
 
