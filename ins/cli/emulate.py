@@ -8,6 +8,8 @@ plays at real rate until the script ends, ``--duration`` passes, or SIGINT/SIGTE
 """
 from __future__ import annotations
 
+import math
+import os
 import signal
 import sys
 
@@ -26,7 +28,8 @@ def build_parser():
     p.add_argument("--gnss-rate-hz", type=float, default=1.0,
                    help="receiver navigation rate at power-up (CFG-RATE changes it; default 1)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="seconds to play (default: the whole log; 60 s for --sim)")
+                   help="seconds to play (default: the whole log; 60 s for --sim static, and for --sim "
+                        "drive the rest plus 90 s: long enough for the car to move and give a heading)")
     p.add_argument("--imu-profile", default="adis16354", help="IMU profile (scale factors, noise)")
     p.add_argument("--sim-static-s", type=float, default=30.0,
                    help="--sim drive: seconds at rest before moving (alignment; default 30)")
@@ -35,9 +38,10 @@ def build_parser():
     p.add_argument("--truth", metavar="FILE.npz", help="write the emulated trajectory (GPS time) here")
     p.add_argument("--link-dir", metavar="DIR",
                    help="also make DIR/imu and DIR/gps symlinks to the ptys (kept valid across --fault-reopen-at)")
-    p.add_argument("--wait-host", type=float, default=0.0, metavar="S",
-                   help="stay silent until the host first writes to a port (at most S s): the script "
-                        "then starts with the host's session (tests); default 0: play from power-up")
+    p.add_argument("--wait-host", type=float, default=math.inf, metavar="S",
+                   help="stay silent until the host first writes to a port (at most S s), so the script "
+                        "starts with the host's session however long its start-up; default: wait for the "
+                        "host however long it takes; 0: play from power-up as real devices do")
     p.add_argument("--bridge-drift-ppm", type=float, default=0.0, help="bridge crystal error (default 0)")
     p.add_argument("--bridge-clock-start-s", type=float, default=1000.0,
                    help="bridge clock at start; 4290 exercises the 32-bit µs wrap within 5 s")
@@ -56,6 +60,25 @@ def build_parser():
     return p
 
 
+#: --sim drive, by default: after the rest, this long for the simulated car to set off (the
+#: drive builder starts a manoeuvre only when it and the final stop fit) and give a heading
+DRIVE_AFTER_REST_S = 90.0
+
+
+def _default_sim_s(sim: str, static_s: float) -> float:
+    return static_s + DRIVE_AFTER_REST_S if sim == "drive" else 60.0
+
+
+def _make_link_dir(path: str) -> None:
+    """The --link-dir folder, created when missing (the ptys' symlinks go there)."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--link-dir {path}: cannot create the folder ({e.strerror})") from None
+    if not os.path.isdir(path):
+        raise InputError(f"--link-dir {path}: exists and is not a folder")
+
+
 def _main(argv=None):
     from drivers.emulator import Emulator, Faults
     from ins.sim.emulation import drive_script, log_script, static_script
@@ -72,11 +95,15 @@ def _main(argv=None):
             raise InputError(f"--{name.replace('_', '-')} is a probability in [0, 1], got {v}")
     if a.duration is not None and not a.duration > 0:
         raise InputError(f"--duration must be > 0, got {a.duration}")
+    if not a.wait_host >= 0:
+        raise InputError(f"--wait-host must be ≥ 0 s, got {a.wait_host}")
+    if a.link_dir:
+        _make_link_dir(a.link_dir)
     prof = resolve_profile(a.imu_profile, "imu")
     if a.log:
         script = log_script(a.log)
     else:
-        dur = a.duration if a.duration is not None else 60.0
+        dur = a.duration if a.duration is not None else _default_sim_s(a.sim, a.sim_static_s)
         # simulate at the highest rates a host may configure (819.2 /s, 5 Hz): the emulator
         # resamples to the configured ones
         builder = static_script if a.sim == "static" else drive_script
