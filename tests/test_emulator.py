@@ -156,7 +156,6 @@ def test_emulate_bad_input_is_one_clear_error(args, msg, capsys):
     (["--imu", "/dev/nonexistent-imu", "--gps", "/dev/nonexistent-gps", "--record", "{tmp}/x.mcap"],
      "/dev/nonexistent-imu: cannot open serial port"),
     (["--imu", "a", "--gps", "b", "--viewer", "bogus"], "--viewer: unknown mode"),
-    (["--imu", "a", "--gps", "b", "--viewer", "save"], "--viewer save needs a file"),
     (["--imu", "a", "--gps", "b", "--duration", "-1"], "--duration must be > 0"),
 ])
 def test_run_bad_input_is_one_clear_error(tmp_path, args, msg, capsys):
@@ -169,10 +168,9 @@ def test_run_bad_input_is_one_clear_error(tmp_path, args, msg, capsys):
 
 
 def test_run_port_that_cannot_be_opened_is_a_clear_error(tmp_path, capsys):
-    """A path that exists but is no serial port ends the run with one message naming it, and a
-    finished (readable) log."""
+    """A path that exists but is no serial port ends the run with one message naming it, and no
+    log: it is made only once both devices answered (a failed start-up leaves nothing behind)."""
     from ins.cli.run import main
-    from ins.log import LogReader
 
     bogus = tmp_path / "not-a-tty"
     bogus.write_text("x")
@@ -180,7 +178,20 @@ def test_run_port_that_cannot_be_opened_is_a_clear_error(tmp_path, capsys):
                  "--duration", "5", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "not-a-tty" in err and "Traceback" not in err
-    assert LogReader(tmp_path / "x.mcap").complete
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_emulate_creates_a_missing_link_dir(tmp_path):
+    from ins.cli.emulate import _make_link_dir
+    from ins.errors import InputError
+
+    d = tmp_path / "a" / "dev"
+    _make_link_dir(str(d))
+    assert d.is_dir()
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(InputError, match="not a folder|cannot create"):
+        _make_link_dir(str(f))
 
 
 def test_plays_a_log_at_real_rate_on_the_grid(tmp_path):

@@ -29,6 +29,11 @@ class LiveConfig:
     hold_s: float = 0.5  # how long the navigator waits for a late fix
     process_interval_s: float = 0.05  # the delayed filter runs at most this often (see _flush_imu)
     retry_s: float = 0.5
+    port_wait_s: float = 10.0  # a port missing at the start is waited for this long (from the start)
+    #: end the run (cleanly, log finished) when both ports have been gone this long; 0: never
+    stop_when_gone_s: float = 10.0
+    #: a log waits for both devices' first bytes; after this long with one only, it is made anyway
+    one_device_s: float = 10.0
     max_unlocked_s: float = 10.0
     status: bool = True
     status_stream: object = None
@@ -43,6 +48,8 @@ class PortState:
     reconnects: int = 0
     lost_s: float = 0.0
     last_data_host_s: float = math.nan
+    lost_host_s: float = math.nan  # host time the port vanished (while it stays away)
+    answered: bool = False  # the device's first bytes decoded (frames, UBX messages)
     error: str = ""
 
 

@@ -4,6 +4,7 @@ vanished port is reopened every ``retry_s`` (docs/live.md)."""
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 
@@ -35,7 +36,7 @@ class _Reader(threading.Thread):
                 self.ser = open_port(self.st.path, self.baud, timeout_s=0.02)
             except DeviceError as e:
                 self.st.error = str(e)
-                if first:
+                if first and not self._may_still_appear():
                     self.live.fail(e)
                     return
                 self.live.stopping.wait(self.live.cfg.retry_s)
@@ -51,6 +52,7 @@ class _Reader(threading.Thread):
             try:
                 self.connected(first)
                 self.st.connected = True
+                self.st.lost_host_s = math.nan
                 self.st.error = ""
                 first = False
                 while not self.live.stopping.is_set():
@@ -67,6 +69,7 @@ class _Reader(threading.Thread):
                 self.st.connected = False
                 self.st.error = str(e)
                 lost_at = self.live.clock.now()
+                self.st.lost_host_s = lost_at
                 self.live.post("event", ("port_lost", f"{self.st.name} port {self.st.path} lost ({e}); "
                                          "reopening every {:.1f} s".format(self.live.cfg.retry_s), "warning",
                                          lost_at, lost_at))
@@ -79,6 +82,13 @@ class _Reader(threading.Thread):
                 except Exception:
                     pass
                 self.ser = None
+
+    def _may_still_appear(self) -> bool:
+        """A port missing at the start is waited for ``port_wait_s`` from the session's start:
+        an emulator started just before (``ins-emulate ... &``) makes its links a moment later."""
+        path = self.st.path
+        return "://" not in path and not os.path.exists(path) and \
+            self.live.clock.now() - self.live.t_created < self.live.cfg.port_wait_s
 
     def connected(self, first: bool) -> None: ...
 
@@ -94,6 +104,7 @@ class ImuReader(_Reader):
         self.decoder = adis.AdisDecoder(self.profile)
         self.range_dps = float(self.profile.get("gyro.range_dps", 300))
         self.config: dict = {}
+        self.lost_discarded = 0  # frames received after a replug while reconfiguring, dropped
 
     def connected(self, first: bool) -> None:
         if not first:
@@ -107,7 +118,11 @@ class ImuReader(_Reader):
             self.config = bridge.configure(smpl_prd=prd)
             self.range_dps = self.config["range_dps"]
             # frames that came in before STOP took effect are stale and stamped with another
-            # clock (time.time): the stream restarts at START
+            # clock (time.time): the stream restarts at START. After a replug they are this
+            # session's samples thrown away: counted as lost (before the first connection they
+            # are an earlier host's)
+            if not first:
+                self.lost_discarded += len(bridge.pending)
             bridge.pending.clear()
             self.decoder.reset_sequence()
             bridge.start()
@@ -119,6 +134,8 @@ class ImuReader(_Reader):
         if not frames:
             return
         batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
+        if not self.st.answered:
+            self.live.answered(self.st)
         self.live.post("imu", (batch, np.array([f.host_time_s for f in frames]), host_t))
         # then the raw frames go to the log, here, as they arrive: they are the log's source of
         # truth and carry the crash-safety guarantee (flushed every 0.5 s) even when the main
@@ -177,6 +194,8 @@ class GnssReader(_Reader):
         rx.pending.clear()
 
     def _frame(self, fr, host_t: float) -> None:
+        if not self.st.answered:
+            self.live.answered(self.st)
         self.live.writer.write_ubx_raw(self.live.host_to_gps(host_t), fr.raw, host_t)
         for fix in self.assembler.feed(fr, host_t):
             self.live.post("fix", fix)

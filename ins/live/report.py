@@ -30,13 +30,35 @@ def status_line(sess, now: float) -> str:
         nav_s = (f"{float(np.hypot(v[0], v[1])):5.2f} m/s hdg {math.degrees(s.rpy_rad[2]) % 360:5.1f}° "
                  f"σpos {float(np.linalg.norm(sig[POS][0:2])):.2f} m σhdg {math.degrees(sig[ATT][2]):.2f}°")
     else:
-        nav_s = getattr(sess.nav, "phase", "aligning")
+        nav_s = _phase(sess)
     dec = sess.imu_reader.decoder.stats
-    ports = "".join(f" {p.name} DOWN" for p in (sess.imu_state, sess.gps_state) if not p.connected)
+    ports = "".join(_port(p, now) for p in (sess.imu_state, sess.gps_state))
     tb = sess.tb.status()
     tb_s = f"tb ±{tb.sigma_s * 1e3:.2f} ms" if tb.gps_locked and math.isfinite(tb.sigma_s) else "tb unlocked"
-    return (f"[{el:6.1f} s] {fix_s} | {nav_s} | imu {sess.stats.imu_samples} lost {dec.samples_lost} "
+    return (f"[{el:6.1f} s] {fix_s} | {nav_s} | imu {sess.stats.imu_samples} lost {imu_lost(sess)} "
             f"(crc {dec.crc_errors}) flagged {sess.stats.imu_flagged} | {tb_s}{ports}")
+
+
+def imu_lost(sess) -> int:
+    """Samples lost: the sequence's gaps within each bridge session, and the frames of a replugged
+    bridge dropped while it was reconfigured (the sequence restarts there, which is no reset)."""
+    return int(sess.imu_reader.decoder.stats.samples_lost + getattr(sess.imu_reader, "lost_discarded", 0))
+
+
+def _phase(sess) -> str:
+    """The navigator's phase, with the alignment's stage once it has levelled."""
+    phase = str(getattr(sess.nav, "phase", "aligning"))
+    stage = getattr(getattr(sess, "console", None), "stage", "")
+    return f"{phase} ({stage})" if stage and phase == "aligning" else phase
+
+
+def _port(p, now: float) -> str:
+    """'' for a port delivering; else how long it has been gone (or that it was never there)."""
+    if p.connected:
+        return ""
+    if math.isfinite(p.lost_host_s):
+        return f" {p.name} DOWN {now - p.lost_host_s:.0f} s"
+    return f" {p.name} DOWN"
 
 
 def log_summary(sess) -> dict:
@@ -45,7 +67,7 @@ def log_summary(sess) -> dict:
     ubx = sess.gps_reader.framer.stats.as_dict()
     st = sess.tb.status()
     return {
-        "imu_samples": sess.stats.imu_samples, "imu_flagged": sess.stats.imu_flagged,
+        "imu_samples": sess.stats.imu_samples, "imu_flagged": sess.stats.imu_flagged, "imu_lost": imu_lost(sess),
         "fixes": sess.stats.fixes, "fixes_usable": sess.stats.fixes_usable,
         "imu_reconnects": sess.imu_state.reconnects, "gps_reconnects": sess.gps_state.reconnects,
         "imu_decoder": str(dec), "ubx_framer": str(ubx),
@@ -58,7 +80,7 @@ def run_summary(sess) -> dict:
     dec = sess.imu_reader.decoder.stats
     st, tb = sess.stats, sess.tb.status()
     return {
-        "imu_samples": sess.stats.imu_samples, "imu_lost": dec.samples_lost, "imu_crc_errors": dec.crc_errors,
+        "imu_samples": sess.stats.imu_samples, "imu_lost": imu_lost(sess), "imu_crc_errors": dec.crc_errors,
         "imu_flagged": sess.stats.imu_flagged, "fixes": sess.stats.fixes, "fixes_usable": sess.stats.fixes_usable,
         "imu_reconnects": sess.imu_state.reconnects, "gps_reconnects": sess.gps_state.reconnects,
         "ubx_checksum_errors": sess.gps_reader.framer.stats.checksum_errors,

@@ -20,13 +20,15 @@ import numpy as np
 from drivers import adis16354 as adis
 from ins.errors import InsError
 from ins.live.config import LiveConfig, LiveStats, PortState
+from ins.live.console import Console
+from ins.live.deferred import DeferredLog
 from ins.live.logthread import _LogThread
 from ins.live.navworker import NavWorker
 from ins.live.readers import GnssReader, ImuReader
 from ins.live.realtime import RealTimeOutput
 from ins.live.timemap import LiveTimeBase
 from ins.live.report import log_summary, run_summary, status_line
-from ins.live.warmup import warm_up_pipeline
+from ins.live.warmup import kernels_cached, warm_up_pipeline
 from ins.types import Event, GnssFix, ImuBatch
 
 
@@ -44,11 +46,14 @@ class LiveSession:
         gps_baud = int(cfg.gps_baud or cfg.gnss_profile.get("device.baud", 115200))
         self.time = LiveTimeBase(gl, adis.DATA_FRAME_LEN * 10.0 / imu_baud, self._event)
         self.clock, self.tb = self.time.clock, self.time.tb
+        self.t_created = self.clock.now()
         profiles = {"imu": cfg.imu_profile, "gnss": cfg.gnss_profile, "mounting": cfg.mounting_profile,
                     "filter": cfg.filter_profile}
-        self.writer = writer or LogWriter(cfg.record_path, profiles=profiles, source="ins-run live", config={
-            "imu_port": cfg.imu_port, "gps_port": cfg.gps_port, "imu_baud": imu_baud, "gps_baud": gps_baud,
-            "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s})
+        # the file is made only once both devices answered (ins.live.deferred)
+        self.writer = writer or DeferredLog(lambda: LogWriter(
+            cfg.record_path, profiles=profiles, source="ins-run live", config={
+                "imu_port": cfg.imu_port, "gps_port": cfg.gps_port, "imu_baud": imu_baud, "gps_baud": gps_baud,
+                "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s}))
         self.nav = navigator or Navigator(PipelineConfig(
             cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile,
             heading_deg=cfg.heading_deg, output_rate_hz=cfg.output_rate_hz, hold_s=cfg.hold_s))
@@ -75,6 +80,8 @@ class LiveSession:
         self.t_start = self.clock.now()
         self._last_status = self.t_start
         self._last_tb_event = self.t_start
+        self.console = Console(cfg.status_stream, events=cfg.status)
+        self._first_answer_host = math.nan
 
     @property
     def viewer(self):
@@ -98,15 +105,51 @@ class LiveSession:
     def stop(self, *_a) -> None:
         self.stopping.set()
 
+    def answered(self, st: PortState) -> None:
+        """A device's first bytes: the log is made when both have answered (else see
+        :meth:`_check_ports`)."""
+        st.answered = True
+        if not math.isfinite(self._first_answer_host):
+            self._first_answer_host = self.clock.now()
+        if self.imu_state.answered and self.gps_state.answered:
+            self._open_log("both devices answered")
+
+    def _open_log(self, why: str) -> None:
+        opened = getattr(self.writer, "opened", True)
+        if opened:
+            return
+        self.writer.open()
+        self.console.say(f"{why}: recording to {self.cfg.record_path}")
+
+    def _check_ports(self, now: float) -> None:
+        """One device only for a while: the log is made anyway. Both gone for
+        ``stop_when_gone_s``: the run ends (cleanly, the log finished)."""
+        if math.isfinite(self._first_answer_host) and now - self._first_answer_host >= self.cfg.one_device_s:
+            mute = [p.name for p in (self.imu_state, self.gps_state) if not p.answered]
+            self._open_log(f"no answer from the {' and '.join(mute)} device after {self.cfg.one_device_s:g} s")
+        gone = [now - p.lost_host_s for p in (self.imu_state, self.gps_state)]
+        lim = self.cfg.stop_when_gone_s
+        if lim > 0 and all(math.isfinite(g) and g >= lim for g in gone) and not self.stopping.is_set():
+            self._event(Event(self.host_to_gps(now), "devices_gone", f"both devices gone for {min(gone):.1f} s: "
+                              "ending the run", "warning"))
+            self.stopping.set()
+
     # --- main loop -----------------------------------------------------------------------
     def warm_up(self) -> None:
         """Run throwaway navigators before the ports open: numba loads (or compiles) every kernel
         of the live path now, not while the first real samples wait (see :func:`warm_up_pipeline`)."""
+        cold = not kernels_cached()
+        if cold:
+            self.console.say("first run of this checkout: compiling the navigation kernels (a few minutes "
+                             "on a slow machine; once, they are cached); the devices wait")
+        t0 = self.clock.now()
         try:
             warm_up_pipeline(self.cfg.imu_profile, self.cfg.filter_profile, self.cfg.mounting_profile,
                              self.cfg.gnss_profile, self.cfg.hold_s)
         except Exception as e:  # a warm-up problem is not the user's: say so and go on
             print(f"ins-run: warning: pipeline warm-up failed ({type(e).__name__}: {e})", file=sys.stderr)
+        if cold:
+            self.console.say(f"kernels compiled in {self.clock.now() - t0:.0f} s")
 
     def run(self) -> int:
         # Readers stamp arrivals when they get the GIL back: a shorter switch interval than
@@ -196,6 +239,7 @@ class LiveSession:
     def _event(self, ev: Event) -> None:
         self.writer.write_event(ev)
         self.rt.add_event(ev)
+        self.console.event(ev)
 
     def _on_imu(self, batch: ImuBatch, host_t: np.ndarray, arrival_t) -> None:
         self.time.add_imu(batch.device_time_s, host_t)
@@ -271,6 +315,7 @@ class LiveSession:
 
     def _periodic(self) -> None:
         now = self.clock.now()
+        self._check_ports(now)
         if now - self._last_status < 1.0:
             return
         self._last_status = now
@@ -301,6 +346,9 @@ class LiveSession:
             if self.time.locked or self.stats.imu_samples:
                 self.worker.output(self.nav.finish())
             self.writer.write_metadata("live_summary", log_summary(self))
+            if self.imu_state.answered or self.gps_state.answered:
+                # what one device sent is kept, even if the other never answered
+                self._open_log("at the end")
             if self.viewer is not None:
                 self._periodic_force()
         finally:

@@ -9,6 +9,19 @@ from ins.predictor import solution as predicted_solution
 from ins.types import GnssFix, ImuBatch
 
 
+def kernels_cached() -> bool:
+    """Whether numba's cache for this checkout holds kernels already (else the warm-up compiles)."""
+    from pathlib import Path
+
+    import ins
+
+    d = getattr(ins, "KERNEL_CACHE_DIR", None)
+    try:
+        return d is not None and any(Path(d).rglob("*.nbi"))
+    except OSError:
+        return False
+
+
 def warm_up_pipeline(imu_profile, filter_profile, mounting_profile, gnss_profile, hold_s: float = 0.5) -> list[str]:
     """Take every code path a live run meets once, on synthetic data in small pushes.
 
