@@ -7,6 +7,8 @@ here so that ``drivers/`` depends on the core alone (``tests/test_layering.py``)
 from __future__ import annotations
 
 import math
+import struct
+import sys
 
 import numpy as np
 
@@ -86,11 +88,15 @@ def log_script(path: str) -> Script:
     from ins.log import LogReader
 
     try:
-        r = LogReader(path)
+        r = LogReader(path, warn=False)
         imu = r.imu()
         fixes = r.fixes()
-    except (OSError, ValueError) as e:
-        raise InputError(f"{path}: cannot read the log to play ({e})") from None
+    except (OSError, ValueError, struct.error) as e:
+        # struct.error: a topic whose messages are not of the schema the reader decodes
+        raise InputError(f"{path}: cannot read the log to play ({type(e).__name__}: {e}); is it a log "
+                         "of this project (ins-log info shows its topics and schemas)?") from None
+    if not r.complete:  # one line, not a raw UserWarning
+        print(f"ins-emulate: warning: {path}: {r.warning}; playing what is readable", file=sys.stderr)
     if len(imu) < 2:
         raise InputError(f"{path}: the log holds {len(imu)} IMU samples; nothing to play")
     t0 = float(imu.t_s[0])
