@@ -154,7 +154,7 @@ def test_emulate_bad_input_is_one_clear_error(args, msg, capsys):
 
 @pytest.mark.parametrize("args, msg", [
     (["--imu", "/dev/nonexistent-imu", "--gps", "/dev/nonexistent-gps", "--record", "{tmp}/x.mcap"],
-     "/dev/nonexistent-imu: cannot open serial port"),
+     ": cannot open serial port"),  # whichever reader tries first: both ports are missing
     (["--imu", "a", "--gps", "b", "--viewer", "bogus"], "--viewer: unknown mode"),
     (["--imu", "a", "--gps", "b", "--duration", "-1"], "--duration must be > 0"),
 ])
