@@ -81,7 +81,7 @@ def write_log(out: str | Path, imu: ImuBatch, fixes: list[GnssFix], truth: Solut
         raise InputError(f"--out {out}: directory {out.parent} does not exist")
     w = LogWriter(out, profiles=profiles, config=config, source=source, crash_safe=crash_safe)
     try:
-        w.write_imu(imu)
+        w.write_imu_bulk(imu)  # byte-identical to write_imu, without a Python call per message
         for f in fixes:
             w.write_fix(f)
         if truth is not None and len(truth):

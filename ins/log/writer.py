@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+import zlib
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -171,6 +172,45 @@ class LogWriter:
             self.counts["/imu/meta"] = self.counts.get("/imu/meta", 0) + n
             self._maybe_flush()
 
+    def write_imu_bulk(self, batch: ImuBatch, block: int = 32768) -> None:
+        """The same /imu and /imu/meta records as :meth:`write_imu`, byte for byte, built with
+        numpy ``block`` samples at a time instead of one Python call per message (a bulk import
+        writes millions). Unchunked (crash-safe) files only: the records go straight to the
+        stream as the MCAP spec's Message records (opcode 0x05; channel u16, sequence u32,
+        log/publish time u64, data), and the writer's statistics are updated to match. A chunked
+        writer, or an mcap library whose internals differ, takes the per-message path."""
+        w = self._w
+        stats = getattr(w, "_Writer__statistics", None)
+        stream = getattr(w, "_Writer__stream", None)
+        pending = getattr(w, "_Writer__flush", None)  # schema/channel records still buffered
+        if not self._crash_safe or stats is None or stream is None or pending is None or len(batch) == 0:
+            self.write_imu(batch)
+            return
+        vw, vf = self._imu_var
+        with self._lock:
+            cid_i, cid_m = self._channel("/imu"), self._channel("/imu/meta")
+            pending()
+            for a in range(0, len(batch), block):
+                k = slice(a, min(a + block, len(batch)))
+                ns = np.rint((batch.t_s[k] + GPS_UNIX_OFFSET_S) * 1e9).astype(np.int64)
+                rec = _imu_records(self._imu._fid, self._meta._fid, ns, cid_i, cid_m, self._seq["/imu"],
+                                   self._seq["/imu/meta"], batch, k, vw, vf)
+                data = rec.tobytes()
+                stream.write(data)
+                if getattr(w, "_Writer__enable_data_crcs", False):
+                    w._Writer__data_section_crc = zlib.crc32(data, w._Writer__data_section_crc)
+                n = len(ns)
+                lo, hi = int(ns.min()), int(ns.max())
+                stats.message_start_time = lo if stats.message_count == 0 else min(lo, stats.message_start_time)
+                stats.message_end_time = max(hi, stats.message_end_time)
+                stats.channel_message_counts[cid_i] += n
+                stats.channel_message_counts[cid_m] += n
+                stats.message_count += 2 * n
+                for topic in ("/imu", "/imu/meta"):
+                    self._seq[topic] += n
+                    self.counts[topic] = self.counts.get(topic, 0) + n
+                self._maybe_flush()
+
     def _write_raw(self, topic: str, t_s: float, data: bytes, host_time_s: float, frame_id: str) -> None:
         sec, nsec, ns = stamp_of(t_s)
         msg = {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},
@@ -305,6 +345,46 @@ class LogWriter:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _imu_records(fid_i: bytes, fid_m: bytes, ns: np.ndarray, cid_i: int, cid_m: int, seq_i: int, seq_m: int,
+                 batch: ImuBatch, k: slice, vw: np.ndarray, vf: np.ndarray) -> np.ndarray:
+    """One packed structured row per sample: the /imu Message record then the /imu/meta one,
+    each opcode, length, channel, sequence, log and publish time, then the CDR bytes that
+    ImuCodec / ImuMetaCodec.encode produce (ENCAP, sec, nanosec, frame_id, the fields)."""
+    def msg(p, fid, fields):
+        return [(p + "op", "u1"), (p + "len", "<u8"), (p + "ch", "<u2"), (p + "sq", "<u4"), (p + "log", "<u8"),
+                (p + "pub", "<u8"), (p + "encap", "V4"), (p + "sec", "<i4"), (p + "nsec", "<u4"),
+                (p + "fid", f"V{len(fid)}")] + [(p + f[0],) + tuple(f[1:]) for f in fields]
+    dt = np.dtype(msg("i_", fid_i, [("vals", "<f8", (37,))])
+                  + msg("m_", fid_m, [("tdd", "<f8", (3,)), ("seq", "<i8"), ("temp", "<f8", (3,)), ("flags", "<u2")]))
+    n = len(ns)
+    r = np.zeros(n, dt)
+    size_i = 4 + 8 + len(fid_i) + 37 * 8
+    size_m = 4 + 8 + len(fid_m) + 58
+    sec, nsec = np.divmod(ns, 1_000_000_000)
+    seq = np.arange(n, dtype=np.int64)
+    for p, cid, s0, size, fid in (("i_", cid_i, seq_i, size_i, fid_i), ("m_", cid_m, seq_m, size_m, fid_m)):
+        r[p + "op"] = 0x05
+        r[p + "len"] = 2 + 4 + 8 + 8 + size
+        r[p + "ch"] = cid
+        r[p + "sq"] = (s0 + seq) & 0xFFFFFFFF
+        r[p + "log"] = ns
+        r[p + "pub"] = ns
+        r[p + "encap"] = np.void(b"\x00\x01\x00\x00")
+        r[p + "sec"] = sec
+        r[p + "nsec"] = nsec
+        r[p + "fid"] = np.void(fid)
+    v = np.zeros((n, 37))
+    v[:, 3], v[:, 4] = 1.0, -1.0  # orientation (0,0,0,1) unknown: covariance[0] = -1 (REP-145)
+    v[:, 13:16], v[:, 25:28] = batch.omega_ib_b_rps[k], batch.f_ib_b_mps2[k]
+    v[:, [16, 20, 24]], v[:, [28, 32, 36]] = vw, vf
+    r["i_vals"] = v
+    r["m_tdd"] = np.column_stack([batch.t_s[k], batch.dt_s[k], batch.device_time_s[k]])
+    r["m_seq"] = batch.seq[k]
+    r["m_temp"] = batch.temp_c[k]
+    r["m_flags"] = batch.flags[k]
+    return r
 
 
 def install_signal_handlers(writer: LogWriter, on_stop=None) -> None:
