@@ -23,6 +23,9 @@ def read_table(path, ncols: tuple[int, ...], what: str) -> tuple[np.ndarray, np.
     :class:`InputError` naming file, line and field. ``what`` describes the expected columns.
     """
     p = Path(path)
+    fast = _read_table_fast(p, ncols)
+    if fast is not None:
+        return fast
     try:
         text = p.read_text(encoding="utf-8", errors="replace")
     except OSError as e:
@@ -67,6 +70,70 @@ def read_table(path, ncols: tuple[int, ...], what: str) -> tuple[np.ndarray, np.
     if not rows:
         raise InputError(f"{p}: no data rows ({what})")
     return np.asarray(rows, dtype=np.float64), np.asarray(nos, dtype=np.int64)
+
+
+def _first_data_line(head: bytes) -> tuple[int, int, int] | None:
+    """(byte offset, 1-based line number, field count) of the first data row in ``head`` (the
+    file's first bytes), skipping what read_table skips: comments, blanks, one header line."""
+    pos, line, header_seen = 0, 0, False
+    while True:
+        end = head.find(b"\n", pos)
+        if end < 0:
+            return None
+        line += 1
+        s = head[pos:end].strip()
+        if s and not s.startswith((b"#", b"%", b"//")):
+            toks = s.replace(b",", b" ").split()
+            if all(is_number(t) for t in toks):
+                return pos, line, len(toks)
+            if header_seen or any(is_number(t) for t in toks):
+                return None
+            header_seen = True
+        pos = end + 1
+
+
+def _read_table_fast(p: Path, ncols: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+    """read_table's result via the block parser (ins.importers.textnum), or None whenever the
+    file has anything the row-by-row reader must judge or name (then it reads it)."""
+    from ins.importers.textnum import parse_rows
+
+    try:
+        size = p.stat().st_size
+        with open(p, "rb") as fh:
+            head = fh.read(1 << 16)
+            fh.seek(max(0, size - (1 << 16)))
+            tail_pos = fh.tell()
+            tail = fh.read()
+    except OSError:
+        return None
+    first = _first_data_line(head)
+    if first is None or first[2] not in ncols:
+        return None
+    start, line0, width = first
+    cut = tail.rstrip()
+    if b"\n" not in cut:
+        return None
+    last_start = tail_pos + cut.rfind(b"\n") + 1
+    if last_start <= start:
+        return None
+    vals = parse_rows(p, start, last_start, width)
+    if vals is None:
+        return None
+    last_line = line0 + len(vals)
+    toks = cut[cut.rfind(b"\n") + 1:].replace(b",", b" ").split()
+    if toks[0].startswith((b"#", b"%", b"//")):
+        return None
+    if len(toks) == width and all(is_number(t) for t in toks) and all(math.isfinite(float(t)) for t in toks):
+        vals = np.vstack([vals, np.array([float(t) for t in toks])])
+        last_line += 1
+    elif all(is_number(t) for t in toks) and len(toks) < width:
+        warnings.warn(DataWarning(f"{p}: line {last_line}: cut last line skipped ({len(toks)} of "
+                                  f"{width} fields)"), stacklevel=4)
+    elif any(not is_number(t) for t in toks) and len(toks) <= width:
+        warnings.warn(DataWarning(f"{p}: line {last_line}: cut last line skipped"), stacklevel=4)
+    else:
+        return None
+    return vals, np.arange(line0, line0 + len(vals), dtype=np.int64)
 
 
 def is_number(text: str) -> bool:
