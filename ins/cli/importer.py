@@ -3,6 +3,10 @@
     ins-import kfgins --imu IMU.txt --gnss GNSS.txt [--truth TRUTH.nav] [--rate HZ] --out LOG.mcap
     ins-import rtklib --imu IMU.csv --imu-tag IMU.csv.tag --pos SOL.pos [--as-truth] --out LOG.mcap
     ins-import csv --imu IMU.csv --gnss GNSS.csv --out LOG.mcap
+    ins-import ubx --ubx FILE.ubx [--ubx-tag FILE.tag] --imu IMU.csv [--imu-tag IMU.csv.tag] --out LOG.mcap
+
+Each prints one line of what it assumed for what was not given (the IMU profile, the mounting,
+the height datum) and how many IMU rows repeat the previous one.
 
 All take --imu-rotation-rpy-deg R,P,Y, --lever-arm-m X,Y,Z (antenna from IMU, body FRD),
 --time-offset-s T and --imu-profile PROFILE: they are stored in the log (a mounting profile and
@@ -23,7 +27,10 @@ from ins.cli.common import parser, run_main
 from ins.config import dumps_toml, loads_profile, resolve_profile
 from ins.errors import InputError
 from ins.nav.layout import N_X, S_POS, S_VEL
-from ins.types import GnssFix, ImuBatch, SolutionBatch
+from ins.types import FLAG_REPEATED, GnssFix, ImuBatch, SolutionBatch
+
+#: The IMU profile assumed (and said so) when none is given.
+DEFAULT_IMU_PROFILE = "adis16354"
 
 
 def _vec3(s: str, opt: str) -> list[float]:
@@ -93,8 +100,8 @@ def write_log(out: str | Path, imu: ImuBatch, fixes: list[GnssFix], truth: Solut
 
 def _add_common(p):
     p.add_argument("--out", required=True, help="output MCAP log")
-    p.add_argument("--imu-profile", default="adis16354",
-                   help="IMU noise profile (TOML path as ins-allan writes it, or a bundled name; default adis16354)")
+    p.add_argument("--imu-profile", default=None,
+                   help=f"IMU noise profile (TOML path as ins-allan writes it, or a bundled name; default {DEFAULT_IMU_PROFILE})")
     p.add_argument("--filter-profile", default="filter", help="filter profile (default config/filter.toml)")
     p.add_argument("--gnss-profile", default=None, help="GNSS receiver profile (optional)")
     p.add_argument("--mounting", default=None,
@@ -131,70 +138,144 @@ def _build_parser():
     c.add_argument("--imu", required=True, help="header t,gx,gy,gz,ax,ay,az (GPS s, rad/s, m/s²)")
     c.add_argument("--gnss", help="header t,lat_deg,lon_deg,h_m[,vn_mps,...] (docs/importers.md)")
     _add_common(c)
+    u = sub.add_parser("ubx", help="raw u-blox log (NAV-PVT, or a u-blox 6's NAV-SOL/POSLLH/VELNED/STATUS) + IMU CSV")
+    u.add_argument("--ubx", required=True, help="UBX binary log as the receiver sent it")
+    u.add_argument("--ubx-tag", help="RTKLIB .tag time tags of the UBX log (host receive times of the fixes)")
+    u.add_argument("--imu", required=True, help="CSV: ax ay az g, gx gy gz °/s, t ms (no header), as for rtklib")
+    u.add_argument("--imu-tag", help="RTKLIB .tag time tags of the IMU CSV (without: device time)")
+    _add_common(u)
     return p
+
+
+def _read_kfgins(a, config: dict):
+    from ins.importers import kfgins
+
+    week = a.gps_week
+    if week is None:
+        week = kfgins.truth_week(a.truth) if a.truth else 0
+    imu = kfgins.read_imu(a.imu, gps_week=week, rate_hz=a.rate)
+    fixes = kfgins.read_gnss(a.gnss, gps_week=week)
+    truth = kfgins.read_truth(a.truth) if a.truth else None
+    config.update(imu=a.imu, gnss=a.gnss, truth=a.truth or "", gps_week=str(week))
+    return imu, fixes, truth
+
+
+def _read_tagged_imu(a, config: dict) -> ImuBatch:
+    from ins.importers import rtklib
+
+    info: dict = {}
+    imu = rtklib.read_imu_csv(a.imu, a.imu_tag, fit=info)
+    config.update(imu=a.imu, imu_tag=a.imu_tag or "")
+    if "clock" in info:
+        c = info["clock"]
+        config.update(tag_clock_drift_ppm=f"{c.drift * 1e6:.3f}", tag_clock_residual_ms=f"{c.residual_s * 1e3:.3f}")
+    return imu
+
+
+def _read_rtklib(a, config: dict, assumed: list):
+    from ins.importers import rtklib
+
+    imu = _read_tagged_imu(a, config)
+    info: dict = {}
+    sol = rtklib.read_pos(a.pos, geoid_separation_m=a.geoid_separation, info=info)
+    if info["height_type"] == "unstated" and a.geoid_separation is None:
+        assumed.append("ellipsoidal heights (the .pos header does not state the height type; if they are "
+                       "above mean sea level, as RTKLIB's conversions of NAV-PVT often are, give --geoid-separation)")
+    config.update(pos=a.pos, as_truth=str(a.as_truth), geoid_separation_m=str(a.geoid_separation),
+                  pos_height_type=info["height_type"])
+    return imu, ([] if a.as_truth else sol), (fixes_to_solution(sol) if a.as_truth else None)
+
+
+def _read_ubx(a, config: dict):
+    from ins.importers import ubx
+
+    imu = _read_tagged_imu(a, config)
+    fixes, stats = ubx.read_ubx(a.ubx, a.ubx_tag)
+    fr = stats.get("framing", {})
+    config.update(ubx=a.ubx, ubx_tag=a.ubx_tag or "", ubx_frames=str(stats.get("frames", 0)),
+                  ubx_checksum_errors=str(fr.get("checksum_errors", 0)))
+    if fr.get("checksum_errors") or fr.get("garbage_bytes"):
+        warnings.warn(f"{a.ubx}: {fr.get('checksum_errors', 0)} frames with a bad checksum and "
+                      f"{fr.get('garbage_bytes', 0)} bytes of no frame skipped")
+    if not fixes:
+        raise InputError(f"{a.ubx}: no navigation epoch (NAV-PVT, or NAV-SOL/POSLLH/VELNED/STATUS) in its "
+                         f"{stats.get('frames', 0)} UBX frames")
+    return imu, fixes, None
+
+
+def _read_csv(a, config: dict):
+    from ins.importers import csv as csvimp
+
+    config.update(imu=a.imu, gnss=a.gnss or "")
+    return csvimp.read_imu(a.imu), (csvimp.read_gnss(a.gnss) if a.gnss else []), None
+
+
+def defaults_assumed(a) -> list[str]:
+    """What the import takes for granted because an option was not given, in words."""
+    out = []
+    if a.imu_profile is None:
+        out.append(f"IMU profile {DEFAULT_IMU_PROFILE} (no --imu-profile)")
+    if a.mounting is None:
+        if a.imu_rotation_rpy_deg is None:
+            out.append("identity IMU-to-body rotation (no --mounting or --imu-rotation-rpy-deg)")
+        if a.lever_arm_m is None:
+            out.append("antenna at the IMU (no --lever-arm-m)")
+        if a.time_offset_s is None:
+            out.append("no IMU time offset (no --time-offset-s)")
+    return out
+
+
+def repeated_rows_line(imu: ImuBatch) -> str | None:
+    """One sentence on IMU rows that repeat the previous one (flagged, kept, not fused)."""
+    n = int(np.count_nonzero(imu.flags & FLAG_REPEATED))
+    if not n:
+        return None
+    return (f"{n} of {len(imu)} IMU rows repeat the previous row (a stale re-read): kept in the log, "
+            "flagged repeated, not fused")
 
 
 def _main(argv=None):
     a = _build_parser().parse_args(argv)
-    for opt in ("imu", "gnss", "truth", "pos", "imu_tag"):
+    for opt in ("imu", "gnss", "truth", "pos", "imu_tag", "ubx", "ubx_tag"):
         v = getattr(a, opt, None)
         if v is not None and not Path(v).is_file():
             raise InputError(f"--{opt.replace('_', '-')} {v}: no such file")
     mount = build_mounting(a.mounting, a.imu_rotation_rpy_deg, a.lever_arm_m, a.time_offset_s, a.platform)
-    profiles = {"imu": resolve_profile(a.imu_profile, "imu"), "mounting": mount,
+    profiles = {"imu": resolve_profile(a.imu_profile or DEFAULT_IMU_PROFILE, "imu"), "mounting": mount,
                 "filter": resolve_profile(a.filter_profile, "filter")}
     if a.gnss_profile:
         profiles["gnss"] = resolve_profile(a.gnss_profile, "gnss")
-    truth = None
-    fixes: list[GnssFix] = []
     config = {"format": a.format}
+    assumed = defaults_assumed(a)
     with warnings.catch_warnings(record=True) as warned:
         warnings.simplefilter("always")
         if a.format == "kfgins":
-            from ins.importers import kfgins
-
-            week = a.gps_week
-            if week is None:
-                week = kfgins.truth_week(a.truth) if a.truth else 0
-            imu = kfgins.read_imu(a.imu, gps_week=week, rate_hz=a.rate)
-            fixes = kfgins.read_gnss(a.gnss, gps_week=week)
-            if a.truth:
-                truth = kfgins.read_truth(a.truth)
-            config.update(imu=a.imu, gnss=a.gnss, truth=a.truth or "", gps_week=str(week))
+            imu, fixes, truth = _read_kfgins(a, config)
         elif a.format == "rtklib":
-            from ins.importers import rtklib
-
-            info: dict = {}
-            imu = rtklib.read_imu_csv(a.imu, a.imu_tag, fit=info)
-            sol = rtklib.read_pos(a.pos, geoid_separation_m=a.geoid_separation)
-            if a.as_truth:
-                truth = fixes_to_solution(sol)
-            else:
-                fixes = sol
-            config.update(imu=a.imu, imu_tag=a.imu_tag or "", pos=a.pos, as_truth=str(a.as_truth),
-                          geoid_separation_m=str(a.geoid_separation))
-            if "clock" in info:
-                c = info["clock"]
-                config.update(tag_clock_drift_ppm=f"{c.drift * 1e6:.3f}",
-                              tag_clock_residual_ms=f"{c.residual_s * 1e3:.3f}")
+            imu, fixes, truth = _read_rtklib(a, config, assumed)
+        elif a.format == "ubx":
+            imu, fixes, truth = _read_ubx(a, config)
         else:
-            from ins.importers import csv as csvimp
-
-            imu = csvimp.read_imu(a.imu)
-            fixes = csvimp.read_gnss(a.gnss) if a.gnss else []
-            config.update(imu=a.imu, gnss=a.gnss or "")
+            imu, fixes, truth = _read_csv(a, config)
     for w in warned:
         print(f"ins-import: warning: {w.message}", file=sys.stderr)
+    rep = repeated_rows_line(imu)
+    if rep:
+        print(f"ins-import: {rep}", file=sys.stderr)
+    if assumed:
+        print(f"ins-import: assumed: {', '.join(assumed)}", file=sys.stderr)
+        config["assumed"] = "; ".join(assumed)
     ref_t = [f.t_s for f in fixes] or (list(truth.t_s) if truth is not None else [])
     if len(imu) and ref_t and (min(ref_t) > imu.t_s[-1] or max(ref_t) < imu.t_s[0]):
         print(f"ins-import: warning: the IMU ({imu.t_s[0]:.1f}-{imu.t_s[-1]:.1f} s) and the GNSS/truth "
               f"({min(ref_t):.1f}-{max(ref_t):.1f} s) times do not overlap"
-              + (": without --imu-tag the IMU keeps its device clock" if a.format == "rtklib" and not a.imu_tag else
-                 ": check --gps-week" if a.format == "kfgins" else ""), file=sys.stderr)
+              + (": without --imu-tag the IMU keeps its device clock" if a.format in ("rtklib", "ubx") and not a.imu_tag
+                 else ": check --gps-week" if a.format == "kfgins" else ""), file=sys.stderr)
     counts = write_log(a.out, imu, fixes, truth, profiles, source=f"ins-import {a.format}", config=config,
                        crash_safe=not a.compress)
     dur = imu.t_s[-1] - imu.t_s[0] if len(imu) else 0.0
     print(f"{a.out}: {len(imu)} IMU samples over {dur:.1f} s, {len(fixes)} GNSS fixes"
+          + (f" ({sum(f.usable for f in fixes)} usable)" if a.format == "ubx" else "")
           + (f", {len(truth)} truth epochs" if truth is not None else "")
           + f"; topics: {', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}")
     if "tag_clock_drift_ppm" in config:

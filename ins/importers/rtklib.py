@@ -293,6 +293,7 @@ class _PosText:
     cols: list
     utc: bool
     msl_declared: bool
+    ell_declared: bool
     rows: list
     line_no: list
     date_fmt: bool | None
@@ -302,7 +303,7 @@ def _scan_pos(path: Path, text: str) -> _PosText:
     """Header (column names, time system, height datum) and tokenized data rows of a .pos file."""
     cols = None
     utc = False
-    msl_declared = False
+    msl_declared = ell_declared = False
     rows, line_no = [], []
     date_fmt = None
     for i, line in enumerate(text.splitlines()):
@@ -321,8 +322,12 @@ def _scan_pos(path: Path, text: str) -> _PosText:
             elif "x-ecef" in low:
                 raise InputError(f"{path}: line {i + 1}: ECEF .pos output is not supported; "
                                  "export lat/lon/height from RTKLIB")
+            # RTKLIB's header states the datum as "height=WGS84/ellipsoidal" or
+            # "height=WGS84/geodetic" (geodetic: above the geoid, i.e. mean sea level).
             if "geodetic" in low and "height" in low:
                 msl_declared = True
+            if "ellipsoidal" in low and "height" in low:
+                ell_declared = True
             continue
         toks = s.split()
         if date_fmt is None:
@@ -331,7 +336,8 @@ def _scan_pos(path: Path, text: str) -> _PosText:
         line_no.append(i + 1)
     if not rows:
         raise InputError(f"{path}: no solution epochs")
-    return _PosText(cols if cols is not None else _POS_STD, utc, msl_declared, rows, line_no, date_fmt)
+    return _PosText(cols if cols is not None else _POS_STD, utc, msl_declared, ell_declared, rows, line_no,
+                    date_fmt)
 
 
 def _pos_values(path: Path, pt: _PosText) -> tuple[np.ndarray, np.ndarray]:
@@ -382,7 +388,7 @@ def _cov_ned(sn, se, su, ne, eu, un) -> np.ndarray:
 
 
 def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float | None = 0.25,
-             time_offset_s: float = 0.0) -> list[GnssFix]:
+             time_offset_s: float = 0.0, info: dict | None = None) -> list[GnssFix]:
     """Read an RTKLIB ``.pos`` file into GNSS fixes (ellipsoidal heights, NED velocity, covariance).
 
     ``geoid_separation_m``: N added to the file's heights when they are above mean sea level
@@ -396,6 +402,8 @@ def read_pos(pos_path, *, geoid_separation_m: float | None = None, snap_s: float
     except OSError as e:
         raise InputError(f"{path}: cannot read .pos file: {e.strerror}") from None
     pt = _scan_pos(path, text)
+    if info is not None:  # what the header says of the heights, for the importer's report
+        info["height_type"] = "geodetic" if pt.msl_declared else "ellipsoidal" if pt.ell_declared else "unstated"
     if pt.msl_declared and geoid_separation_m is None:
         raise InputError(f"{path}: heights are geodetic (above mean sea level): give the geoid "
                          "separation (--geoid-separation M)")
