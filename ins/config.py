@@ -148,7 +148,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "rates": {"nav_rate_hz": NONNEG, "max_nav_rate_hz": NONNEG},
         "messages": {"enabled": STRLIST, "accepted": STRLIST},
         "accuracy": {"h_acc_floor_m": NONNEG, "v_acc_floor_m": NONNEG, "s_acc_floor_mps": NONNEG,
-                     "max_h_acc_m": NONNEG, "max_v_acc_m": NONNEG, "min_num_sv_count": NONNEG},
+                     "max_h_acc_m": NONNEG, "max_v_acc_m": NONNEG, "min_num_sv_count": NONNEG,
+                     "error_correlation_time_s": NONNEG, "white_sigma_m": NONNEG},
         "timing": {"velocity_lag_s": NUM, "latency_s": NUM},
         "datasheet": "*open*",
         # the standalone-error model of ins.sim.degrade (DegradeParams field names)

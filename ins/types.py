@@ -167,6 +167,9 @@ class GnssFix:
     vel_cov_ned_m2ps2: np.ndarray | None = None  # (3, 3) or None
     device_time_s: float = np.nan  # host receive time (or source's own clock), s
     source: str = ""  # "ubx", "rtklib", "kfgins", "sim", ...
+    #: < 1 where the filter inflated pos_cov for time-correlated receiver errors: its NIS gate
+    #: judges gate_scale × pos_cov, the receiver's own accuracy (ins.nav.timing)
+    gate_scale: float = 1.0
 
     @property
     def usable(self) -> bool:

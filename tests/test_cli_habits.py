@@ -249,7 +249,7 @@ def test_no_solution_reasons_name_the_missing_input():
     r = no_solution_reason(aligned, [_fix(2.0, nan3), _fix(3.0, nan3)], fp)
     assert "the fixes carry no velocity" in r and "alignment.cog_min_speed_mps" in r and "--heading DEG[,SIGMA_DEG]" in r
     r = no_solution_reason(aligned, [_fix(2.0, [1.3, 0.0, 0.0]), _fix(3.0, [0.0, 0.5, 0.0])], fp)
-    assert "fastest 1.30 m/s" in r and "--heading" in r
+    assert "1.30 m/s" in r and "--heading" in r  # the fastest fix named, and the way out
     r = no_solution_reason([], [_fix(2.0, [0, 0, 0])], fp)
     assert "never at rest long enough to level" in r
     bad = _fix(2.0, [0, 0, 0])

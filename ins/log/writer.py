@@ -218,15 +218,15 @@ class LogWriter:
         if not self._crash_safe or stats is None or stream is None or pending is None or len(batch) == 0:
             self.write_imu(batch)
             return
-        vw, vf = self._imu_var
+        vw, vf = self._imu_variances(batch.dt_s)
         with self._lock:
             cid_i, cid_m = self._channel("/imu"), self._channel("/imu/meta")
             pending()
             for a in range(0, len(batch), block):
                 k = slice(a, min(a + block, len(batch)))
-                ns = np.rint((batch.t_s[k] + GPS_UNIX_OFFSET_S) * 1e9).astype(np.int64)
+                ns = np.asarray(gps_s_to_log_ns(np.asarray(batch.t_s[k], dtype=float)), dtype=np.int64)
                 rec = _imu_records(self._imu._fid, self._meta._fid, ns, cid_i, cid_m, self._seq["/imu"],
-                                   self._seq["/imu/meta"], batch, k, vw, vf)
+                                   self._seq["/imu/meta"], batch, k, vw[k], vf[k])
                 data = rec.tobytes()
                 stream.write(data)
                 if getattr(w, "_Writer__enable_data_crcs", False):

@@ -72,11 +72,12 @@ class GnssEvents:
     z: np.ndarray  # (M, 3): lat, lon, h (rad, rad, m) or v NED (m/s)
     R: np.ndarray  # (M, 3, 3): the receiver's covariance (position already scaled)
     force: np.ndarray  # (M,) int8: re-anchor on this position event
+    gate_scale: np.ndarray  # (M,): the gate judges gate_scale·R (< 1 where R is inflated)
 
     @classmethod
     def empty(cls, m: int) -> "GnssEvents":
         return cls(np.empty(m), np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty((m, 3, 3)),
-                   np.zeros(m, dtype=np.int8))
+                   np.zeros(m, dtype=np.int8), np.ones(m))
 
 
 @dataclass
@@ -169,7 +170,7 @@ class ErrorStateFilter:
         io[L.IO_NZ] = n_ready
         K.gnss_batch(self.nom, self.mem, self.P, self.acc, s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest,
                      out_mask, self.par, self.stats, out_nom, out_sig, self.rec, self.rec_n,
-                     ev.t_s, ev.kind, ev.z, ev.R, ev.force, self.lever_b_m, self.floors, io, inn)
+                     ev.t_s, ev.kind, ev.z, ev.R, ev.force, ev.gate_scale, self.lever_b_m, self.floors, io, inn)
         self.t = float(io[L.IO_T])
         self.omega_last = io[L.IO_OMEGA:L.IO_OMEGA + 3].copy()
         n_out = int(io[L.IO_N_OUT])

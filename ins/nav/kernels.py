@@ -760,13 +760,37 @@ def _zupt_permission(par, io, v_f, R, te):
 
 
 @njit(nogil=True, cache=True)
+def _nis_scaled_r(P, dz, H, R, r_scale):
+    """δzᵀ(H P Hᵀ + r_scale·R)⁻¹δz (3 rows)."""
+    S = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            acc2 = r_scale * R[a, b]
+            for j in range(N_X):
+                ha = H[a, j]
+                if ha != 0.0:
+                    for k in range(N_X):
+                        acc2 += ha * P[j, k] * H[b, k]
+            S[a, b] = acc2
+    Si = np.empty((3, 3))
+    if not _inv_small(S, Si):
+        return math.inf
+    nis = 0.0
+    for a in range(3):
+        for b in range(3):
+            nis += dz[a] * Si[a, b] * dz[b]
+    return nis
+
+
+@njit(nogil=True, cache=True)
 def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
-               ev_t, ev_kind, ev_z, ev_R, ev_force, lever, floors, io, inn):
+               ev_t, ev_kind, ev_z, ev_R, ev_force, ev_gate_scale, lever, floors, io, inn):
     """Advance through the buffered samples and apply queued GNSS events (``EV_POS``/``EV_VEL``)
     at their own times: the one update path of the filter (one event or many).
 
     ``floors`` (2, 3): per-axis σ floors (NED) of the position (row EV_POS, m) and velocity (row
-    EV_VEL, m/s); ``ev_force[i]`` re-anchors the filter on position event i (:func:`_reanchor`).
+    EV_VEL, m/s); ``ev_force[i]`` re-anchors the filter on position event i (:func:`_reanchor`);
+    ``ev_gate_scale[i]`` < 1: R is inflated by 1/scale and the gate is judged on scale·R.
     ``io`` carries the filter time and the caller's event state in and out (layout ``IO_*``); it
     stops where the caller's event logic must run (``BATCH_*`` codes): a rejection, a loss of fixes
     or its end, a covariance repair or failure, or samples not yet there. ``dt`` is modified in
@@ -832,7 +856,19 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
         force = ev_force[i] != 0
         if force:
             _reanchor(P, dz, R)
-        nis, ok = kf_update(nom, P, dz, H, R, io[IO_GATE3], force)
+        gate = io[IO_GATE3]
+        if ev_gate_scale[i] < 1.0 and gate > 0.0 and not force:
+            # R is inflated for time-correlated receiver errors (information weighting); whether
+            # this one fix is plausible is judged against the receiver's own accuracy: a blunder
+            # must not hide behind the inflation
+            nis_g = _nis_scaled_r(P, dz, H, R, ev_gate_scale[i])
+            if nis_g > gate:
+                inn[i, INN_NIS] = nis_g
+                inn[i, INN_OK] = INN_GATED
+                io[IO_CODE] = BATCH_REJECTED
+                break
+            gate = 0.0
+        nis, ok = kf_update(nom, P, dz, H, R, gate, force)
         if ok and rec_n[0] >= 1:
             rec_post(nom, P, rec, rec_n)
         inn[i, INN_NIS] = nis

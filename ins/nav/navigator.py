@@ -28,7 +28,7 @@ from ins.nav.output import OutputRows
 from ins.nav.queue import POS, MeasurementQueue
 from ins.nav.rest import RestAnnouncer, RestDetector
 from ins.nav.startup import Start, Startup, default_covariance
-from ins.nav.timing import Next, fix_parts, gnss_events, next_step, too_late
+from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, next_step, too_late
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 ALIGNING = "aligning"
@@ -89,6 +89,10 @@ class Navigator:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
         self.vel_lag = lag
         self.gate3 = chi2_gate(float(fp.get("gnss.gate_prob", 0.9999)), 3)
+        gp = cfg.gnss_profile
+        self.err_tau_s = float(gp.si("accuracy.error_correlation_time_s", 0.0)) if gp is not None else 0.0
+        self.err_white_m = float(gp.si("accuracy.white_sigma_m", 0.0)) if gp is not None else 0.0
+        self._last_pos_t = math.nan
         self.rest = RestDetector(self.noise, fp, self.mount.platform)
         self.zupt_on = self.rest.zupt_on
         self.filter = ErrorStateFilter(kernel_parameters(self.noise, fp, self.mount, cfg.mounting_profile, self.zupt_on),
@@ -181,6 +185,10 @@ class Navigator:
             self._emit(t, "fix_rejected", f"fix not usable (valid={fix.valid}, fix_type={fix.fix_type}): not fused",
                        "warning")
             return
+        if self.err_tau_s > 0.0:
+            dt = t - self._last_pos_t if math.isfinite(self._last_pos_t) else self.err_tau_s
+            self._last_pos_t = t
+            fix = correlated_position_error(fix, dt, self.err_tau_s, self.err_white_m)
         for te, kind in fix_parts(t, fix.has_velocity, self.use_vel, self.vel_lag):
             if self.phase == NAVIGATING and too_late(te, self.filter.t):
                 self._emit(t, "fix_rejected", f"{kind} of fix {self.filter.t - te:.3f} s older than the filter time "

@@ -4,6 +4,7 @@ stops short of a queued measurement."""
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
@@ -29,6 +30,31 @@ def fix_parts(t_fix: float, has_velocity: bool, use_velocity: bool, velocity_lag
     if use_velocity and has_velocity:
         parts.append((t_fix - velocity_lag_s, VEL))
     return parts
+
+
+def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: float):
+    """The fix with its position covariance as a filter that takes fixes as white must see it when
+    their error is mostly a first-order Gauss–Markov process (correlation time τ) plus white noise.
+
+    N samples of an AR(1) error with ρ = exp(−Δt/τ) average to a variance ≈ σ²(1+ρ)/(1−ρ)/N
+    instead of σ²/N: each fix carries (1−ρ)/(1+ρ) of a white fix's information. So the correlated
+    part of each axis' variance (the fix's own minus ``white_sigma_m``², per horizontal axis, and
+    scaled with the axis' σ for the vertical) is inflated by (1+ρ)/(1−ρ); the white part stays.
+    Averaging over a window shorter than 2τ then never brings σ below the correlated error.
+    """
+    import dataclasses
+
+    R = np.asarray(fix.pos_cov(), dtype=float)
+    if not np.all(np.isfinite(R)):
+        return fix
+    rho = math.exp(-max(dt_s, 1e-3) / tau_s)
+    k = (1.0 + rho) / (1.0 - rho)
+    var = np.diag(R).copy()
+    ref = max(var[0], var[1], 1e-12)
+    white = white_sigma_m**2 * var / ref  # the vertical's white part in proportion to its σ
+    a = np.where(var > 0, (np.minimum(white, var) + np.maximum(var - white, 0.0) * k) / np.where(var > 0, var, 1.0), 1.0)
+    s = np.sqrt(a)
+    return dataclasses.replace(fix, pos_cov_ned_m2=R * np.outer(s, s), gate_scale=float(1.0 / np.max(a)))
 
 
 def too_late(t_meas: float, t_filter: float) -> bool:
@@ -57,6 +83,7 @@ def gnss_events(meas: list[Measurement], pos_scale: float, rej_since_s: float, r
             ev.z[i] = (m.fix.lat_rad, m.fix.lon_rad, m.fix.h_m)
             ev.R[i] = m.fix.pos_cov()
             ev.force[i] = np.isfinite(rej_since_s) and m.t_s - rej_since_s > reanchor_after_s
+            ev.gate_scale[i] = m.fix.gate_scale
         else:
             ev.kind[i] = L.EV_VEL
             ev.z[i] = m.fix.v_ned_mps
