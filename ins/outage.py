@@ -5,7 +5,7 @@ A drill is a replay (:func:`ins.replay.feed`, the live code path) whose
 with the longest window answers every shorter length too: a causal filter's solution at
 ``start + L`` does not depend on whether GNSS would have returned later, so the error after
 10 s of a 60 s outage *is* the error of a 10 s outage. Each start is one run, stopped at the end
-of its window; starts run in parallel processes (``jobs``).
+of its window, branched off a single pass over the log with GNSS (:func:`run_drills`).
 
 Reference at the window's end: ``/truth`` when the log has it (KF-GINS references are IMU-point
 trajectories with attitude; a GNSS-derived truth without attitude is treated as antenna point),
@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +27,9 @@ from gnss.geodesy import geodetic_to_ned
 from ins.config import mounting
 from ins.earth import dpos_ned_to_dllh
 from ins.errors import InputError
+from ins.nav import feed as F
 from ins.nav.layout import X_POS
+from ins.nav.withhold import withhold
 from ins.replay import LoadedLog, feed
 from ins.rotation import euler_to_dcm
 from ins.types import SolutionBatch
@@ -161,41 +161,76 @@ def evaluate_window(sol: SolutionBatch, ref: Reference, t0: float, t1: float, le
 
 
 # --- running ---------------------------------------------------------------------------------
-_SHARED: dict = {}  # what forked workers inherit (the log is not pickled per window)
-
-
-def _run_one(args) -> WindowRun:
-    start_s, lmax = args
-    loaded: LoadedLog = _SHARED["loaded"]
-    cfg_kw = _SHARED["cfg_kw"]
-    ref: Reference = _SHARED["ref"]
+def _window_cfg(loaded: LoadedLog, cfg_kw: dict, t0: float, t1: float):
     from ins.replay import pipeline_config
 
-    t0 = float(loaded.imu.t_s[0]) + start_s
-    t1 = t0 + lmax
     # +1 ms: the fix exactly at t0 + lmax is withheld too (windows are [a, b) in the pipeline)
-    cfg = pipeline_config(loaded.profiles, withheld=[(t0, t1 + 1e-3)], source=loaded.path, **cfg_kw)
-    out = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t1 + RUN_MARGIN_S)
-    lever = mounting(cfg.mounting_profile).lever_arm_b_m
+    return pipeline_config(loaded.profiles, withheld=[(t0, t1 + 1e-3)], source=loaded.path, **cfg_kw)
+
+
+def _window_run(out, ref: Reference, start_s: float, t0: float, t1: float, lever) -> WindowRun:
     sol = out.solution
     sol = sol[(sol.t_s >= t0 - 1.0) & (sol.t_s <= t1 + 1.0)]
     ct, ch, cv, cs = evaluate_window(sol, ref, t0, t1, lever)
-    return WindowRun(start_s, t0, ct, ch, cv, cs,
-                     [e for e in out.events if t0 - 1 <= e.t_s <= t1 + 1])
+    return WindowRun(start_s, t0, ct, ch, cv, cs, [e for e in out.events if t0 - 1 <= e.t_s <= t1 + 1])
+
+
+def run_window_alone(loaded: LoadedLog, start_s: float, lmax: float, cfg_kw: dict | None = None,
+                     ref: Reference | None = None) -> WindowRun:
+    """One window replayed from the log's start (what :func:`run_drills` reproduces from its one
+    pass, kept as the reference the tests compare it with)."""
+    ref = ref or reference_of(loaded)
+    t0 = float(loaded.imu.t_s[0]) + start_s
+    t1 = t0 + lmax
+    cfg = _window_cfg(loaded, cfg_kw or {}, t0, t1)
+    out = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t1 + RUN_MARGIN_S)
+    return _window_run(out, ref, start_s, t0, t1, mounting(cfg.mounting_profile).lever_arm_b_m)
+
+
+def _branch_window(main: F.Feed, loaded: LoadedLog, t0: float, t1: float):
+    """Move the GNSS pass up to window [t0, t1]'s first withheld fix, branch off it and run the
+    branch to the window's end with the window's fixes withheld; the branch's output."""
+    imu = loaded.imu
+    # the data a lone run of this window would have: IMU up to its stop, fixes up to that sample
+    k = int(np.searchsorted(imu.t_s, t1 + RUN_MARGIN_S, side="right"))
+    t_last = (imu.t_s[k - 1] if k else -math.inf) + main.nav.t_offset
+    # the pass stops before queueing a fix at or after t0, or before a chunk the lone run cuts short
+    F.advance(main, stop_fix_s=t0, stop_sample=k)
+    win = [(t0, t1 + 1e-3)]
+    fixes = main.fixes[:main.j] + [f for f in withhold(main.fixes[main.j:], win) if f.t_s <= t_last]
+    br = F.branch(main, imu[:k], fixes, keep_from_s=t0 - 1.0)
+    F.advance(br)
+    return F.conclude(br, win)
 
 
 def run_drills(loaded: LoadedLog, lengths: list[float], starts: list[float], *, jobs: int = 1,
                cfg_kw: dict | None = None, ref: Reference | None = None) -> list[WindowRun]:
+    """One run per start, withholding GNSS for ``max(lengths)``; the runs in the order of ``starts``.
+
+    The log is navigated once with GNSS; at each window's start that pass is copied and the copy
+    runs on to the window's end without the window's fixes: the same calls, in the same order,
+    as a run of the window alone from the log's start (:func:`run_window_alone`), so the same
+    numbers, at the cost of one replay plus the windows themselves. ``jobs`` is accepted for
+    callers and ignored: the pass is sequential, and one process already does less work than
+    the former per-window processes did in parallel.
+    """
+    from ins.replay import pipeline_config
+
+    del jobs
     ref = ref or reference_of(loaded)
-    _SHARED.update(loaded=loaded, cfg_kw=cfg_kw or {}, ref=ref)
-    tasks = [(s, max(lengths)) for s in starts]
-    jobs = max(1, min(jobs, len(tasks)))
-    if jobs == 1:
-        return [_run_one(t) for t in tasks]
-    # fork: workers inherit the decoded log instead of unpickling it per window
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
-        return list(ex.map(_run_one, tasks))
+    cfg_kw = cfg_kw or {}
+    lmax = max(lengths)
+    t_imu0 = float(loaded.imu.t_s[0])
+    cfg = pipeline_config(loaded.profiles, source=loaded.path, **cfg_kw)
+    lever = mounting(cfg.mounting_profile).lever_arm_b_m
+    main = F.begin(cfg, loaded.imu, loaded.fixes)
+    runs = {}
+    for s in sorted(set(float(x) for x in starts)):
+        t0 = t_imu0 + s
+        out = _branch_window(main, loaded, t0, t0 + lmax)
+        runs[s] = _window_run(out, ref, s, t0, t0 + lmax, lever)
+        main.outs = F.recent(main.outs, t0 - 1.0)  # later windows start later: no need for older output
+    return [runs[float(s)] for s in starts]
 
 
 def results(runs: list[WindowRun], lengths: list[float]) -> list[dict]:

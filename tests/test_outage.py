@@ -122,17 +122,13 @@ def short_log(tmp_path_factory):
     return p
 
 
-def test_drill_on_real_drive_parallel_equals_serial(short_log, tmp_path, capsys):
-    d1, d2 = tmp_path / "o1", tmp_path / "o2"
+def test_drill_on_real_drive(short_log, tmp_path, capsys):
+    d1 = tmp_path / "o1"
     args = [str(short_log), "--length", "5,10", "--start", "60", "--every", "20", "--count", "2"]
-    assert outage_main(args + ["--out", str(d1), "--jobs", "2"]) == 0
+    assert outage_main(args + ["--out", str(d1)]) == 0
     out = capsys.readouterr().out
     assert "mean_m" in out and "withheld fixes" in out
-    assert outage_main(args + ["--out", str(d2), "--jobs", "1"]) == 0
-    j1 = json.loads((d1 / "outages.json").read_text())
-    j2 = json.loads((d2 / "outages.json").read_text())
-    assert j1 == j2  # processes change nothing
-    rows = j1["outages"]
+    rows = json.loads((d1 / "outages.json").read_text())["outages"]
     assert [(r["start_s"], r["length_s"]) for r in rows] == [(60.0, 5.0), (60.0, 10.0), (80.0, 5.0), (80.0, 10.0)]
     for r in rows:
         # a MEMS IMU at ≤ 15 m/s over 5-10 s: more than the RTK noise (mm), less than 50 m
@@ -142,6 +138,50 @@ def test_drill_on_real_drive_parallel_equals_serial(short_log, tmp_path, capsys)
     for a, b in ((rows[0], rows[1]), (rows[2], rows[3])):
         assert b["predicted_horizontal_sigma_m"] > a["predicted_horizontal_sigma_m"]
     assert (d1 / "outages.png").stat().st_size > 20_000
+
+
+def _assert_same_runs(got, want):
+    """Bit-identical: the one pass makes the same navigator calls, in the same order, as the lone
+    runs, so no tolerance (float noise would mean the calls differ)."""
+    assert [w.start_s for w in got] == [w.start_s for w in want]
+    for a, b in zip(got, want):
+        assert len(a.curve_t_s) > 0, a.start_s
+        for k in ("curve_t_s", "curve_h_m", "curve_v_m", "curve_sigma_h_m"):
+            assert np.array_equal(getattr(a, k), getattr(b, k)), (a.start_s, k)
+        assert a.t0_gps_s == b.t0_gps_s and a.events == b.events, a.start_s
+
+
+def test_one_pass_equals_lone_runs_on_the_bundled_drive():
+    """Windows branched off one GNSS pass against each window replayed from the log's start: at
+    the start of motion, 5 s later (overlapping), in the drive, near its end, given out of order."""
+    from ins.outage import run_drills, run_window_alone
+
+    L = load_log(EXAMPLE)
+    starts = [300.0, 45.0, 50.0, 140.0, 470.0]
+    got = run_drills(L, [10, 30, 60], starts)
+    _assert_same_runs(got, [run_window_alone(L, s, 60.0) for s in starts])
+    # the 60 s window ends 60 s after its start, where the reference has a point
+    assert all(abs(w.curve_t_s[-1] - 60.0) <= 0.3 for w in got)
+
+
+def test_one_pass_equals_lone_runs_on_a_simulated_drive():
+    """A simulated drive with /truth (IMU point with attitude) and 1 Hz GNSS, windows in a GNSS gap
+    too (fixes removed around 150 s: a window whose first withheld fix comes late)."""
+    from ins.config import resolve_profile
+    from ins.outage import reference_of, run_drills, run_window_alone
+    from ins.sim.trajectory import simulate_drive
+
+    sim = simulate_drive(220.0, 100.0, 1.0, seed=4, noise="adis16354", static_s=20.0)
+    t0 = float(sim.imu.t_s[0])
+    fixes = [f for f in sim.fixes if not (t0 + 148.0 <= f.t_s < t0 + 175.0)]
+    prof = {"imu": resolve_profile("adis16354", "imu"), "filter": resolve_profile("filter", "filter"),
+            "mounting": resolve_profile("default", "mounting")}
+    L = LoadedLog("sim", sim.imu, fixes, sim.truth, prof)
+    ref = reference_of(L)
+    assert ref.kind == "truth"
+    starts = [60.0, 62.5, 150.0, 160.0, 190.0]
+    got = run_drills(L, [5, 20], starts, ref=ref)
+    _assert_same_runs(got, [run_window_alone(L, s, 20.0, ref=ref) for s in starts])
 
 
 def test_outage_cli_errors(short_log, tmp_path, capsys):
