@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -294,32 +293,43 @@ def format_table(rows: list[dict], summary: dict, ref_kind: str) -> str:
 
 
 def summary_table(summary: dict) -> str:
-    """Per length: windows, mean, median, p95, max, the fraction ending inside 3σ, the worst err/σ."""
-    lines = [f"{'length_s':>8} {'n':>4} {'mean_m':>7} {'median_m':>8} {'p95_m':>7} {'max_m':>7} {'≤3σ':>6} "
-             f"{'>5σ':>4} {'worst err/σ':>11}"]
+    """Per length: windows, mean, median, p95, max, the mean predicted 1σ, the fraction ending inside
+    3σ, how many beyond 5σ, the worst err/σ and where."""
+    lines = [f"{'length_s':>8} {'n':>4} {'mean_m':>7} {'median_m':>8} {'p95_m':>7} {'max_m':>7} {'mean_1σ_m':>9} "
+             f"{'≤3σ':>6} {'>5σ':>4} {'worst err/σ':>11}"]
     for k, s in summary.items():
         lines.append(f"{k:>8} {s['windows']:4d} {s['mean_horizontal_m']:7.2f} {s['median_horizontal_m']:8.2f} "
-                     f"{s['p95_horizontal_m']:7.2f} {s['max_horizontal_m']:7.2f} {s['within_3sigma_fraction']:6.1%} "
-                     f"{s['beyond_5sigma']:4d} {s['worst_error_over_sigma']:7.1f} @{s['worst_start_s']:g}")
+                     f"{s['p95_horizontal_m']:7.2f} {s['max_horizontal_m']:7.2f} {s['mean_predicted_sigma_m']:9.2f} "
+                     f"{s['within_3sigma_fraction']:6.1%} {s['beyond_5sigma']:4d} {s['worst_error_over_sigma']:7.1f} "
+                     f"@{s['worst_start_s']:g}")
     return "\n".join(lines)
+
+
+#: above this many windows the plot draws them thin, coloured by start, without a legend entry each
+PLOT_LEGEND_MAX = 10
 
 
 def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = "") -> None:
     """Horizontal error against time since the outage began, one curve per window, each with its
-    predicted 3σ envelope (dashed); log scale."""
+    predicted 3σ envelope (dashed); log scale. A dense sweep (many windows) is drawn thin and
+    coloured by start time: a legend of dozens of entries would cover the plot."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
-    cmap = plt.get_cmap("tab10")
-    for i, w in enumerate(runs):
-        if len(w.curve_t_s) == 0:
-            continue
-        c = cmap(i % 10)
-        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=c, lw=1.6, label=f"start {w.start_s:.0f} s")
-        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=c, lw=1.0, ls="--")
+    drawn = [w for w in runs if len(w.curve_t_s)]
+    dense = len(drawn) > PLOT_LEGEND_MAX
+    cmap = plt.get_cmap("viridis" if dense else "tab10")
+    s0, s1 = (min(w.start_s for w in drawn), max(w.start_s for w in drawn)) if drawn else (0.0, 1.0)
+    for i, w in enumerate(drawn):
+        c = cmap((w.start_s - s0) / max(s1 - s0, 1e-9)) if dense else cmap(i % 10)
+        lw = 0.7 if dense else 1.6
+        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=c, lw=lw,
+                label=None if dense else f"start {w.start_s:.0f} s")
+        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=c, lw=lw * 0.6, ls="--")
     for L in lengths:
         ax.axvline(L, color="0.6", lw=0.8, ls=":")
     ax.set_yscale("log")
@@ -327,26 +337,25 @@ def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = 
     ax.set_ylabel("horizontal error (m); dashed: predicted 3σ")
     ax.set_title(title or "GNSS outage drills: error growth")
     ax.grid(True, which="both", alpha=0.3)
-    if any(len(w.curve_t_s) for w in runs):
+    if dense:
+        ax.legend([Line2D([], [], color=cmap(0.0)), Line2D([], [], color=cmap(1.0))],
+                  [f"first window ({s0:.0f} s)", f"last of {len(drawn)} ({s1:.0f} s)"], fontsize=8, loc="lower right")
+    elif drawn:
         ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
 
 
-def default_jobs(n_tasks: int) -> int:
-    return max(1, min(n_tasks, os.cpu_count() or 1, 2))
-
-
 def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = None,
           start_s: float | None = None, count: int | None = None, jobs: int | None = None,
-          cfg_kw: dict | None = None, out_dir=None, rrd: str | None = None) -> dict:
-    """Plan, run, evaluate and write a drill; returns {"rows", "summary", "runs", "table", ...}."""
+          cfg_kw: dict | None = None, out_dir=None, rrd: str | None = None, stem: str = "outages") -> dict:
+    """Plan, run, evaluate and write a drill (``out_dir/<stem>.json``, ``.png``); returns {"rows",
+    "summary", "runs", "table", ...}."""
     ref = reference_of(loaded)
     lengths = sorted(set(float(x) for x in lengths))
     starts = plan_starts(loaded, ref, lengths, every_s, start_s, count)
-    runs = run_drills(loaded, lengths, starts, jobs=jobs or default_jobs(len(starts)),
-                      cfg_kw=cfg_kw, ref=ref)
+    runs = run_drills(loaded, lengths, starts, jobs=jobs or 1, cfg_kw=cfg_kw, ref=ref)
     rows = results(runs, lengths)
     summ = summarize(rows, lengths)
     table = format_table(rows, summ, ref.kind)
@@ -356,8 +365,8 @@ def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = No
                   + " s (the filter was not navigating yet, or no reference there): left out")
     if out_dir is not None:
         out_dir = Path(out_dir)
-        write_json(out_dir / "outages.json", rows, summ)
-        plot_growth(out_dir / "outages.png", runs, lengths,
+        write_json(out_dir / f"{stem}.json", rows, summ)
+        plot_growth(out_dir / f"{stem}.png", runs, lengths,
                     f"{Path(loaded.path).name}: GNSS withheld {', '.join(f'{x:g}' for x in lengths)} s")
     if rrd:
         write_drill_rrd(rrd, loaded, starts, max(lengths), cfg_kw or {})

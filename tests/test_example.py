@@ -50,8 +50,7 @@ def test_example_job_writes_everything(tmp_path, capsys):
             if f.t_s < t_end:
                 w.write_fix(f)
     out = tmp_path / "ex"
-    assert example_main(["--log", str(log), "--out", str(out), "--lengths", "5,10", "--every", "0",
-                         "--jobs", "1"]) == 0
+    assert example_main(["--log", str(log), "--out", str(out), "--lengths", "5,10", "--every", "0"]) == 0
     text = capsys.readouterr().out
     assert "GNSS fixes:" in text and "mean_m" in text
     for name in ("trajectory.csv", "nav.mcap", "summary.json", "replay.rrd", "outages.json", "outages.png",
@@ -59,6 +58,13 @@ def test_example_job_writes_everything(tmp_path, capsys):
         assert (out / name).stat().st_size > 0, name
     j = json.loads((out / "outages.json").read_text())
     assert list(j["summary"]) == ["5", "10"] and len(j["outages"]) == 2
+    # the headline sweep (--every 0: its one window, at 45 s) and the long windows, which do not
+    # fit on 110 s of data and say so instead of failing the job
+    d = json.loads((out / "outages-dense.json").read_text())
+    assert [(r["start_s"], r["length_s"]) for r in d["outages"]] == [(45.0, 5.0), (45.0, 10.0)]
+    assert text.index("headline") < text.index("every 90 s")
+    assert "120 s windows: none fits" in text and "360 s windows: none fits" in text
+    assert "headline" in (out / "drift_table.txt").read_text()
     import rerun.chunk as rrc
 
     ents = Counter(ch.entity_path for ch in rrc.RrdReader(str(out / "drill.rrd")).stream())

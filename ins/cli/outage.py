@@ -6,7 +6,8 @@ S is in seconds from the log's first IMU sample (default: 60 s after the start o
 each window GNSS is withheld, the pipeline navigates on the IMU alone (with its ZUPT/NHC aids),
 and the solution at the window's end is compared with /truth when the log has it, else with the
 withheld fixes (through the lever arm). Writes DIR/outages.json, DIR/outages.png (error growth
-with the predicted 3σ envelope) and prints the table. Windows run in parallel processes.
+with the predicted 3σ envelope) and prints the table. The log is navigated once with GNSS and
+each window branches off that pass at its start (the same numbers as a run per window).
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def _main(argv=None):
     p.add_argument("--start", type=float, metavar="S", help="first window, s after the first IMU sample")
     p.add_argument("--count", type=int, metavar="N", help="at most N windows")
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: ./LOGNAME-outage)")
-    p.add_argument("--jobs", type=int, default=None, metavar="N", help="parallel processes (default: min(2, cores))")
+    p.add_argument("--jobs", type=int, default=None, metavar="N", help="accepted for old command lines; ignored (one pass, one process)")
     p.add_argument("--rrd", metavar="FILE", help="also write one run with every longest window withheld, as .rrd")
     p.add_argument("--imu-profile", help="override the log's IMU profile")
     p.add_argument("--filter-profile", help="override the log's filter profile")
