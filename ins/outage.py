@@ -30,7 +30,6 @@ from ins.nav import feed as F
 from ins.nav.layout import X_POS
 from ins.nav.withhold import withhold
 from ins.replay import LoadedLog, feed
-from ins.rotation import euler_to_dcm
 from ins.types import SolutionBatch
 
 #: GNSS speed that counts as "moving" when finding the start of motion, m/s
@@ -120,6 +119,15 @@ class WindowRun:
     events: list = field(default_factory=list)
 
 
+def _body_to_ned(rpy_rad: np.ndarray, v_b: np.ndarray) -> np.ndarray:
+    """C_bn(roll, pitch, yaw) · v_b for each row of ``rpy_rad`` (N, 3) → (3, N): the ZYX Euler
+    rotations of :func:`ins.rotation.euler_to_dcm` applied one after the other, for all rows at once."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy_rad.T), np.sin(rpy_rad.T)
+    x, y, z = v_b[0], cr * v_b[1] - sr * v_b[2], sr * v_b[1] + cr * v_b[2]  # about x (roll)
+    x, z = cp * x + sp * z, -sp * x + cp * z  # about y (pitch)
+    return np.stack([cy * x - sy * y, sy * x + cy * y, z])  # about z (yaw)
+
+
 def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, antenna: bool):
     """Solution position (antenna point if asked) and σ_N, σ_E at times t (linear in time for
     position, nearest epoch for attitude and σ)."""
@@ -129,8 +137,7 @@ def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, anten
     k = np.clip(np.searchsorted(sol.t_s, t), 1, len(sol) - 1)
     k = np.where(np.abs(sol.t_s[k - 1] - t) <= np.abs(sol.t_s[k] - t), k - 1, k)  # nearest epoch
     if antenna and np.any(lever_b_m != 0):
-        dn = np.array([euler_to_dcm(*sol.rpy_rad[i]) @ lever_b_m for i in k])
-        dllh = dpos_ned_to_dllh(lat, h, dn.T)
+        dllh = dpos_ned_to_dllh(lat, h, _body_to_ned(sol.rpy_rad[k], lever_b_m))
         lat, lon, h = lat + dllh[0], lon + dllh[1], h + dllh[2]
     return lat, lon, h, sol.sigma[k, X_POS], sol.sigma[k, X_POS + 1]
 

@@ -234,3 +234,15 @@ def test_reference_kind_from_truth_attitude():
 
     with pytest.raises(InputError, match="nothing to measure drift against"):
         reference_of(LoadedLog("x", imu, [], None, {}))
+
+
+def test_lever_arm_rotation_matches_the_dcm():
+    """The vectorized C_bn·l of the drill against ins.rotation.euler_to_dcm at arbitrary attitudes
+    (float round-off only: the same products in another order)."""
+    from ins.outage import _body_to_ned
+    from ins.rotation import euler_to_dcm
+
+    rpy = np.random.default_rng(1).uniform(-math.pi, math.pi, (50, 3)) * [1.0, 0.5, 1.0]
+    lever = np.array([0.7, -0.2, -1.1])
+    want = np.array([euler_to_dcm(*a) @ lever for a in rpy]).T
+    assert np.max(np.abs(_body_to_ned(rpy, lever) - want)) < 1e-14
