@@ -4,8 +4,11 @@ Figures (IMU epochs per CPU-second and per wall-second):
 - kernel: the numba loop alone (mechanization + covariance propagation + NHC/ZUPT), no GNSS;
 - filter: ``ins.pipeline.run`` on in-memory streams (everything the pipeline does);
 - replay: ``LogReader(path)`` → imu()/fixes()/profiles → ``run`` (what ``ins-replay`` does);
-on drive-0708 (../shared/data, skipped if absent) and on a 1 h simulated 200 Hz drive with 1 Hz
-GNSS. Cold start (numba compilation into an empty cache, in a child process) is reported apart.
+on drive-0708 (../shared/data; without it the bundled examples/drive-0708.mcap, said loudly) and
+on a 1 h simulated 200 Hz drive with 1 Hz GNSS. Cold start (numba compilation into an empty cache,
+in a child process) is reported apart, and so is the fixed cost of a command (child processes:
+the interpreter, the imports of ``ins-replay``, a whole ``ins-replay`` of 20 s of data), with the
+heavy libraries those imports load.
 
     PYTHONPATH=. .venv/bin/python tools/bench_replay.py [--no-cold] [--sim-hours 1.0] [--repeat 3]
 
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -31,6 +35,9 @@ os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba-cache"))
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 DRIVE = REPO.parent / "shared" / "data" / "drive-0708"
+EXAMPLE = REPO / "examples" / "drive-0708.mcap"
+#: libraries a replay should not load unless asked (viewer, plots, signal processing)
+HEAVY = ("rerun", "matplotlib", "scipy", "pandas", "pyarrow")
 
 
 REPEAT = 3
@@ -145,6 +152,47 @@ def cold_start():
               f"(process {time.perf_counter() - t:.1f} s)")
 
 
+def _child_cpu(args: list[str]) -> tuple[float, str]:
+    """CPU seconds (user + system) of one child ``python args`` and its stdout."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    p = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(p.stderr.strip().splitlines()[-1] if p.stderr.strip() else f"exit {p.returncode}")
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), p.stdout
+
+
+def fixed_cost(tmp: str) -> None:
+    """What a command costs before it does any work: child processes, least of REPEAT each."""
+    from ins.log import LogReader
+
+    r = LogReader(EXAMPLE)
+    imu, fixes = r.imu(), r.fixes()
+    t_end = imu.t_s[0] + 20.0
+    short = os.path.join(tmp, "short.mcap")
+    _write_log(short, imu[: int(np.searchsorted(imu.t_s, t_end))], [f for f in fixes if f.t_s < t_end], r.profiles)
+    probe = ("import sys, ins.cli.replay, ins.replay; "
+             f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    cases = (("interpreter (python -c pass)", ["-c", "pass"]),
+             ("imports of ins-replay", ["-c", probe]),
+             ("ins-replay of 20 s of data (whole)", ["-m", "ins.cli.replay", short, "--out", os.path.join(tmp, "rp")]))
+    _child_cpu(cases[-1][1])  # warm-up: page cache, kernel cache
+    for name, args in cases:
+        runs = [_child_cpu(args) for _ in range(REPEAT)]
+        print(f"  {name:<36s} {min(c for c, _ in runs):6.2f} CPU-s")
+        if args[-1] == probe:
+            print(f"    heavy libraries loaded by the imports: {runs[-1][1].strip() or 'none'} "
+                  "(numba imports scipy's top level itself, to check its version)")
+
+
+def _skipped(what: str, why: str, skipped: list[str]) -> None:
+    msg = f"*** SKIPPED: {what}: {why} ***"
+    print(msg)
+    print(msg, file=sys.stderr)
+    skipped.append(what)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--no-cold", action="store_true", help="skip the cold-start (compilation) measurement")
@@ -155,15 +203,20 @@ def main(argv=None):
     REPEAT = max(int(a.repeat), 1)
     from ins.config import resolve_profile
 
+    skipped: list[str] = []
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (figures are per CPU-second, least of {REPEAT} runs)")
     if not a.no_cold:
         print("cold start (numba compilation, cache=True):")
         cold_start()
-    print("kernel (numba loop, 200 Hz, NHC on):")
-    for cs in (0.005, 0.01, 0.02, 0.05):
-        n, cpu, wall = _kernel(cov_step=cs)
-        _line(f"cov_step {cs * 1e3:.0f} ms", n, cpu, wall)
+    else:
+        _skipped("cold start", "--no-cold", skipped)
     with tempfile.TemporaryDirectory() as tmp:
+        print("fixed cost of a command (child processes):")
+        fixed_cost(tmp)
+        print("kernel (numba loop, 200 Hz, NHC on):")
+        for cs in (0.005, 0.01, 0.02, 0.05):
+            n, cpu, wall = _kernel(cov_step=cs)
+            _line(f"cov_step {cs * 1e3:.0f} ms", n, cpu, wall)
         if DRIVE.exists():
             from ins.importers.rtklib import load_drive0708
 
@@ -172,7 +225,12 @@ def main(argv=None):
                     "mounting": resolve_profile("drive-0708", "mounting"), "gnss": resolve_profile("drive-0708-rtk", "gnss")}
             bench_case("drive-0708", imu, fixes, prof, tmp)
         else:
-            print(f"drive-0708: {DRIVE} absent, skipped")
+            from ins.log import LogReader
+
+            _skipped("drive-0708 from its raw files", f"{DRIVE} absent; the bundled {EXAMPLE.name} (the same drive) "
+                     "is measured instead", skipped)
+            r = LogReader(EXAMPLE)
+            bench_case("drive-0708 (bundled)", r.imu(), r.fixes(), r.profiles, tmp)
         from ins.sim.trajectory import simulate_drive
 
         t = time.perf_counter()
@@ -181,6 +239,9 @@ def main(argv=None):
         prof = {"imu": resolve_profile("adis16354", "imu"), "filter": resolve_profile("filter", "filter"),
                 "mounting": resolve_profile("default", "mounting")}
         bench_case(f"sim {a.sim_hours:g} h 200 Hz", s.imu, s.fixes, prof, tmp)
+    print(f"load average {os.getloadavg()[0]:.1f} after")
+    if skipped:
+        print(f"*** {len(skipped)} case(s) SKIPPED: {'; '.join(skipped)} ***")
 
 
 if __name__ == "__main__":
