@@ -331,12 +331,18 @@ def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = 
     dense = len(drawn) > PLOT_LEGEND_MAX
     cmap = plt.get_cmap("viridis" if dense else "tab10")
     s0, s1 = (min(w.start_s for w in drawn), max(w.start_s for w in drawn)) if drawn else (0.0, 1.0)
-    for i, w in enumerate(drawn):
-        c = cmap((w.start_s - s0) / max(s1 - s0, 1e-9)) if dense else cmap(i % 10)
-        lw = 0.7 if dense else 1.6
-        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=c, lw=lw,
-                label=None if dense else f"start {w.start_s:.0f} s")
-        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=c, lw=lw * 0.6, ls="--")
+    if dense:  # two collections draw in a fraction of the time of two lines a window
+        from matplotlib.collections import LineCollection
+
+        c = [cmap((w.start_s - s0) / max(s1 - s0, 1e-9)) for w in drawn]
+        ax.add_collection(LineCollection([np.column_stack([w.curve_t_s, np.maximum(w.curve_h_m, 1e-3)])
+                                          for w in drawn], colors=c, linewidths=0.7))
+        ax.add_collection(LineCollection([np.column_stack([w.curve_t_s, 3 * w.curve_sigma_h_m]) for w in drawn],
+                                         colors=c, linewidths=0.4, linestyles="--"))
+        ax.autoscale_view()
+    for i, w in enumerate([] if dense else drawn):
+        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=cmap(i % 10), lw=1.6, label=f"start {w.start_s:.0f} s")
+        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=cmap(i % 10), lw=1.0, ls="--")
     for L in lengths:
         ax.axvline(L, color="0.6", lw=0.8, ls=":")
     ax.set_yscale("log")
@@ -349,7 +355,7 @@ def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = 
                   [f"first window ({s0:.0f} s)", f"last of {len(drawn)} ({s1:.0f} s)"], fontsize=8, loc="lower right")
     elif drawn:
         ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)  # fixed: tight_layout costs more than the drawing
     fig.savefig(path)
     plt.close(fig)
 

@@ -246,3 +246,17 @@ def test_lever_arm_rotation_matches_the_dcm():
     lever = np.array([0.7, -0.2, -1.1])
     want = np.array([euler_to_dcm(*a) @ lever for a in rpy]).T
     assert np.max(np.abs(_body_to_ned(rpy, lever) - want)) < 1e-14
+
+
+def test_dense_plot(tmp_path):
+    """More windows than PLOT_LEGEND_MAX: drawn as collections, the axes scaled to them."""
+    from ins.outage import PLOT_LEGEND_MAX
+
+    base = _runs()[0]
+    runs = [WindowRun(100.0 + 5 * i, 1e9, base.curve_t_s, base.curve_h_m * (1 + i), base.curve_v_m,
+                      base.curve_sigma_h_m) for i in range(PLOT_LEGEND_MAX + 2)]
+    plot_growth(tmp_path / "d.png", runs, [10, 30, 60])
+    assert (tmp_path / "d.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    plot_growth(tmp_path / "empty.png", [WindowRun(1.0, 1e9, *(np.zeros(0),) * 4)] * len(runs), [10, 30, 60])
+    # the curves add to the file what an empty frame of the same axes does not have
+    assert (tmp_path / "d.png").stat().st_size > 1.5 * (tmp_path / "empty.png").stat().st_size
