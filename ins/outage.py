@@ -1,7 +1,7 @@
 """GNSS-outage drills: withhold GNSS over windows, navigate, measure the drift at each window's end.
 
-A drill is a replay (:func:`ins.replay.feed`, the live code path) whose
-:class:`~ins.pipeline.PipelineConfig` has ``withheld`` windows. For one start time a single run
+A drill is a replay (:mod:`ins.nav.feed`, the live code path) that withholds the fixes of its
+windows. For one start time a single run
 with the longest window answers every shorter length too: a causal filter's solution at
 ``start + L`` does not depend on whether GNSS would have returned later, so the error after
 10 s of a 60 s outage *is* the error of a 10 s outage. Each start is one run, stopped at the end
