@@ -1,11 +1,11 @@
 """GNSS-outage drills: withhold GNSS over windows, navigate, measure the drift at each window's end.
 
-A drill is a replay (:func:`ins.replay.feed`, the live code path) whose
-:class:`~ins.pipeline.PipelineConfig` has ``withheld`` windows. For one start time a single run
+A drill is a replay (:mod:`ins.nav.feed`, the live code path) that withholds the fixes of its
+windows. For one start time a single run
 with the longest window answers every shorter length too: a causal filter's solution at
 ``start + L`` does not depend on whether GNSS would have returned later, so the error after
 10 s of a 60 s outage *is* the error of a 10 s outage. Each start is one run, stopped at the end
-of its window; starts run in parallel processes (``jobs``).
+of its window, branched off a single pass over the log with GNSS (:func:`run_drills`).
 
 Reference at the window's end: ``/truth`` when the log has it (KF-GINS references are IMU-point
 trajectories with attitude; a GNSS-derived truth without attitude is treated as antenna point),
@@ -17,9 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,9 +26,10 @@ from gnss.geodesy import geodetic_to_ned
 from ins.config import mounting
 from ins.earth import dpos_ned_to_dllh
 from ins.errors import InputError
+from ins.nav import feed as F
 from ins.nav.layout import X_POS
+from ins.nav.withhold import withhold
 from ins.replay import LoadedLog, feed
-from ins.rotation import euler_to_dcm
 from ins.types import SolutionBatch
 
 #: GNSS speed that counts as "moving" when finding the start of motion, m/s
@@ -121,6 +119,15 @@ class WindowRun:
     events: list = field(default_factory=list)
 
 
+def _body_to_ned(rpy_rad: np.ndarray, v_b: np.ndarray) -> np.ndarray:
+    """C_bn(roll, pitch, yaw) · v_b for each row of ``rpy_rad`` (N, 3) → (3, N): the ZYX Euler
+    rotations of :func:`ins.rotation.euler_to_dcm` applied one after the other, for all rows at once."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy_rad.T), np.sin(rpy_rad.T)
+    x, y, z = v_b[0], cr * v_b[1] - sr * v_b[2], sr * v_b[1] + cr * v_b[2]  # about x (roll)
+    x, z = cp * x + sp * z, -sp * x + cp * z  # about y (pitch)
+    return np.stack([cy * x - sy * y, sy * x + cy * y, z])  # about z (yaw)
+
+
 def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, antenna: bool):
     """Solution position (antenna point if asked) and σ_N, σ_E at times t (linear in time for
     position, nearest epoch for attitude and σ)."""
@@ -130,8 +137,7 @@ def _solution_at(sol: SolutionBatch, t: np.ndarray, lever_b_m: np.ndarray, anten
     k = np.clip(np.searchsorted(sol.t_s, t), 1, len(sol) - 1)
     k = np.where(np.abs(sol.t_s[k - 1] - t) <= np.abs(sol.t_s[k] - t), k - 1, k)  # nearest epoch
     if antenna and np.any(lever_b_m != 0):
-        dn = np.array([euler_to_dcm(*sol.rpy_rad[i]) @ lever_b_m for i in k])
-        dllh = dpos_ned_to_dllh(lat, h, dn.T)
+        dllh = dpos_ned_to_dllh(lat, h, _body_to_ned(sol.rpy_rad[k], lever_b_m))
         lat, lon, h = lat + dllh[0], lon + dllh[1], h + dllh[2]
     return lat, lon, h, sol.sigma[k, X_POS], sol.sigma[k, X_POS + 1]
 
@@ -161,41 +167,76 @@ def evaluate_window(sol: SolutionBatch, ref: Reference, t0: float, t1: float, le
 
 
 # --- running ---------------------------------------------------------------------------------
-_SHARED: dict = {}  # what forked workers inherit (the log is not pickled per window)
-
-
-def _run_one(args) -> WindowRun:
-    start_s, lmax = args
-    loaded: LoadedLog = _SHARED["loaded"]
-    cfg_kw = _SHARED["cfg_kw"]
-    ref: Reference = _SHARED["ref"]
+def _window_cfg(loaded: LoadedLog, cfg_kw: dict, t0: float, t1: float):
     from ins.replay import pipeline_config
 
-    t0 = float(loaded.imu.t_s[0]) + start_s
-    t1 = t0 + lmax
     # +1 ms: the fix exactly at t0 + lmax is withheld too (windows are [a, b) in the pipeline)
-    cfg = pipeline_config(loaded.profiles, withheld=[(t0, t1 + 1e-3)], source=loaded.path, **cfg_kw)
-    out = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t1 + RUN_MARGIN_S)
-    lever = mounting(cfg.mounting_profile).lever_arm_b_m
+    return pipeline_config(loaded.profiles, withheld=[(t0, t1 + 1e-3)], source=loaded.path, **cfg_kw)
+
+
+def _window_run(out, ref: Reference, start_s: float, t0: float, t1: float, lever) -> WindowRun:
     sol = out.solution
     sol = sol[(sol.t_s >= t0 - 1.0) & (sol.t_s <= t1 + 1.0)]
     ct, ch, cv, cs = evaluate_window(sol, ref, t0, t1, lever)
-    return WindowRun(start_s, t0, ct, ch, cv, cs,
-                     [e for e in out.events if t0 - 1 <= e.t_s <= t1 + 1])
+    return WindowRun(start_s, t0, ct, ch, cv, cs, [e for e in out.events if t0 - 1 <= e.t_s <= t1 + 1])
+
+
+def run_window_alone(loaded: LoadedLog, start_s: float, lmax: float, cfg_kw: dict | None = None,
+                     ref: Reference | None = None) -> WindowRun:
+    """One window replayed from the log's start (what :func:`run_drills` reproduces from its one
+    pass, kept as the reference the tests compare it with)."""
+    ref = ref or reference_of(loaded)
+    t0 = float(loaded.imu.t_s[0]) + start_s
+    t1 = t0 + lmax
+    cfg = _window_cfg(loaded, cfg_kw or {}, t0, t1)
+    out = feed(cfg, loaded.imu, loaded.fixes, t_stop_s=t1 + RUN_MARGIN_S)
+    return _window_run(out, ref, start_s, t0, t1, mounting(cfg.mounting_profile).lever_arm_b_m)
+
+
+def _branch_window(main: F.Feed, loaded: LoadedLog, t0: float, t1: float):
+    """Move the GNSS pass up to window [t0, t1]'s first withheld fix, branch off it and run the
+    branch to the window's end with the window's fixes withheld; the branch's output."""
+    imu = loaded.imu
+    # the data a lone run of this window would have: IMU up to its stop, fixes up to that sample
+    k = int(np.searchsorted(imu.t_s, t1 + RUN_MARGIN_S, side="right"))
+    t_last = (imu.t_s[k - 1] if k else -math.inf) + main.nav.t_offset
+    # the pass stops before queueing a fix at or after t0, or before a chunk the lone run cuts short
+    F.advance(main, stop_fix_s=t0, stop_sample=k)
+    win = [(t0, t1 + 1e-3)]
+    fixes = main.fixes[:main.j] + [f for f in withhold(main.fixes[main.j:], win) if f.t_s <= t_last]
+    br = F.branch(main, imu[:k], fixes, keep_from_s=t0 - 1.0)
+    F.advance(br)
+    return F.conclude(br, win)
 
 
 def run_drills(loaded: LoadedLog, lengths: list[float], starts: list[float], *, jobs: int = 1,
                cfg_kw: dict | None = None, ref: Reference | None = None) -> list[WindowRun]:
+    """One run per start, withholding GNSS for ``max(lengths)``; the runs in the order of ``starts``.
+
+    The log is navigated once with GNSS; at each window's start that pass is copied and the copy
+    runs on to the window's end without the window's fixes: the same calls, in the same order,
+    as a run of the window alone from the log's start (:func:`run_window_alone`), so the same
+    numbers, at the cost of one replay plus the windows themselves. ``jobs`` is accepted for
+    callers and ignored: the pass is sequential, and one process already does less work than
+    the former per-window processes did in parallel.
+    """
+    from ins.replay import pipeline_config
+
+    del jobs
     ref = ref or reference_of(loaded)
-    _SHARED.update(loaded=loaded, cfg_kw=cfg_kw or {}, ref=ref)
-    tasks = [(s, max(lengths)) for s in starts]
-    jobs = max(1, min(jobs, len(tasks)))
-    if jobs == 1:
-        return [_run_one(t) for t in tasks]
-    # fork: workers inherit the decoded log instead of unpickling it per window
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
-        return list(ex.map(_run_one, tasks))
+    cfg_kw = cfg_kw or {}
+    lmax = max(lengths)
+    t_imu0 = float(loaded.imu.t_s[0])
+    cfg = pipeline_config(loaded.profiles, source=loaded.path, **cfg_kw)
+    lever = mounting(cfg.mounting_profile).lever_arm_b_m
+    main = F.begin(cfg, loaded.imu, loaded.fixes)
+    runs = {}
+    for s in sorted(set(float(x) for x in starts)):
+        t0 = t_imu0 + s
+        out = _branch_window(main, loaded, t0, t0 + lmax)
+        runs[s] = _window_run(out, ref, s, t0, t0 + lmax, lever)
+        main.outs = F.recent(main.outs, t0 - 1.0)  # later windows start later: no need for older output
+    return [runs[float(s)] for s in starts]
 
 
 def results(runs: list[WindowRun], lengths: list[float]) -> list[dict]:
@@ -259,32 +300,49 @@ def format_table(rows: list[dict], summary: dict, ref_kind: str) -> str:
 
 
 def summary_table(summary: dict) -> str:
-    """Per length: windows, mean, median, p95, max, the fraction ending inside 3σ, the worst err/σ."""
-    lines = [f"{'length_s':>8} {'n':>4} {'mean_m':>7} {'median_m':>8} {'p95_m':>7} {'max_m':>7} {'≤3σ':>6} "
-             f"{'>5σ':>4} {'worst err/σ':>11}"]
+    """Per length: windows, mean, median, p95, max, the mean predicted 1σ, the fraction ending inside
+    3σ, how many beyond 5σ, the worst err/σ and where."""
+    lines = [f"{'length_s':>8} {'n':>4} {'mean_m':>7} {'median_m':>8} {'p95_m':>7} {'max_m':>7} {'mean_1σ_m':>9} "
+             f"{'≤3σ':>6} {'>5σ':>4} {'worst err/σ':>11}"]
     for k, s in summary.items():
         lines.append(f"{k:>8} {s['windows']:4d} {s['mean_horizontal_m']:7.2f} {s['median_horizontal_m']:8.2f} "
-                     f"{s['p95_horizontal_m']:7.2f} {s['max_horizontal_m']:7.2f} {s['within_3sigma_fraction']:6.1%} "
-                     f"{s['beyond_5sigma']:4d} {s['worst_error_over_sigma']:7.1f} @{s['worst_start_s']:g}")
+                     f"{s['p95_horizontal_m']:7.2f} {s['max_horizontal_m']:7.2f} {s['mean_predicted_sigma_m']:9.2f} "
+                     f"{s['within_3sigma_fraction']:6.1%} {s['beyond_5sigma']:4d} {s['worst_error_over_sigma']:7.1f} "
+                     f"@{s['worst_start_s']:g}")
     return "\n".join(lines)
+
+
+#: above this many windows the plot draws them thin, coloured by start, without a legend entry each
+PLOT_LEGEND_MAX = 10
 
 
 def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = "") -> None:
     """Horizontal error against time since the outage began, one curve per window, each with its
-    predicted 3σ envelope (dashed); log scale."""
+    predicted 3σ envelope (dashed); log scale. A dense sweep (many windows) is drawn thin and
+    coloured by start time: a legend of dozens of entries would cover the plot."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
-    cmap = plt.get_cmap("tab10")
-    for i, w in enumerate(runs):
-        if len(w.curve_t_s) == 0:
-            continue
-        c = cmap(i % 10)
-        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=c, lw=1.6, label=f"start {w.start_s:.0f} s")
-        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=c, lw=1.0, ls="--")
+    drawn = [w for w in runs if len(w.curve_t_s)]
+    dense = len(drawn) > PLOT_LEGEND_MAX
+    cmap = plt.get_cmap("viridis" if dense else "tab10")
+    s0, s1 = (min(w.start_s for w in drawn), max(w.start_s for w in drawn)) if drawn else (0.0, 1.0)
+    if dense:  # two collections draw in a fraction of the time of two lines a window
+        from matplotlib.collections import LineCollection
+
+        c = [cmap((w.start_s - s0) / max(s1 - s0, 1e-9)) for w in drawn]
+        ax.add_collection(LineCollection([np.column_stack([w.curve_t_s, np.maximum(w.curve_h_m, 1e-3)])
+                                          for w in drawn], colors=c, linewidths=0.7))
+        ax.add_collection(LineCollection([np.column_stack([w.curve_t_s, 3 * w.curve_sigma_h_m]) for w in drawn],
+                                         colors=c, linewidths=0.4, linestyles="--"))
+        ax.autoscale_view()
+    for i, w in enumerate([] if dense else drawn):
+        ax.plot(w.curve_t_s, np.maximum(w.curve_h_m, 1e-3), color=cmap(i % 10), lw=1.6, label=f"start {w.start_s:.0f} s")
+        ax.plot(w.curve_t_s, 3 * w.curve_sigma_h_m, color=cmap(i % 10), lw=1.0, ls="--")
     for L in lengths:
         ax.axvline(L, color="0.6", lw=0.8, ls=":")
     ax.set_yscale("log")
@@ -292,26 +350,25 @@ def plot_growth(path, runs: list[WindowRun], lengths: list[float], title: str = 
     ax.set_ylabel("horizontal error (m); dashed: predicted 3σ")
     ax.set_title(title or "GNSS outage drills: error growth")
     ax.grid(True, which="both", alpha=0.3)
-    if any(len(w.curve_t_s) for w in runs):
+    if dense:
+        ax.legend([Line2D([], [], color=cmap(0.0)), Line2D([], [], color=cmap(1.0))],
+                  [f"first window ({s0:.0f} s)", f"last of {len(drawn)} ({s1:.0f} s)"], fontsize=8, loc="lower right")
+    elif drawn:
         ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)  # fixed: tight_layout costs more than the drawing
     fig.savefig(path)
     plt.close(fig)
 
 
-def default_jobs(n_tasks: int) -> int:
-    return max(1, min(n_tasks, os.cpu_count() or 1, 2))
-
-
 def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = None,
           start_s: float | None = None, count: int | None = None, jobs: int | None = None,
-          cfg_kw: dict | None = None, out_dir=None, rrd: str | None = None) -> dict:
-    """Plan, run, evaluate and write a drill; returns {"rows", "summary", "runs", "table", ...}."""
+          cfg_kw: dict | None = None, out_dir=None, rrd: str | None = None, stem: str = "outages") -> dict:
+    """Plan, run, evaluate and write a drill (``out_dir/<stem>.json``, ``.png``); returns {"rows",
+    "summary", "runs", "table", ...}."""
     ref = reference_of(loaded)
     lengths = sorted(set(float(x) for x in lengths))
     starts = plan_starts(loaded, ref, lengths, every_s, start_s, count)
-    runs = run_drills(loaded, lengths, starts, jobs=jobs or default_jobs(len(starts)),
-                      cfg_kw=cfg_kw, ref=ref)
+    runs = run_drills(loaded, lengths, starts, jobs=jobs or 1, cfg_kw=cfg_kw, ref=ref)
     rows = results(runs, lengths)
     summ = summarize(rows, lengths)
     table = format_table(rows, summ, ref.kind)
@@ -321,8 +378,8 @@ def drill(loaded: LoadedLog, lengths: list[float], *, every_s: float | None = No
                   + " s (the filter was not navigating yet, or no reference there): left out")
     if out_dir is not None:
         out_dir = Path(out_dir)
-        write_json(out_dir / "outages.json", rows, summ)
-        plot_growth(out_dir / "outages.png", runs, lengths,
+        write_json(out_dir / f"{stem}.json", rows, summ)
+        plot_growth(out_dir / f"{stem}.png", runs, lengths,
                     f"{Path(loaded.path).name}: GNSS withheld {', '.join(f'{x:g}' for x in lengths)} s")
     if rrd:
         write_drill_rrd(rrd, loaded, starts, max(lengths), cfg_kw or {})
