@@ -79,6 +79,40 @@ def course_fix(fix: GnssFix, prev: GnssFix | None, max_baseline_s: float = 5.0) 
     return replace(fix, v_ned_mps=d / dt, vel_cov_ned_m2ps2=cov, s_acc_mps=float(np.sqrt(np.max(np.diag(cov)))))
 
 
+def moved_beyond_noise(fix: GnssFix, first: GnssFix, k_sigma: float = 5.0, min_m: float = 0.5) -> bool:
+    """The position has left ``first``'s by ``k_sigma`` of the two fixes' difference (and at
+    least ``min_m``): a displacement grows with time where a speed from a few seconds of noisy
+    positions might not show."""
+    cf = course_fix(fix, first, max_baseline_s=math.inf)
+    if cf is None:
+        return False
+    T = float(fix.t_s - first.t_s)
+    d_h = float(np.linalg.norm(cf.v_ned_mps[:2])) * T
+    s_d = float(np.sqrt(np.max(np.diag(cf.vel_cov())[:2]))) * T
+    return d_h > max(min_m, k_sigma * s_d)
+
+
+def level_in_motion(omega_b: np.ndarray, f_b: np.ndarray, duration_s: float, noise: NoiseModel, lat_rad: float,
+                    courses: list, default_accel_mps2: float) -> StaticAttitude:
+    """Levelling from the mean specific force over a stretch of motion. Its tilt error is the
+    mean horizontal acceleration over g, which the GNSS velocities over the stretch bound
+    (``courses``: (t, v_NE, σ_v); |Δv|/T plus twice the noise of that difference), else
+    ``default_accel_mps2``; the gyro bias is the profile's turn-on σ about zero."""
+    st = static_attitude(omega_b, f_b, duration_s, noise, lat_rad, None)
+    if len(courses) >= 2 and courses[-1][0] > courses[0][0]:
+        dT = courses[-1][0] - courses[0][0]
+        a_h = (float(np.linalg.norm(courses[-1][1] - courses[0][1])) / dT
+               + 2.0 * math.hypot(courses[0][2], courses[-1][2]) / dT)
+    else:
+        a_h = default_accel_mps2
+    g = float(np.linalg.norm(np.mean(f_b, axis=0)))
+    st.roll_pitch_sigma_rad = math.hypot(a_h / max(g, 1.0), st.roll_pitch_sigma_rad)
+    st.b_g_rps = np.zeros(3)
+    st.b_g_sigma_rps = np.asarray(noise.gyro_bias_sigma0_rps, dtype=float).copy()
+    st.source = "in-motion levelling"
+    return st
+
+
 def yaw_rotation_from_cog(C_bn: np.ndarray, C_v_b: np.ndarray, fix: GnssFix, min_speed_mps: float,
                           sigma_limit_rad: float = math.inf, dpsi_ref_rad: float = 0.0):
     """(C_corr, yaw_sigma_rad) rotating a yaw-unknown attitude so the vehicle x axis follows the

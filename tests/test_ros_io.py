@@ -48,10 +48,11 @@ def test_leap_second_boundary_2017():
 
 
 def test_new_logs_are_stamped_utc_and_old_logs_still_read(tmp_path):
-    """A new log's header stamps are ROS time (UTC); the example log (stamped GPST as Unix before
-    the change) reads back with the same GPS times as its /imu/meta t_gps_s, to 1 µs (the ns
-    rounding of a stamp and float64 at 1.4e9 s)."""
-    old = LogReader(EXAMPLE)
+    """A new log's header stamps are ROS time (UTC); a log stamped GPST as Unix (as written before
+    the change; tests/vectors/gpst-stamped-log.mcap, 500 samples of the example drive) reads back
+    with the same GPS times as its /imu/meta t_gps_s, to 1 µs (the ns rounding of a stamp and
+    float64 at 1.4e9 s)."""
+    old = LogReader(Path(__file__).parent / "vectors" / "gpst-stamped-log.mcap")
     assert old.stamps_gpst
     imu_old = old.imu()
     n0, t0_log, _ = old.summary()["/imu"]

@@ -135,7 +135,7 @@ class ImuReader(_Reader):
             return
         batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
         if not self.st.answered:
-            self.live.answered(self.st)
+            self.live.devices.answered(self.st)
         self.live.post("imu", (batch, np.array([f.host_time_s for f in frames]), host_t))
         # then the raw frames go to the log, here, as they arrive: they are the log's source of
         # truth and carry the crash-safety guarantee (flushed every 0.5 s) even when the main
@@ -195,7 +195,7 @@ class GnssReader(_Reader):
 
     def _frame(self, fr, host_t: float) -> None:
         if not self.st.answered:
-            self.live.answered(self.st)
+            self.live.devices.answered(self.st)
         self.live.writer.write_ubx_raw(self.live.host_to_gps(host_t), fr.raw, host_t)
         for fix in self.assembler.feed(fr, host_t):
             self.live.post("fix", fix)

@@ -21,6 +21,7 @@ from drivers import adis16354 as adis
 from ins.errors import InsError
 from ins.live.config import LiveConfig, LiveStats, PortState
 from ins.live.console import Console
+from ins.live.devices import DeviceWatch
 from ins.live.deferred import DeferredLog
 from ins.live.logthread import _LogThread
 from ins.live.navworker import NavWorker
@@ -28,7 +29,7 @@ from ins.live.readers import GnssReader, ImuReader
 from ins.live.realtime import RealTimeOutput
 from ins.live.timemap import LiveTimeBase
 from ins.live.report import log_summary, run_summary, status_line
-from ins.live.warmup import kernels_cached, warm_up_pipeline
+from ins.live.warmup import warm_up_session
 from ins.types import Event, GnssFix, ImuBatch
 
 
@@ -82,7 +83,7 @@ class LiveSession:
         self._last_status = self.t_start
         self._last_tb_event = self.t_start
         self.console = Console(cfg.status_stream, events=cfg.status)
-        self._first_answer_host = math.nan
+        self.devices = DeviceWatch(self)
 
     @property
     def viewer(self):
@@ -106,57 +107,12 @@ class LiveSession:
     def stop(self, *_a) -> None:
         self.stopping.set()
 
-    def answered(self, st: PortState) -> None:
-        """A device's first bytes: the log is made when both have answered (else see
-        :meth:`_check_ports`)."""
-        st.answered = True
-        if not math.isfinite(self._first_answer_host):
-            self._first_answer_host = self.clock.now()
-        if self.imu_state.answered and self.gps_state.answered:
-            self._open_log("both devices answered")
-
-    def _open_log(self, why: str) -> None:
-        opened = getattr(self.writer, "opened", True)
-        if opened:
-            return
-        self.writer.open()
-        self.console.say(f"{why}: recording to {self.cfg.record_path}")
-
-    def _check_ports(self, now: float) -> None:
-        """One device only for a while: the log is made anyway. Both gone for
-        ``stop_when_gone_s``: the run ends (cleanly, the log finished)."""
-        if math.isfinite(self._first_answer_host) and now - self._first_answer_host >= self.cfg.one_device_s:
-            mute = [p.name for p in (self.imu_state, self.gps_state) if not p.answered]
-            self._open_log(f"no answer from the {' and '.join(mute)} device after {self.cfg.one_device_s:g} s")
-        gone = [now - p.lost_host_s for p in (self.imu_state, self.gps_state)]
-        lim = self.cfg.stop_when_gone_s
-        if lim > 0 and all(math.isfinite(g) and g >= lim for g in gone) and not self.stopping.is_set():
-            self._event(Event(self.host_to_gps(now), "devices_gone", f"both devices gone for {min(gone):.1f} s: "
-                              "ending the run", "warning"))
-            self.stopping.set()
-
     # --- main loop -----------------------------------------------------------------------
-    def warm_up(self) -> None:
-        """Run throwaway navigators before the ports open: numba loads (or compiles) every kernel
-        of the live path now, not while the first real samples wait (see :func:`warm_up_pipeline`)."""
-        cold = not kernels_cached()
-        if cold:
-            self.console.say("first run of this checkout: compiling the navigation kernels (a few minutes "
-                             "on a slow machine; once, they are cached); the devices wait")
-        t0 = self.clock.now()
-        try:
-            warm_up_pipeline(self.cfg.imu_profile, self.cfg.filter_profile, self.cfg.mounting_profile,
-                             self.cfg.gnss_profile, self.cfg.hold_s)
-        except Exception as e:  # a warm-up problem is not the user's: say so and go on
-            print(f"ins-run: warning: pipeline warm-up failed ({type(e).__name__}: {e})", file=sys.stderr)
-        if cold:
-            self.console.say(f"kernels compiled in {self.clock.now() - t0:.0f} s")
-
     def run(self) -> int:
         # Readers stamp arrivals when they get the GIL back: a shorter switch interval than
         # Python's 5 ms keeps the main loop's work out of the receive times.
         sys.setswitchinterval(5e-4)
-        self.warm_up()
+        warm_up_session(self)
         # what exists now (modules, numba dispatchers, profiles) lives as long as the process:
         # out of the collector's reach, a full collection no longer walks it mid-run
         gc.collect()
@@ -316,7 +272,7 @@ class LiveSession:
 
     def _periodic(self) -> None:
         now = self.clock.now()
-        self._check_ports(now)
+        self.devices.check(now)
         if now - self._last_status < 1.0:
             return
         self._last_status = now
@@ -349,7 +305,7 @@ class LiveSession:
             self.writer.write_metadata("live_summary", log_summary(self))
             if self.imu_state.answered or self.gps_state.answered:
                 # what one device sent is kept, even if the other never answered
-                self._open_log("at the end")
+                self.devices.open_log("at the end")
             if self.viewer is not None:
                 self._periodic_force()
         finally:

@@ -86,3 +86,22 @@ def warm_up_pipeline(imu_profile, filter_profile, mounting_profile, gnss_profile
     if pst.reseeds:
         kinds.append("predictor")
     return kinds
+
+
+def warm_up_session(session) -> None:
+    """Run throwaway navigators before the ports open: numba loads (or compiles) every kernel of
+    the live path now, not while the first real samples wait (see :func:`warm_up_pipeline`)."""
+    import sys
+
+    cfg = session.cfg
+    cold = not kernels_cached()
+    if cold:
+        session.console.say("first run of this checkout: compiling the navigation kernels (a few minutes "
+                            "on a slow machine; once, they are cached); the devices wait")
+    t0 = session.clock.now()
+    try:
+        warm_up_pipeline(cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile, cfg.hold_s)
+    except Exception as e:  # a warm-up problem is not the user's: say so and go on
+        print(f"ins-run: warning: pipeline warm-up failed ({type(e).__name__}: {e})", file=sys.stderr)
+    if cold:
+        session.console.say(f"kernels compiled in {session.clock.now() - t0:.0f} s")

@@ -206,42 +206,12 @@ class LogWriter:
 
     def write_imu_bulk(self, batch: ImuBatch, block: int = 32768) -> None:
         """The same /imu and /imu/meta records as :meth:`write_imu`, byte for byte, built with
-        numpy ``block`` samples at a time instead of one Python call per message (a bulk import
-        writes millions). Unchunked (crash-safe) files only: the records go straight to the
-        stream as the MCAP spec's Message records (opcode 0x05; channel u16, sequence u32,
-        log/publish time u64, data), and the writer's statistics are updated to match. A chunked
-        writer, or an mcap library whose internals differ, takes the per-message path."""
-        w = self._w
-        stats = getattr(w, "_Writer__statistics", None)
-        stream = getattr(w, "_Writer__stream", None)
-        pending = getattr(w, "_Writer__flush", None)  # schema/channel records still buffered
-        if not self._crash_safe or stats is None or stream is None or pending is None or len(batch) == 0:
-            self.write_imu(batch)
-            return
-        vw, vf = self._imu_variances(batch.dt_s)
-        with self._lock:
-            cid_i, cid_m = self._channel("/imu"), self._channel("/imu/meta")
-            pending()
-            for a in range(0, len(batch), block):
-                k = slice(a, min(a + block, len(batch)))
-                ns = np.asarray(gps_s_to_log_ns(np.asarray(batch.t_s[k], dtype=float)), dtype=np.int64)
-                rec = _imu_records(self._imu._fid, self._meta._fid, ns, cid_i, cid_m, self._seq["/imu"],
-                                   self._seq["/imu/meta"], batch, k, vw[k], vf[k])
-                data = rec.tobytes()
-                stream.write(data)
-                if getattr(w, "_Writer__enable_data_crcs", False):
-                    w._Writer__data_section_crc = zlib.crc32(data, w._Writer__data_section_crc)
-                n = len(ns)
-                lo, hi = int(ns.min()), int(ns.max())
-                stats.message_start_time = lo if stats.message_count == 0 else min(lo, stats.message_start_time)
-                stats.message_end_time = max(hi, stats.message_end_time)
-                stats.channel_message_counts[cid_i] += n
-                stats.channel_message_counts[cid_m] += n
-                stats.message_count += 2 * n
-                for topic in ("/imu", "/imu/meta"):
-                    self._seq[topic] += n
-                    self.counts[topic] = self.counts.get(topic, 0) + n
-                self._maybe_flush()
+            numpy ``block`` samples at a time instead of one Python call per message (a bulk import
+            writes millions). Unchunked (crash-safe) files only: the records go straight to the
+            stream as the MCAP spec's Message records (opcode 0x05; channel u16, sequence u32,
+            log/publish time u64, data), and the writer's statistics are updated to match. A chunked
+            writer, or an mcap library whose internals differ, takes the per-message path."""
+        _write_imu_bulk(self, batch, block)
 
     def _write_raw(self, topic: str, t_s: float, data: bytes, host_time_s: float, frame_id: str) -> None:
         sec, nsec, ns = stamp_of(t_s)
@@ -384,6 +354,41 @@ class LogWriter:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _write_imu_bulk(writer: "LogWriter", batch: ImuBatch, block: int) -> None:
+    """The body of :meth:`LogWriter.write_imu_bulk` ."""
+    w = writer._w
+    stats = getattr(w, "_Writer__statistics", None)
+    stream = getattr(w, "_Writer__stream", None)
+    pending = getattr(w, "_Writer__flush", None)  # schema/channel records still buffered
+    if not writer._crash_safe or stats is None or stream is None or pending is None or len(batch) == 0:
+        writer.write_imu(batch)
+        return
+    vw, vf = writer._imu_variances(batch.dt_s)
+    with writer._lock:
+        cid_i, cid_m = writer._channel("/imu"), writer._channel("/imu/meta")
+        pending()
+        for a in range(0, len(batch), block):
+            k = slice(a, min(a + block, len(batch)))
+            ns = np.asarray(gps_s_to_log_ns(np.asarray(batch.t_s[k], dtype=float)), dtype=np.int64)
+            rec = _imu_records(writer._imu._fid, writer._meta._fid, ns, cid_i, cid_m, writer._seq["/imu"],
+                               writer._seq["/imu/meta"], batch, k, vw[k], vf[k])
+            data = rec.tobytes()
+            stream.write(data)
+            if getattr(w, "_Writer__enable_data_crcs", False):
+                w._Writer__data_section_crc = zlib.crc32(data, w._Writer__data_section_crc)
+            n = len(ns)
+            lo, hi = int(ns.min()), int(ns.max())
+            stats.message_start_time = lo if stats.message_count == 0 else min(lo, stats.message_start_time)
+            stats.message_end_time = max(hi, stats.message_end_time)
+            stats.channel_message_counts[cid_i] += n
+            stats.channel_message_counts[cid_m] += n
+            stats.message_count += 2 * n
+            for topic in ("/imu", "/imu/meta"):
+                writer._seq[topic] += n
+                writer.counts[topic] = writer.counts.get(topic, 0) + n
+            writer._maybe_flush()
 
 
 def _imu_records(fid_i: bytes, fid_m: bytes, ns: np.ndarray, cid_i: int, cid_m: int, seq_i: int, seq_m: int,

@@ -23,6 +23,7 @@ from ins.nav import layout as L
 from ins.nav.aids import gnss_sigma_floors
 from ins.nav.buffer import SampleBuffer
 from ins.nav.filter import ErrorStateFilter, chi2_gate, kernel_parameters
+from ins.nav.gnss_book import GnssBook
 from ins.nav.intake import IntakeState, body_samples
 from ins.nav.output import OutputRows
 from ins.nav.queue import POS, MeasurementQueue
@@ -109,11 +110,7 @@ class Navigator:
         self._ev: list[Event] = self.intake.events  # one event list: intake appends to it too
         self.startup = Startup(cfg, self.noise, self.mount, self.pos_floor, self.vel_floor, self._emit)
         self.phase = ALIGNING
-        self._last_fused_t = math.nan
-        self._zupt_gnss_t = -math.inf
-        self._fix_lost = False
-        self._rej_since = math.nan  # first of the current streak of gated position fixes
-        self._rej_count = 0
+        self.book = GnssBook()
         if cfg.init_state is not None:
             P = cfg.init_state.P if cfg.init_state.P is not None else default_covariance(fp, self.noise)
             self._start(Start(cfg.init_state, P, "given initial state"))
@@ -250,7 +247,7 @@ class Navigator:
         """Run the queued GNSS events due by ``lim`` through the filter; what to do next."""
         b, F = self.buf, self.filter
         meas = self.q.up_to(lim)[:self.MAX_EVENTS]
-        streak = self._rej_since if self._rej_count >= self.REANCHOR_MIN_GATED else math.nan
+        streak = self.book.rej_since if self.book.rej_count >= self.REANCHOR_MIN_GATED else math.nan
         ev = gnss_events(meas, self.pos_scale, streak, self.REANCHOR_AFTER_S)
         n_ready = len(b) if final else b.n_ready
         n_cand = min(len(b), max(n_ready, 0) + 1)
@@ -258,8 +255,8 @@ class Navigator:
         mask[:n_cand] = self.out.peek(b.t[:n_cand])
         io = np.zeros(L.N_IO)
         io[[L.IO_LAST_FUSED, L.IO_ZUPT_GNSS_T, L.IO_ZUPT_ON, L.IO_USE_POS, L.IO_GATE3, L.IO_FIX_LOST,
-            L.IO_REJ_STREAK]] = (self._last_fused_t, self._zupt_gnss_t, self.zupt_on, self.use_pos, self.gate3,
-                                 self._fix_lost, np.isfinite(self._rej_since))
+            L.IO_REJ_STREAK]] = (self.book.last_fused_t, self.book.zupt_gnss_t, self.zupt_on, self.use_pos, self.gate3,
+                                 self.book.fix_lost, np.isfinite(self.book.rej_since))
         inn = np.zeros((len(meas), L.N_INN))
         nom, sig = F.gnss(b.samples(), n_ready, ev, mask, io, inn)
         b0, n_ev = int(io[L.IO_B0]), int(io[L.IO_N_EV])
@@ -270,13 +267,13 @@ class Navigator:
             s0, s1 = int(io[L.IO_SEG0]), int(io[L.IO_SEG1])
             self._ev.extend(self.announcer.edges(b.rest[:s0], b.t))
             self._segment_tail(float(io[L.IO_SEG_T]), b.rest[s0:s1], b.t[s0:])
-        last_fused = self._last_fused_t
-        self._last_fused_t = float(io[L.IO_LAST_FUSED])
+        last_fused = self.book.last_fused_t
+        self.book.last_fused_t = float(io[L.IO_LAST_FUSED])
         if np.isfinite(io[L.IO_ZUPT_GNSS_T]):
-            self._zupt_gnss_t = float(io[L.IO_ZUPT_GNSS_T])
+            self.book.zupt_gnss_t = float(io[L.IO_ZUPT_GNSS_T])
         b.consume(b0)
         for m, row, forced in zip(meas[:n_ev], inn[:n_ev], ev.force[:n_ev]):
-            self._account(m, row, bool(forced), last_fused)
+            self.book.account(m, row, bool(forced), last_fused, self._emit, self._inn, self.gate3)
         self.q.drop(n_ev)
         code = int(io[L.IO_CODE])
         if code == L.BATCH_STOPPED:
@@ -284,37 +281,6 @@ class Navigator:
         if self.phase != NAVIGATING or not len(self.q):
             return Next.CONTINUE
         return next_step(code, F.t, self.q.head_t(math.inf), final)
-
-    def _account(self, m, row, forced: bool, last_fused: float) -> None:
-        """Innovations and events of one GNSS event the filter took."""
-        ok = row[L.INN_OK]
-        name = "gnss_pos" if m.kind == POS else "gnss_vel"
-        if ok == L.INN_NOT_FINITE:
-            self._emit(m.t_s, "fix_rejected", f"{name}: non-finite measurement or accuracy: not fused", "warning")
-            return
-        if ok == L.INN_TOO_OLD:
-            return
-        dz = row[L.INN_DZ:L.INN_DZ + 3]
-        if forced:
-            self._emit(m.t_s, "nis_gate", f"{m.t_s - self._rej_since:.1f} s of gated fixes: re-anchoring on GNSS "
-                       f"(position disagreement {np.linalg.norm(dz):.1f} m)", "warning")
-        if ok >= L.INN_GATED:
-            accepted = bool(ok == L.INN_ACCEPTED)
-            self._inn.append(Innovation(float(m.t_s), name, dz.copy(), row[L.INN_S:L.INN_S + 3].copy(),
-                                        float(row[L.INN_NIS]), accepted))
-            if not accepted:
-                self._emit(m.t_s, "nis_gate", f"{name} rejected: NIS {row[L.INN_NIS]:.1f} > gate {self.gate3:.1f} "
-                           f"(innovation {np.linalg.norm(dz):.2f})", "warning")
-                if m.kind == POS:
-                    self._rej_count += 1
-                    if not np.isfinite(self._rej_since):
-                        self._rej_since = m.t_s
-                return
-        if m.kind == POS:
-            self._rej_since, self._rej_count = math.nan, 0
-            if self._fix_lost:
-                self._emit(m.t_s, "fix_regained", f"GNSS fused again after {m.t_s - last_fused:.1f} s")
-                self._fix_lost = False
 
     def _segment_tail(self, t_last: float, rest: np.ndarray, t: np.ndarray) -> None:
         """Events after a filter segment: divergence (restart), covariance repair, ZUPT edges."""
@@ -340,12 +306,12 @@ class Navigator:
             F.stats_seen = F.stats.copy()
 
     def _events_after(self, t: float) -> None:
-        if self.zupt_on and self.par[L.P_ZUPT_ON] == 0.0 and t - self._zupt_gnss_t > self.FIX_LOST_AFTER_S:
+        if self.zupt_on and self.par[L.P_ZUPT_ON] == 0.0 and t - self.book.zupt_gnss_t > self.FIX_LOST_AFTER_S:
             self.par[L.P_ZUPT_ON] = 1.0  # no GNSS velocity lately: the IMU's rest detector alone decides
-        if self.phase == NAVIGATING and np.isfinite(self._last_fused_t) and not self._fix_lost:
-            if t - self._last_fused_t > self.FIX_LOST_AFTER_S:
-                self._fix_lost = True
-                self._emit(self._last_fused_t + self.FIX_LOST_AFTER_S, "fix_lost",
+        if self.phase == NAVIGATING and np.isfinite(self.book.last_fused_t) and not self.book.fix_lost:
+            if t - self.book.last_fused_t > self.FIX_LOST_AFTER_S:
+                self.book.fix_lost = True
+                self._emit(self.book.last_fused_t + self.FIX_LOST_AFTER_S, "fix_lost",
                            f"no GNSS fix fused for {self.FIX_LOST_AFTER_S:g} s: dead reckoning", "warning")
 
     def _start(self, st: Start) -> None:
@@ -353,7 +319,7 @@ class Navigator:
         F.start(s, st.P)
         F.omega_last = self.startup.omega_last.copy()
         self.phase = NAVIGATING
-        self._last_fused_t = float(s.t_s)
+        self.book.last_fused_t = float(s.t_s)
         self._emit(s.t_s, "aligned" if st.source == "given initial state" else "heading",
                    f"navigating from {st.source}: yaw {math.degrees(s.rpy_rad[2]):.2f}° "
                    f"(σ {math.degrees(math.sqrt(F.P[L.X_YAW, L.X_YAW])):.2f}°)")

@@ -17,7 +17,10 @@ import numpy as np
 
 from ins.earth import dpos_ned_to_dllh
 from ins.errors import InsError
-from ins.init import course_fix, correlate_level_bias, initial_covariance, static_attitude, yaw_rotation_from_cog
+from ins.init import (
+    correlate_level_bias, course_fix, initial_covariance, level_in_motion, moved_beyond_noise, static_attitude,
+    yaw_rotation_from_cog,
+)
 from ins.nav import layout as L
 from ins.nav.buffer import SampleBuffer
 from ins.nav.queue import POS, MeasurementQueue
@@ -127,21 +130,13 @@ class Startup:
         return False
 
     def _moved_since_stretch(self, m) -> None:
-        """GNSS says "moving" when the position has left the one at the start of the stationary
-        stretch by 5σ of the two fixes' difference (at least 0.5 m): the displacement grows with
-        the stretch where a speed from a few seconds of noisy positions might not show."""
+        """GNSS says "moving" once the position has left the first one of the stationary stretch
+        (:func:`ins.init.moved_beyond_noise`)."""
         if m.t_s < self._t_start:
             return
         if self._stretch_fix is None or self._stretch_fix.t_s < self._t_start:
             self._stretch_fix = m.fix
-            return
-        cf = course_fix(m.fix, self._stretch_fix, max_baseline_s=math.inf)
-        if cf is None:
-            return
-        T = m.t_s - self._stretch_fix.t_s
-        d_h = float(np.linalg.norm(cf.v_ned_mps[:2])) * T
-        s_d = float(np.sqrt(np.max(np.diag(cf.vel_cov())[:2]))) * T
-        if d_h > max(0.5, 5.0 * s_d):
+        elif moved_beyond_noise(m.fix, self._stretch_fix):
             self._moving_t = m.t_s
 
     def _keep_tail(self, buf, k: int) -> None:
@@ -151,36 +146,25 @@ class Startup:
             self._tail_T -= float(np.sum(self._tail.pop(0)[2]))
 
     def _level_in_motion(self, t: float) -> None:
-        """No rest to level at (a hand-held or moving start): level from the mean specific force
-        of the last ``alignment.in_motion_window_s``. Its tilt error is the mean horizontal
-        acceleration over g, which the GNSS velocities over the window bound (|Δv|/T plus twice the
-        noise of that difference), or the profile's allowance without them; the gyro bias is the
-        profile's turn-on σ about zero. The filter then resolves the tilt from GNSS."""
+        """No rest to level at (a hand-held or moving start): :func:`level_in_motion` over the
+        last ``alignment.in_motion_window_s``; the filter then resolves the tilt from GNSS."""
         w = np.vstack([x[0] for x in self._tail])
         f = np.vstack([x[1] for x in self._tail])
         T = self._tail_T
         lat = self.lat_guess if self.lat_guess is not None else 0.0
-        st = static_attitude(w, f, T, self.noise, lat, None)
         c = [x for x in self._courses if x[0] >= t - T - 1.0]
-        if len(c) >= 2 and c[-1][0] > c[0][0]:
-            dT = c[-1][0] - c[0][0]
-            a_h = float(np.linalg.norm(c[-1][1] - c[0][1])) / dT + 2.0 * math.hypot(c[0][2], c[-1][2]) / dT
-        else:
-            a_h = self.motion_accel_mps2
-        g = float(np.linalg.norm(np.mean(f, axis=0)))
-        st.roll_pitch_sigma_rad = math.hypot(a_h / max(g, 1.0), st.roll_pitch_sigma_rad)
-        st.b_g_rps = np.zeros(3)
-        st.b_g_sigma_rps = np.asarray(self.noise.gyro_bias_sigma0_rps, dtype=float).copy()
-        st.source = "in-motion levelling"
+        st = level_in_motion(w, f, T, self.noise, lat, c, self.motion_accel_mps2)
         if self.cfg.heading_deg is not None:
             st.yaw_rad = math.radians(self.cfg.heading_deg)
-            sig = self.cfg.heading_sigma_deg
-            st.yaw_sigma_rad = math.radians(float(sig if sig is not None
-                                                  else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
+            st.yaw_sigma_rad = self._user_heading_sigma()
             st.source += " + given heading"
         self._in_motion = True
         self._set_level(st, f, lat, t, f"levelled in motion over {T:.1f} s (no rest {self.in_motion_after_s:g} s "
                         f"after the first fix)")
+
+    def _user_heading_sigma(self) -> float:
+        sig = self.cfg.heading_sigma_deg
+        return math.radians(float(sig if sig is not None else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
 
     def _levelled(self, buf, q, k) -> bool:
         self._fixes_while_levelling(buf, q, k)
@@ -238,9 +222,7 @@ class Startup:
                 st.yaw_sigma_rad = yaw[1]
                 st.source = "levelling + gyrocompass"
         else:
-            sig = self.cfg.heading_sigma_deg
-            st.yaw_sigma_rad = math.radians(float(sig if sig is not None
-                                                  else self.cfg.filter_profile.get("init.yaw_sigma_deg", 10.0)))
+            st.yaw_sigma_rad = self._user_heading_sigma()
         self._in_motion = False
         self._set_level(st, f[-W:], lat, t, f"levelled over {st.duration_s:.1f} s at rest")
 
@@ -307,17 +289,8 @@ class Startup:
         return None
 
     def _course(self, fix: GnssFix, psi_att: float):
-        """(the fix with a course velocity, how far the attitude has turned since the instant that
-        course refers to). Without GNSS velocity the course is the chord from the oldest position
-        of the last 5 s (its noise falls as 1/baseline), referred to the chord's midpoint: the
-        attitude-only strapdown's own yaw change since then is taken out."""
-        if fix.has_velocity:
-            self._pos_hist = [(fix.t_s, fix, psi_att)]
-            return fix, 0.0
-        self._pos_hist = [x for x in self._pos_hist if fix.t_s - x[0] <= 5.0 + 1e-6] + [(fix.t_s, fix, psi_att)]
-        t0, f0, psi0 = self._pos_hist[0]
-        cf = course_fix(fix, f0) if t0 < fix.t_s else None
-        return cf, 0.5 * float(wrap_pi(psi_att - psi0))
+        self._pos_hist, cf, dpsi = chord_course(self._pos_hist, fix, psi_att)
+        return cf, dpsi
 
     def _att_propagate(self, buf, i0, i1):
         """Attitude-only strapdown (velocity and height held at zero) while waiting for heading."""
@@ -371,3 +344,17 @@ def default_covariance(fp, noise) -> np.ndarray:
 
 def _yaw(C_bn: np.ndarray) -> float:
     return math.atan2(C_bn[1, 0], C_bn[0, 0])
+
+
+def chord_course(hist: list, fix: GnssFix, psi_att: float):
+    """(the history kept, the fix with a course velocity, how far the attitude has turned since
+    the instant that course refers to). Without GNSS velocity the course is the chord from the
+    oldest position of the last 5 s (its noise falls as 1/baseline), referred to the chord's
+    midpoint: the attitude-only strapdown's own yaw change since then is taken out. ``hist``:
+    (t, fix, attitude yaw) of the position fixes so far."""
+    if fix.has_velocity:
+        return [(fix.t_s, fix, psi_att)], fix, 0.0
+    hist = [x for x in hist if fix.t_s - x[0] <= 5.0 + 1e-6] + [(fix.t_s, fix, psi_att)]
+    t0, f0, psi0 = hist[0]
+    cf = course_fix(fix, f0) if t0 < fix.t_s else None
+    return hist, cf, 0.5 * float(wrap_pi(psi_att - psi0))
