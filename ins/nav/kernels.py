@@ -402,14 +402,7 @@ def _reanchor_velocity(P, dz, R, since_pos_s):
     m = 0.0
     for a in range(3):
         m += dz[a] * dz[a]
-    for a in range(3):
-        for j in range(N_X):
-            P[X_VEL + a, j] = 0.0
-            P[j, X_VEL + a] = 0.0
-    for a in range(3):
-        for b in range(3):
-            P[X_VEL + a, X_VEL + b] = R[a, b]
-        P[X_VEL + a, X_VEL + a] += dz[a] * dz[a]
+    _reopen_block(P, X_VEL, dz, R)
     grow = 0.5 * math.sqrt(m) * since_pos_s
     for a in range(3):
         P[X_POS + a, X_POS + a] += grow * grow
@@ -712,6 +705,20 @@ def _diverged(nom, stats, io) -> bool:
 
 
 @njit(nogil=True, cache=True)
+def _reopen_block(P, o, dz, R):
+    """The 3-block at offset ``o`` decorrelated from every other state and set to R + diag(δz²):
+    the size of a disagreement the filter had ruled out."""
+    for a in range(3):
+        for j in range(N_X):
+            P[o + a, j] = 0.0
+            P[j, o + a] = 0.0
+    for a in range(3):
+        for b in range(3):
+            P[o + a, o + b] = R[a, b]
+        P[o + a, o + a] += dz[a] * dz[a]
+
+
+@njit(nogil=True, cache=True)
 def _reanchor(P, dz, R):
     """Every position fix gated for a while: the filter, not GNSS, is wrong. Re-open the position
     covariance to the size of the disagreement (and the velocity's with it) so the fix is taken."""
@@ -719,14 +726,8 @@ def _reanchor(P, dz, R):
     for a in range(3):
         if dz[a] * dz[a] > m:
             m = dz[a] * dz[a]
+    _reopen_block(P, X_POS, dz, R)
     for a in range(3):
-        for j in range(N_X):
-            P[X_POS + a, j] = 0.0
-            P[j, X_POS + a] = 0.0
-    for a in range(3):
-        for b in range(3):
-            P[X_POS + a, X_POS + b] = R[a, b]
-        P[X_POS + a, X_POS + a] += dz[a] * dz[a]
         P[X_VEL + a, X_VEL + a] += max(1.0, m / 25.0)
 
 
