@@ -101,7 +101,12 @@ def _run(a) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     print(f"== replay of {log.name} (the live pipeline fed from the log)")
-    s, _ = replay(log, out, rrd=str(out / "replay.rrd"))
+    from ins.cli.common import configure_logging
+    from ins.cli.kernels import compile_notice
+
+    configure_logging("make run")  # the one-line notice below when the kernels compile (first run)
+    with compile_notice():
+        s, _ = replay(log, out, rrd=str(out / "replay.rrd"))
     print(format_summary(s))
     lengths = _floats(a.lengths)
     loaded = load_log(log)
