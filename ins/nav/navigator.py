@@ -26,7 +26,7 @@ from ins.nav.filter import ErrorStateFilter, chi2_gate, kernel_parameters
 from ins.nav.gnss_book import GnssBook
 from ins.nav.intake import IntakeState, body_samples
 from ins.nav.output import OutputRows
-from ins.nav.queue import POS, MeasurementQueue
+from ins.nav.queue import MeasurementQueue
 from ins.nav.rest import RestAnnouncer, RestDetector
 from ins.nav.startup import Start, Startup, default_covariance
 from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, next_step, too_late
@@ -249,7 +249,7 @@ class Navigator:
         meas = self.q.up_to(lim)[:self.MAX_EVENTS]
         streak = self.book.rej_since if self.book.rej_count >= self.REANCHOR_MIN_GATED else math.nan
         ev = gnss_events(meas, self.pos_scale, streak, self.REANCHOR_AFTER_S)
-        n_ready = len(b) if final else b.n_ready
+        n_ready = b.n_ready  # every held sample when final (the rest detector's final pass)
         n_cand = min(len(b), max(n_ready, 0) + 1)
         mask = np.zeros(len(b), dtype=bool)
         mask[:n_cand] = self.out.peek(b.t[:n_cand])

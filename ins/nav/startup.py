@@ -57,7 +57,6 @@ class Startup:
     def reset(self) -> None:
         self._in_motion = False  # levelled in motion (its tilt σ is the start's)
         self._t_first_fix = math.nan
-        self._prev_pos = None  # the last usable position fix (a course from two positions)
         self._pos_hist: list = []  # (t, fix, attitude yaw) of the last 5 s of position fixes
         self._lvl_pos: list = []  # position fixes of the last 5 s while levelling
         self._moving_t = -math.inf  # the last time GNSS said the vehicle moves
@@ -207,7 +206,6 @@ class Startup:
                 if float(np.linalg.norm(v)) > max(0.2, 5.0 * sv):
                     self._moving_t = m.t_s
             self._moved_since_stretch(m)
-            self._prev_pos = m.fix
 
     def _finish_level(self, buf, t: float) -> None:
         w, f = np.vstack(self._w), np.vstack(self._f)

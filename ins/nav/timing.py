@@ -3,6 +3,7 @@ each part of a fix applies, which arrive too late, and what the navigator does w
 stops short of a queued measurement."""
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 
@@ -42,8 +43,6 @@ def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: flo
     scaled with the axis' σ for the vertical) is inflated by (1+ρ)/(1−ρ); the white part stays.
     Averaging over a window shorter than 2τ then never brings σ below the correlated error.
     """
-    import dataclasses
-
     R = np.asarray(fix.pos_cov(), dtype=float)
     if not np.all(np.isfinite(R)):
         return fix
