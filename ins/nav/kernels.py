@@ -39,6 +39,9 @@ from ins.config import NoiseModel
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.aids import gnss_model, nhc_model, zaru_model, zupt_model
 from ins.nav.layout import *  # noqa: F403  (the named offsets are this module's vocabulary)
+
+#: the GNSS velocity's lever-arm term uses the mean body rate over this span (s): see _lever_rate
+LEVER_RATE_WINDOW_S = 0.05
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
 #: time constant of the longitudinal-acceleration low-pass (s) for the NHC's suspension pitch: the
@@ -688,9 +691,38 @@ def _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom
     else:
         io[IO_T] = ts[kk - 1]
         last = kk - 1
-    for j in range(3):
-        io[IO_OMEGA + j] = w[last, j] - nom[N_BG0 + j]
+    _lever_rate(w, dt, ts, last, nom, io)
     return kk, n_out, True
+
+
+@njit(nogil=True, cache=True)
+def _lever_rate(w, dt, ts, last, nom, io):
+    """The body rate the GNSS velocity's lever-arm term ω × l uses: the dt-weighted mean of the
+    buffered samples over the last LEVER_RATE_WINDOW_S, bias-corrected. One sample's rate
+    carries the gyro's full white noise (ARW/√dt: ~1°/s at 100 Hz for a MEMS gyro), which
+    ω × l turns into ~2 cm/s per metre of lever arm that R does not hold; the mean over 50 ms
+    has √5 less, and its 25 ms lag moves ω × l by (dω/dt)·0.025 s·|l|, ~1 mm/s per metre in a
+    car's turn-in (a lag that, left in, would pass for a time offset of lag·|l|/v)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    T = 0.0
+    k = last
+    while k >= 0 and (T == 0.0 or ts[last] - ts[k] < LEVER_RATE_WINDOW_S):
+        d = dt[k]
+        if d > 0.0 and math.isfinite(w[k, 0]) and math.isfinite(w[k, 1]) and math.isfinite(w[k, 2]):
+            s0 += w[k, 0] * d
+            s1 += w[k, 1] * d
+            s2 += w[k, 2] * d
+            T += d
+        k -= 1
+    if T > 0.0:
+        io[IO_OMEGA] = s0 / T - nom[N_BG0]
+        io[IO_OMEGA + 1] = s1 / T - nom[N_BG0 + 1]
+        io[IO_OMEGA + 2] = s2 / T - nom[N_BG0 + 2]
+    else:
+        for j in range(3):
+            io[IO_OMEGA + j] = w[last, j] - nom[N_BG0 + j]
 
 
 @njit(nogil=True, cache=True)
