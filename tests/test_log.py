@@ -261,14 +261,17 @@ def test_fast_decoders_equal_the_generic_ros2_decoder(full_log):
 
 @pytest.mark.parametrize("z", [[0.1, -0.2, 0.3], [0.5], []])
 def test_fast_innovation_encoder_is_byte_identical(z):
+    """encode_innovation writes the bytes mcap-ros2-support's public Writer writes (tests/cdr_reference.py)."""
+    from cdr_reference import reference_cdr
     from ins.log import schemas as S
-    from ins.log.cdr import encode_innovation, encoder
+    from ins.log.cdr import encode_innovation
 
-    gen = encoder(*S.TOPICS["/nav/innovation"])
-    for kind in ("gnss_pos", "nhc", "zupt_x"):
-        msg = {"header": {"stamp": {"sec": 12, "nanosec": 34}, "frame_id": ""}, "t_gps_s": 1.5e9, "kind": kind,
-               "z": z, "s_diag": [2.0] * len(z), "nis": 3.25, "accepted": kind != "nhc"}
-        assert encode_innovation(12, 34, 1.5e9, kind, z, [2.0] * len(z), 3.25, kind != "nhc") == gen(msg)
+    kinds = ("gnss_pos", "nhc", "zupt_x")
+    msgs = [{"header": {"stamp": {"sec": 12, "nanosec": 34}, "frame_id": ""}, "t_gps_s": 1.5e9, "kind": kind,
+             "z": z, "s_diag": [2.0] * len(z), "nis": 3.25, "accepted": kind != "nhc"} for kind in kinds]
+    want = reference_cdr(*S.TOPICS["/nav/innovation"], msgs)
+    for kind, ref in zip(kinds, want):
+        assert encode_innovation(12, 34, 1.5e9, kind, z, [2.0] * len(z), 3.25, kind != "nhc") == ref
 
 
 def test_output_decimation_in_pieces_equals_one_pass():

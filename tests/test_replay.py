@@ -137,8 +137,10 @@ def test_decimate_keeps_first_epoch_of_each_bin():
 
 
 def test_fast_nav_encoders_are_byte_identical_to_the_generic_ones():
+    """The vectorized /nav/state and /nav/fix encoders write the bytes mcap-ros2-support's public
+    Writer writes for the same messages (tests/cdr_reference.py)."""
+    from cdr_reference import reference_cdr
     from ins.log import schemas as S
-    from ins.log.cdr import encoder
     from ins.log.writer import _clean, stamp_of
     from ins.replay import encode_nav_fix, encode_nav_state
     from ins.types import SolutionBatch
@@ -152,7 +154,12 @@ def test_fast_nav_encoders_are_byte_identical_to_the_generic_ones():
                         rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-5, sig)
     ns, st = encode_nav_state(sol)
     _, fx = encode_nav_fix(sol)
-    es, ef = encoder(*S.TOPICS["/nav/state"]), encoder(*S.TOPICS["/nav/fix"])
+    def es(m):
+        return reference_cdr(*S.TOPICS["/nav/state"], [m])[0]
+
+    def ef(m):
+        return reference_cdr(*S.TOPICS["/nav/fix"], [m])[0]
+
     for k in range(n):
         sec, nsec, lns = stamp_of(sol.t_s[k])
         assert ns[k] == lns

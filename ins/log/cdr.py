@@ -1,32 +1,211 @@
-"""ROS 2 CDR codecs: generic (mcap-ros2-support) for every topic, and fast fixed-layout ones for
-the two high-rate topics (/imu, /imu/meta) so recording at 819.2 Hz and replaying 10⁵ samples
-stay cheap. The fast codecs produce byte-identical CDR to the generic encoder (tested), so any
-ROS 2 reader decodes what they write.
+"""ROS 2 CDR codecs: a generic encoder of the project's own message definitions
+(ins/log/schemas.py), the generic decoder of mcap-ros2-support's public
+:class:`mcap_ros2.decoder.DecoderFactory` for any ros2msg schema (a foreign bag's too), and fast
+fixed-layout codecs for the high-rate topics (/imu, /imu/meta) so recording at 819.2 Hz and
+replaying 10⁵ samples stay cheap. Every encoder here produces the bytes mcap-ros2-support's
+public :class:`mcap_ros2.writer.Writer` writes for the same message (tested), so any ROS 2
+reader decodes them.
 
 CDR (XCDR1, little endian): 4-byte encapsulation header 00 01 00 00, then fields aligned to
-their size relative to the byte after the header; a string is u32 length (with the NUL) + bytes.
+their size relative to the byte after the header (a nested message adds no alignment of its
+own); a string is u32 length (with the NUL) + bytes + NUL; a sequence (``T[]``, ``T[<=N]``) is a
+u32 count then the elements, a fixed array (``T[N]``) the elements alone; an empty message is
+one zero byte (the ``structure_needs_at_least_one_member`` of the ROS 2 IDL).
 """
 from __future__ import annotations
 
+import re
 import struct
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Callable
 
 import numpy as np
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+from mcap.records import Schema
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap_ros2.decoder import DecoderFactory
 
 ENCAP = b"\x00\x01\x00\x00"
+
+#: ROS 2 primitive type → struct code (``byte`` and ``char`` are octets in ROS 2)
+PRIMITIVES = {"bool": "?", "byte": "B", "char": "B", "int8": "b", "uint8": "B", "int16": "h", "uint16": "H",
+              "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q", "float32": "f", "float64": "d"}
+
+
+@dataclass(frozen=True)
+class FieldDef:
+    """One field of a ros2msg definition. ``type`` is a primitive, ``string`` or ``pkg/Name``;
+    ``array`` is None (scalar), −1 (sequence, ``bound`` its upper bound if any) or the fixed size."""
+    name: str
+    type: str
+    array: int | None = None
+    bound: int | None = None
+
+
+_SECTION_SEP = re.compile(r"^={3,}\s*$", re.MULTILINE)
+_CONSTANT = re.compile(r"^\s*\S+\s+\w+\s*=")
+_FIELD = re.compile(r"^(?P<type>[A-Za-z][\w/]*)(?:<=\d+)?(?:\[(?P<le><=)?(?P<n>\d*)\])?\s+(?P<name>[A-Za-z]\w*)\s*(?P<rest>.*)$")
+
+
+def _short(name: str) -> str:
+    """"pkg/msg/Name" or "pkg/Name" → "pkg/Name"."""
+    parts = name.split("/")
+    return f"{parts[0]}/{parts[-1]}"
+
+
+def parse_msgdef(schema_name: str, text: str) -> dict[str, tuple[FieldDef, ...]]:
+    """The message types of a concatenated ros2msg definition (the text MCAP stores as a ROS 2
+    schema: the main type, then ``====`` + ``MSG: pkg/Name`` sections of its dependencies), as
+    "pkg/Name" → fields, constants left out. Field default values are not supported."""
+    out: dict[str, tuple[FieldDef, ...]] = {}
+    for k, sec in enumerate(_SECTION_SEP.split(text)):
+        lines = [ln for ln in sec.splitlines() if ln.strip()]
+        name = schema_name
+        if lines and lines[0].strip().startswith("MSG:"):
+            name = lines.pop(0).split(":", 1)[1].strip()
+        elif k:
+            raise ValueError(f"{schema_name}: definition section {k} has no MSG: line")
+        pkg = name.split("/")[0]
+        fields = []
+        for ln in lines:
+            if _CONSTANT.match(ln):
+                continue
+            ln = ln.split("#", 1)[0].strip()
+            if not ln:
+                continue
+            m = _FIELD.match(ln)
+            if m is None or m["rest"]:
+                raise ValueError(f"{schema_name}: cannot encode the field {ln!r} (default values are not supported)")
+            t = m["type"]
+            if t == "wstring":
+                raise ValueError(f"{schema_name}: wstring fields are not supported")
+            if t not in PRIMITIVES and t != "string":
+                t = _short(t) if "/" in t else f"{pkg}/{t}"  # a bare name: the same package
+            if m["n"] is None and not m["le"]:
+                arr, bound = None, None
+            elif m["le"]:
+                arr, bound = -1, int(m["n"])
+            else:
+                arr, bound = (int(m["n"]), None) if m["n"] else (-1, None)
+            fields.append(FieldDef(m["name"], t, arr, bound))
+        out[_short(name)] = tuple(fields)
+    return out
+
+
+def _pad(buf: bytearray, size: int) -> None:
+    r = (len(buf) - 4) % size  # alignment counts from the byte after the encapsulation header
+    if r:
+        buf += bytes(size - r)
+
+
+def _field(types: dict, f: FieldDef, built: dict) -> Callable[[bytearray, Any], None]:
+    """The writer of one field's value (None: the type's zero, a fixed array of zeros, an empty
+    sequence, as mcap-ros2-support writes a field left out)."""
+    def count(n: int) -> None:
+        if f.array >= 0 and n != f.array:
+            raise ValueError(f"{f.name}: {n} elements for the fixed array {f.type}[{f.array}]")
+        if f.bound is not None and n > f.bound:
+            raise ValueError(f"{f.name}: {n} elements over the bound {f.type}[<={f.bound}]")
+
+    def head(buf: bytearray, n: int) -> None:
+        count(n)
+        if f.array < 0:
+            _pad(buf, 4)
+            buf += struct.pack("<I", n)
+
+    if f.type in PRIMITIVES:
+        code = PRIMITIVES[f.type]
+        size = struct.calcsize(code)
+        conv = float if code in "fd" else bool if code == "?" else int
+        if f.array is None:
+            st = struct.Struct("<" + code)
+
+            def scalar(buf, v):
+                if size > 1:
+                    _pad(buf, size)
+                buf += st.pack(conv(0) if v is None else conv(v))
+            return scalar
+
+        def prim_array(buf, v):
+            if v is None:
+                v = [None] * max(f.array, 0)
+            if code == "B" and isinstance(v, (bytes, bytearray, memoryview)):
+                data = bytes(v)
+            else:
+                data = struct.pack(f"<{len(v)}{code}", *(conv(0) if x is None else conv(x) for x in v))
+            head(buf, len(data) // size)
+            if data and size > 1:
+                _pad(buf, size)
+            buf += data
+        return prim_array
+
+    if f.type == "string":
+        def one(buf, v):
+            b = ("" if v is None else str(v)).encode("utf-8")
+            _pad(buf, 4)
+            buf += struct.pack("<I", len(b) + 1)
+            buf += b
+            buf.append(0)
+    else:
+        if f.type not in types:
+            raise ValueError(f"no definition of {f.type} (field {f.name}) in the schema")
+        one = _message(types, f.type, built)
+    if f.array is None:
+        return one
+
+    def array(buf, v):
+        v = [None] * max(f.array, 0) if v is None else v
+        head(buf, len(v))
+        for x in v:
+            one(buf, x)
+    return array
+
+
+def _get(msg: Any, name: str) -> Any:
+    """A field of a dict or an object (None when absent)."""
+    if isinstance(msg, dict):
+        return msg.get(name)
+    return getattr(msg, name, None)
+
+
+def _message(types: dict, name: str, built: dict) -> Callable[[bytearray, Any], None]:
+    if name in built:
+        return built[name]
+    writers = [(f.name, _field(types, f, built)) for f in types[name]]
+
+    def write(buf, msg):
+        msg = msg or {}
+        if not writers:
+            buf.append(0)
+        for fname, w in writers:
+            w(buf, _get(msg, fname))
+    built[name] = write
+    return write
 
 
 @lru_cache(maxsize=None)
 def encoder(schema_name: str, msgdef: str) -> Callable[[Any], bytes]:
-    """Generic encoder of dict/object messages for a schema (cached per schema)."""
-    return serialize_dynamic(schema_name, msgdef)[schema_name]
+    """CDR encoder of dict (or object) messages of a ros2msg schema, cached per schema; a field
+    left out is written as its type's zero. Raises ValueError for a fixed array of the wrong
+    length (mcap-ros2-support would pad or cut it silently)."""
+    types = parse_msgdef(schema_name, msgdef)
+    top = _message(types, _short(schema_name), {})
+
+    def encode(msg: Any) -> bytes:
+        buf = bytearray(ENCAP)
+        top(buf, msg)
+        return bytes(buf)
+    return encode
 
 
 @lru_cache(maxsize=None)
 def decoder(schema_name: str, msgdef: str) -> Callable[[bytes], Any]:
-    return generate_dynamic(schema_name, msgdef)[schema_name]
+    """Generic decoder of a ros2msg schema (mcap-ros2-support's DecoderFactory), cached per schema."""
+    schema = Schema(id=1, name=schema_name, encoding=SchemaEncoding.ROS2, data=msgdef.encode())
+    dec = DecoderFactory().decoder_for(MessageEncoding.CDR, schema)
+    if dec is None:
+        raise ValueError(f"no CDR decoder for the schema {schema_name}")
+    return dec
 
 
 def _header_prefix(frame_id: str) -> tuple[bytes, int]:
