@@ -76,14 +76,13 @@ def read_gnss(path) -> list[GnssFix]:
     if len(back):
         raise InputError(f"{p}: line {nos[back[0] + 1]}: time does not increase")
     n = len(v)
-    nan = np.full(n, np.nan)
     fixes = []
     for r in range(n):
         g = lambda c: col[c][r] if c in col else math.nan  # noqa: E731
         cov = None
         if "sigma_n_m" in col:
             cov = np.diag([g("sigma_n_m") ** 2, g("sigma_e_m") ** 2, g("sigma_d_m") ** 2])
-        vel = np.array([g("vn_mps"), g("ve_mps"), g("vd_mps")]) if "vn_mps" in col else nan[:3].copy()
+        vel = np.array([g("vn_mps"), g("ve_mps"), g("vd_mps")]) if "vn_mps" in col else np.full(3, np.nan)
         h_acc = g("h_acc_m") if "h_acc_m" in col else (math.hypot(g("sigma_n_m"), g("sigma_e_m"))
                                                        if cov is not None else math.nan)
         v_acc = g("v_acc_m") if "v_acc_m" in col else (g("sigma_d_m") if cov is not None else math.nan)
