@@ -12,10 +12,17 @@ Conventions (Groves 2013, ch. 2; Savage 1998):
   (the bundled example's: f_b = Rx(180°)·Ry(−6.79°)·Rz(185.35°)·f_imu).
 
 Functions take single rotations ((3,3), (4,), (3,)) and where noted stacks ((N,3,3) ...).
+The ones the filter and the smoother call per epoch are plain numpy (scipy's Rotation costs
+several times more per single rotation); the rest delegate to scipy.spatial.transform.Rotation.
+Every conversion is held against scipy in tests/test_rotation_scipy.py.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+#: scipy's scalar-last quaternion [x, y, z, w] → the project's [w, x, y, z]
+_WXYZ = [3, 0, 1, 2]
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -46,11 +53,16 @@ def euler_to_dcm(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarra
 
 
 def dcm_to_euler(C_bn: np.ndarray) -> np.ndarray:
-    """[roll, pitch, yaw] in rad from C_bn (or a stack (N,3,3) → (N,3)); yaw in (−π, π]."""
+    """[roll, pitch, yaw] in rad from C_bn (or a stack (N,3,3) → (N,3)); yaw in (−π, π].
+
+    Pitch from atan2 (arcsin loses half the digits near ±90°); roll from the matrix with the yaw
+    rotation taken out, Rz(ψ)ᵀC = Ry(θ)Rx(φ), so that the three angles give C back even at and
+    near gimbal lock, where yaw and roll are each ill-defined and only roll ∓ yaw is fixed."""
     C = np.asarray(C_bn)
-    roll = np.arctan2(C[..., 2, 1], C[..., 2, 2])
-    pitch = -np.arcsin(np.clip(C[..., 2, 0], -1.0, 1.0))
     yaw = np.arctan2(C[..., 1, 0], C[..., 0, 0])
+    pitch = np.arctan2(-C[..., 2, 0], np.hypot(C[..., 0, 0], C[..., 1, 0]))
+    c, s = np.cos(yaw), np.sin(yaw)
+    roll = np.arctan2(s * C[..., 0, 2] - c * C[..., 1, 2], c * C[..., 1, 1] - s * C[..., 0, 1])
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
@@ -99,32 +111,17 @@ def quat_mult(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 def rotvec_to_dcm(phi: np.ndarray) -> np.ndarray:
     """Rodrigues: DCM of the rotation vector φ (rad), exp(skew(φ)), exact for any size."""
-    phi = np.asarray(phi, dtype=float)
-    a = np.linalg.norm(phi)
-    S = skew(phi)
-    if a < 1e-8:
-        return np.eye(3) + S + 0.5 * S @ S
-    return np.eye(3) + np.sin(a) / a * S + (1 - np.cos(a)) / a**2 * S @ S
+    return Rotation.from_rotvec(np.asarray(phi, dtype=float)).as_matrix()
 
 
 def rotvec_to_quat(phi: np.ndarray) -> np.ndarray:
-    phi = np.asarray(phi, dtype=float)
-    a = np.linalg.norm(phi)
-    if a < 1e-8:
-        q = np.array([1.0, 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2]])
-        return q / np.linalg.norm(q)
-    s = np.sin(0.5 * a) / a
-    return np.array([np.cos(0.5 * a), s * phi[0], s * phi[1], s * phi[2]])
+    """[w, x, y, z] = [cos(|φ|/2), sin(|φ|/2) φ/|φ|] (w < 0 for |φ| > π, as given)."""
+    return Rotation.from_rotvec(np.asarray(phi, dtype=float)).as_quat()[_WXYZ]
 
 
 def dcm_to_rotvec(C: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad) of a DCM; inverse of :func:`rotvec_to_dcm` for angles < π."""
-    q = dcm_to_quat(C)
-    v = q[1:]
-    s = np.linalg.norm(v)
-    if s < 1e-12:
-        return 2.0 * v
-    return 2.0 * np.arctan2(s, q[0]) * v / s
+    """Rotation vector (rad) of a DCM, of angle ≤ π; inverse of :func:`rotvec_to_dcm` for angles < π."""
+    return Rotation.from_matrix(np.asarray(C, dtype=float)).as_rotvec()
 
 
 def orthonormalize(C: np.ndarray) -> np.ndarray:
@@ -141,10 +138,12 @@ def mounting_dcm(rpy_deg) -> np.ndarray:
     """IMU-to-body DCM from a profile's ``imu_to_body_rpy_deg`` = [r, p, y] (degrees).
 
     Defined as the passive sequence C = Rx(r)·Ry(p)·Rz(y) so that f_b = C·f_imu; this is how
-    the bundled example's recorder builds its matrix (see ../shared/data/README.md).
+    the bundled example's recorder builds its matrix (see ../shared/data/README.md). Passive
+    elementary rotations are the inverses of active ones: C = (Rz(y)·Ry(p)·Rx(r))⁻¹ active, the
+    transpose of :func:`euler_to_dcm` of the same angles.
     """
-    r, p, y = np.radians(np.asarray(rpy_deg, dtype=float))
-    return rot_x(r) @ rot_y(p) @ rot_z(y)
+    r, p, y = np.asarray(rpy_deg, dtype=float)
+    return Rotation.from_euler("ZYX", [y, p, r], degrees=True).inv().as_matrix()
 
 
 def wrap_pi(a):
