@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from drivers import adis16354 as adis
-from gnss.gpstime import gps_s_to_week_tow
+from gnss.gpstime import gps_minus_utc_s, gps_s_to_week_tow
 from gnss.ubx_framing import UbxFramer, ubx_frame
 from ins.timebase import HostClock
 
@@ -421,8 +421,8 @@ class UbloxEmulator:
                 "NAV", "NAV-STATUS", GET, iTOW=itow, gpsFix=fix_type, gpsFixOk=fixok, wknSet=1, towSet=1,
                 ttff=25000, msss=int(t_since_start_s * 1000) & 0xFFFFFFFF),
             "NAV-TIMEGPS": lambda: UBXMessage(
-                "NAV", "NAV-TIMEGPS", GET, iTOW=itow, fTOW=ftow, week=week, leapS=18, towValid=1,
-                weekValid=1, leapSValid=1, tAcc=20),
+                "NAV", "NAV-TIMEGPS", GET, iTOW=itow, fTOW=ftow, week=week, leapS=int(gps_minus_utc_s(gps_t_s)),
+                towValid=1, weekValid=1, leapSValid=1, tAcc=20),
         }
         out = []
         for name in NAV_MESSAGES:

@@ -16,7 +16,7 @@ import struct
 import numpy as np
 
 from gnss.geodesy import geodetic_to_ecef
-from gnss.gpstime import SECONDS_PER_WEEK
+from gnss.gpstime import SECONDS_PER_WEEK, gps_minus_utc_s
 from gnss.ubx_framing import ubx_frame
 from ins.types import GnssFix
 
@@ -48,8 +48,11 @@ def _u(x: float) -> int:
     return max(0, min(_i(x), 0xFFFFFFFF))
 
 
-def encode_epoch(fix: GnssFix, messages=LEA6_SET, geoid_sep_m: float = 0.0, leap_s: int = 18) -> bytes:
-    """The UBX frames of one epoch, in the order a u-blox 6 sends them."""
+def encode_epoch(fix: GnssFix, messages=LEA6_SET, geoid_sep_m: float = 0.0, leap_s: int | None = None) -> bytes:
+    """The UBX frames of one epoch, in the order a u-blox 6 sends them. NAV-TIMEGPS carries
+    ``leap_s`` as GPS − UTC, by default the dated table's value at the fix's time."""
+    if leap_s is None:
+        leap_s = int(gps_minus_utc_s(fix.t_s))
     week, itow, ftow = _itow_ftow(fix.t_s)
     lat, lon, h = fix.lat_rad, fix.lon_rad, fix.h_m
     v = np.nan_to_num(np.asarray(fix.v_ned_mps, dtype=float))

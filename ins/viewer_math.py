@@ -165,8 +165,9 @@ def nearest_index(t_ref_s: np.ndarray, t_s: np.ndarray) -> np.ndarray:
 
 def event_time_labels(t_s: np.ndarray, t0_s: float) -> list[str]:
     """"   123.456 s  10:23:45.678 UTC" per GPS time: seconds since t0_s with fixed decimals, wide
-    enough for 27 h, and UTC (GPST − 18 s, the leap seconds since 2017), for the event rows."""
-    from gnss.gpstime import GPS_UTC_LEAP_S
+    enough for 27 h, and UTC (GPST − (GPS − UTC) of the dated leap-second table: 18 s since
+    2017, 15 s in 2010), for the event rows."""
+    from gnss.gpstime import gps_minus_utc_s
 
     out = []
     for t in np.asarray(t_s, dtype=float):
@@ -175,7 +176,7 @@ def event_time_labels(t_s: np.ndarray, t0_s: float) -> list[str]:
             continue
         # whole milliseconds of the UTC day (the GPS epoch, 1980-01-06, is a UTC midnight), so
         # 59.9996 s reads 00.000 of the next minute and not 60.000
-        ms = int(round((t - GPS_UTC_LEAP_S) * 1000.0)) % 86_400_000
+        ms = int(round((t - int(gps_minus_utc_s(t))) * 1000.0)) % 86_400_000
         hh, mm, ss = ms // 3_600_000, ms // 60_000 % 60, ms % 60_000 / 1000.0
         out.append(f"{t - t0_s:9.3f} s  {hh:02d}:{mm:02d}:{ss:06.3f} UTC")
     return out

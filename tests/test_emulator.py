@@ -250,3 +250,16 @@ def test_plays_a_log_at_real_rate_on_the_grid(tmp_path):
     assert np.allclose(rates.mean(axis=0), [0.01, -0.02, 0.03], atol=1.3e-3)  # one LSB is 1.28e-3 rad/s
     assert fixes and all(abs(f.t_s - round(f.t_s)) < 1e-6 for f in fixes)
     assert abs(emu.report.script_shift_s - (emu.report.t_start_gps_s)) < 1e-9
+
+
+@pytest.mark.parametrize("utc,leap", [("2010-06-01T12:00:00", 15), ("2025-07-08T10:00:00", 18)])
+def test_emulated_timegps_says_the_leap_seconds_of_its_date(utc, leap):
+    import datetime as dt
+
+    from gnss.leapseconds import unix_s_to_gps_s
+
+    t = float(unix_s_to_gps_s(dt.datetime.fromisoformat(utc).replace(tzinfo=dt.timezone.utc).timestamp()))
+    asm, fr = UbxEpochAssembler(), UbxFramer()
+    for m in UbloxEmulator(rate_hz=1.0).epoch(t, (0.9, 0.35, 130.0), np.zeros(3), (1.5, 2.5, 0.1), 9, 3, True, 30.0):
+        asm.feed_many(fr.feed(m))
+    assert asm.leap_s == leap

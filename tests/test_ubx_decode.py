@@ -198,3 +198,16 @@ def test_module_cli(tmp_path, capsys):
     bad.write_text("hello")
     assert main([str(bad)]) == 2
     assert "x.txt: no UBX frame found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("utc,leap", [("2010-06-01T12:00:00", 15), ("2016-12-31T23:59:00", 17),
+                                      ("2017-01-01T00:01:00", 18), ("2025-07-08T10:00:00", 18)])
+def test_timegps_leap_seconds_follow_the_dated_table(utc, leap):
+    """encode_epoch's NAV-TIMEGPS says GPS − UTC of the fix's date (gnss.leapseconds), not 18
+    whatever the date: the decoder reads it back."""
+    from gnss.leapseconds import unix_s_to_gps_s
+
+    t = float(unix_s_to_gps_s(dt.datetime.fromisoformat(utc).replace(tzinfo=dt.timezone.utc).timestamp()))
+    asm = UbxEpochAssembler()
+    asm.feed_many(UbxFramer().feed(encode_epoch(make_fix(t))))
+    assert asm.leap_s == leap

@@ -1,5 +1,6 @@
 """rerun viewer sink, checked headless: write .rrd files and read them back with
 rerun.chunk.RrdReader (entity paths, row counts, stored values) and `rerun rrd verify`."""
+import datetime as dt
 import math
 import os
 import subprocess
@@ -315,6 +316,13 @@ def test_event_rows_start_with_fixed_width_seconds_since_start_and_utc():
         d = gps_s_to_utc_datetime(float(np.round(ti, 3)))
         assert lab.endswith(d.strftime("%H:%M:%S.%f")[:-3] + " UTC"), lab
     assert labels[3].strip().startswith("? s")
+    # UTC through the dated table: 15 s in 2010 (a constant 18 would read 3 s early), 17 s just
+    # before the 2017-01-01 step
+    from gnss.leapseconds import unix_s_to_gps_s
+    for utc in ("2010-06-01T12:34:56.789", "2016-12-31T23:59:58.5"):
+        u = dt.datetime.fromisoformat(utc).replace(tzinfo=dt.timezone.utc)
+        lab = event_time_labels(np.array([float(unix_s_to_gps_s(u.timestamp()))]), t0)[0]
+        assert lab.endswith(u.strftime("%H:%M:%S.%f")[:-3] + " UTC"), lab
 
 
 def test_unreachable_viewer_is_a_warning_not_a_crash():
