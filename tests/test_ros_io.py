@@ -197,6 +197,48 @@ def test_map_exports_and_ins_log_export(replayed, tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))  # written through a temporary name, none left
 
 
+def _same_message(ours, theirs, path="msg"):
+    """mcap_ros2's decoded message and rosbags' hold the same values, field by field (NaN equal
+    to NaN; rosbags gives numeric arrays as numpy, mcap_ros2 as lists or bytes)."""
+    if hasattr(ours, "__slots__"):
+        for k in ours.__slots__:
+            _same_message(getattr(ours, k), getattr(theirs, k), f"{path}.{k}")
+    elif isinstance(ours, (list, tuple, bytes)) or isinstance(theirs, np.ndarray):
+        if ours and hasattr(ours[0], "__slots__"):
+            assert len(ours) == len(theirs), path
+            for i, (a, b) in enumerate(zip(ours, theirs)):
+                _same_message(a, b, f"{path}[{i}]")
+        else:
+            np.testing.assert_array_equal(np.asarray(theirs), np.frombuffer(ours, np.uint8) if isinstance(ours, bytes)
+                                          else np.asarray(ours, dtype=np.asarray(theirs).dtype), err_msg=path)
+    else:
+        assert ours == theirs or (ours != ours and theirs != theirs), (path, ours, theirs)
+
+
+def test_rosbags_reads_every_topic_of_nav_mcap_and_the_log(replayed):
+    """An independent ROS 2 reader (rosbags: its own MCAP reader, its own CDR deserializer,
+    the types from the schemas the file carries) reads every message of every topic of the
+    replay's nav.mcap and of the recorded log, to the same values mcap_ros2 decodes."""
+    pytest.importorskip("rosbags")
+    from rosbags.highlevel import AnyReader
+
+    log, out = replayed
+    for path in (out / "nav.mcap", log):
+        ours = _decoded(path, None)
+        with AnyReader([path]) as rd:
+            assert {c.topic for c in rd.connections} == set(ours)
+            got: dict[str, list] = {}
+            for c, _, raw in rd.messages():
+                got.setdefault(c.topic, []).append(rd.deserialize(raw, c.msgtype))
+            types = {c.topic: c.msgtype for c in rd.connections}
+        for topic, (schema, msgs) in ours.items():
+            assert types[topic] == schema and len(got[topic]) == len(msgs) > 0, topic
+            for a, b in zip(msgs, got[topic]):
+                _same_message(a, b, topic)
+    assert {"/nav/state", "/nav/odom", "/tf", "/tf_static", "/gnss/fix", "/nav/innovation", "/events"} <= set(
+        _decoded(out / "nav.mcap", None))
+
+
 # --- a standard ROS 2 bag in ---------------------------------------------------------------------
 def _make_bag(path, imu, fixes, mnt, *, with_fix=True):
     """A ROS 2 bag as other tools record it: /imu/data (FLU body axes), /gps/fix, /gps/vel (ENU),
