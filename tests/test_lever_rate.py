@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ins.calib.calibrate import _navigate
-from ins.calib.fit import calibration_filter, with_values
+from ins.calib.fit import with_values
 from ins.config import loads_profile, resolve_profile
 from ins.sim.installation import Installation, simulate_installed
 from ins.sim.trajectory import Trajectory
@@ -26,7 +26,8 @@ def test_velocity_innovations_are_consistent_with_a_long_lever_arm():
     sim = simulate_installed(traj, Installation(lever_arm_b_m=LEVER), imu_rate_hz=100.0, gnss_rate_hz=5.0, seed=0,
                              noise="adis16354", gnss_sigma_h_m=0.02, gnss_sigma_v_m=0.03, gnss_sigma_vel_mps=0.05)
     ip = resolve_profile("adis16354", "imu")
-    fp = calibration_filter(resolve_profile("filter", "filter"))
+    # GNSS position and velocity, no NHC (a walker-like platform "other" anyway), no gate
+    fp = with_values(resolve_profile("filter", "filter"), {"gnss.use_velocity": True, "gnss.gate_prob": 0.0})
     base = loads_profile('kind = "mounting"\nname = "t"\n[platform]\ntype = "other"\n', "<t>", "mounting")
     out = _navigate(sim.imu, sim.fixes, ip, fp, None, with_values(base, {"antenna.lever_arm_b_m": list(LEVER)}))
     z = np.array([i.z / np.sqrt(i.S_diag) for i in out.innovations if i.kind == "gnss_vel"])

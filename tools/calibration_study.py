@@ -41,7 +41,7 @@ def one(seed: int, duration_s: float = 600.0, gnss: str = "rtk", rate_hz: float 
     traj = Trajectory.drive(duration_s, seed)
     sim = simulate_installed(traj, inst, imu_rate_hz=100.0, gnss_rate_hz=rate_hz, seed=seed, noise=noise,
                              **GNSS[gnss])
-    cal = calibrate(sim.imu, sim.fixes, imu_profile=resolve_profile("adis16354", "imu"),
+    cal = calibrate(sim.imu, sim.fixes, imu_profile=resolve_profile(noise or "adis16354", "imu"),
                     filter_profile=resolve_profile("filter", "filter"), log=log)
     err = {"time_offset_s": cal.time_offset_s - inst.time_offset_s,
            "pitch_deg": cal.mounting_rpy_deg[1] - inst.imu_to_body_rpy_deg[1],

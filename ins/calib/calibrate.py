@@ -29,6 +29,9 @@ from ins.calib.vehicle import vehicle_fit
 from ins.config import Profile, loads_profile
 from ins.rotation import dcm_to_euler, mounting_dcm, rot_z
 
+#: the fit leaves out the innovations of this long after the start of motion (the heading's
+#: convergence), or of the first third of the moving log if that is shorter (s)
+SETTLE_S = 60.0
 #: σ above which a lever-arm axis is called not observable by the log (m)
 LEVER_OBSERVABLE_SIGMA_M = 0.1
 
@@ -86,6 +89,15 @@ def _lagged(fixes, lag: float):
     return [replace(f, t_s=f.t_s - lag) if f.has_velocity else f for f in fixes]
 
 
+def _settled(spans, settle_s: float) -> float:
+    """GPS time from which the fit uses innovations: ``settle_s`` after the first span in motion,
+    at most a third of the way through the moving log."""
+    if not len(spans):
+        return -math.inf
+    t0, t1 = float(spans.t0_s[0]), float(spans.t1_s[-1])
+    return t0 + min(settle_s, (t1 - t0) / 3.0)
+
+
 def _navigate(imu, fixes, imu_profile, filter_profile, gnss_profile, mounting_profile):
     from ins.nav.feed import run
     from ins.pipeline import PipelineConfig
@@ -94,7 +106,8 @@ def _navigate(imu, fixes, imu_profile, filter_profile, gnss_profile, mounting_pr
 
 
 def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss_profile: Profile | None = None,
-              platform: str = "wheeled", max_offset_s: float = 1.0, log=None) -> Calibration:
+              platform: str = "wheeled", max_offset_s: float = 1.0, log=None,
+              settle_s: float = SETTLE_S, lever_z_m: float = 0.0, fit_lever_z: bool = False) -> Calibration:
     """Calibrate the installation from an IMU batch (IMU axes, IMU clock) and its GNSS fixes."""
     say = log or (lambda s: None)
     lag = velocity_lag_s(filter_profile, gnss_profile)
@@ -125,7 +138,11 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
         return _navigate(imu, fixes, imu_profile, fp, gnss_profile, mount_at(theta))
 
     say("time offset and lever arm (prediction-error fit over the GNSS innovations):")
-    res = fit(run, [tau0.value, 0.0, 0.0, 0.0], log=say)
+    # the vertical lever arm is fitted only on request: a car's roll and pitch barely move it, and
+    # on simulated MEMS drives its fit was biased by 2–6σ (docs/calibration.md)
+    res = fit(run, [tau0.value, 0.0, 0.0, float(lever_z_m)], log=say,
+              t_min_s=_settled(spans, settle_s), tau_step_s=2.0 * float(np.median(imu.dt_s)),
+              free=(True, True, True, bool(fit_lever_z)))
     tau, lever = float(res.theta[TH_TAU]), res.theta[TH_LEVER].copy()
     sig = res.sigma
     veh = None
@@ -167,9 +184,14 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
     else:
         obs.update(pitch="the down axis at rest (no vehicle fit: platform is not wheeled or too few moving epochs)",
                    yaw=f"horizontal specific force vs GNSS acceleration ({yaw0.note})")
-    sig_lever = sig[TH_LEVER]
+    sig_lever = sig[TH_LEVER].copy()
+    if not fit_lever_z:
+        sig_lever[2] = np.inf
+        obs["lever_arm_z"] = (f"not fitted, held at {lever_z_m:+.3f} m (give it, or ask for its fit): only the "
+                              "roll and pitch changes move a vertical lever arm, and a fit of it from a MEMS "
+                              "IMU in a car is biased (docs/calibration.md)")
     for ax, s_ax in zip("xyz", sig_lever):
-        if s_ax > LEVER_OBSERVABLE_SIGMA_M:
+        if math.isfinite(s_ax) and s_ax > LEVER_OBSERVABLE_SIGMA_M:
             obs[f"lever_arm_{ax}"] = (f"weakly observable (σ {s_ax:.2f} m): the log's rotations did not "
                                       f"move the antenna enough along {ax} relative to the IMU")
     return Calibration(time_offset_s=tau, time_offset_s_sigma=float(sig[TH_TAU]), mounting_rpy_deg=rpy_of(C),

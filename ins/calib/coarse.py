@@ -6,11 +6,12 @@ time offset and the IMU's yaw in the vehicle, from IMU axes and fixes alone (no 
    camber or a parking slope is the error: roll and pitch of the vehicle, not of the mounting).
    Pitch is refined later from the velocity (:mod:`ins.calib.vehicle`); roll is not observable
    from the motion of a vehicle that does not slip sideways.
-2. Time offset (:func:`time_offset`): the rate about the down axis integrated over each span
-   between GNSS velocity samples equals the course increment over that span (the vehicle turns
-   with its velocity). With t_gps = t_imu + τ, the weighted squared mismatch J(τ) (gyro bias b
-   fitted with it) is searched on a grid and refined by a parabola; σ_τ = √(2/J''). Sensitivity
-   is the change of turn rate over a span, so the drive's turn-ins and turn-outs decide it.
+2. Time offset (:func:`time_offset_accel`): the horizontal specific force (levelled IMU frame)
+   matches the GNSS acceleration over each span between velocity samples; with t_gps = t_imu + τ
+   the residual J(τ) of the 2-D fit of step 3 is searched on a grid and refined by a parabola,
+   σ_τ = √(2/J''). The jerk (brakings, turn-ins) decides it. A course-rate match, the usual
+   choice, confounds τ with the antenna's distance x_a ahead of the rear axle (its course leads
+   the heading by x_a·ω/v, at one speed a time shift x_a/v).
 3. Yaw about the down axis (:func:`yaw_about_down`): the horizontal specific force in the
    levelled IMU frame matches the GNSS acceleration in along-/cross-track axes (plus g·grade
    along track); the 2-D rotation between them is closed-form (Procrustes), σ from the residual.
@@ -73,74 +74,6 @@ def down_axis(imu, fixes, level_sigma_rad: float = np.radians(1.0)) -> DownAxis:
     m = rest if at_rest else np.isfinite(imu.f_ib_b_mps2).all(1)
     f = imu.f_ib_b_mps2[m].mean(0)
     return DownAxis(levelling_dcm(f), int(m.sum()), at_rest, level_sigma_rad * (1.0 if at_rest else 2.0))
-
-
-def _nuisance_fit(G: np.ndarray, d: np.ndarray, w: np.ndarray, X: np.ndarray):
-    """For each row of candidates G (K, N): J = min_β Σ w (d − G − Xβ)² over nuisance columns X
-    (N, m), and β (K, m)."""
-    r = d[None, :] - G  # (K, N)
-    A = X.T @ (w[:, None] * X)
-    beta = np.linalg.solve(A, ((r * w) @ X).T).T  # (K, m)
-    e = r - beta @ X.T
-    return (w * e * e).sum(1), beta
-
-
-def time_offset(ints: ImuIntegrals, C_l_imu: np.ndarray, spans: Spans, max_offset_s: float = 1.0,
-                step_s: float = 0.002) -> Estimate:
-    """τ (t_gps = t_imu + τ) from course increments vs the integrated rate about the down axis.
-
-    Two nuisances are fitted with τ: the gyro bias about the down axis (b·Δt) and the antenna's
-    distance x_a ahead of the point that does not slip: its course leads the heading by
-    atan(x_a·ω/v), so Δψ_course = Δψ + x_a·Δ(ω/v). At one speed that lead is a time shift
-    (x_a/v); the drive's speed changes tell the two apart.
-    """
-    d_imu = C_l_imu[2]  # down axis in IMU axes: ω_d = d·ω_imu
-    ok = ints.covers(spans.t0_s, spans.t1_s, 0.0, max_offset_s + 0.1)
-    sp = spans.select(ok)
-    if len(sp) < 20:
-        return Estimate(0.0, np.inf, f"not observable: only {len(sp)} GNSS spans in motion with a usable course")
-    dt = sp.dt_s
-    w = 1.0 / sp.sigma_dpsi_rad ** 2
-    taus = np.arange(-max_offset_s, max_offset_s + 0.5 * step_s, step_s)
-
-    def at(tau_arr):
-        G, X = [], []
-        for tau in tau_arr:
-            wm = ints.mean_over("omega", sp.t0_s, sp.t1_s, float(tau)) @ d_imu
-            # rate at the span ends (0.1 s means) over the speed there, for the antenna's lead
-            w0 = ints.mean_over("omega", sp.t0_s - 0.05, sp.t0_s + 0.05, float(tau)) @ d_imu
-            w1 = ints.mean_over("omega", sp.t1_s - 0.05, sp.t1_s + 0.05, float(tau)) @ d_imu
-            G.append(wm * dt)
-            X.append((w1 - w0) / sp.speed_mps)
-        return np.array(G), np.array(X)
-
-    def cost(tau_arr):
-        G, X = at(tau_arr)
-        J = np.empty(len(tau_arr))
-        for i in range(len(tau_arr)):
-            Xi = np.stack([dt, X[i]], 1)
-            J[i] = _nuisance_fit(G[i:i + 1], sp.dpsi_rad, w, Xi)[0][0]
-        return J
-
-    J = cost(taus)
-    k = int(np.argmin(J))
-    if k == 0 or k == len(taus) - 1:
-        return Estimate(float(taus[k]), np.inf, f"not found: the best offset lies at the search limit ±{max_offset_s:g} s")
-    # parabola through the minimum and its neighbours at ±h (h = 5 steps: above the grid's own noise)
-    h = 5 * step_s
-    t3 = np.array([taus[k] - h, taus[k], taus[k] + h])
-    J3 = cost(t3)
-    curv = (J3[0] - 2 * J3[1] + J3[2]) / h ** 2
-    if not curv > 0:
-        return Estimate(float(taus[k]), np.inf, "not observable: the mismatch is flat in the offset (no turns)")
-    tau = float(t3[1] - h * (J3[2] - J3[0]) / (2 * (J3[0] - 2 * J3[1] + J3[2])))
-    Jm = cost([tau])
-    dof = max(len(sp) - 3, 1)
-    chi2_red = float(Jm[0]) / dof
-    # σ from the curvature (J is a χ²: σ² = 2/J''), scaled by the fit's reduced χ² when > 1 (course
-    # noise the receiver's sAcc understates: a car's sideslip, a walker's sway)
-    sigma = float(np.sqrt(2.0 / curv * max(1.0, chi2_red)))
-    return Estimate(tau, sigma, f"{len(sp)} GNSS spans in motion, reduced χ² {chi2_red:.2f}")
 
 
 def _procrustes(f_l: np.ndarray, sp: Spans):

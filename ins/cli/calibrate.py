@@ -1,7 +1,7 @@
 """`ins-calibrate`: the installation from a GNSS-on log — time offset, mounting, lever arm, NHC point.
 
     ins-calibrate LOG.mcap --out DIR [--platform wheeled|other] [--imu-profile P]
-        [--filter-profile P] [--gnss-profile P] [--max-offset-s S]
+        [--filter-profile P] [--gnss-profile P] [--max-offset-s S] [--lever-z-m M] [--fit-lever-z]
 
 Starts from nothing: the IMU's axes, clock and antenna are found from the data (the log's own
 mounting profile is not used). Writes DIR/calibration.json (each quantity with its ``_sigma``
@@ -33,9 +33,16 @@ def _main(argv=None):
     p.add_argument("--gnss-profile", help="override the log's GNSS profile")
     p.add_argument("--max-offset-s", type=float, default=1.0, metavar="S",
                    help="search the IMU time offset within ±S seconds (default 1)")
+    p.add_argument("--lever-z-m", type=float, default=0.0, metavar="M",
+                   help="the antenna's height below the IMU (body z, m; negative: above), held fixed "
+                        "unless --fit-lever-z (default 0)")
+    p.add_argument("--fit-lever-z", action="store_true",
+                   help="fit the vertical lever arm too (weakly observable in a car: docs/calibration.md)")
     a = p.parse_args(argv)
     if not (0.0 < a.max_offset_s <= 10.0):
         raise InputError(f"--max-offset-s: {a.max_offset_s!r} is not in (0, 10] s")
+    if not (abs(a.lever_z_m) <= 10.0):
+        raise InputError(f"--lever-z-m: {a.lever_z_m!r} is not a lever arm within ±10 m")
     from ins.calib.calibrate import calibrate, format_report, to_json
     from ins.cli.kernels import compile_notice
     from ins.cli.outputs import out_dir, staged_dir
@@ -53,7 +60,7 @@ def _main(argv=None):
         with compile_notice():
             cal = calibrate(loaded.imu, loaded.fixes, imu_profile=cfg.imu_profile, filter_profile=cfg.filter_profile,
                             gnss_profile=cfg.gnss_profile, platform=platform, max_offset_s=a.max_offset_s,
-                            log=log.info)
+                            log=log.info, lever_z_m=a.lever_z_m, fit_lever_z=a.fit_lever_z)
     except ValueError as e:
         raise NoResultError(f"{a.log}: cannot calibrate: {e}") from None
     with staged_dir(out, OUTPUTS) as stage:
