@@ -24,7 +24,7 @@ import numpy as np
 
 from ins.calib.signals import ImuIntegrals, Spans
 from ins.earth import G0_MPS2
-from ins.rotation import rot_x, rot_y, rot_z
+from ins.rotation import rot_x, rot_y
 
 
 @dataclass
@@ -77,7 +77,7 @@ def down_axis(imu, fixes, level_sigma_rad: float = np.radians(1.0)) -> DownAxis:
 
 
 def _procrustes(f_l: np.ndarray, sp: Spans):
-    """(ψ, weighted squared residual, Σw|f|², along, cross) of the 2-D fit Rz(ψ)·f_h ≈ GNSS acceleration."""
+    """(ψ, weighted squared residual, Σw|f|²) of the 2-D fit Rz(ψ)·f_h ≈ GNSS acceleration."""
     c, s = np.cos(sp.course_rad), np.sin(sp.course_rad)
     a = sp.a_ned_mps2
     along = c * a[:, 0] + s * a[:, 1] + G0_MPS2 * (-sp.v_down_mps / sp.speed_mps)  # + g·grade
@@ -130,21 +130,10 @@ def yaw_about_down(ints: ImuIntegrals, C_l_imu: np.ndarray, spans: Spans, offset
     sp = spans.select(ok)
     if len(sp) < 10:
         return Estimate(0.0, np.inf, f"not observable: only {len(sp)} GNSS spans in motion")
-    f_l = ints.mean_over("dv", sp.t0_s, sp.t1_s, offset_s) @ C_l_imu.T
-    c, s = np.cos(sp.course_rad), np.sin(sp.course_rad)
-    a = sp.a_ned_mps2
-    along = c * a[:, 0] + s * a[:, 1] + G0_MPS2 * (-sp.v_down_mps / sp.speed_mps)  # + g·grade
-    cross = -s * a[:, 0] + c * a[:, 1]
-    w = 1.0 / sp.sigma_a_mps2 ** 2
-    num = (w * (along * f_l[:, 1] - cross * f_l[:, 0])).sum()
-    den = (w * (along * f_l[:, 0] + cross * f_l[:, 1])).sum()
-    psi = float(np.arctan2(num, den))
-    R = rot_z(psi)[:2, :2]
-    fv = f_l[:, :2] @ R.T
-    res = np.stack([fv[:, 0] - along, fv[:, 1] - cross], 1)
-    # δψ moves the residual by |f|·δψ perpendicular to f: σ_ψ² = σ_r² / Σ|f|² (weighted)
-    s2 = float((w[:, None] * res ** 2).sum() / max(2 * len(sp) - 1, 1))
-    info = float((w * (fv ** 2).sum(1)).sum())
+    psi, J, info = _procrustes(ints.mean_over("dv", sp.t0_s, sp.t1_s, offset_s) @ C_l_imu.T, sp)
+    # δψ moves the residual by |f|·δψ perpendicular to f: σ_ψ² = σ_r² / Σw|f|², σ_r² the weighted
+    # residual per degree of freedom (at least 1: the receiver's own σ)
+    s2 = J / max(2 * len(sp) - 1, 1)
     sigma = float(np.sqrt(max(s2, 1.0) / info)) if info > 0 else np.inf
     return Estimate(psi, sigma, f"{len(sp)} GNSS spans, horizontal specific force rms "
-                                f"{np.sqrt((fv ** 2).sum(1).mean()):.2f} m/s²")
+                                f"{np.sqrt(info / (1.0 / sp.sigma_a_mps2 ** 2).sum()):.2f} m/s² (weighted)")
