@@ -148,3 +148,19 @@ def test_ins_calibrate_recovers_a_simulated_installation():
     assert abs(err["nhc_x_m"]) < 0.3 and abs(err["nhc_x_m"]) < 3 * sig["nhc_x_m"], err
     assert not math.isfinite(sig["lever_z_m"])  # held, said so
     assert "lever_arm_z" in cal.observability
+
+
+@pytest.mark.slow
+def test_ins_calibrate_from_positions_only():
+    """The same installation (seed 0) from fixes without velocity: chord velocities for the
+    coarse stage, positions for the fit. Each error inside 3σ; τ within 10 ms."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tools.calibration_study import one
+
+    cal, err, sig = one(0, 400.0, no_velocity=True)
+    assert abs(err["time_offset_s"]) < 0.010, err
+    for k in ("time_offset_s", "pitch_deg", "yaw_deg", "lever_x_m", "lever_y_m", "nhc_x_m"):
+        assert abs(err[k]) < 3 * sig[k], (k, err[k], sig[k])

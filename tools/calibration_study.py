@@ -33,7 +33,7 @@ GNSS = {"rtk": dict(gnss_sigma_h_m=0.02, gnss_sigma_v_m=0.03, gnss_sigma_vel_mps
 
 
 def one(seed: int, duration_s: float = 600.0, gnss: str = "rtk", rate_hz: float = 5.0, inst: Installation = TRUTH,
-        log=None, noise: str | None = "adis16354"):
+        log=None, noise: str | None = "adis16354", no_velocity: bool = False):
     """(Calibration, errors dict, σ dict) for one seeded installation."""
     from ins.calib.calibrate import calibrate
     from ins.sim.trajectory import Trajectory
@@ -41,7 +41,12 @@ def one(seed: int, duration_s: float = 600.0, gnss: str = "rtk", rate_hz: float 
     traj = Trajectory.drive(duration_s, seed)
     sim = simulate_installed(traj, inst, imu_rate_hz=100.0, gnss_rate_hz=rate_hz, seed=seed, noise=noise,
                              **GNSS[gnss])
-    cal = calibrate(sim.imu, sim.fixes, imu_profile=resolve_profile(noise or "adis16354", "imu"),
+    fixes = sim.fixes
+    if no_velocity:  # a receiver (or a format) that gives positions only
+        from dataclasses import replace
+
+        fixes = [replace(f, v_ned_mps=np.full(3, np.nan)) for f in fixes]
+    cal = calibrate(sim.imu, fixes, imu_profile=resolve_profile(noise or "adis16354", "imu"),
                     filter_profile=resolve_profile("filter", "filter"), log=log)
     err = {"time_offset_s": cal.time_offset_s - inst.time_offset_s,
            "pitch_deg": cal.mounting_rpy_deg[1] - inst.imu_to_body_rpy_deg[1],
@@ -65,12 +70,13 @@ def main(argv=None) -> int:
     p.add_argument("--rate", type=float, default=5.0, help="GNSS rate, Hz")
     p.add_argument("-v", action="store_true", help="print each fit's iterations")
     p.add_argument("--ideal-imu", action="store_true", help="an error-free IMU (the filter's model exact)")
+    p.add_argument("--no-velocity", action="store_true", help="fixes without velocity (positions only)")
     a = p.parse_args(argv)
     worst: dict[str, float] = {}
     for s in a.seeds:
         t0 = time.process_time()
         cal, err, sig = one(s, a.duration, a.gnss, a.rate, log=print if a.v else None,
-                            noise=None if a.ideal_imu else "adis16354")
+                            noise=None if a.ideal_imu else "adis16354", no_velocity=a.no_velocity)
         row = "  ".join(f"{k} {err[k]:+.4f}±{sig[k]:.4f}" for k in err)
         print(f"seed {s} ({time.process_time() - t0:.0f} CPU-s): {row}")
         for k in err:

@@ -137,7 +137,7 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
     def run(theta):
         return _navigate(imu, fixes, imu_profile, fp, gnss_profile, mount_at(theta))
 
-    say("time offset and lever arm (prediction-error fit over the GNSS innovations):")
+    say("time offset and lever arm (maximum likelihood over the GNSS position innovations):")
     # the vertical lever arm is fitted only on request: a car's roll and pitch barely move it, and
     # on simulated MEMS drives its fit was biased by 2–6σ (docs/calibration.md)
     res = fit(run, [tau0.value, 0.0, 0.0, float(lever_z_m)], log=say,
