@@ -43,8 +43,10 @@ project also fuses GNSS velocity, ZUPT/ZARU and the non-holonomic constraint, al
 the log's static start and writes trajectory.csv and nav.mcap at its output rate; KF-GINS fuses
 positions only, starts from the state written in kf-gins.yaml (levelled from the static start,
 yaw from the first GNSS course ≥ 3 m/s carried back to the start by the gyro, or the log's
-/truth when it has one) and writes three text files at every IMU epoch. KF-GINS estimates scale
-factors too; with an IMU profile that has none, their σ are 0 and those six states stay at zero.
+/truth when it has one), takes the fixes' σ as the log gives them (this project floors them at
+the filter profile's ``gnss.pos_sigma_floor_m``) and writes a row to each of three text files
+at every IMU epoch. KF-GINS estimates scale factors too; with an IMU profile that has none,
+their σ are 0 and those six states stay at zero (its checkCov only rejects negative variances).
 """
 from __future__ import annotations
 
