@@ -164,3 +164,19 @@ def test_ins_calibrate_from_positions_only():
     assert abs(err["time_offset_s"]) < 0.010, err
     for k in ("time_offset_s", "pitch_deg", "yaw_deg", "lever_x_m", "lever_y_m", "nhc_x_m"):
         assert abs(err[k]) < 3 * sig[k], (k, err[k], sig[k])
+
+
+def test_a_straight_walk_cannot_calibrate_and_says_why():
+    # 1.3 m/s in a straight line with hand-held sway: no turn, no braking the 1 Hz GNSS resolves.
+    # Before the dynamics check the coarse stage returned τ −0.835 ± 0.024 s and a yaw 124° off
+    # ±3.8°: a confident answer from noise.
+    from ins.calib.calibrate import calibrate
+    from ins.config import resolve_profile
+    from ins.sim.trajectory import Trajectory, simulate
+
+    tw = Trajectory.straight(150.0, speed_mps=1.3, heading_deg=40.0, static_s=0.0, accel_time_s=2.0, stop=False)
+    sim = simulate(tw, 100.0, 1.0, 4, "adis16354", gnss_sigma_h_m=0.02, gnss_sigma_v_m=0.03, gnss_sigma_vel_mps=0.03,
+                   vib_accel_rms_mps2=0.3, vib_gyro_rms_dps=0.5, vib_band_hz=(0.5, 3.0), vib_idle_ratio=1.0)
+    with pytest.raises(ValueError, match="turns, brakings or accelerations"):
+        calibrate(sim.imu, sim.fixes, imu_profile=resolve_profile("adis16354", "imu"),
+                  filter_profile=resolve_profile("filter", "filter"), platform="other")

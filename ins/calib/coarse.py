@@ -77,12 +77,15 @@ def down_axis(imu, fixes, level_sigma_rad: float = np.radians(1.0)) -> DownAxis:
 
 
 def _procrustes(f_l: np.ndarray, sp: Spans):
-    """(ψ, weighted squared residual, Σw|f|²) of the 2-D fit Rz(ψ)·f_h ≈ GNSS acceleration."""
+    """(ψ, weighted squared residual, excess) of the 2-D fit Rz(ψ)·f_h ≈ GNSS acceleration.
+    ``excess`` = Σw|a|² − 2N, the GNSS acceleration's weighted energy above what its own noise
+    gives (2 per span): the information there is to fit, in χ² units."""
     c, s = np.cos(sp.course_rad), np.sin(sp.course_rad)
     a = sp.a_ned_mps2
     along = c * a[:, 0] + s * a[:, 1] + G0_MPS2 * (-sp.v_down_mps / sp.speed_mps)  # + g·grade
     cross = -s * a[:, 0] + c * a[:, 1]
-    w = 1.0 / sp.sigma_a_mps2 ** 2
+    # the grade term's own noise, g·σ_v/v, joins the acceleration's: at walking pace it is the larger
+    w = 1.0 / (sp.sigma_a_mps2 ** 2 + (G0_MPS2 * sp.sigma_v_mps / sp.speed_mps) ** 2)
     num = (w * (along * f_l[:, 1] - cross * f_l[:, 0])).sum()
     den = (w * (along * f_l[:, 0] + cross * f_l[:, 1])).sum()
     psi = float(np.arctan2(num, den))
@@ -90,7 +93,21 @@ def _procrustes(f_l: np.ndarray, sp: Spans):
     fx = cp * f_l[:, 0] + sn * f_l[:, 1]
     fy = -sn * f_l[:, 0] + cp * f_l[:, 1]
     J = float((w * ((fx - along) ** 2 + (fy - cross) ** 2)).sum())
-    return psi, J, float((w * (fx ** 2 + fy ** 2)).sum())
+    return psi, J, float((w * (along ** 2 + cross ** 2)).sum()) - 2.0 * len(sp)
+
+
+def _dynamics_note(excess: float, n: int, chi2_red: float) -> str | None:
+    """Why the spans cannot calibrate, or None: the GNSS accelerations must stand out of the
+    comparison's noise by 10√N in χ² (5σ of a noise-only sum of 2N squares, whose σ is 2√N). The
+    noise is the receiver's, scaled up by the fit's reduced χ² when that exceeds 1: sway or
+    vibration the IMU senses and the GNSS does not is noise to this comparison too."""
+    snr = excess / max(chi2_red, 1.0)
+    lim = 10.0 * np.sqrt(max(n, 1))
+    if snr < lim:
+        return (f"not observable: the GNSS accelerations over {n} spans barely stand out of the noise "
+                f"(χ² {snr:.0f} above it, {lim:.0f} needed; fit reduced χ² {chi2_red:.1f}); the log needs "
+                "turns, brakings or accelerations")
+    return None
 
 
 def time_offset_accel(ints: ImuIntegrals, C_l_imu: np.ndarray, spans: Spans, max_offset_s: float = 1.0,
@@ -107,6 +124,10 @@ def time_offset_accel(ints: ImuIntegrals, C_l_imu: np.ndarray, spans: Spans, max
     def cost(tau):
         return _procrustes(ints.mean_over("dv", sp.t0_s, sp.t1_s, float(tau)) @ C_l_imu.T, sp)[1]
 
+    _, J0, excess0 = _procrustes(ints.mean_over("dv", sp.t0_s, sp.t1_s, 0.0) @ C_l_imu.T, sp)
+    why = _dynamics_note(excess0, len(sp), J0 / max(2 * len(sp) - 1, 1))
+    if why:
+        return Estimate(0.0, np.inf, why)
     taus = np.arange(-max_offset_s, max_offset_s + 0.5 * step_s, step_s)
     J = np.array([cost(t) for t in taus])
     k = int(np.argmin(J))
@@ -130,10 +151,14 @@ def yaw_about_down(ints: ImuIntegrals, C_l_imu: np.ndarray, spans: Spans, offset
     sp = spans.select(ok)
     if len(sp) < 10:
         return Estimate(0.0, np.inf, f"not observable: only {len(sp)} GNSS spans in motion")
-    psi, J, info = _procrustes(ints.mean_over("dv", sp.t0_s, sp.t1_s, offset_s) @ C_l_imu.T, sp)
-    # δψ moves the residual by |f|·δψ perpendicular to f: σ_ψ² = σ_r² / Σw|f|², σ_r² the weighted
-    # residual per degree of freedom (at least 1: the receiver's own σ)
+    psi, J, excess = _procrustes(ints.mean_over("dv", sp.t0_s, sp.t1_s, offset_s) @ C_l_imu.T, sp)
     s2 = J / max(2 * len(sp) - 1, 1)
-    sigma = float(np.sqrt(max(s2, 1.0) / info)) if info > 0 else np.inf
-    return Estimate(psi, sigma, f"{len(sp)} GNSS spans, horizontal specific force rms "
-                                f"{np.sqrt(info / (1.0 / sp.sigma_a_mps2 ** 2).sum()):.2f} m/s² (weighted)")
+    why = _dynamics_note(excess, len(sp), s2)
+    if why:
+        return Estimate(psi, np.inf, why)
+    # δψ moves the fit by |a|·δψ perpendicular to a: σ_ψ² = σ_r² / Σw|a|², with the signal's energy
+    # net of its noise (excess) and σ_r² the weighted residual per degree of freedom (≥ 1: the
+    # receiver's own σ; above it when sway or vibration the GNSS does not see is in the IMU)
+    sigma = float(np.sqrt(max(s2, 1.0) / excess))
+    return Estimate(psi, sigma, f"{len(sp)} GNSS spans, excess χ² of the accelerations {excess:.0f}, "
+                                f"reduced χ² of the fit {s2:.2f}")

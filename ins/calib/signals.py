@@ -44,6 +44,7 @@ class Spans:
     course_rad: np.ndarray
     speed_mps: np.ndarray
     v_down_mps: np.ndarray
+    sigma_v_mps: np.ndarray
     from_positions: bool
 
     def __len__(self) -> int:
@@ -51,7 +52,8 @@ class Spans:
 
     def select(self, m: np.ndarray) -> "Spans":
         return Spans(*(getattr(self, k)[m] for k in ("t0_s", "t1_s", "dpsi_rad", "sigma_dpsi_rad", "a_ned_mps2",
-                                                     "sigma_a_mps2", "course_rad", "speed_mps", "v_down_mps")),
+                                                     "sigma_a_mps2", "course_rad", "speed_mps", "v_down_mps",
+                                                     "sigma_v_mps")),
                      self.from_positions)
 
     @property
@@ -94,7 +96,7 @@ def gnss_kinematics(fixes: list[GnssFix], min_speed_mps: float = 0.5, max_course
     (speed ≥ ``min_speed_mps`` and σ_v/speed ≤ ``max_course_sigma_rad``) and no gap."""
     t, v, s, chords = velocity_samples(fixes)
     if len(t) < 3:
-        return Spans(*(np.empty(0),) * 4, np.empty((0, 3)), *(np.empty(0),) * 4, chords)
+        return Spans(*(np.empty(0),) * 4, np.empty((0, 3)), *(np.empty(0),) * 5, chords)
     speed = np.hypot(v[:, 0], v[:, 1])
     course = np.arctan2(v[:, 1], v[:, 0])
     sig_psi = s / np.maximum(speed, 1e-9)
@@ -108,7 +110,7 @@ def gnss_kinematics(fixes: list[GnssFix], min_speed_mps: float = 0.5, max_course
     return Spans(t0_s=t[i], t1_s=t[i + 1], dpsi_rad=dpsi, sigma_dpsi_rad=np.hypot(sig_psi[i], sig_psi[i + 1]),
                  a_ned_mps2=a, sigma_a_mps2=np.hypot(s[i], s[i + 1]) / dt[i], course_rad=course[i] + 0.5 * dpsi,
                  speed_mps=0.5 * (speed[i] + speed[i + 1]), v_down_mps=0.5 * (v[i, 2] + v[i + 1, 2]),
-                 from_positions=chords)
+                 sigma_v_mps=0.5 * np.hypot(s[i], s[i + 1]), from_positions=chords)
 
 
 @dataclass
