@@ -324,3 +324,37 @@ def test_bag_without_gnss_exits_non_zero_naming_it(example_part, tmp_path, capsy
     assert rc == 2 and "no GNSS input" in err and "sensor_msgs/msg/NavSatFix" in err
     rc = replay_main([str(bag), "--topics", "imu=/imu/nope", "--imu-profile", "drive-0708-imu"])
     assert rc == 2 and "/imu/nope" in capsys.readouterr().err
+
+
+def test_evo_reads_the_tum_export_against_the_fixes(replayed, example_part):
+    """evo (the trajectory-evaluation tool users bring) reads DIR/trajectory.tum and computes the
+    APE against the log's fixes written as TUM in the same map ENU frame: the RTK fixes (1.4 cm)
+    and the solution at the IMU differ by the 5 cm lever arm and the filter's own error in its
+    first minutes (measured 8.7 cm rms over this 100 s stretch); bound 0.10 m: a frame, time or
+    axis mistake in the export is metres, a GPS-time stamp finds no pose within 6 ms."""
+    file_interface = pytest.importorskip("evo.tools.file_interface")
+    from evo.core import metrics, sync
+    from evo.core.trajectory import PoseTrajectory3D
+
+    from ins.types import SolutionBatch
+
+    _, out = replayed
+    _, _, fixes = example_part
+    est = file_interface.read_tum_trajectory_file(str(out / "trajectory.tum"))
+    origin = ros_pose.origin_from_metadata(LogReader(out / "nav.mcap").metadata["map_origin"])
+    fx = [f for f in fixes if f.valid]
+    sol = SolutionBatch(t_s=np.array([f.t_s for f in fx]), lat_rad=np.array([f.lat_rad for f in fx]),
+                        lon_rad=np.array([f.lon_rad for f in fx]), h_m=np.array([f.h_m for f in fx]),
+                        v_ned_mps=np.zeros((len(fx), 3)), rpy_rad=np.zeros((len(fx), 3)))
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(fx), 1))  # evo's order w, x, y, z
+    ref = PoseTrajectory3D(positions_xyz=ros_pose.enu_position(sol, origin), orientations_quat_wxyz=q,
+                           timestamps=gps_s_to_unix_s(sol.t_s))
+    t0, t1 = est.timestamps[0], est.timestamps[-1]
+    in_span = int(np.count_nonzero((ref.timestamps >= t0) & (ref.timestamps <= t1)))
+    ref, est = sync.associate_trajectories(ref, est, max_diff=0.006)
+    assert ref.num_poses >= 0.99 * in_span  # every fix while navigating finds its epoch
+    ape = metrics.APE(metrics.PoseRelation.translation_part)
+    ape.process_data((ref, est))
+    rmse = ape.get_statistic(metrics.StatisticsType.rmse)
+    print(f"evo APE translation rmse {rmse:.4f} m over {ref.num_poses} fixes")
+    assert rmse < 0.10, rmse
