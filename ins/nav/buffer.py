@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ins.nav.filter import Samples
+from ins.nav.kernel_args import Samples
 
 
 class SampleBuffer:

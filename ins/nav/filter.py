@@ -15,6 +15,7 @@ import numpy as np
 from ins.config import NoiseModel, Profile
 from ins.nav import kernels as K
 from ins.nav import layout as L
+from ins.nav.kernel_args import GnssEvents, Samples
 from ins.stats import chi2_ppf
 from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
 from ins.types import NavState
@@ -62,32 +63,6 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
     par[L.P_ZUPT_DIVERGED_S] = float(fp.si("zupt.diverged_after_s", 2.0))
     par[L.P_VRW_MAX] = float(np.max(noise.accel_vrw_mps_sqrt_s))
     return par
-
-
-@dataclass
-class GnssEvents:
-    """Queued GNSS events in the kernels' arrays (kinds ``EV_POS``/``EV_VEL``)."""
-    t_s: np.ndarray
-    kind: np.ndarray
-    z: np.ndarray  # (M, 3): lat, lon, h (rad, rad, m) or v NED (m/s)
-    R: np.ndarray  # (M, 3, 3): the receiver's covariance (position already scaled)
-    force: np.ndarray  # (M,) int8: re-anchor on this position event
-    gate_scale: np.ndarray  # (M,): the gate judges gate_scale·R (< 1 where R is inflated)
-
-    @classmethod
-    def empty(cls, m: int) -> "GnssEvents":
-        return cls(np.empty(m), np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty((m, 3, 3)),
-                   np.zeros(m, dtype=np.int8), np.ones(m))
-
-
-@dataclass
-class Samples:
-    """Body-frame IMU samples in navigator time: end times, intervals, mean rates, rest flags."""
-    t_s: np.ndarray
-    dt_s: np.ndarray
-    omega_b_rps: np.ndarray
-    f_b_mps2: np.ndarray
-    rest: np.ndarray
 
 
 @dataclass

@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from ins.nav import layout as L
-from ins.nav.filter import GnssEvents
+from ins.nav.kernel_args import GnssEvents
 from ins.nav.queue import POS, VEL, Measurement
 
 #: two times closer than this are the same epoch (s)
