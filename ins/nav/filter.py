@@ -15,7 +15,7 @@ import numpy as np
 from ins.config import NoiseModel, Profile
 from ins.nav import kernels as K
 from ins.nav import layout as L
-from ins.nav.kernel_args import GnssEvents, Samples
+from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
 from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
 from ins.types import NavState
@@ -110,6 +110,14 @@ class ErrorStateFilter:
     def coning(self) -> bool:
         return bool(self.par[L.P_CONING] > 0.5)
 
+    def _state(self) -> FilterState:
+        """The arrays the kernels update in place, as they take them (built per call: ``start``
+        rebinds them)."""
+        return FilterState(self.nom, self.mem, self.P, self.acc)
+
+    def _recorder(self) -> Recorder:
+        return Recorder(self.rec, self.rec_n)
+
     def _reserve(self, rows: int) -> None:
         if self.rec_n[0] >= 1 and len(self.rec) - self.rec_n[0] < rows + 4:
             self.rec = np.vstack([self.rec, np.empty((max(len(self.rec), rows + 64), L.R_LEN))])
@@ -121,9 +129,8 @@ class ErrorStateFilter:
         out_nom = np.empty((max(n_out, 1), L.N_NOM))
         out_sig = np.empty((max(n_out, 1), L.N_X))
         self._reserve(k + 1)
-        K.filter_loop_rates(self.nom, self.mem, self.P, self.acc, s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s,
-                            s.rest, out_mask, k, extra_dt, self.par, self.stats, out_nom, out_sig,
-                            self.rec, self.rec_n)
+        K.filter_loop_rates(self._state(), s, Outputs(out_mask, out_nom, out_sig), k, extra_dt, self.par,
+                            self.stats, self._recorder())
         if k > 0 or extra_dt > 0:
             last = k if extra_dt > 0 else k - 1
             self.omega_last = s.omega_b_rps[last] - self.nom[L.N_BG]
@@ -143,9 +150,8 @@ class ErrorStateFilter:
         io[L.IO_SEEN_FAIL] = self.stats_seen[L.ST_COV_FAIL]
         io[L.IO_SEEN_REPAIR] = self.stats_seen[L.ST_COV_REPAIR]
         io[L.IO_NZ] = n_ready
-        K.gnss_batch(self.nom, self.mem, self.P, self.acc, s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest,
-                     out_mask, self.par, self.stats, out_nom, out_sig, self.rec, self.rec_n,
-                     ev.t_s, ev.kind, ev.z, ev.R, ev.force, ev.gate_scale, self.lever_b_m, self.floors, io, inn)
+        K.gnss_batch(self._state(), s, Outputs(out_mask, out_nom, out_sig), self._recorder(), ev,
+                     GnssModel(self.lever_b_m, self.floors), self.par, self.stats, io, inn)
         self.t = float(io[L.IO_T])
         self.omega_last = io[L.IO_OMEGA:L.IO_OMEGA + 3].copy()
         n_out = int(io[L.IO_N_OUT])

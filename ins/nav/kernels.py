@@ -26,7 +26,9 @@ the nominal state (closed loop) and x is reset to zero.
 
 The compiled kernels of the navigation core; :class:`ins.nav.filter.ErrorStateFilter` is their one
 caller. Every vector they touch is indexed through :mod:`ins.nav.layout`, every aid's (δz, H, R)
-comes from :mod:`ins.nav.aids`.
+comes from :mod:`ins.nav.aids`. The sample loop and the GNSS batch take their arrays in the named
+groups of :mod:`ins.nav.kernel_args` (``st``: FilterState, ``s``: Samples, ``out``: Outputs,
+``rec``: Recorder, ``ev``: GnssEvents, ``work``: Scratch).
 """
 from __future__ import annotations
 
@@ -38,6 +40,7 @@ from numba import njit
 from ins.config import NoiseModel
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.aids import gnss_model, nhc_model, zaru_model, zupt_model
+from ins.nav.kernel_args import FilterState, Outputs, Recorder, Samples, Scratch
 from ins.nav.layout import *  # noqa: F403  (the named offsets are this module's vocabulary)
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
@@ -440,15 +443,23 @@ def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
 
 
 @njit(nogil=True, cache=True)
-def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
-    """Propagate P over the time accumulated since the last propagation (S: (5,15,15) scratch).
+def _scratch():
+    """The work arrays of one kernel call (allocated once per call, never per sample)."""
+    return Scratch(np.empty((3, 3)), np.empty((5, N_X, N_X)))
 
-    With a recorder (``rec_n[0]`` ≥ 1) the step is stored for the RTS smoother: a new record, or
+
+@njit(nogil=True, cache=True)
+def flush_cov(st, par, work, stats, rec, t):
+    """Propagate P over the time accumulated since the last propagation (``st.acc``).
+
+    With a recorder (``rec.n[0]`` ≥ 1) the step is stored for the RTS smoother: a new record, or
     merged into the last one (Φ chained) when no update happened there and it spans < 1 s.
     """
+    nom, P, acc = st.nom, st.P, st.acc
     T = acc[A_DT]
     if T <= 0.0:
         return
+    C, S = work.C, work.S
     fb = (acc[A_DV] / T, acc[A_DV + 1] / T, acc[A_DV + 2] / T)
     quat_dcm(nom[N_Q0:N_Q0 + 4], C)
     propagate_cov(P, nom, C, fb, T, par, S[0], S[1], S[2], S[3], S[4])
@@ -467,138 +478,149 @@ def flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t):
     acc[A_DT] = 0.0
     for i in range(6):
         acc[A_DV + i] = 0.0
-    if rec_n[0] >= 1 and rec_n[0] < rec.shape[0]:
-        j = rec_n[0] - 1
+    rows, n = rec.rows, rec.n
+    if n[0] >= 1 and n[0] < rows.shape[0]:
+        j = n[0] - 1
         Phi = S[2]
-        if j > 0 and rec[j, R_UPD] < 0.5 and t - rec[j - 1, R_T] < R_MERGE_S:
+        if j > 0 and rows[j, R_UPD] < 0.5 and t - rows[j - 1, R_T] < R_MERGE_S:
             # chain: Φ_j ← Φ_step Φ_j
             W = S[3]
             for a in range(N_X):
                 for b in range(N_X):
                     acc2 = 0.0
                     for c in range(N_X):
-                        acc2 += Phi[a, c] * rec[j, R_PHI + N_X * c + b]
+                        acc2 += Phi[a, c] * rows[j, R_PHI + N_X * c + b]
                     W[a, b] = acc2
             for a in range(N_X):
                 for b in range(N_X):
-                    rec[j, R_PHI + N_X * a + b] = W[a, b]
+                    rows[j, R_PHI + N_X * a + b] = W[a, b]
         else:
             j += 1
-            rec_n[0] = j + 1
+            n[0] = j + 1
             for a in range(N_X):
                 for b in range(N_X):
-                    rec[j, R_PHI + N_X * a + b] = Phi[a, b]
-            rec[j, R_UPD] = 0.0
-        rec[j, R_T] = t
+                    rows[j, R_PHI + N_X * a + b] = Phi[a, b]
+            rows[j, R_UPD] = 0.0
+        rows[j, R_T] = t
         for a in range(N_X):
             for b in range(N_X):
-                rec[j, R_PM + N_X * a + b] = P[a, b]
-                rec[j, R_PP + N_X * a + b] = P[a, b]
+                rows[j, R_PM + N_X * a + b] = P[a, b]
+                rows[j, R_PP + N_X * a + b] = P[a, b]
         for a in range(N_NOM):
-            rec[j, R_NM + a] = nom[a]
-            rec[j, R_NP + a] = nom[a]
+            rows[j, R_NM + a] = nom[a]
+            rows[j, R_NP + a] = nom[a]
 
 
 @njit(nogil=True, cache=True)
-def rec_post(nom, P, rec, rec_n):
+def rec_post(st, rec):
     """After an accepted update: the last record's posterior is the current P and nominal."""
-    if rec_n[0] >= 1 and rec_n[0] <= rec.shape[0]:
-        j = rec_n[0] - 1
-        rec[j, R_UPD] = 1.0
+    nom, P = st.nom, st.P
+    rows, n = rec.rows, rec.n
+    if n[0] >= 1 and n[0] <= rows.shape[0]:
+        j = n[0] - 1
+        rows[j, R_UPD] = 1.0
         for a in range(N_X):
             for b in range(N_X):
-                rec[j, R_PP + N_X * a + b] = P[a, b]
+                rows[j, R_PP + N_X * a + b] = P[a, b]
         for a in range(N_NOM):
-            rec[j, R_NP + a] = nom[a]
+            rows[j, R_NP + a] = nom[a]
 
 
 @njit(nogil=True, cache=True)
-def _sample(nom, mem, P, acc, th0, th1, th2, u0, u1, u2, d, zflag, par, stats, C, S, rec, rec_n, t):
-    """One IMU sample: raw increments (Δθ, Δv) over d, ZUPT flag; see :func:`filter_loop`."""
+def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
+    """One IMU sample: raw increments (Δθ, Δv: 3-tuples) over d, ZUPT flag; see :func:`filter_loop`.
+
+    The state is read as ``st.acc[…]`` etc. throughout, not bound to locals: numba takes a
+    reference to a tuple member bound to a local and, in a function with this many exits, does
+    not prune it, which would cost reference counting on every sample."""
     if d <= 0.0:
         return
+    th0, th1, th2 = dth
+    u0, u1, u2 = dv
     coning = par[P_CONING] > 0.5
-    t0 = th0 - nom[N_BG0] * d
-    t1 = th1 - nom[N_BG0 + 1] * d
-    t2 = th2 - nom[N_BG0 + 2] * d
-    v0 = u0 - nom[N_BA0] * d
-    v1 = u1 - nom[N_BA0 + 1] * d
-    v2 = u2 - nom[N_BA0 + 2] * d
-    mech_step(nom, mem, t0, t1, t2, v0, v1, v2, d, coning, C)
+    t0 = th0 - st.nom[N_BG0] * d
+    t1 = th1 - st.nom[N_BG0 + 1] * d
+    t2 = th2 - st.nom[N_BG0 + 2] * d
+    v0 = u0 - st.nom[N_BA0] * d
+    v1 = u1 - st.nom[N_BA0 + 1] * d
+    v2 = u2 - st.nom[N_BA0 + 2] * d
+    mech_step(st.nom, st.mem, t0, t1, t2, v0, v1, v2, d, coning, work.C)
     ks = par[P_SAMPLING_K]
     if ks > 0.0:
         # A sampled-rate IMU (not an increment IMU) integrates ω·dt, f·dt: when the rate changes
         # between samples the increment is wrong by up to ½|Δrate|·dt. Under road vibration (a
         # bump can swing the rate by tens of °/s between samples) this is the dominant attitude
         # error; modelled as white, per sample, with σ = k·|Δrate|·dt.
-        if acc[A_PREV_OK] > 0.5:
+        if st.acc[A_PREV_OK] > 0.5:
             rates = (u0 / d, u1 / d, u2 / d, th0 / d, th1 / d, th2 / d)
             for i in range(6):
-                e = ks * (rates[i] - acc[A_PREV + i]) * d
-                acc[A_SAMP_VAR + i] += e * e
-        acc[A_PREV], acc[A_PREV + 1], acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
-        acc[A_PREV + 3], acc[A_PREV + 4], acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
-        acc[A_PREV_OK] = 1.0
+                e = ks * (rates[i] - st.acc[A_PREV + i]) * d
+                st.acc[A_SAMP_VAR + i] += e * e
+        st.acc[A_PREV], st.acc[A_PREV + 1], st.acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
+        st.acc[A_PREV + 3], st.acc[A_PREV + 4], st.acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
+        st.acc[A_PREV_OK] = 1.0
     if par[P_NHC_PITCH_GRAD] != 0.0:
         # longitudinal kinematic acceleration a_x = f_x + (C_bnᵀ g^n)_x, low-passed (first order)
-        a_x = v0 / d + gravity_down(nom[N_LAT], nom[N_H]) * C[2, 0]
-        acc[A_NHC_AX] += (a_x - acc[A_NHC_AX]) * min(d / NHC_AX_TAU_S, 1.0)
-    acc[A_DT] += d
-    acc[A_DV] += v0
-    acc[A_DV + 1] += v1
-    acc[A_DV + 2] += v2
-    acc[A_DTH] += t0
-    acc[A_DTH + 1] += t1
-    acc[A_DTH + 2] += t2
-    acc[A_NHC_T] += d
-    acc[A_ZUPT_T] += d
-    if acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
-        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
+        a_x = v0 / d + gravity_down(st.nom[N_LAT], st.nom[N_H]) * work.C[2, 0]
+        st.acc[A_NHC_AX] += (a_x - st.acc[A_NHC_AX]) * min(d / NHC_AX_TAU_S, 1.0)
+    st.acc[A_DT] += d
+    st.acc[A_DV] += v0
+    st.acc[A_DV + 1] += v1
+    st.acc[A_DV + 2] += v2
+    st.acc[A_DTH] += t0
+    st.acc[A_DTH + 1] += t1
+    st.acc[A_DTH + 2] += t2
+    st.acc[A_NHC_T] += d
+    st.acc[A_ZUPT_T] += d
+    if st.acc[A_DT] >= par[P_COV_STEP] - 0.25 * d:
+        flush_cov(st, par, work, stats, rec, t)
     # horizontal specific force in NED, low-passed: at rest it is only tilt error, bias and noise
     a_lp = min(d / par[P_ZUPT_ACC_TAU], 1.0) if par[P_ZUPT_ACC_TAU] > 0.0 else 1.0
     for r in range(2):
-        fr = (C[r, 0] * v0 + C[r, 1] * v1 + C[r, 2] * v2) / d
-        acc[A_FN_LP + r] += (fr - acc[A_FN_LP + r]) * a_lp
-    acc[A_SINCE_POS] += d
+        fr = (work.C[r, 0] * v0 + work.C[r, 1] * v1 + work.C[r, 2] * v2) / d
+        st.acc[A_FN_LP + r] += (fr - st.acc[A_FN_LP + r]) * a_lp
+    st.acc[A_SINCE_POS] += d
     if zflag:
-        acc[A_REST_T] += d
-        acc[A_ZARU_W] += th0
-        acc[A_ZARU_W + 1] += th1
-        acc[A_ZARU_W + 2] += th2
-        acc[A_ZARU_T] += d
-        if (par[P_ZUPT_ON] > 0.5 and acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
-                and _zupt_precondition(P, acc, par)):
+        st.acc[A_REST_T] += d
+        st.acc[A_ZARU_W] += th0
+        st.acc[A_ZARU_W + 1] += th1
+        st.acc[A_ZARU_W + 2] += th2
+        st.acc[A_ZARU_T] += d
+        if (par[P_ZUPT_ON] > 0.5 and st.acc[A_ZUPT_T] >= par[P_ZUPT_PERIOD] - 0.25 * d
+                and _zupt_precondition(st.P, st.acc, par)):
             # above the speed guard the filter is trusted over the detector: a perfectly smooth
             # motion (constant speed, no vibration) is the variance test's blind spot
-            diverged = acc[A_REST_T] >= par[P_ZUPT_DIVERGED_S]
-            if _speed(nom) <= par[P_ZUPT_MAX_SPEED]:
-                flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
-                quat_dcm(nom[N_Q0:N_Q0 + 4], C)
-                _zupt_update(nom, P, C, par, acc, stats, diverged)
-                rec_post(nom, P, rec, rec_n)
-                acc[A_ZUPT_T] = 0.0
-                acc[A_NHC_T] = 0.0
+            diverged = st.acc[A_REST_T] >= par[P_ZUPT_DIVERGED_S]
+            if _speed(st.nom) <= par[P_ZUPT_MAX_SPEED]:
+                flush_cov(st, par, work, stats, rec, t)
+                quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
+                _zupt_update(st.nom, st.P, work.C, par, st.acc, stats, diverged)
+                rec_post(st, rec)
+                st.acc[A_ZUPT_T] = 0.0
+                st.acc[A_NHC_T] = 0.0
     else:
-        acc[A_REST_T] = 0.0
-        acc[A_ZARU_T] = 0.0
-        acc[A_ZARU_W] = 0.0
-        acc[A_ZARU_W + 1] = 0.0
-        acc[A_ZARU_W + 2] = 0.0
-        if par[P_NHC_ON] > 0.5 and acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
-            sp = _speed(nom)
+        st.acc[A_REST_T] = 0.0
+        st.acc[A_ZARU_T] = 0.0
+        st.acc[A_ZARU_W] = 0.0
+        st.acc[A_ZARU_W + 1] = 0.0
+        st.acc[A_ZARU_W + 2] = 0.0
+        if par[P_NHC_ON] > 0.5 and st.acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
+            sp = _speed(st.nom)
             if sp >= par[P_NHC_MIN_SPEED]:
-                flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, t)
-                quat_dcm(nom[N_Q0:N_Q0 + 4], C)
-                _nhc_update(nom, P, C, par, stats, acc[A_NHC_AX])
-                rec_post(nom, P, rec, rec_n)
-            acc[A_NHC_T] = 0.0
+                flush_cov(st, par, work, stats, rec, t)
+                quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
+                _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX])
+                rec_post(st, rec)
+            st.acc[A_NHC_T] = 0.0
 
 
 @njit(nogil=True, cache=True)
-def _write_out(nom, P, out_nom, out_sig, n_out):
-    out_nom[n_out, :] = nom
+def _write_out(st, out, n_out):
+    """Solution row ``n_out``: the nominal state and the error states' σ."""
+    for i in range(N_NOM):
+        out.nom[n_out, i] = st.nom[i]
     for i in range(N_X):
-        out_sig[n_out, i] = math.sqrt(P[i, i]) if P[i, i] > 0 else 0.0
+        out.sig[n_out, i] = math.sqrt(st.P[i, i]) if st.P[i, i] > 0 else 0.0
 
 
 @njit(nogil=True, cache=True)
@@ -607,42 +629,43 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 
     ``dtheta``/``dv`` are raw body increments (biases are removed here with the current estimate);
     ``zupt[k]`` says sample k is stationary; ``out_mask[k]`` selects samples written to
-    ``out_nom``/``out_sig`` (in order). Returns the number of rows written.
+    ``out_nom``/``out_sig`` (in order). Returns the number of rows written. (The flat signature
+    is the one ``ins.eskf`` scripts and tools/bench_replay.py call; no recorder.)
     """
-    C = np.empty((3, 3))
-    S = np.empty((5, N_X, N_X))
-    rec = np.empty((0, R_LEN))
-    rec_n = np.zeros(1, dtype=np.int64)
+    st = FilterState(nom, mem, P, acc)
+    out = Outputs(out_mask, out_nom, out_sig)
+    work = _scratch()
+    rec = Recorder(np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64))
     n_out = 0
     for k in range(dt.shape[0]):
-        _sample(nom, mem, P, acc, dtheta[k, 0], dtheta[k, 1], dtheta[k, 2], dv[k, 0], dv[k, 1], dv[k, 2],
-                dt[k], zupt[k], par, stats, C, S, rec, rec_n, 0.0)
+        _sample(st, (dtheta[k, 0], dtheta[k, 1], dtheta[k, 2]), (dv[k, 0], dv[k, 1], dv[k, 2]),
+                dt[k], zupt[k], par, stats, work, rec, 0.0)
         if out_mask[k]:
-            _write_out(nom, P, out_nom, out_sig, n_out)
+            _write_out(st, out, n_out)
             n_out += 1
     return n_out
 
 
 @njit(nogil=True, cache=True)
-def filter_loop_rates(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, n, extra_dt, par, stats, out_nom, out_sig,
-                      rec, rec_n):
-    """As :func:`filter_loop` on mean rates (ω, f) over samples 0…n−1, then, if ``extra_dt`` > 0,
-    the first ``extra_dt`` seconds of sample n (a fix between two samples: constant-rate split).
-    ``ts`` are the sample times (for the smoother's records); ``rec``/``rec_n`` the recorder."""
-    C = np.empty((3, 3))
-    S = np.empty((5, N_X, N_X))
+def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
+    """As :func:`filter_loop` on the mean rates (ω, f) of samples ``s`` 0…n−1, then, if
+    ``extra_dt`` > 0, the first ``extra_dt`` seconds of sample n (a fix between two samples:
+    constant-rate split). ``out.mask`` selects the samples written to ``out``; the sample times
+    stamp the smoother's records (``rec``). Returns the number of rows written."""
+    work = _scratch()
+    w, f, dt, ts, zupt = s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest
     n_out = 0
     for k in range(n):
         d = dt[k]
-        _sample(nom, mem, P, acc, w[k, 0] * d, w[k, 1] * d, w[k, 2] * d, f[k, 0] * d, f[k, 1] * d, f[k, 2] * d,
-                d, zupt[k], par, stats, C, S, rec, rec_n, ts[k])
-        if out_mask[k]:
-            _write_out(nom, P, out_nom, out_sig, n_out)
+        _sample(st, (w[k, 0] * d, w[k, 1] * d, w[k, 2] * d), (f[k, 0] * d, f[k, 1] * d, f[k, 2] * d),
+                d, zupt[k], par, stats, work, rec, ts[k])
+        if out.mask[k]:
+            _write_out(st, out, n_out)
             n_out += 1
     if extra_dt > 0.0:
         d = extra_dt
-        _sample(nom, mem, P, acc, w[n, 0] * d, w[n, 1] * d, w[n, 2] * d, f[n, 0] * d, f[n, 1] * d, f[n, 2] * d,
-                d, zupt[n], par, stats, C, S, rec, rec_n, ts[n] - dt[n] + d)
+        _sample(st, (w[n, 0] * d, w[n, 1] * d, w[n, 2] * d), (f[n, 0] * d, f[n, 1] * d, f[n, 2] * d),
+                d, zupt[n], par, stats, work, rec, ts[n] - dt[n] + d)
     return n_out
 
 
@@ -650,15 +673,16 @@ def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
     """Bring P to the current time (what every measurement update does first)."""
     if rec is None:
         rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
-    flush_cov(nom, P, acc, par, np.empty((3, 3)), np.empty((5, N_X, N_X)), stats, rec, rec_n, float(t))
+    flush_cov(FilterState(nom, np.empty(0), P, acc), par, Scratch(np.empty((3, 3)), np.empty((5, N_X, N_X))),
+              stats, Recorder(rec, rec_n), float(t))
 
 
 @njit(nogil=True, cache=True)
-def _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
-             b0, nz, te, io):
-    """Run the buffered samples from b0 up to the event time te, splitting the sample that
-    straddles it at te (constant rate over the sample, as KF-GINS interpolates). Returns
-    (first unconsumed sample, solution rows written, whether anything ran)."""
+def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
+    """Run the buffered samples ``s`` from b0 up to the event time te, splitting the sample that
+    straddles it at te (constant rate over the sample, as KF-GINS interpolates); ``out`` from its
+    first row. Returns (first unconsumed sample, solution rows written, whether anything ran)."""
+    ts, dt = s.t_s, s.dt_s
     n_all = ts.shape[0]
     kk = b0
     while kk < n_all and ts[kk] <= te:
@@ -674,8 +698,8 @@ def _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom
     if not (kk > b0 or split >= 0.0):
         return b0, 0, False
     extra = dt[kk] * split if split >= 0.0 else 0.0
-    n_out = filter_loop_rates(nom, mem, P, acc, w[b0:], f[b0:], dt[b0:], ts[b0:], zupt[b0:], out_mask[b0:],
-                              kk - b0, extra, par, stats, out_nom, out_sig, rec, rec_n)
+    n_out = filter_loop_rates(st, Samples(ts[b0:], dt[b0:], s.omega_b_rps[b0:], s.f_b_mps2[b0:], s.rest[b0:]),
+                              Outputs(out.mask[b0:], out.nom, out.sig), kk - b0, extra, par, stats, rec)
     seg_end = kk + (1 if extra > 0.0 else 0)
     io[IO_SEG0] = b0
     io[IO_SEG1] = seg_end
@@ -689,7 +713,7 @@ def _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom
         io[IO_T] = ts[kk - 1]
         last = kk - 1
     for j in range(3):
-        io[IO_OMEGA + j] = w[last, j] - nom[N_BG0 + j]
+        io[IO_OMEGA + j] = s.omega_b_rps[last, j] - st.nom[N_BG0 + j]
     return kk, n_out, True
 
 
@@ -784,21 +808,21 @@ def _nis_scaled_r(P, dz, H, R, r_scale):
 
 
 @njit(nogil=True, cache=True)
-def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_nom, out_sig, rec, rec_n,
-               ev_t, ev_kind, ev_z, ev_R, ev_force, ev_gate_scale, lever, floors, io, inn):
-    """Advance through the buffered samples and apply queued GNSS events (``EV_POS``/``EV_VEL``)
-    at their own times: the one update path of the filter (one event or many).
+def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
+    """Advance through the buffered samples ``s`` and apply the queued GNSS events ``ev``
+    (``EV_POS``/``EV_VEL``) at their own times: the one update path of the filter (one event or
+    many), through the models of ``gm`` (:class:`ins.nav.kernel_args.GnssModel`).
 
-    ``floors`` (2, 3): per-axis σ floors (NED) of the position (row EV_POS, m) and velocity (row
-    EV_VEL, m/s); ``ev_force[i]`` re-anchors the filter on position event i (:func:`_reanchor`);
-    ``ev_gate_scale[i]`` < 1: R is inflated by 1/scale and the gate is judged on scale·R.
+    ``ev.force[i]`` re-anchors the filter on position event i (:func:`_reanchor`);
+    ``ev.gate_scale[i]`` < 1: R is inflated by 1/scale and the gate is judged on scale·R.
     ``io`` carries the filter time and the caller's event state in and out (layout ``IO_*``); it
     stops where the caller's event logic must run (``BATCH_*`` codes): a rejection, a loss of fixes
-    or its end, a covariance repair or failure, or samples not yet there. ``dt`` is modified in
-    place where a sample is split at an event time.
+    or its end, a covariance repair or failure, or samples not yet there. ``inn[i]`` is event i's
+    innovation row (``INN_*``). ``s.dt_s`` is modified in place where a sample is split at an
+    event time.
     """
-    C = np.empty((3, 3))
-    S = np.empty((5, N_X, N_X))
+    nom, P, acc = st.nom, st.P, st.acc
+    work = _scratch()
     dz = np.empty(3)
     H = np.empty((3, N_X))
     R = np.empty((3, 3))
@@ -808,10 +832,10 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
     io[IO_SEG_RAN] = 0.0
     io[IO_CODE] = BATCH_DONE
     n_ev = 0
-    for i in range(ev_t.shape[0]):
-        te = ev_t[i]
-        b0, n_new, advanced = _advance(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats,
-                                       out_nom[n_out:], out_sig[n_out:], rec, rec_n, b0, nz, te, io)
+    for i in range(ev.t_s.shape[0]):
+        te = ev.t_s[i]
+        b0, n_new, advanced = _advance(st, s, Outputs(out.mask, out.nom[n_out:], out.sig[n_out:]), par, stats,
+                                       rec, b0, nz, te, io)
         n_out += n_new
         t = io[IO_T]
         if advanced:
@@ -831,16 +855,17 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
         if abs(t - te) > 1e-6:
             inn[i, INN_OK] = INN_TOO_OLD
             continue
-        kind = ev_kind[i]
-        flush_cov(nom, P, acc, par, C, S, stats, rec, rec_n, te)
+        kind = ev.kind[i]
+        flush_cov(st, par, work, stats, rec, te)
         if kind == EV_POS and io[IO_USE_POS] < 0.5:
             io[IO_LAST_FUSED] = te
             if io[IO_FIX_LOST] > 0.5:
                 io[IO_CODE] = BATCH_RECOVERED
                 break
             continue
-        zf = ev_z[i]
-        gnss_model(nom, kind == EV_VEL, zf, ev_R[i], lever, io[IO_OMEGA:IO_OMEGA + 3], floors[kind], dz, H, R)
+        zf = ev.z[i]
+        gnss_model(nom, kind == EV_VEL, zf, ev.R[i], gm.lever_b_m, io[IO_OMEGA:IO_OMEGA + 3], gm.floors[kind],
+                   dz, H, R)
         fin = True
         for a in range(3):
             if not math.isfinite(dz[a]):
@@ -854,15 +879,15 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
                 _zupt_permission(par, io, zf, R, te)
             continue
         _log_innovation(P, dz, H, R, inn[i])
-        force = ev_force[i] != 0
+        force = ev.force[i] != 0
         if force:
             _reanchor(P, dz, R)
         gate = io[IO_GATE3]
-        if ev_gate_scale[i] < 1.0 and gate > 0.0 and not force:
+        if ev.gate_scale[i] < 1.0 and gate > 0.0 and not force:
             # R is inflated for time-correlated receiver errors (information weighting); whether
             # this one fix is plausible is judged against the receiver's own accuracy: a blunder
             # must not hide behind the inflation
-            nis_g = _nis_scaled_r(P, dz, H, R, ev_gate_scale[i])
+            nis_g = _nis_scaled_r(P, dz, H, R, ev.gate_scale[i])
             if nis_g > gate:
                 inn[i, INN_NIS] = nis_g
                 inn[i, INN_OK] = INN_GATED
@@ -870,8 +895,8 @@ def gnss_batch(nom, mem, P, acc, w, f, dt, ts, zupt, out_mask, par, stats, out_n
                 break
             gate = 0.0
         nis, ok = kf_update(nom, P, dz, H, R, gate, force)
-        if ok and rec_n[0] >= 1:
-            rec_post(nom, P, rec, rec_n)
+        if ok and rec.n[0] >= 1:
+            rec_post(st, rec)
         inn[i, INN_NIS] = nis
         inn[i, INN_OK] = INN_ACCEPTED if ok else INN_GATED
         if kind == EV_VEL:
