@@ -670,7 +670,9 @@ def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
 
 
 def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
-    """Bring P to the current time (what every measurement update does first)."""
+    """Bring P to the current time (what every measurement update does first). The flat
+    signature ``ins.eskf`` scripts call; the strapdown memory is not needed (``flush_cov`` does
+    not read it)."""
     if rec is None:
         rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
     flush_cov(FilterState(nom, np.empty(0), P, acc), par, Scratch(np.empty((3, 3)), np.empty((5, N_X, N_X))),
