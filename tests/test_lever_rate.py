@@ -33,4 +33,5 @@ def test_velocity_innovations_are_consistent_with_a_long_lever_arm():
     z = np.array([i.z / np.sqrt(i.S_diag) for i in out.innovations if i.kind == "gnss_vel"])
     assert len(z) > 1500
     ms = float(np.mean(z ** 2))
+    print(f"mean squared whitened velocity innovation {ms:.3f}", np.mean(z ** 2, axis=0).round(3))
     assert ms < 1.08, (ms, np.mean(z ** 2, axis=0))

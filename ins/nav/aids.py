@@ -25,6 +25,11 @@ from ins.strapdown import quat_dcm, radii_nb
 from ins.types import GnssFix
 
 
+#: the GNSS velocity's lever-arm term ω × l uses the mean body rate over this span (s):
+#: ins.nav.kernels._lever_rate takes it, :func:`lever_rate_variance` adds its noise to R
+LEVER_RATE_WINDOW_S = 0.05
+
+
 @njit(nogil=True, cache=True)
 def floor_cov(R, sigma_floor):
     """In place: variance i raised to sigma_floor[i]² (per axis, N E D); a non-finite one is
@@ -236,6 +241,16 @@ def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omeg
     vel_model(_nom(nom), np.asarray(fix.v_ned_mps, dtype=float), np.asarray(lever_arm_b_m, dtype=float),
               np.asarray(omega_ib_b_rps, dtype=float), dz, H)
     return dz, H, _floor(np.asarray(fix.vel_cov(), dtype=float), sigma_floor_mps)
+
+
+def lever_rate_variance(gyro_arw_rad_sqrt_s, lever_arm_b_m, window_s: float) -> float:
+    """Variance (m²/s², per NED axis) that the rate noise adds to the predicted antenna velocity
+    v + Ĉ(ω × l): ω is the mean over ``window_s`` (the kernels' LEVER_RATE_WINDOW_S) of white
+    rate noise N (rad/√s), so σ_ω² = N²/T per axis, and |δω × l| ≤ |δω|·|l|: the bound
+    max(N)²/T·|l|² on every axis (isotropic: the direction of l in NED is not known here)."""
+    n = float(np.max(np.asarray(gyro_arw_rad_sqrt_s, dtype=float)))
+    ll = float(np.dot(lever_arm_b_m, lever_arm_b_m))
+    return n * n / float(window_s) * ll if window_s > 0 else 0.0
 
 
 def _par(values: dict) -> np.ndarray:

@@ -39,12 +39,9 @@ from numba import njit
 
 from ins.config import NoiseModel
 from ins.earth import OMEGA_IE_RPS
-from ins.nav.aids import gnss_model, nhc_model, zaru_model, zupt_model
+from ins.nav.aids import LEVER_RATE_WINDOW_S, gnss_model, nhc_model, zaru_model, zupt_model
 from ins.nav.kernel_args import FilterState, Outputs, Recorder, Samples, Scratch
 from ins.nav.layout import *  # noqa: F403  (the named offsets are this module's vocabulary)
-
-#: the GNSS velocity's lever-arm term uses the mean body rate over this span (s): see _lever_rate
-LEVER_RATE_WINDOW_S = 0.05
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
 
 #: time constant of the longitudinal-acceleration low-pass (s) for the NHC's suspension pitch: the
@@ -726,9 +723,9 @@ def _lever_rate(w, dt, ts, last, nom, io):
     """The body rate the GNSS velocity's lever-arm term ω × l uses: the dt-weighted mean of the
     buffered samples over the last LEVER_RATE_WINDOW_S, bias-corrected. One sample's rate
     carries the gyro's full white noise (ARW/√dt: ~1°/s at 100 Hz for a MEMS gyro), which
-    ω × l turns into ~2 cm/s per metre of lever arm that R does not hold; the mean over 50 ms
-    has √5 less, and its 25 ms lag moves ω × l by (dω/dt)·0.025 s·|l|, ~1 mm/s per metre in a
-    car's turn-in (a lag that, left in, would pass for a time offset of lag·|l|/v)."""
+    ω × l turns into ~2 cm/s per metre of lever arm; the mean over 50 ms has √5 less (and that
+    rest is added to the velocity's R: ins.nav.aids.lever_rate_variance), and its 25 ms lag
+    moves ω × l by (dω/dt)·0.025 s·|l|, ~1 mm/s per metre in a car's turn-in."""
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0

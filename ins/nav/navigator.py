@@ -20,7 +20,7 @@ import numpy as np
 
 from ins.config import Profile, mounting, noise_model
 from ins.nav import layout as L
-from ins.nav.aids import gnss_sigma_floors
+from ins.nav.aids import LEVER_RATE_WINDOW_S, gnss_sigma_floors, lever_rate_variance
 from ins.nav.buffer import SampleBuffer
 from ins.nav.filter import ErrorStateFilter, chi2_gate, kernel_parameters
 from ins.nav.gnss_book import GnssBook
@@ -85,6 +85,8 @@ class Navigator:
         self.use_vel = bool(fp.get("gnss.use_velocity", True))
         self.pos_floor, self.vel_floor = gnss_sigma_floors(fp, cfg.gnss_profile)
         self.pos_scale = float(fp.si("gnss.pos_sigma_scale_ratio", 1.0)) ** 2
+        self.vel_var_add = lever_rate_variance(self.noise.gyro_arw_rad_sqrt_s, self.mount.lever_arm_b_m,
+                                               LEVER_RATE_WINDOW_S)
         lag = float(fp.si("gnss.velocity_lag_s", 0.0))
         if lag == 0.0 and cfg.gnss_profile is not None:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
@@ -248,7 +250,7 @@ class Navigator:
         b, F = self.buf, self.filter
         meas = self.q.up_to(lim)[:self.MAX_EVENTS]
         streak = self.book.rej_since if self.book.rej_count >= self.REANCHOR_MIN_GATED else math.nan
-        ev = gnss_events(meas, self.pos_scale, streak, self.REANCHOR_AFTER_S)
+        ev = gnss_events(meas, self.pos_scale, streak, self.REANCHOR_AFTER_S, self.vel_var_add)
         n_ready = b.n_ready  # every held sample when final (the rest detector's final pass)
         n_cand = min(len(b), max(n_ready, 0) + 1)
         mask = np.zeros(len(b), dtype=bool)

@@ -71,9 +71,12 @@ def next_step(code: int, t_filter: float, t_next: float, final: bool) -> Next:
     return Next.DROP if final else Next.WAIT
 
 
-def gnss_events(meas: list[Measurement], pos_scale: float, rej_since_s: float, reanchor_after_s: float) -> GnssEvents:
+def gnss_events(meas: list[Measurement], pos_scale: float, rej_since_s: float, reanchor_after_s: float,
+                vel_var_add_m2ps2: float = 0.0) -> GnssEvents:
     """The kernels' event arrays. A position fix comes with ``force`` once fixes have been gated
-    for more than ``reanchor_after_s`` (the filter, not GNSS, is then wrong)."""
+    for more than ``reanchor_after_s`` (the filter, not GNSS, is then wrong). A velocity's R
+    gets ``vel_var_add_m2ps2`` on its diagonal: the rate noise of the lever-arm term
+    (:func:`ins.nav.aids.lever_rate_variance`)."""
     ev = GnssEvents.empty(len(meas))
     for i, m in enumerate(meas):
         ev.t_s[i] = m.t_s
@@ -86,6 +89,6 @@ def gnss_events(meas: list[Measurement], pos_scale: float, rej_since_s: float, r
         else:
             ev.kind[i] = L.EV_VEL
             ev.z[i] = m.fix.v_ned_mps
-            ev.R[i] = m.fix.vel_cov()
+            ev.R[i] = m.fix.vel_cov() + vel_var_add_m2ps2 * np.eye(3)
     ev.R[ev.kind == L.EV_POS] *= pos_scale
     return ev
