@@ -5,8 +5,9 @@ lever arm is ~2 cm/s per axis, which the velocity update's R does not hold: with
 last sample's rate the velocity innovations of a filter that knows the true lever arm were too
 large (mean squared whitened innovation 1.15 over the three axes, 1.17/1.06/1.21, on this seeded
 drive) — larger than with no lever arm at all, so anything fitting the lever arm to the
-innovations was pulled towards zero. With the 50 ms mean rate they are 1.00 (1.01/0.94/1.05).
-The bound 1.08 lies between; a consistent filter's expected value is 1 (±0.03 for ~2000 fixes).
+innovations was pulled towards zero. With the 50 ms mean rate they are 1.00 (1.01/0.94/1.05),
+and with that mean's remaining noise in R (ins.nav.aids.lever_rate_variance) 0.97
+(0.98/0.91/1.02). The bound 1.08 lies between; a consistent filter's expected value is 1 (±0.03 for ~2000 fixes).
 """
 from __future__ import annotations
 
