@@ -29,6 +29,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from gnss.geodesy import geodetic_to_ned  # noqa: E402
+from ins.calib.series import acf_sum_to_first_zero, lowpass_first_order  # noqa: E402
 from ins.config import resolve_profile  # noqa: E402
 from ins.pipeline import PipelineConfig, run  # noqa: E402
 from ins.rotation import euler_to_dcm  # noqa: E402
@@ -132,29 +133,14 @@ def study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mount="dri
     return allres
 
 
-def _lowpass(x, dt_s, tau_s):
-    """First-order low-pass, the same recursion as the filter kernel's (ins.eskf.NHC_AX_TAU_S)."""
-    from scipy.signal import lfilter
-
-    a = min(dt_s / tau_s, 1.0)
-    return lfilter([a], [1.0, -(1.0 - a)], x)
-
-
 def _white_equivalent(resid, dt_s, period_s):
     """(σ, τ_c, σ per update) of a constraint's violations ``resid`` (NaN where not used), sampled
     every ``dt_s``: σ their std, τ_c the integral correlation time (autocorrelation summed to
     its first zero crossing), and σ·√(2τ_c/period) the white-noise σ that carries the same
     information when the constraint is fused every ``period_s`` as if independent."""
-    r = np.asarray(resid, dtype=float) - np.nanmean(resid)
+    r = np.asarray(resid, dtype=float)
     sig = float(np.nanstd(r))
-    acf = []
-    for L in range(200):
-        a, b = r[:len(r) - L], r[L:]
-        k = np.isfinite(a) & np.isfinite(b)
-        acf.append(np.mean(a[k] * b[k]))
-    acf = np.array(acf) / acf[0]
-    z = int(np.argmax(acf < 0)) or len(acf)
-    tau_c = dt_s * (0.5 + acf[1:z].sum())
+    tau_c = dt_s * (0.5 + acf_sum_to_first_zero(r, 200))
     return sig, float(tau_c), float(sig * math.sqrt(2 * tau_c / period_s))
 
 
@@ -197,7 +183,7 @@ def vehicle_study(data_dir=DEFAULT_DATA, imu="drive-0708-imu", filt="filter", mo
     b_ax = np.interp(t_imu, sol.t_s, sol.b_a_mps2[:, 0])
     a_x = f_b[:, 0] - b_ax - 9.796 * np.sin(pitch)  # C[2,0] = −sin θ
     dt = float(np.median(np.diff(t_imu)))
-    a_q = np.interp(t_v, t_imu, _lowpass(a_x, dt, eskf.NHC_AX_TAU_S))
+    a_q = np.interp(t_v, t_imu, lowpass_first_order(a_x, dt, eskf.NHC_AX_TAU_S))
     y = v_b[sel, 2] / speed[sel]
     A = np.stack([a_q[sel], np.ones(sel.sum())], 1)
     grad, offset = np.linalg.lstsq(A, y, rcond=None)[0]

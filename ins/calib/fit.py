@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ins.calib.series import acf_sum_to_first_zero
 from ins.config import Profile, loads_profile, dumps_toml
 
 #: forward-difference steps of τ (s) and of each lever-arm axis (m): inside the linear range.
@@ -128,15 +129,7 @@ def _bandwidth(r: np.ndarray, epochs: np.ndarray, n_epochs: int) -> int:
     u, inv = np.unique(epochs, return_inverse=True)
     e = np.zeros(len(u))
     np.add.at(e, inv, r)
-    e = e - e.mean()
-    v = float(e @ e)
-    corr = 0.0
-    if v > 0:
-        for ell in range(1, min(200, len(e) // 4)):
-            rho = float(e[ell:] @ e[:-ell]) / v
-            if rho <= 0:
-                break
-            corr += rho
+    corr = acf_sum_to_first_zero(e, 200)
     return int(max(4.0 * (n_epochs / 100.0) ** (2.0 / 9.0), 2.0 * corr, 1.0))
 
 

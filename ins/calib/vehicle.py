@@ -20,8 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ins.calib.series import acf_sum_to_first_zero, lowpass_first_order
 from ins.calib.signals import ImuIntegrals
 from ins.earth import G0_MPS2
+from ins.nav.kernels import NHC_AX_TAU_S
 from ins.nav.layout import X_ATT
 from ins.rotation import euler_to_dcm
 
@@ -41,36 +43,16 @@ class VehicleFit:
     accel_rms_mps2: float
 
 
-def _lowpass(x: np.ndarray, dt_s: float, tau_s: float) -> np.ndarray:
-    from scipy.signal import lfilter
-
-    a = min(dt_s / tau_s, 1.0)
-    return lfilter([a], [1.0, -(1.0 - a)], x)
-
-
-def _corr_length(e: np.ndarray) -> float:
-    """Integral correlation length (samples) of a residual series: 1 + 2Σρ to the first ρ ≤ 0."""
-    e = e - e.mean()
-    v = float(e @ e)
-    s = 0.0
-    for ell in range(1, min(500, len(e) // 4)):
-        rho = float(e[ell:] @ e[:-ell]) / v
-        if rho <= 0:
-            break
-        s += rho
-    return 1.0 + 2.0 * s
-
-
 def _lstsq(A: np.ndarray, y: np.ndarray):
     x, *_ = np.linalg.lstsq(A, y, rcond=None)
     e = y - A @ x
-    s2 = float(e @ e) / max(len(y) - A.shape[1], 1) * _corr_length(e)
+    s2 = float(e @ e) / max(len(y) - A.shape[1], 1) * (1.0 + 2.0 * acf_sum_to_first_zero(e, 500))
     cov = s2 * np.linalg.pinv(A.T @ A)
     return x, np.sqrt(np.diag(cov))
 
 
 def vehicle_fit(sol, imu, C_b_imu: np.ndarray, time_offset_s: float, *, min_speed_mps: float = 3.0,
-                skip_s: float = 30.0, rate_hz: float = 10.0, ax_tau_s: float = 1.0) -> VehicleFit | None:
+                skip_s: float = 30.0, rate_hz: float = 10.0, ax_tau_s: float = NHC_AX_TAU_S) -> VehicleFit | None:
     """Fit ψ, θ, l_x and the pitch gradient on ``sol`` (IMU-point solution; NHC off)."""
     t = np.arange(sol.t_s[0] + skip_s, sol.t_s[-1], 1.0 / rate_hz)
     if len(t) < 20:
@@ -85,7 +67,7 @@ def vehicle_fit(sol, imu, C_b_imu: np.ndarray, time_offset_s: float, *, min_spee
     # along-track acceleration for the suspension term: f_x − b_a,x − g·sin θ, low-passed as the
     # filter's NHC does
     f_b = ints.mean_over("dv", t - h, t + h, time_offset_s) @ C_b_imu.T - sol.b_a_mps2[k]
-    a_x = _lowpass(f_b[:, 0] - G0_MPS2 * np.sin(sol.rpy_rad[k, 1]), 1.0 / rate_hz, ax_tau_s)
+    a_x = lowpass_first_order(f_b[:, 0] - G0_MPS2 * np.sin(sol.rpy_rad[k, 1]), 1.0 / rate_hz, ax_tau_s)
     speed = np.linalg.norm(v_n[:, :2], axis=1)
     m = (speed > min_speed_mps) & np.isfinite(w_b).all(1) & np.isfinite(v_b).all(1)
     if m.sum() < 50:
