@@ -162,7 +162,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "platform": {"type": Spec("str", choices=("wheeled", "other"))},
         "imu": {"imu_to_body_rpy_deg": VEC3, "time_offset_s": NUM},
         "antenna": {"lever_arm_b_m": VEC3},
-        "vehicle": {"body_to_vehicle_rpy_deg": VEC3, "pitch_gradient_deg_per_mps2": NUM},
+        "vehicle": {"body_to_vehicle_rpy_deg": VEC3, "pitch_gradient_deg_per_mps2": NUM, "nhc_point_b_m": VEC3},
     },
     "filter": {
         "init": {"pos_sigma_m": NONNEG, "vel_sigma_mps": NONNEG, "roll_pitch_sigma_deg": NONNEG,

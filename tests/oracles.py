@@ -25,18 +25,25 @@ def zaru(nom, mean_raw_omega_b_rps, sigma_rps):
     return dz, H, np.diag(np.broadcast_to(np.asarray(sigma_rps, dtype=float) ** 2, (3,)))
 
 
-def nhc(nom, C_vb, lateral_sigma_mps, vertical_sigma_mps, suspension_pitch_rad=0.0):
-    """ŷ = rows 1, 2 of C_θ C_vb Ĉ_bnᵀ v̂^n; ∂ŷ/∂δv = C_θ C_vb Ĉᵀ, ∂ŷ/∂φ = −C_θ C_vb Ĉᵀ [v×]."""
+def nhc(nom, C_vb, lateral_sigma_mps, vertical_sigma_mps, suspension_pitch_rad=0.0,
+        nhc_point_b_m=(0.0, 0.0, 0.0), omega_b_rps=(0.0, 0.0, 0.0), omega_var_rps2=0.0):
+    """ŷ = rows 1, 2 of B (Ĉ_bnᵀ v̂^n + ω × l), B = C_θ C_vb; ∂ŷ/∂δv = B Ĉᵀ,
+    ∂ŷ/∂φ = −B Ĉᵀ [v×], ∂ŷ/∂δb_g = B [l×]; R + B σ_ω²(|l|²I − llᵀ) Bᵀ."""
     C = quat_to_dcm(nom[L.N_Q])
-    A = np.asarray(C_vb) @ C.T
+    B = np.asarray(C_vb, dtype=float)
     if suspension_pitch_rad:
         c, s = math.cos(suspension_pitch_rad), math.sin(suspension_pitch_rad)
-        A = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ A
+        B = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ B
+    A = B @ C.T
     v = nom[L.N_VEL]
+    l = np.asarray(nhc_point_b_m, dtype=float)
     H = np.zeros((2, L.N_X))
     H[:, L.S_VEL] = A[1:3]
     H[:, L.S_ATT] = -(A @ skew(v))[1:3]
-    return (A @ v)[1:3], H, np.diag([lateral_sigma_mps**2, vertical_sigma_mps**2])
+    H[:, L.S_BG] = (B @ skew(l))[1:3]
+    R = np.diag([lateral_sigma_mps**2, vertical_sigma_mps**2])
+    R = R + (omega_var_rps2 * B @ (l @ l * np.eye(3) - np.outer(l, l)) @ B.T)[1:3, 1:3]
+    return (A @ v + B @ np.cross(omega_b_rps, l))[1:3], H, R
 
 
 def heading(nom, yaw_rad, sigma_rad):

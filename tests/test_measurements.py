@@ -49,6 +49,7 @@ def _check(f, seed=0, scale=1e-4):
 FIX = GnssFix(t_s=0.0, lat_rad=math.radians(40.0) + 1e-6, lon_rad=math.radians(-105.0) - 1e-6, h_m=1601.0,
               v_ned_mps=np.array([1.0, 2.0, 0.1]), h_acc_m=0.5, v_acc_m=0.8, s_acc_mps=0.05)
 LEVER = np.array([0.8, -0.3, -1.2])
+NHC_POINT = np.array([-1.5, 0.1, 0.3])  # rear-axle centre from the IMU, body FRD (m)
 
 
 def test_gnss_position_jacobian_with_lever_arm():
@@ -67,6 +68,9 @@ def test_zupt_zaru_nhc_jacobians():
     _check(lambda nom, x: zaru(nom, w_raw, 1e-4))
     C_vb = mounting_dcm([0.0, 1.5, -2.0])
     _check(lambda nom, x: nhc(nom, C_vb, 0.1, 0.1))
+    # at the NHC point 1.5 m behind the IMU, turning: ŷ also moves with the gyro bias (ω̂ = ω − δb_g)
+    omega_true = np.array([0.05, -0.02, 0.35])
+    _check(lambda nom, x: nhc(nom, C_vb, 0.1, 0.1, 0.01, NHC_POINT, omega_true - x[12:15]))
 
 
 def test_heading_jacobian_and_wrap():
@@ -89,6 +93,8 @@ def test_compiled_models_equal_the_numpy_oracles(seed):
     pairs = [(zupt(nom, 0.02), oracles.zupt(nom, 0.02)),
              (zaru(nom, w_raw, 1e-4), oracles.zaru(nom, w_raw, 1e-4)),
              (nhc(nom, C_vb, 0.1, 0.2, 0.01), oracles.nhc(nom, C_vb, 0.1, 0.2, 0.01)),
+             (nhc(nom, C_vb, 0.1, 0.2, 0.01, NHC_POINT, [0.1, -0.05, 0.3], 3e-4),
+              oracles.nhc(nom, C_vb, 0.1, 0.2, 0.01, NHC_POINT, [0.1, -0.05, 0.3], 3e-4)),
              (heading(nom, 1.0, 0.02), oracles.heading(nom, 1.0, 0.02))]
     for (z1, H1, R1), (z2, H2, R2) in pairs:
         assert np.allclose(z1, z2, rtol=1e-12, atol=1e-15)
@@ -108,21 +114,25 @@ def test_position_measurement_value_and_R():
     assert np.allclose(dz, quat_to_dcm(nom[6:10]) @ LEVER, atol=1e-9)  # antenna = IMU + C l
 
 
-def test_inloop_nhc_matches_measurement_module():
-    # The sample loop's NHC update is the same model through the gated update
+@pytest.mark.parametrize("point", [False, True])
+def test_inloop_nhc_matches_measurement_module(point):
+    # The sample loop's NHC update is the same model through the gated update (at the IMU, and
+    # at an NHC point behind it with a turning rate and its noise)
     rng = np.random.default_rng(5)
     nom = _nominal(rng)
     P = np.diag(rng.uniform(0.01, 1.0, 15) ** 2)
     C_vb = mounting_dcm([0.0, 2.0, 1.0])
+    l, w, w_var = (NHC_POINT, np.array([0.02, 0.01, 0.3]), 2e-4) if point else (np.zeros(3), np.zeros(3), 0.0)
     par = np.zeros(eskf.N_PAR)
     par[eskf.P_NHC_SIG_LAT], par[eskf.P_NHC_SIG_VERT] = 0.1, 0.05
     par[eskf.P_C_VB:eskf.P_C_VB + 9] = C_vb.ravel()
+    par[L.P_NHC_POINT:L.P_NHC_POINT + 3] = l
     n1, P1 = nom.copy(), P.copy()
-    dz, H, R = nhc(n1, C_vb, 0.1, 0.05)
+    dz, H, R = nhc(n1, C_vb, 0.1, 0.05, 0.0, l, w, w_var)
     eskf.kf_update(n1, P1, dz, H, R, 0.0, False)
     n2, P2 = nom.copy(), P.copy()
     from ins.rotation import quat_to_dcm
-    eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64))
+    eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64), 0.0, w, w_var)
     assert np.allclose(n1, n2, atol=1e-12)
     assert np.allclose(P1, P2, atol=1e-12)
 

@@ -58,6 +58,8 @@ class Calibration:
         veh = {"body_to_vehicle_rpy_deg": [0.0, 0.0, 0.0]}
         if self.pitch_gradient_deg_per_mps2 is not None:
             veh["pitch_gradient_deg_per_mps2"] = round(float(self.pitch_gradient_deg_per_mps2), 4)
+        if self.nhc_point_b_m is not None:
+            veh["nhc_point_b_m"] = [round(float(x), 4) for x in self.nhc_point_b_m]
         data = {"kind": "mounting", "name": name, "source": source, "platform": {"type": self.platform},
                 "imu": {"imu_to_body_rpy_deg": [round(float(x), 4) for x in self.mounting_rpy_deg],
                         "time_offset_s": round(float(self.time_offset_s), 5)},

@@ -19,7 +19,7 @@ from numba import njit
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.layout import (
     N_BG0, N_H, N_LAT, N_LON, N_PAR, N_Q, N_Q0, N_VEL0, N_X, P_C_VB, P_NHC_PITCH_GRAD, P_NHC_SIG_LAT,
-    P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_POS, X_VEL,
+    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_POS, X_VEL,
 )
 from ins.strapdown import quat_dcm, radii_nb
 from ins.types import GnssFix
@@ -126,45 +126,70 @@ def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, floor, dz, H, R):
 
 
 @njit(nogil=True, cache=True)
-def nhc_model(nom, C, par, ax, dz, H, R):
-    """Non-holonomic constraint: the vehicle frame's lateral and vertical velocity are zero.
+def nhc_model(nom, C, par, ax, w, w_var, dz, H, R):
+    """Non-holonomic constraint: the lateral and vertical velocity of the vehicle's NHC point
+    (the rear-axle centre of a car, ``P_NHC_POINT`` = l from the IMU, body FRD) are zero.
 
-    ŷ = rows 1,2 of C_θ C_vb C_bnᵀ v^n; ∂ŷ/∂δv = C_θ C_vb C_bnᵀ, ∂ŷ/∂φ = −C_θ C_vb C_bnᵀ [v×]
-    (from Ĉᵀ = Cᵀ(I + [φ×])). C_θ is the suspension pitch θ_s = P_NHC_PITCH_GRAD·ax (``ax`` the
-    low-passed longitudinal acceleration, m/s²): a car's body pitches nose-up when it accelerates
-    and dives when it brakes (pitch gradient, °/g), so its velocity is then not along the
-    body-fixed vehicle x axis. θ_s is a known input (its attitude dependence through ax is second
-    order). ``C`` is Ĉ_bn of ``nom``.
+    ŷ = rows 1,2 of B (Ĉ_bnᵀ v^n + ω̂ × l), B = C_θ C_vb; ∂ŷ/∂δv = B Ĉᵀ, ∂ŷ/∂φ = −B Ĉᵀ [v×]
+    (from Ĉᵀ = Cᵀ(I + [φ×])), ∂ŷ/∂δb_g = B [l×] (ω̂ = ω − δb_g). C_θ is the suspension pitch
+    θ_s = P_NHC_PITCH_GRAD·ax (``ax`` the low-passed longitudinal acceleration, m/s²): a car's
+    body pitches nose-up when it accelerates and dives when it brakes (pitch gradient, °/g), so
+    its velocity is then not along the body-fixed vehicle x axis; θ_s is a known input (its
+    attitude dependence through ax is second order). ``C`` is Ĉ_bn of ``nom``; ``w`` the
+    bias-corrected body rate (rad/s, ω_ib ≈ ω_nb: Earth and transport rate × l is ~1e-4 m/s)
+    and ``w_var`` its per-axis white-noise variance (rad²/s²), which reaches R through the
+    point's arm: Cov(ω × l) = σ_ω² (|l|² I − l lᵀ). An IMU 1.5 m ahead of the rear axle in a
+    20 °/s turn sees 0.5 m/s of lateral velocity that is not slip.
     """
     vn, ve, vd = nom[N_VEL0], nom[N_VEL0 + 1], nom[N_VEL0 + 2]
-    A = np.empty((3, 3))  # C_vb C_bnᵀ
+    B = np.empty((3, 3))  # C_θ C_vb
     for i in range(3):
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += par[P_C_VB + 3 * i + k] * C[j, k]
-            A[i, j] = s
+        for k in range(3):
+            B[i, k] = par[P_C_VB + 3 * i + k]
     th = par[P_NHC_PITCH_GRAD] * ax
     if th != 0.0:
         # v_vehicle = C_y(θ_s)ᵀ v_body with C_y the passive pitch rotation: rows x and z mix
         cs, sn = math.cos(th), math.sin(th)
+        for k in range(3):
+            b0, b2 = B[0, k], B[2, k]
+            B[0, k] = cs * b0 + sn * b2
+            B[2, k] = -sn * b0 + cs * b2
+    A = np.empty((3, 3))  # B Ĉᵀ
+    for i in range(3):
         for j in range(3):
-            a0, a2 = A[0, j], A[2, j]
-            A[0, j] = cs * a0 + sn * a2
-            A[2, j] = -sn * a0 + cs * a2
+            A[i, j] = B[i, 0] * C[j, 0] + B[i, 1] * C[j, 1] + B[i, 2] * C[j, 2]
+    l0, l1, l2 = par[P_NHC_POINT], par[P_NHC_POINT + 1], par[P_NHC_POINT + 2]
+    wl0 = w[1] * l2 - w[2] * l1
+    wl1 = w[2] * l0 - w[0] * l2
+    wl2 = w[0] * l1 - w[1] * l0
     H[:, :] = 0.0
     for r in range(2):
         i = r + 1
-        dz[r] = A[i, 0] * vn + A[i, 1] * ve + A[i, 2] * vd
+        dz[r] = A[i, 0] * vn + A[i, 1] * ve + A[i, 2] * vd + B[i, 0] * wl0 + B[i, 1] * wl1 + B[i, 2] * wl2
         for j in range(3):
             H[r, X_VEL + j] = A[i, j]
         # −A[v×]: [v×] = [[0,−vd,ve],[vd,0,−vn],[−ve,vn,0]]
         H[r, X_ATT] = -(A[i, 1] * vd - A[i, 2] * ve)
         H[r, X_ATT + 1] = -(-A[i, 0] * vd + A[i, 2] * vn)
         H[r, X_ATT + 2] = -(A[i, 0] * ve - A[i, 1] * vn)
+        # B[l×]
+        H[r, X_BG] = B[i, 1] * l2 - B[i, 2] * l1
+        H[r, X_BG + 1] = -B[i, 0] * l2 + B[i, 2] * l0
+        H[r, X_BG + 2] = B[i, 0] * l1 - B[i, 1] * l0
     R[:, :] = 0.0
     R[0, 0] = par[P_NHC_SIG_LAT] ** 2
     R[1, 1] = par[P_NHC_SIG_VERT] ** 2
+    ll = l0 * l0 + l1 * l1 + l2 * l2
+    if ll > 0.0 and w_var > 0.0:
+        lv = (l0, l1, l2)
+        for r in range(2):
+            for q in range(2):
+                s = 0.0
+                for k in range(3):
+                    for m in range(3):
+                        c = (ll if k == m else 0.0) - lv[k] * lv[m]
+                        s += B[r + 1, k] * c * B[q + 1, m]
+                R[r, q] += w_var * s
 
 
 @njit(nogil=True, cache=True)
@@ -285,12 +310,16 @@ def zaru(nom: np.ndarray, mean_raw_omega_b_rps: np.ndarray, sigma_rps):
 
 
 def nhc(nom: np.ndarray, C_vb: np.ndarray, lateral_sigma_mps: float, vertical_sigma_mps: float,
-        suspension_pitch_rad: float = 0.0):
-    """(δz, H, R) of the non-holonomic constraint (:func:`nhc_model`) at suspension pitch θ_s."""
+        suspension_pitch_rad: float = 0.0, nhc_point_b_m=(0.0, 0.0, 0.0), omega_b_rps=(0.0, 0.0, 0.0),
+        omega_var_rps2: float = 0.0):
+    """(δz, H, R) of the non-holonomic constraint (:func:`nhc_model`) at suspension pitch θ_s, for
+    the NHC point l (body FRD from the IMU) at body rate ω (its noise variance per axis)."""
     dz, H, R = np.empty(2), np.empty((2, N_X)), np.empty((2, 2))
     par = _par({P_C_VB: np.asarray(C_vb, dtype=float).ravel(), P_NHC_SIG_LAT: lateral_sigma_mps,
-                P_NHC_SIG_VERT: vertical_sigma_mps, P_NHC_PITCH_GRAD: 1.0})
-    nhc_model(_nom(nom), _C(nom), par, float(suspension_pitch_rad), dz, H, R)
+                P_NHC_SIG_VERT: vertical_sigma_mps, P_NHC_PITCH_GRAD: 1.0,
+                P_NHC_POINT: np.asarray(nhc_point_b_m, dtype=float)})
+    nhc_model(_nom(nom), _C(nom), par, float(suspension_pitch_rad), np.asarray(omega_b_rps, dtype=float),
+              float(omega_var_rps2), dz, H, R)
     return dz, H, R
 
 

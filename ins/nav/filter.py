@@ -47,6 +47,9 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
     par[L.P_NHC_MIN_SPEED] = float(fp.si("nhc.min_speed_mps", 1.0))
     mp = mounting_profile
     par[L.P_NHC_PITCH_GRAD] = float(mp.si("vehicle.pitch_gradient_deg_per_mps2", 0.0)) if mp else 0.0
+    # the point the NHC holds (rear-axle centre) from the IMU; 0: the constraint at the IMU
+    par[L.P_NHC_POINT:L.P_NHC_POINT + 3] = np.asarray(mp.get("vehicle.nhc_point_b_m", [0.0, 0.0, 0.0]) if mp else [0.0] * 3,
+                                                      dtype=float)
     par[L.P_ZUPT_ON] = 1.0 if zupt_on else 0.0
     par[L.P_ZUPT_SIG] = float(fp.si("zupt.sigma_mps", 0.02))
     par[L.P_ZUPT_PERIOD] = 0.1

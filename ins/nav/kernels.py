@@ -369,12 +369,13 @@ def kf_update(nom, P, dz, H, R, gate, force):
 
 
 @njit(nogil=True, cache=True)
-def _nhc_update(nom, P, C, par, stats, ax=0.0):
-    """The non-holonomic constraint (:func:`ins.nav.aids.nhc_model`) through the gated update."""
+def _nhc_update(nom, P, C, par, stats, ax, w, w_var):
+    """The non-holonomic constraint (:func:`ins.nav.aids.nhc_model`) through the gated update;
+    ``w`` the bias-corrected body rate (rad/s) and ``w_var`` its per-axis noise variance."""
     dz = np.empty(2)
     H = np.empty((2, N_X))
     R = np.empty((2, 2))
-    nhc_model(nom, C, par, ax, dz, H, R)
+    nhc_model(nom, C, par, ax, w, w_var, dz, H, R)
     nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False)
     if ok:
         stats[ST_NHC] += 1
@@ -609,7 +610,11 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
             if sp >= par[P_NHC_MIN_SPEED]:
                 flush_cov(st, par, work, stats, rec, t)
                 quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
-                _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX])
+                # the sample's own rate, its ARW noise (q/d per axis) in R
+                w_b = np.empty(3)
+                w_b[0], w_b[1], w_b[2] = t0 / d, t1 / d, t2 / d
+                q_w = max(par[P_QC_ARW], par[P_QC_ARW + 1], par[P_QC_ARW + 2])
+                _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX], w_b, q_w / d)
                 rec_post(st, rec)
             st.acc[A_NHC_T] = 0.0
 

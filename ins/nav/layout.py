@@ -86,7 +86,8 @@ P_ZUPT_ACC_FLOOR = 45  # floor of the horizontal-acceleration bound a ZUPT needs
 P_ZUPT_DIVERGED_S = 46  # a rest this long whose ZUPT the filter refuses: the filter diverged (s)
 P_ZUPT_ACC_TAU = 47  # time constant of the low-passed horizontal specific force (s)
 P_VRW_MAX = 48  # largest accelerometer VRW (m/s/√s), for that bound's noise term
-N_PAR = 49
+P_NHC_POINT = 49  # 3: the point the NHC holds (rear-axle centre) from the IMU, body FRD (m)
+N_PAR = 52
 
 # --- kernel statistics ``stats`` (int64 counters) ---------------------------------------------------
 ST_ZUPT = 0
