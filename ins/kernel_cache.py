@@ -11,6 +11,13 @@ The key hashes file *contents*, not (path, size, mtime): a git checkout rewrites
 changing the code, which would throw away good kernels, and a same-size edit within the mtime
 resolution would keep a stale one. (What the hashing costs per start: docs/navigation.md.)
 
+The kernels are compiled at LLVM optimisation level :data:`OPT_LEVEL` (``NUMBA_OPT``, unless the
+user set it): numba's default 3 spends about a third more compile time than 1 on these kernels
+for no measurable run-time gain (scalar loops over 15×15 matrices; the Allan sums vectorize at
+1 as well; level 0 is 80× slower there), and the bit-identical results (no fast-math, so no
+reassociation at any level). The level is part of the key: kernels compiled at another level are
+never loaded. (Figures: docs/navigation.md.)
+
 ``base`` is ``NUMBA_CACHE_DIR`` when set; otherwise ``ins/__pycache__/numba`` (in the tree, as
 numba's own default ``__pycache__`` beside each source, so that each checkout prunes only its own
 kernels), or the user cache directory when the tree is read-only. numba reads ``NUMBA_CACHE_DIR``
@@ -31,6 +38,8 @@ from pathlib import Path
 PACKAGES = ("ins", "gnss", "drivers")
 #: keyed directories kept under one base: the current one and the most recently used others
 KEEP = 4
+#: LLVM optimisation level the kernels are compiled at when NUMBA_OPT is not set (module docstring)
+OPT_LEVEL = "1"
 _KEY_DIR = re.compile(r"ins-[0-9a-f]{16}")
 
 
@@ -44,9 +53,11 @@ def source_files(root: Path) -> list[Path]:
     return sorted(out)
 
 
-def source_key(root: Path) -> str:
-    """16 hex digits of SHA-1 over each source's path relative to ``root`` and its bytes."""
+def source_key(root: Path, opt_level: str = OPT_LEVEL) -> str:
+    """16 hex digits of SHA-1 over the optimisation level and each source's path relative to
+    ``root`` and its bytes."""
     h = hashlib.sha1()
+    h.update(f"opt={opt_level}\0".encode())
     for p in source_files(root):
         h.update(p.relative_to(root).as_posix().encode())
         h.update(b"\0")
@@ -85,7 +96,7 @@ def prune(base: Path, current: Path, keep: int = KEEP) -> list[Path]:
 def select_cache_dir(root: Path, environ) -> Path:
     """``<base>/ins-<key>``, created and marked as used now; older keys pruned when it is new."""
     base = cache_base(root, environ)
-    d = base / f"ins-{source_key(root)}"
+    d = base / f"ins-{source_key(root, environ.get('NUMBA_OPT', OPT_LEVEL))}"
     new = not d.exists()
     d.mkdir(parents=True, exist_ok=True)
     os.utime(d)
@@ -99,6 +110,7 @@ def configure(root: Path | None = None) -> Path | None:
     checkout this package is in). Returns it, or None (numba left as it was) if it cannot be
     created: the cache is an optimisation, and import must not fail for it."""
     root = Path(__file__).resolve().parents[1] if root is None else root
+    os.environ.setdefault("NUMBA_OPT", OPT_LEVEL)
     try:
         d = select_cache_dir(root, os.environ)
     except OSError:
@@ -106,5 +118,5 @@ def configure(root: Path | None = None) -> Path | None:
     os.environ["NUMBA_CACHE_DIR"] = str(d)
     cfg = sys.modules.get("numba.core.config")
     if cfg is not None:  # numba imported first: it has read the environment already
-        cfg.CACHE_DIR = str(d)
+        cfg.CACHE_DIR = str(d)  # (NUMBA_OPT it re-reads from the environment at each compilation)
     return d

@@ -76,3 +76,23 @@ def test_import_points_numba_at_the_keyed_directory_in_either_order(tmp_path):
         code = f"{first}; from numba.core import config; print(config.CACHE_DIR)"
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         assert Path(out.stdout.strip()) == want, (first, out.stdout, out.stderr)
+
+
+def test_the_optimisation_level_is_part_of_the_key_and_reaches_numba(tmp_path):
+    # kernels compiled at another LLVM level are never loaded for this one, and numba compiles at
+    # the project's level unless the user chose one (numba re-reads NUMBA_OPT when it compiles)
+    root = tmp_path / "src"
+    (root / "ins").mkdir(parents=True)
+    (root / "ins" / "a.py").write_text("x = 1\n")
+    assert kc.source_key(root, "1") != kc.source_key(root, "3")
+    base = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    assert kc.select_cache_dir(root, {**base, "NUMBA_OPT": "3"}) != kc.select_cache_dir(root, base)
+    code = ("import ins, numba; from numba.core import config; numba.njit(lambda: 1)(); "
+            "print(int(config.OPT))")
+    for user, want in ((None, kc.OPT_LEVEL), ("2", "2")):
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
+        env.update({"PYTHONPATH": str(REPO), "NUMBA_CACHE_DIR": str(tmp_path / "c2")})
+        if user:
+            env["NUMBA_OPT"] = user
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == want, (user, out.stdout, out.stderr)
