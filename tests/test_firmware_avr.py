@@ -43,9 +43,11 @@ def sim(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     elf = build / "avr" / "adis_bridge.elf"
     nm = subprocess.run(["avr-nm", "-S", "-C", str(elf)], capture_output=True, text=True, check=True).stdout
-    ranges = []
+    ranges, functions = [], []
     for line in nm.splitlines():
         parts = line.split(maxsplit=3)
+        if len(parts) == 4 and parts[2] in "tTwW":
+            functions.append((int(parts[0], 16), int(parts[1], 16), parts[3]))
         if len(parts) == 4 and parts[3] in IDLE_SYMBOLS:
             lo, size = int(parts[0], 16), int(parts[1], 16)
             ranges.append(f"{lo:x}:{lo + size:x}")
@@ -57,7 +59,8 @@ def sim(tmp_path_factory):
     info = json.loads(r.stdout.strip().splitlines()[-1])
     load = lambda ext: np.fromfile(str(out) + ext, dtype="<u8")  # noqa: E731
     return {"info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
-            "edges": load(".edges"), "busy": load(".busy"), "size": subprocess.run(
+            "edges": load(".edges"), "busy": load(".busy"), "prof": load(".prof"), "functions": functions,
+            "size": subprocess.run(
                 ["avr-size", str(elf)], capture_output=True, text=True).stdout}
 
 
@@ -145,3 +148,24 @@ def test_latency_and_headroom(sim):
           f"max {last.max() * to_us:.0f} µs (simavr's 11-bit word: on the wire 35 × 20 µs, not 35 × 22)\n"
           f"CPU busy per frame period: median {np.median(b):.0f}, max {b.max()} of {period:.0f} cycles "
           f"(headroom {1 - np.median(b) / period:.1%} median, {headroom:.1%} worst)")
+
+
+def test_where_the_cycles_go(sim):
+    """The harness's per-instruction profile, summed by function: it accounts for every cycle
+    of the run from the first edge on, and the busy part of it is the .busy total."""
+    prof, n = sim["prof"], len(sim["edges"])
+    per_fn, idle = {}, 0
+    for lo, size, name in sim["functions"]:
+        c = int(prof[lo // 2:(lo + size) // 2].sum())
+        if name in IDLE_SYMBOLS:
+            idle += c
+        elif c:
+            per_fn[name] = per_fn.get(name, 0) + c
+    other = int(prof.sum()) - idle - sum(per_fn.values())  # vector table jumps, libgcc stubs
+    # the profile and the busy counter see the same cycles (the last, cut-short period included)
+    assert abs(sum(per_fn.values()) + other - int(sim["busy"].sum())) <= 4 * n
+    period = F_CPU / SAMPLE_HZ
+    top = sorted(per_fn.items(), key=lambda kv: -kv[1])[:8]
+    print("\nbusy cycles per frame period, by function: " + "; ".join(
+        f"{name} {c / n:.0f} ({c / n / period:.1%})" for name, c in top) +
+        f"; rest {(sum(per_fn.values()) - sum(c for _, c in top) + other) / n:.0f}; idle {idle / n:.0f}")

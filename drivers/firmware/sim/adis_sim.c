@@ -20,8 +20,10 @@
  * usage: adis_sim FIRMWARE.elf SECONDS OUT_PREFIX [LO:HI ...]
  *   writes OUT_PREFIX.uart (the bytes), .uart_cycles (u64 cycle of each byte), .edges (u64 cycle
  *   of each data-ready edge) and .busy (u64 cycles per edge interval with the program counter
- *   outside the LO:HI byte-address ranges, which name the code that only polls), and prints one
- *   JSON object with the register settings and SPI timing it saw.
+ *   outside the LO:HI byte-address ranges, which name the code that only polls), .prof (u64
+ *   cycles spent at each flash word, byte address / 2, from the first edge on: the test maps it
+ *   to symbols to say where the busy cycles go), and prints one JSON object with the register
+ *   settings and SPI timing it saw.
  *
  * The simulated sensor is written from the protocol doc (../shared/docs/adis16354-serial.md);
  * the test (tests/test_firmware_avr.py) computes the same pattern in Python.
@@ -71,6 +73,8 @@ static void push(vec_t *a, uint64_t x) {
     a->v[a->n++] = x;
 }
 static vec_t uart_cycles, edges, busy;
+#define FLASH_WORDS 16384u /* ATmega328P: 32 KB of flash */
+static uint64_t prof[FLASH_WORDS];
 static uint8_t *uart_bytes;
 static size_t uart_n, uart_cap;
 
@@ -268,6 +272,7 @@ int main(int argc, char **argv) {
             int idle = 0;
             for (int r = 0; r < nr; r++) idle |= pc >= lo[r] && pc < hi[r];
             if (!idle) busy.v[busy.n - 1] += avr->cycle - c0;
+            if (pc / 2 < FLASH_WORDS) prof[pc / 2] += avr->cycle - c0;
         }
     }
     if (state == cpu_Done || state == cpu_Crashed) {
@@ -279,7 +284,8 @@ int main(int argc, char **argv) {
     if (!write_file(out, ".uart", uart_bytes, uart_n) ||
         !write_file(out, ".uart_cycles", uart_cycles.v, uart_cycles.n * sizeof(uint64_t)) ||
         !write_file(out, ".edges", edges.v, edges.n * sizeof(uint64_t)) ||
-        !write_file(out, ".busy", busy.v, busy.n * sizeof(uint64_t)))
+        !write_file(out, ".busy", busy.v, busy.n * sizeof(uint64_t)) ||
+        !write_file(out, ".prof", prof, sizeof prof))
         return 2;
     printf("{\"f_cpu_hz\": %u, \"cycles\": %" PRIu64 ", \"edges\": %zu, \"uart_bytes\": %zu, "
            "\"ubrr0\": %u, \"u2x0\": %u, \"spi_transfers\": %" PRIu64 ", \"spi_bad_transfers\": %" PRIu64 ", "
