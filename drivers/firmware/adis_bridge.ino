@@ -59,14 +59,36 @@ static void on_data_ready() {
     data_ready = true;
 }
 
-/* One 16-bit transfer: sends `out`, returns what the sensor shifted out (the answer to the
- * previous command: reads are pipelined by one transfer). */
+/* Chip select. digitalWrite looks the pin's port and mask up in flash tables and checks for a
+ * PWM timer on every call (about 85 cycles with turnOffPWM); the bridge toggles CS 24 times a
+ * sample, so on the AVR it writes the port register it looked up once in setup(). The
+ * read-modify-write is not atomic, which is safe only because no interrupt handler of this
+ * firmware writes CS's port. */
+#if defined(__AVR__)
+static volatile uint8_t *cs_port;
+static uint8_t cs_mask;
+static inline void cs_init() {
+    cs_port = portOutputRegister(digitalPinToPort(PIN_CS));
+    cs_mask = digitalPinToBitMask(PIN_CS);
+}
+static inline void cs_low() { *cs_port &= (uint8_t)~cs_mask; }
+static inline void cs_high() { *cs_port |= cs_mask; }
+#else
+static inline void cs_init() {}
+static inline void cs_low() { digitalWrite(PIN_CS, LOW); }
+static inline void cs_high() { digitalWrite(PIN_CS, HIGH); }
+#endif
+
+/* One 16-bit transfer, inside a transaction (spi_begin/spi_end around a group of them): sends
+ * `out`, returns what the sensor shifted out (the answer to the previous command: reads are
+ * pipelined by one transfer). The stall follows every transfer, so the next one, of this group
+ * or the next, never starts sooner. */
+static void spi_begin() { SPI.beginTransaction(spi_cfg); }
+static void spi_end() { SPI.endTransaction(); }
 static uint16_t xfer16(uint16_t out) {
-    SPI.beginTransaction(spi_cfg);
-    digitalWrite(PIN_CS, LOW);
+    cs_low();
     uint16_t in = SPI.transfer16(out);
-    digitalWrite(PIN_CS, HIGH);
-    SPI.endTransaction();
+    cs_high();
     delayMicroseconds(STALL_US);
     return in;
 }
@@ -88,10 +110,15 @@ static void on_command(void *ctx, const adis_frame_t *f) {
     uint8_t out[16];
     switch (f->type) {
     case ADIS_T_WRITE:
+        spi_begin();
         write_reg(f->address, f->value);
+        spi_end();
         break;
     case ADIS_T_READ: {
-        size_t n = adis_encode_reply(f->address, read_reg(f->address), out);
+        spi_begin();
+        uint16_t value = read_reg(f->address);
+        spi_end();
+        size_t n = adis_encode_reply(f->address, value, out);
         Serial.write(out, n);
         break;
     }
@@ -107,6 +134,7 @@ static void on_command(void *ctx, const adis_frame_t *f) {
 void setup() {
     pinMode(PIN_CS, OUTPUT);
     digitalWrite(PIN_CS, HIGH);
+    cs_init();
     SPI.begin();
     Serial.begin(BAUD);
     adis_parser_init(&parser, ADIS_ROLE_BRIDGE, on_command, NULL);
@@ -120,6 +148,7 @@ __attribute__((noinline)) static void send_sample(uint16_t seq, uint32_t clock_u
     uint16_t words[ADIS_N_WORDS];
     uint16_t any = 0;
     /* pipelined reads: each transfer sends the next address and returns the previous one */
+    spi_begin();
     xfer16((uint16_t)REG_FIRST_OUT << 8);
     for (uint8_t i = 0; i < ADIS_N_WORDS; i++) {
         uint8_t next = (uint8_t)(REG_FIRST_OUT + 2 * (i + 1));
@@ -127,6 +156,7 @@ __attribute__((noinline)) static void send_sample(uint16_t seq, uint32_t clock_u
         any |= words[i];
     }
     uint16_t diag = (any & EA_BIT) ? read_reg(REG_DIAG_STAT) : 0;
+    spi_end();
     uint8_t frame[ADIS_DATA_FRAME_LEN];
     size_t n = adis_encode_data(seq, clock_us, words, diag, frame);
     Serial.write(frame, n);
