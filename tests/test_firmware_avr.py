@@ -26,8 +26,9 @@ F_CPU = 16_000_000
 SAMPLE_HZ = 819.2
 SECONDS = 10
 BAUD = 500_000
-# what loop() does while no sample is pending: the cycles spent here are the headroom
-IDLE_SYMBOLS = ("main", "loop", "HardwareSerial::available()", "serialEventRun()", "Serial0_available()")
+# what loop() does while no sample is pending: the cycles spent here are the headroom (the
+# firmware's own UART driver is inlined into loop(), so main() and loop() are all of it)
+IDLE_SYMBOLS = ("main", "loop")
 
 
 def pattern(k, i):

@@ -48,9 +48,12 @@ AVR_INC := -I$(AVR_CORE) -I$(ARDUINO_AVR)/variants/standard -I$(AVR_SPI) -I$(CUR
 AVR_COMMON := -g -Os -Wall -Wextra -ffunction-sections -fdata-sections -MMD $(AVR_DEFS) $(AVR_INC)
 AVR_CFLAGS := -std=gnu11 $(AVR_COMMON)
 AVR_CXXFLAGS := -std=gnu++11 -fno-exceptions -fno-threadsafe-statics -fpermissive $(AVR_COMMON)
-# the core files the sketch pulls in (the linker drops what it does not use)
+# the core files the sketch pulls in (the linker drops what it does not use). Not
+# HardwareSerial*.cpp/Print/Stream: on the ATmega328P the sketch has its own USART0 interrupt
+# handlers, and HardwareSerial0.cpp's would clash with them (in the Arduino IDE the core is an
+# archive, and that member is not linked unless Serial is used)
 AVR_CORE_C := hooks.c wiring.c wiring_digital.c WInterrupts.c
-AVR_CORE_CXX := main.cpp abi.cpp new.cpp HardwareSerial.cpp HardwareSerial0.cpp Print.cpp Stream.cpp
+AVR_CORE_CXX := main.cpp abi.cpp new.cpp
 AVR_OBJS := $(AVR_BUILD)/sketch.o $(AVR_BUILD)/adis_frame.o $(AVR_BUILD)/SPI.o \
 	$(AVR_CORE_C:%.c=$(AVR_BUILD)/core/%.o) $(AVR_CORE_CXX:%.cpp=$(AVR_BUILD)/core/%.o)
 AVR_ELF := $(AVR_BUILD)/adis_bridge.elf

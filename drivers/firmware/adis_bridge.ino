@@ -23,7 +23,8 @@
  * UBRRn = 4 gives 400 000 (-13.2 %), far beyond the receiver tolerance of about ±2 % the
  * datasheet gives ("Asynchronous Operational Range"). 1 000 000 (UBRRn = 1) is exact too, but
  * not every USB-serial adapter makes it, and 500 000 leaves enough margin. Arduino's
- * Serial.begin picks U2X and UBRRn = 3 for this rate by itself.
+ * Serial.begin picks U2X and UBRRn = 3 for this rate by itself; the ATmega328P driver below
+ * sets the same registers, and refuses to build for a rate the clock does not divide exactly.
  *
  * The data-ready configuration (MSC_CTRL) is left at the sensor's power-on setting; check the
  * datasheet's MSC_CTRL table for the DIO line and polarity your board needs.
@@ -52,6 +53,84 @@ static volatile uint32_t edge_clock_us = 0;
 static volatile uint16_t edge_count = 0;
 static bool streaming = true;
 static adis_parser_t parser;
+
+/* The UART. On the ATmega328P (Uno, Nano) the bridge drives USART0 itself instead of through
+ * Arduino's HardwareSerial: that class costs about 110 cycles a byte to queue (Print::write
+ * calls the virtual write(uint8_t) once per byte) and 115 more in its data-register-empty
+ * interrupt (which saves 15 registers to call an out-of-line handler), together 8 000 of the
+ * 19 531 cycles of a sample period for a 36-byte frame (measured in simavr, docs/drivers.md).
+ * Here a frame is copied into a 128-byte ring (three frames and a reply) and the interrupt
+ * handler moves one byte into UDR0: the interrupt-driven transmit of the datasheet's USART
+ * chapter ("Data Register Empty Interrupt"). uart_write waits only when the ring is full, which
+ * at 59 % line use needs the host to send many commands at once. Other boards use Serial. */
+#if defined(__AVR_ATmega328P__)
+#include <avr/interrupt.h>
+#include <avr/io.h>
+/* BAUD = f_osc / (8 (UBRR0 + 1)) with U2X0 = 1 (datasheet, "Equations for Calculating Baud Rate
+ * Register Setting"): an integer divisor, or the rate is off (see the header) */
+static_assert(F_CPU % (8UL * BAUD) == 0, "the UART cannot make BAUD exactly from F_CPU");
+static const uint16_t UBRR_VALUE = (uint16_t)(F_CPU / (8UL * BAUD) - 1);
+static const uint8_t TX_SIZE = 128, RX_SIZE = 64; /* powers of two: the indices wrap by a mask */
+static volatile uint8_t tx_ring[TX_SIZE], rx_ring[RX_SIZE];
+static volatile uint8_t tx_head, tx_tail, rx_head, rx_tail;
+
+ISR(USART_UDRE_vect) {
+    uint8_t t = tx_tail;
+    UDR0 = tx_ring[t];
+    t = (uint8_t)((t + 1u) & (TX_SIZE - 1u));
+    tx_tail = t;
+    if (t == tx_head) UCSR0B &= (uint8_t)~_BV(UDRIE0); /* ring empty: stop asking */
+}
+
+ISR(USART_RX_vect) {
+    bool parity_error = UCSR0A & _BV(UPE0); /* read before UDR0, as the datasheet requires */
+    uint8_t c = UDR0;
+    uint8_t h = rx_head, next = (uint8_t)((h + 1u) & (RX_SIZE - 1u));
+    if (!parity_error && next != rx_tail) { /* a full ring drops the byte; the parser resyncs */
+        rx_ring[h] = c;
+        rx_head = next;
+    }
+}
+
+static void uart_begin() {
+    UCSR0A = _BV(U2X0);
+    UBRR0H = (uint8_t)(UBRR_VALUE >> 8);
+    UBRR0L = (uint8_t)UBRR_VALUE;
+    UCSR0C = _BV(UCSZ01) | _BV(UCSZ00); /* 8N1 */
+    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
+}
+
+static int uart_read() {
+    uint8_t t = rx_tail;
+    if (t == rx_head) return -1;
+    uint8_t c = rx_ring[t];
+    rx_tail = (uint8_t)((t + 1u) & (RX_SIZE - 1u));
+    return c;
+}
+
+static void uart_write(const uint8_t *data, uint8_t n) {
+    uint8_t h = tx_head;
+    for (uint8_t i = 0; i < n; i++) {
+        uint8_t next = (uint8_t)((h + 1u) & (TX_SIZE - 1u));
+        while (next == tx_tail) { /* full: the interrupt frees a byte every 20 µs */
+        }
+        tx_ring[h] = data[i];
+        h = next;
+    }
+    /* publish the bytes, then enable the interrupt. UCSR0B is beyond the reach of sbi, and the
+     * handler clears UDRIE0 in it: without cli the handler could empty the ring between our
+     * read and write of UCSR0B, and our stale write would re-enable it on an empty ring. */
+    uint8_t sreg = SREG;
+    cli();
+    tx_head = h;
+    UCSR0B |= _BV(UDRIE0);
+    SREG = sreg;
+}
+#else
+static void uart_begin() { Serial.begin(BAUD); }
+static int uart_read() { return Serial.available() ? Serial.read() : -1; }
+static void uart_write(const uint8_t *data, uint8_t n) { Serial.write(data, n); }
+#endif
 
 static void on_data_ready() {
     edge_clock_us = micros();
@@ -119,7 +198,7 @@ static void on_command(void *ctx, const adis_frame_t *f) {
         uint16_t value = read_reg(f->address);
         spi_end();
         size_t n = adis_encode_reply(f->address, value, out);
-        Serial.write(out, n);
+        uart_write(out, (uint8_t)n);
         break;
     }
     case ADIS_T_STOP:
@@ -136,7 +215,7 @@ void setup() {
     digitalWrite(PIN_CS, HIGH);
     cs_init();
     SPI.begin();
-    Serial.begin(BAUD);
+    uart_begin();
     adis_parser_init(&parser, ADIS_ROLE_BRIDGE, on_command, NULL);
     pinMode(PIN_DATA_READY, INPUT);
     attachInterrupt(digitalPinToInterrupt(PIN_DATA_READY), on_data_ready, RISING);
@@ -159,12 +238,12 @@ __attribute__((noinline)) static void send_sample(uint16_t seq, uint32_t clock_u
     spi_end();
     uint8_t frame[ADIS_DATA_FRAME_LEN];
     size_t n = adis_encode_data(seq, clock_us, words, diag, frame);
-    Serial.write(frame, n);
+    uart_write(frame, (uint8_t)n);
 }
 
 void loop() {
-    while (Serial.available()) {
-        uint8_t b = (uint8_t)Serial.read();
+    for (int c; (c = uart_read()) >= 0;) {
+        uint8_t b = (uint8_t)c;
         adis_parser_feed(&parser, &b, 1);
     }
     if (data_ready) {
