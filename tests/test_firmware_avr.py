@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.adis16354 import AdisDecoder, N_WORDS
+from drivers.adis16354 import CMD_START, CMD_STOP, AdisDecoder, N_WORDS, encode_command, encode_read, encode_write
 
 REPO = Path(__file__).resolve().parents[1]
 FW = REPO / "drivers" / "firmware"
@@ -59,7 +59,7 @@ def sim(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     info = json.loads(r.stdout.strip().splitlines()[-1])
     load = lambda ext: np.fromfile(str(out) + ext, dtype="<u8")  # noqa: E731
-    return {"info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
+    return {"build": build, "elf": elf, "info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
             "edges": load(".edges"), "busy": load(".busy"), "prof": load(".prof"), "functions": functions,
             "size": subprocess.run(
                 ["avr-size", str(elf)], capture_output=True, text=True).stdout}
@@ -170,3 +170,36 @@ def test_where_the_cycles_go(sim):
     print("\nbusy cycles per frame period, by function: " + "; ".join(
         f"{name} {c / n:.0f} ({c / n / period:.1%})" for name, c in top) +
         f"; rest {(sum(per_fn.values()) - sum(c for _, c in top) + other) / n:.0f}; idle {idle / n:.0f}")
+
+
+def test_host_commands(sim, tmp_path):
+    """The receive path on the MCU: a write, a read, a stop and a start sent to the UART's
+    receiver. The write becomes two SPI byte writes, the read is answered with what was written,
+    nothing is sent while stopped, and the sequence after the start counts the edges that fell
+    meanwhile."""
+    t_write, t_read, t_stop, t_start, seconds = 60_000, 80_000, 100_000, 150_000, 0.25
+    cmds = {t_write: encode_write(0x38, 0x0102), t_read: encode_read(0x38), t_stop: encode_command(CMD_STOP),
+            t_start: encode_command(CMD_START)}
+    out = tmp_path / "cmd"
+    r = subprocess.run([str(sim["build"] / "adis_sim"), str(sim["elf"]), str(seconds), str(out),
+                        *(f"rx@{t}={b.hex()}" for t, b in cmds.items())], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    info = json.loads(r.stdout.strip().splitlines()[-1])
+    assert info["spi_writes"] == 2 and info["spi_bad_transfers"] == info["spi_stray_bytes"] == 0
+    dec = AdisDecoder(nominal_rate_hz=SAMPLE_HZ)
+    frames = dec.feed(Path(str(out) + ".uart").read_bytes())
+    st = dec.stats
+    assert (st.crc_errors, st.length_errors, st.garbage_bytes) == (0, 0, 0)
+    assert [(a, v) for a, v, _ in dec.replies] == [(0x38, 0x0102)]
+    seq = np.array([f.seq for f in frames])
+    steps = np.diff(seq)
+    assert (steps >= 1).all() and (steps > 1).sum() == 1  # one gap: the stop
+    gap = int(steps.max()) - 1
+    edge_us = lambda k: 20_000 + k * 1e6 / SAMPLE_HZ  # noqa: E731  (FIRST_EDGE_US of adis_sim.c)
+    stopped = [k for k in range(int(seconds * SAMPLE_HZ)) if t_stop < edge_us(k) < t_start]
+    # the 7-byte commands take 7 × 22 µs to arrive: an edge or two at each end may fall either way
+    assert abs(gap - len(stopped)) <= 3, (gap, len(stopped))
+    words = np.array([f.words for f in frames], dtype=np.int64) & 0x3FFF
+    assert np.array_equal(words, [[pattern(int(k), i) for i in range(N_WORDS)] for k in seq])
+    print(f"\nhost commands: write → {info['spi_writes']} SPI byte writes, read reply {list(dec.replies)[0][:2]}, "
+          f"stop/start gap {gap} samples ({len(stopped)} edges fell while stopped)")

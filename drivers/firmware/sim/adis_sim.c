@@ -17,7 +17,11 @@
  * the divider set in SPCR/SPSR (ATmega328P datasheet, "Relationship Between SCK and the
  * Oscillator Frequency" table), as the hardware does; the rest of simavr's SPI stays in use.
  *
- * usage: adis_sim FIRMWARE.elf SECONDS OUT_PREFIX [LO:HI ...]
+ *   - the UART0 receive line: each rx@MICROS=HEX argument feeds those bytes (host commands) to
+ *     the firmware at that time after reset, paced at the line rate by simavr's input FIFO.
+ *     Registers other than the outputs and DIAG_STAT hold what was written to them.
+ *
+ * usage: adis_sim FIRMWARE.elf SECONDS OUT_PREFIX [LO:HI ...] [rx@MICROS=HEX ...]
  *   writes OUT_PREFIX.uart (the bytes), .uart_cycles (u64 cycle of each byte), .edges (u64 cycle
  *   of each data-ready edge) and .busy (u64 cycles per edge interval with the program counter
  *   outside the LO:HI byte-address ranges, which name the code that only polls), .prof (u64
@@ -88,11 +92,13 @@ static uint16_t pattern_word(int64_t k, int i) {
     return (uint16_t)(((uint64_t)k * 7u + (uint64_t)i * 1000u + 123u) & value_mask(i));
 }
 static int alarm_sample(int64_t k) { return k >= 0 && (uint64_t)k % ALARM_EVERY == ALARM_EVERY - 1; }
+static uint8_t regfile[64]; /* the bytes written to the other registers */
 
 static uint16_t read_register(uint8_t addr) {
-    if (sample < 0) return 0;
     if (addr == REG_DIAG_STAT) return alarm_sample(sample) ? DIAG_PATTERN : 0;
-    if (addr < REG_FIRST_OUT || addr > REG_FIRST_OUT + 2 * (N_WORDS - 1) || (addr & 1)) return 0;
+    if (addr < REG_FIRST_OUT || addr > REG_FIRST_OUT + 2 * (N_WORDS - 1))
+        return (uint16_t)(regfile[addr & 0x3E] | (regfile[(addr & 0x3E) + 1] << 8));
+    if (sample < 0 || (addr & 1)) return 0;
     int i = (addr - REG_FIRST_OUT) / 2;
     uint16_t w = pattern_word(sample, i);
     if (nd_pending[i]) w |= ND_BIT;
@@ -129,7 +135,7 @@ static void on_cs(struct avr_irq_t *irq, uint32_t value, void *param) {
         if (cs_rise - cs_fall > max_cs_low) max_cs_low = cs_rise - cs_fall;
         transfers++;
         if (nbytes != 2) { bad_transfers++; return; }
-        if (cmd & 0x8000u) { writes++; next_answer = 0; }
+        if (cmd & 0x8000u) { writes++; next_answer = 0; regfile[(cmd >> 8) & 0x3F] = (uint8_t)cmd; }
         else next_answer = read_register((uint8_t)((cmd >> 8) & 0x3F));
     }
 }
@@ -206,6 +212,18 @@ static void on_uart_byte(struct avr_irq_t *irq, uint32_t value, void *param) {
     push(&uart_cycles, avr->cycle);
 }
 
+/* host commands: bytes fed to the UART receiver at a given cycle */
+#define MAX_RX 16
+typedef struct { uint8_t b[64]; size_t n; } rx_burst_t;
+static rx_burst_t rx[MAX_RX];
+static avr_cycle_count_t rx_send(avr_t *a, avr_cycle_count_t when, void *param) {
+    (void)when;
+    rx_burst_t *r = param;
+    for (size_t i = 0; i < r->n; i++)
+        avr_raise_irq(avr_io_getirq(a, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), r->b[i]);
+    return 0;
+}
+
 static int write_file(const char *prefix, const char *ext, const void *data, size_t size) {
     char path[4096];
     snprintf(path, sizeof path, "%s%s", prefix, ext);
@@ -223,11 +241,28 @@ int main(int argc, char **argv) {
         return 2;
     }
     double seconds = atof(argv[2]);
-    uint32_t lo[MAX_RANGES], hi[MAX_RANGES];
-    int nr = 0;
-    for (int a = 4; a < argc && nr < MAX_RANGES; a++, nr++) {
-        if (sscanf(argv[a], "%" SCNx32 ":%" SCNx32, &lo[nr], &hi[nr]) != 2) {
-            fprintf(stderr, "adis_sim: %s is not a LO:HI address range\n", argv[a]);
+    uint32_t lo[MAX_RANGES], hi[MAX_RANGES], rx_us[MAX_RX];
+    int nr = 0, nrx = 0;
+    for (int a = 4; a < argc; a++) {
+        unsigned pos = 0;
+        if (!strncmp(argv[a], "rx@", 3) && nrx < MAX_RX &&
+            sscanf(argv[a], "rx@%" SCNu32 "=%n", &rx_us[nrx], &pos) == 1 && pos) {
+            const char *h = argv[a] + pos;
+            size_t len = strlen(h);
+            rx_burst_t *r = &rx[nrx++];
+            for (r->n = 0; r->n < sizeof r->b && 2 * r->n + 1 < len; r->n++) {
+                unsigned v;
+                if (sscanf(h + 2 * r->n, "%2x", &v) != 1) break;
+                r->b[r->n] = (uint8_t)v;
+            }
+            if (r->n == 0 || 2 * r->n != len) {
+                fprintf(stderr, "adis_sim: %s: want rx@MICROS=HEX, at most %zu bytes\n", argv[a], sizeof r->b);
+                return 2;
+            }
+        } else if (nr < MAX_RANGES && sscanf(argv[a], "%" SCNx32 ":%" SCNx32, &lo[nr], &hi[nr]) == 2) {
+            nr++;
+        } else {
+            fprintf(stderr, "adis_sim: %s is not a LO:HI address range nor rx@MICROS=HEX\n", argv[a]);
             return 2;
         }
     }
@@ -259,6 +294,8 @@ int main(int argc, char **argv) {
     first_edge = (uint64_t)FIRST_EDGE_US * (F_CPU_HZ / 1000000u);
     n_edges_max = (uint64_t)(seconds * SAMPLE_HZ + 0.5);
     avr_cycle_timer_register(avr, first_edge, dr_rise, NULL);
+    for (int i = 0; i < nrx; i++)
+        avr_cycle_timer_register(avr, (avr_cycle_count_t)rx_us[i] * (F_CPU_HZ / 1000000u), rx_send, &rx[i]);
     /* run on one frame period past the last edge, so its frame is out */
     uint64_t end = edge_at(n_edges_max) + 2u * (uint64_t)(F_CPU_HZ / SAMPLE_HZ);
 
