@@ -143,6 +143,12 @@ def test_latency_and_headroom(sim):
     # (12 × (16 SCK periods at 1 MHz + the 10 µs STALL_US)), and never more than the period.
     # Whether the firmware keeps up is test_every_sample_arrives_decoded's sequence check.
     assert (b >= 12 * (16 + 10) * F_CPU // 1_000_000).all() and (b <= period + 1).all()
+    # Headroom: no frame period more than 70 % busy. Keeping up in the simulator is not enough
+    # on a board: a host command handled in the same period (two more SPI transfers and the
+    # parser), a longer interrupt, or a sensor clock a little fast must not push a sample past
+    # the next edge, and a bridge near 100 % loses samples at the first such event. 30 % of the
+    # period (366 µs) covers several of them at once.
+    assert b.max() <= 0.70 * period, f"worst frame period {b.max() / period:.1%} busy"
     to_us = 1e6 / F_CPU
     print(f"\n{sim['size'].strip()}\nsample → first UART byte: median {np.median(first) * to_us:.0f} µs, "
           f"max {first.max() * to_us:.0f} µs; → last byte written: median {np.median(last) * to_us:.0f} µs, "

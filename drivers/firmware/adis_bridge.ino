@@ -55,14 +55,14 @@ static bool streaming = true;
 static adis_parser_t parser;
 
 /* The UART. On the ATmega328P (Uno, Nano) the bridge drives USART0 itself instead of through
- * Arduino's HardwareSerial: that class costs about 110 cycles a byte to queue (Print::write
- * calls the virtual write(uint8_t) once per byte) and 115 more in its data-register-empty
- * interrupt (which saves 15 registers to call an out-of-line handler), together 8 000 of the
- * 19 531 cycles of a sample period for a 36-byte frame (measured in simavr, docs/drivers.md).
- * Here a frame is copied into a 128-byte ring (three frames and a reply) and the interrupt
- * handler moves one byte into UDR0: the interrupt-driven transmit of the datasheet's USART
- * chapter ("Data Register Empty Interrupt"). uart_write waits only when the ring is full, which
- * at 59 % line use needs the host to send many commands at once. Other boards use Serial. */
+ * Arduino's HardwareSerial: that class queues a buffer one virtual write(uint8_t) call per
+ * byte, and its data-register-empty interrupt saves every call-clobbered register to call an
+ * out-of-line handler; for 36 bytes a sample the two were the largest share of the CPU time
+ * (simavr profile, docs/drivers.md). Here a frame is copied into a 128-byte ring (three frames
+ * and a reply) and the interrupt handler moves one byte into UDR0: the interrupt-driven
+ * transmit of the datasheet's USART chapter ("Data Register Empty Interrupt"). uart_write
+ * waits only when the ring is full, which at 59 % line use needs the host to send many
+ * commands at once. Other boards use Serial. */
 #if defined(__AVR_ATmega328P__)
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -139,8 +139,8 @@ static void on_data_ready() {
 }
 
 /* Chip select. digitalWrite looks the pin's port and mask up in flash tables and checks for a
- * PWM timer on every call (about 85 cycles with turnOffPWM); the bridge toggles CS 24 times a
- * sample, so on the AVR it writes the port register it looked up once in setup(). The
+ * PWM timer on every call; the bridge toggles CS 24 times a sample, so on the AVR it writes
+ * the port register it looked up once in setup(). The
  * read-modify-write is not atomic, which is safe only because no interrupt handler of this
  * firmware writes CS's port. */
 #if defined(__AVR__)

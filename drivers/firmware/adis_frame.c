@@ -11,10 +11,10 @@
 /* A byte at a time instead of a bit at a time: the shift-and-xor form of poly 0x1021 that
  * avr-libc documents for _crc_xmodem_update (<util/crc16.h>; XMODEM is this CRC with init 0).
  * With the bitwise loop the ATmega328P bridge ran out of time and missed samples at 819.2 /s
- * (measured in simavr, figures in docs/drivers.md). On the AVR the C form still costs about
- * 70 cycles a byte, because avr-gcc makes the 16-bit shifts by 4 and 5 into loops; avr-libc's
- * _crc_xmodem_update is the same step in straight-line assembly (about 20 cycles). The host
- * build checks the C form against the vectors, the simavr test every AVR frame's CRC. */
+ * (measured in simavr, figures in docs/drivers.md). On the AVR the C form is still slow,
+ * because avr-gcc makes the 16-bit shifts by 4 and 5 into loops; avr-libc's
+ * _crc_xmodem_update is the same step in straight-line assembly. The host build checks the C
+ * form against the vectors, the simavr test every AVR frame's CRC. */
 uint16_t adis_crc16(const uint8_t *data, size_t n)
 {
     uint16_t crc = 0xFFFFu;
