@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.adis16354 import AdisDecoder, N_WORDS
+from drivers.adis16354 import CMD_START, CMD_STOP, AdisDecoder, N_WORDS, encode_command, encode_read, encode_write
 
 REPO = Path(__file__).resolve().parents[1]
 FW = REPO / "drivers" / "firmware"
@@ -26,8 +26,9 @@ F_CPU = 16_000_000
 SAMPLE_HZ = 819.2
 SECONDS = 10
 BAUD = 500_000
-# what loop() does while no sample is pending: the cycles spent here are the headroom
-IDLE_SYMBOLS = ("main", "loop", "HardwareSerial::available()", "serialEventRun()", "Serial0_available()")
+# what loop() does while no sample is pending: the cycles spent here are the headroom (the
+# firmware's own UART driver is inlined into loop(), so main() and loop() are all of it)
+IDLE_SYMBOLS = ("main", "loop")
 
 
 def pattern(k, i):
@@ -43,9 +44,11 @@ def sim(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     elf = build / "avr" / "adis_bridge.elf"
     nm = subprocess.run(["avr-nm", "-S", "-C", str(elf)], capture_output=True, text=True, check=True).stdout
-    ranges = []
+    ranges, functions = [], []
     for line in nm.splitlines():
         parts = line.split(maxsplit=3)
+        if len(parts) == 4 and parts[2] in "tTwW":
+            functions.append((int(parts[0], 16), int(parts[1], 16), parts[3]))
         if len(parts) == 4 and parts[3] in IDLE_SYMBOLS:
             lo, size = int(parts[0], 16), int(parts[1], 16)
             ranges.append(f"{lo:x}:{lo + size:x}")
@@ -56,8 +59,9 @@ def sim(tmp_path_factory):
     assert r.returncode == 0, r.stdout + r.stderr
     info = json.loads(r.stdout.strip().splitlines()[-1])
     load = lambda ext: np.fromfile(str(out) + ext, dtype="<u8")  # noqa: E731
-    return {"info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
-            "edges": load(".edges"), "busy": load(".busy"), "size": subprocess.run(
+    return {"build": build, "elf": elf, "info": info, "uart": (Path(str(out) + ".uart")).read_bytes(), "uart_cycles": load(".uart_cycles"),
+            "edges": load(".edges"), "busy": load(".busy"), "prof": load(".prof"), "functions": functions,
+            "size": subprocess.run(
                 ["avr-size", str(elf)], capture_output=True, text=True).stdout}
 
 
@@ -139,9 +143,69 @@ def test_latency_and_headroom(sim):
     # (12 × (16 SCK periods at 1 MHz + the 10 µs STALL_US)), and never more than the period.
     # Whether the firmware keeps up is test_every_sample_arrives_decoded's sequence check.
     assert (b >= 12 * (16 + 10) * F_CPU // 1_000_000).all() and (b <= period + 1).all()
+    # Headroom: no frame period more than 70 % busy. Keeping up in the simulator is not enough
+    # on a board: a host command handled in the same period (two more SPI transfers and the
+    # parser), a longer interrupt, or a sensor clock a little fast must not push a sample past
+    # the next edge, and a bridge near 100 % loses samples at the first such event. 30 % of the
+    # period (366 µs) covers several of them at once.
+    assert b.max() <= 0.70 * period, f"worst frame period {b.max() / period:.1%} busy"
     to_us = 1e6 / F_CPU
     print(f"\n{sim['size'].strip()}\nsample → first UART byte: median {np.median(first) * to_us:.0f} µs, "
           f"max {first.max() * to_us:.0f} µs; → last byte written: median {np.median(last) * to_us:.0f} µs, "
           f"max {last.max() * to_us:.0f} µs (simavr's 11-bit word: on the wire 35 × 20 µs, not 35 × 22)\n"
           f"CPU busy per frame period: median {np.median(b):.0f}, max {b.max()} of {period:.0f} cycles "
           f"(headroom {1 - np.median(b) / period:.1%} median, {headroom:.1%} worst)")
+
+
+def test_where_the_cycles_go(sim):
+    """The harness's per-instruction profile, summed by function: it accounts for every cycle
+    of the run from the first edge on, and the busy part of it is the .busy total."""
+    prof, n = sim["prof"], len(sim["edges"])
+    per_fn, idle = {}, 0
+    for lo, size, name in sim["functions"]:
+        c = int(prof[lo // 2:(lo + size) // 2].sum())
+        if name in IDLE_SYMBOLS:
+            idle += c
+        elif c:
+            per_fn[name] = per_fn.get(name, 0) + c
+    other = int(prof.sum()) - idle - sum(per_fn.values())  # vector table jumps, libgcc stubs
+    # the profile and the busy counter see the same cycles (the last, cut-short period included)
+    assert abs(sum(per_fn.values()) + other - int(sim["busy"].sum())) <= 4 * n
+    period = F_CPU / SAMPLE_HZ
+    top = sorted(per_fn.items(), key=lambda kv: -kv[1])[:8]
+    print("\nbusy cycles per frame period, by function: " + "; ".join(
+        f"{name} {c / n:.0f} ({c / n / period:.1%})" for name, c in top) +
+        f"; rest {(sum(per_fn.values()) - sum(c for _, c in top) + other) / n:.0f}; idle {idle / n:.0f}")
+
+
+def test_host_commands(sim, tmp_path):
+    """The receive path on the MCU: a write, a read, a stop and a start sent to the UART's
+    receiver. The write becomes two SPI byte writes, the read is answered with what was written,
+    nothing is sent while stopped, and the sequence after the start counts the edges that fell
+    meanwhile."""
+    t_write, t_read, t_stop, t_start, seconds = 60_000, 80_000, 100_000, 150_000, 0.25
+    cmds = {t_write: encode_write(0x38, 0x0102), t_read: encode_read(0x38), t_stop: encode_command(CMD_STOP),
+            t_start: encode_command(CMD_START)}
+    out = tmp_path / "cmd"
+    r = subprocess.run([str(sim["build"] / "adis_sim"), str(sim["elf"]), str(seconds), str(out),
+                        *(f"rx@{t}={b.hex()}" for t, b in cmds.items())], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    info = json.loads(r.stdout.strip().splitlines()[-1])
+    assert info["spi_writes"] == 2 and info["spi_bad_transfers"] == info["spi_stray_bytes"] == 0
+    dec = AdisDecoder(nominal_rate_hz=SAMPLE_HZ)
+    frames = dec.feed(Path(str(out) + ".uart").read_bytes())
+    st = dec.stats
+    assert (st.crc_errors, st.length_errors, st.garbage_bytes) == (0, 0, 0)
+    assert [(a, v) for a, v, _ in dec.replies] == [(0x38, 0x0102)]
+    seq = np.array([f.seq for f in frames])
+    steps = np.diff(seq)
+    assert (steps >= 1).all() and (steps > 1).sum() == 1  # one gap: the stop
+    gap = int(steps.max()) - 1
+    edge_us = lambda k: 20_000 + k * 1e6 / SAMPLE_HZ  # noqa: E731  (FIRST_EDGE_US of adis_sim.c)
+    stopped = [k for k in range(int(seconds * SAMPLE_HZ)) if t_stop < edge_us(k) < t_start]
+    # the 7-byte commands take 7 × 22 µs to arrive: an edge or two at each end may fall either way
+    assert abs(gap - len(stopped)) <= 3, (gap, len(stopped))
+    words = np.array([f.words for f in frames], dtype=np.int64) & 0x3FFF
+    assert np.array_equal(words, [[pattern(int(k), i) for i in range(N_WORDS)] for k in seq])
+    print(f"\nhost commands: write → {info['spi_writes']} SPI byte writes, read reply {list(dec.replies)[0][:2]}, "
+          f"stop/start gap {gap} samples ({len(stopped)} edges fell while stopped)")
