@@ -6,6 +6,7 @@ import threading
 import time
 
 from ins.errors import InsError
+from ins.live.priority import lower_this_thread
 
 
 class _LogThread(threading.Thread):
@@ -28,6 +29,7 @@ class _LogThread(threading.Thread):
             fn(*args)
 
     def run(self) -> None:
+        lower_this_thread()  # writing can wait; the readers and the predictor cannot
         while True:
             job = self.q.get()
             if job is None:

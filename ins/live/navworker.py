@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from ins.errors import InsError
+from ins.live.priority import lower_this_thread
 from ins.log.solution import write_solution_fast
 from ins.types import Event, GnssFix, ImuBatch
 
@@ -76,6 +77,7 @@ class NavWorker:
             self.process()
 
     def _loop(self) -> None:
+        lower_this_thread()  # the delayed filter yields the CPU to the real-time path
         try:
             while True:
                 wait = 0.05
