@@ -49,6 +49,8 @@ UNITS: dict[str, float] = {
     "rps_sqrt_s": 1.0,
     "mps_h_sqrt_h": 1.0 / 3600.0 / 60.0,  # accel RRW m/s/h/√h → m/s²/√s
     "mps2_sqrt_s": 1.0,
+    # PSDs of a platform's jerk (m²/s⁵) and angular acceleration (rad²/s³)
+    "m2ps5": 1.0, "rad2ps3": 1.0,
     # scale factors of raw registers
     "dps_per_lsb": _D2R, "mg_per_lsb": 1e-3 * G0_MPS2, "c_per_lsb": 1.0, "mv_per_lsb": 1e-3,
 }
@@ -183,6 +185,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                       "cog_sigma_limit_deg": NONNEG, "in_motion_after_s": NONNEG, "in_motion_window_s": NONNEG,
                       "in_motion_accel_mps2": NONNEG},
         "smoother": {"enabled": BOOL},
+        "imu_gap": {"min_intervals_count": NONNEG, "jerk_psd_m2ps5": NONNEG, "angular_accel_psd_rad2ps3": NONNEG},
     },
 }
 

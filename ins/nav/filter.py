@@ -15,6 +15,7 @@ import numpy as np
 from ins.config import NoiseModel, Profile
 from ins.nav import kernels as K
 from ins.nav import layout as L
+from ins.nav.gap import gap_model
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
 from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
@@ -62,6 +63,10 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
     par[L.P_ZUPT_ACC_FLOOR] = float(fp.si("zupt.max_horizontal_accel_floor_mps2", 0.1))
     par[L.P_ZUPT_DIVERGED_S] = float(fp.si("zupt.diverged_after_s", 2.0))
     par[L.P_VRW_MAX] = float(np.max(noise.accel_vrw_mps_sqrt_s))
+    gm = gap_model(fp)
+    par[L.P_GAP_MIN_S] = 0.0  # no gap handling: the navigator sets it from the stream's nominal interval
+    par[L.P_GAP_QA] = gm.q_a_m2ps5
+    par[L.P_GAP_QW] = gm.q_w_rad2ps3
     return par
 
 

@@ -3,7 +3,10 @@
 Samples are moved onto GPS time (the mounting's ``imu_time_offset_s``) and into body FRD axes
 (``C_b_imu``). Samples that must not be fused (flags, NaN) are bridged by holding the last good rate
 over their interval; samples that carry no time (repeated or backward stamps) are dropped; each
-with an event. A gap longer than a few sample intervals is announced.
+with an event. A gap longer than a few nominal sample intervals (:class:`ins.nav.gap.GapModel`)
+is announced with what the filter does over it: the first sample after it keeps the whole gap as
+its interval, and the kernels propagate across it on the interpolated rates and inflate P
+(:mod:`ins.nav.gap`).
 """
 from __future__ import annotations
 
@@ -12,7 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ins.nav.gap import GapModel, gap_sigmas
 from ins.types import Event, ImuBatch
+
+#: a batch with at least this many intervals sets the nominal interval (its median); a smaller
+#: one (a live batch of a sample or two, which may be the gap itself) keeps the last
+NOMINAL_MIN_SAMPLES = 5
 
 
 @dataclass
@@ -22,6 +30,13 @@ class IntakeState:
     last_good_w: np.ndarray | None = None
     last_good_f: np.ndarray | None = None
     events: list[Event] = field(default_factory=list)
+    gap: GapModel = field(default_factory=GapModel)
+    nominal_dt_s: float = math.nan  # the stream's nominal sample interval (s)
+
+    def gap_threshold_s(self) -> float:
+        """The shortest interval that is a gap (s; 0, no gap handling, until the nominal interval
+        is known)."""
+        return self.gap.threshold_s(self.nominal_dt_s) if math.isfinite(self.nominal_dt_s) else 0.0
 
     def event(self, t, kind, text, level="info") -> None:
         self.events.append(Event(float(t), kind, text, level))
@@ -86,10 +101,20 @@ def body_samples(st: IntakeState, b: ImuBatch, C_b_imu: np.ndarray, t_offset_s: 
     if usable.any():
         j = np.nonzero(usable)[0][-1]
         st.last_good_w, st.last_good_f = w[j].copy(), f[j].copy()
-    med = np.median(dt[dt > 0]) if np.any(dt > 0) else 0.01
-    gaps = np.nonzero(dt > max(5.0 * med, 0.05))[0]
-    for i in gaps[:20]:
-        st.event(t[i] - dt[i], "imu_gap", f"IMU gap of {dt[i]:.3f} s (nominal {med * 1e3:.1f} ms): "
-                 "propagated on the held rate", "warning")
+    _announce_gaps(st, t, dt)
     st.last_t = float(t[-1])
     return t, dt, w, f
+
+
+def _announce_gaps(st: IntakeState, t: np.ndarray, dt: np.ndarray) -> None:
+    """Update the nominal interval and announce the gaps of one batch with the σ the filter adds."""
+    pos = dt[dt > 0]
+    if len(pos) >= NOMINAL_MIN_SAMPLES or (not math.isfinite(st.nominal_dt_s) and len(pos)):
+        st.nominal_dt_s = float(np.median(pos))
+    gaps = np.nonzero(dt > st.gap_threshold_s())[0] if st.gap_threshold_s() > 0 else []
+    for i in gaps[:20]:
+        sp, sv, sa = gap_sigmas(st.gap, float(dt[i]))
+        st.event(t[i] - dt[i], "imu_gap", f"IMU gap of {dt[i]:.3f} s (nominal {st.nominal_dt_s * 1e3:.1f} ms): "
+                 "propagated on the rates interpolated across it; covariance inflated by σ "
+                 f"{sp:.2f} m position, {sv:.2f} m/s velocity per horizontal axis, "
+                 f"{math.degrees(sa):.1f}° attitude", "warning")

@@ -40,6 +40,7 @@ from numba import njit
 from ins.config import NoiseModel
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.aids import LEVER_RATE_WINDOW_S, gnss_model, nhc_model, zaru_model, zupt_model
+from ins.nav.gap import GAP_END_TAU_S, GAP_SUBSTEP_S, inflate_gap, is_gap
 from ins.nav.kernel_args import FilterState, Outputs, Recorder, Samples, Scratch
 from ins.nav.layout import *  # noqa: F403  (the named offsets are this module's vocabulary)
 from ins.strapdown import gravity_down, mech_step, omega_in3, quat_dcm, quat_mul, radii_nb, rotvec_quat
@@ -428,6 +429,7 @@ def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
         stats[ST_ZUPT_REANCHOR] += 1
     if ok:
         stats[ST_ZUPT] += 1
+        acc[A_GAP_VEL] = 0.0
     else:
         stats[ST_ZUPT_REJ] += 1
     T = acc[A_ZARU_T]
@@ -527,6 +529,64 @@ def rec_post(st, rec):
 
 
 @njit(nogil=True, cache=True)
+def rec_prior(st, rec):
+    """After P grew outside a propagation step (an IMU gap's inflation): the last record's prior
+    and posterior are the current P, so the smoother sees that growth as the step's Q."""
+    rows, n = rec.rows, rec.n
+    if n[0] >= 1 and n[0] <= rows.shape[0]:
+        j = n[0] - 1
+        for a in range(N_X):
+            for b in range(N_X):
+                rows[j, R_PM + N_X * a + b] = st.P[a, b]
+                rows[j, R_PP + N_X * a + b] = st.P[a, b]
+
+
+@njit(nogil=True, cache=True)
+def _gap_sample(st, s, k, par, stats, work, rec):
+    """Sample k of ``s``, whose interval is an IMU gap (:mod:`ins.nav.gap`): the state runs over
+    the gap's real duration in sub-steps on the rates interpolated linearly between its two ends,
+    rather than sample k's rate held over it; no ZUPT inside it (the motion there is not measured:
+    a rest restarts after it); then P takes the Brownian bridge's end-of-gap covariance, and the
+    smoother's last record with it; the ZUPT's speed guard is off until a velocity update is
+    accepted (``A_GAP_VEL``) and a GNSS velocity's veto is lifted until the next one. The ends are means over ~GAP_END_TAU_S, not single samples
+    (road vibration is metres per second squared per sample): before, the low-passed raw rates
+    (``A_RATE_LP``); after, the dt-weighted mean of sample k and the held samples within
+    GAP_END_TAU_S after it."""
+    d, ts = s.dt_s[k], s.t_s
+    r = np.zeros((2, 6))  # row 0: before the gap, row 1: after it; f (3) then ω (3), raw
+    wsum = 0.0
+    j = k
+    while j < ts.shape[0] and (j == k or (ts[j] - ts[k] < GAP_END_TAU_S and not is_gap(s.dt_s[j], par[P_GAP_MIN_S]))):
+        wj = s.dt_s[j] if j > k else s.dt_s[k + 1] if k + 1 < ts.shape[0] else 1.0  # sample k: one interval's weight
+        for i in range(3):
+            r[1, i] += s.f_b_mps2[j, i] * wj
+            r[1, 3 + i] += s.omega_b_rps[j, i] * wj
+        wsum += wj
+        j += 1
+    for i in range(6):
+        r[1, i] /= wsum
+        r[0, i] = st.acc[A_RATE_LP + i] if st.acc[A_RATE_LP_OK] > 0.5 else r[1, i]
+    n = int(math.ceil(d / GAP_SUBSTEP_S))
+    h = d / n
+    t = ts[k]
+    m = np.empty(6)
+    for j in range(n):
+        # the line's mean over the sub-step is its value at the sub-step's midpoint
+        u = (j + 0.5) / n
+        for i in range(6):
+            m[i] = (r[0, i] + (r[1, i] - r[0, i]) * u) * h
+        _sample(st, (m[3], m[4], m[5]), (m[0], m[1], m[2]), h, False, par, stats, work, rec, t - d + (j + 1) * h)
+    flush_cov(st, par, work, stats, rec, t)
+    inflate_gap(st.P, par[P_GAP_QA], par[P_GAP_QW], d)
+    rec_prior(st, rec)
+    st.acc[A_GAP_VEL] = 1.0
+    # a GNSS velocity's "moving" (P_ZUPT_ON = 0) is stale after a gap: the vehicle may have
+    # stopped inside it. The next GNSS velocity decides again (_zupt_permission); where the
+    # profile disables the ZUPT no sample carries a rest flag, so this turns nothing on.
+    par[P_ZUPT_ON] = 1.0
+
+
+@njit(nogil=True, cache=True)
 def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
     """One IMU sample: raw increments (Δθ, Δv: 3-tuples) over d, ZUPT flag; see :func:`filter_loop`.
 
@@ -559,6 +619,16 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
         st.acc[A_PREV], st.acc[A_PREV + 1], st.acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
         st.acc[A_PREV + 3], st.acc[A_PREV + 4], st.acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
         st.acc[A_PREV_OK] = 1.0
+    # the raw rates low-passed: an IMU gap starts its line from them (_gap_sample), not from one
+    # sample's vibration
+    a_end = min(d / GAP_END_TAU_S, 1.0) if st.acc[A_RATE_LP_OK] > 0.5 else 1.0
+    st.acc[A_RATE_LP] += (u0 / d - st.acc[A_RATE_LP]) * a_end
+    st.acc[A_RATE_LP + 1] += (u1 / d - st.acc[A_RATE_LP + 1]) * a_end
+    st.acc[A_RATE_LP + 2] += (u2 / d - st.acc[A_RATE_LP + 2]) * a_end
+    st.acc[A_RATE_LP + 3] += (th0 / d - st.acc[A_RATE_LP + 3]) * a_end
+    st.acc[A_RATE_LP + 4] += (th1 / d - st.acc[A_RATE_LP + 4]) * a_end
+    st.acc[A_RATE_LP + 5] += (th2 / d - st.acc[A_RATE_LP + 5]) * a_end
+    st.acc[A_RATE_LP_OK] = 1.0
     if par[P_NHC_PITCH_GRAD] != 0.0:
         # longitudinal kinematic acceleration a_x = f_x + (C_bnᵀ g^n)_x, low-passed (first order)
         a_x = v0 / d + gravity_down(st.nom[N_LAT], st.nom[N_H]) * work.C[2, 0]
@@ -591,7 +661,9 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
             # above the speed guard the filter is trusted over the detector: a perfectly smooth
             # motion (constant speed, no vibration) is the variance test's blind spot
             diverged = st.acc[A_REST_T] >= par[P_ZUPT_DIVERGED_S]
-            if _speed(st.nom) <= par[P_ZUPT_MAX_SPEED]:
+            # … unless the filter's velocity was not measured since an IMU gap: a car that
+            # stopped inside the gap is shown moving at the speed the gap left it
+            if _speed(st.nom) <= par[P_ZUPT_MAX_SPEED] or st.acc[A_GAP_VEL] > 0.5:
                 flush_cov(st, par, work, stats, rec, t)
                 quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
                 _zupt_update(st.nom, st.P, work.C, par, st.acc, stats, diverged)
@@ -650,15 +722,18 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     """As :func:`filter_loop` on the mean rates (ω, f) of samples ``s`` 0…n−1, then, if
     ``extra_dt`` > 0, the first ``extra_dt`` seconds of sample n (a fix between two samples:
-    constant-rate split). ``out.mask`` selects the samples written to ``out``; the sample times
+    constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_sample`). ``out.mask`` selects the samples written to ``out``; the sample times
     stamp the smoother's records (``rec``). Returns the number of rows written."""
     work = _scratch()
     w, f, dt, ts, zupt = s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest
     n_out = 0
     for k in range(n):
         d = dt[k]
-        _sample(st, (w[k, 0] * d, w[k, 1] * d, w[k, 2] * d), (f[k, 0] * d, f[k, 1] * d, f[k, 2] * d),
-                d, zupt[k], par, stats, work, rec, ts[k])
+        if is_gap(d, par[P_GAP_MIN_S]):  # the gap branch's one comparison per sample
+            _gap_sample(st, s, k, par, stats, work, rec)
+        else:
+            _sample(st, (w[k, 0] * d, w[k, 1] * d, w[k, 2] * d), (f[k, 0] * d, f[k, 1] * d, f[k, 2] * d),
+                    d, zupt[k], par, stats, work, rec, ts[k])
         if out.mask[k]:
             _write_out(st, out, n_out)
             n_out += 1
@@ -696,7 +771,10 @@ def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
         t1 = ts[kk]
         t0 = t1 - dt[kk]
         if t0 < te < t1 and kk < nz:
-            split = (te - t0) / dt[kk]
+            if is_gap(dt[kk], par[P_GAP_MIN_S]):
+                kk += 1  # an event inside an IMU gap: the gap runs whole, the event is then too old
+            else:
+                split = (te - t0) / dt[kk]
     if not (kk > b0 or split >= 0.0):
         return b0, 0, False
     extra = dt[kk] * split if split >= 0.0 else 0.0
@@ -932,6 +1010,8 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
         inn[i, INN_OK] = INN_ACCEPTED if ok else INN_GATED
         if kind == EV_VEL:
             _zupt_permission(par, io, zf, R, te)
+            if ok:
+                acc[A_GAP_VEL] = 0.0
         elif ok:
             io[IO_LAST_FUSED] = te
             acc[A_SINCE_POS] = 0.0

@@ -86,7 +86,10 @@ P_ZUPT_ACC_FLOOR = 45  # floor of the horizontal-acceleration bound a ZUPT needs
 P_ZUPT_DIVERGED_S = 46  # a rest this long whose ZUPT the filter refuses: the filter diverged (s)
 P_ZUPT_ACC_TAU = 47  # time constant of the low-passed horizontal specific force (s)
 P_VRW_MAX = 48  # largest accelerometer VRW (m/s/√s), for that bound's noise term
-N_PAR = 49
+P_GAP_MIN_S = 49  # a sample interval longer than this is an IMU gap (s; 0: no gap handling)
+P_GAP_QA = 50  # Brownian-bridge PSD of the specific force over a gap: platform jerk (m²/s⁵)
+P_GAP_QW = 51  # … of the body rate: angular acceleration (rad²/s³)
+N_PAR = 52
 
 # --- kernel statistics ``stats`` (int64 counters) ---------------------------------------------------
 ST_ZUPT = 0
@@ -115,7 +118,10 @@ A_REST_T = 27  # how long the current rest stretch has lasted (s)
 A_FN_LP = 28  # 2: low-passed horizontal specific force in NED (N, E; m/s²)
 A_SINCE_POS = 30  # time since the last accepted position update (s)
 A_REANCHOR_DV = 31  # velocity disagreement of the last ZUPT re-anchor (m/s)
-N_ACC = 32
+A_RATE_LP = 32  # 6: raw rates (f (3), ω (3)) low-passed over ins.nav.gap.GAP_END_TAU_S: an IMU gap's start
+A_RATE_LP_OK = 38  # 1 once set
+A_GAP_VEL = 39  # 1 from an IMU gap until a velocity update is accepted: no speed guard on the ZUPT
+N_ACC = 40
 
 # --- smoother recorder rows ``rec`` (float64; :mod:`ins.smoother`) ----------------------------------
 R_T = 0  # time of the record (end of the propagation step)

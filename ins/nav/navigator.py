@@ -23,6 +23,7 @@ from ins.nav import layout as L
 from ins.nav.aids import LEVER_RATE_WINDOW_S, gnss_sigma_floors, lever_rate_variance
 from ins.nav.buffer import SampleBuffer
 from ins.nav.filter import ErrorStateFilter, chi2_gate, kernel_parameters
+from ins.nav.gap import gap_model, is_gap
 from ins.nav.gnss_book import GnssBook
 from ins.nav.intake import IntakeState, body_samples
 from ins.nav.output import OutputRows
@@ -104,7 +105,7 @@ class Navigator:
                                        record=bool(record))
         self.par = self.filter.par
         self.buf = SampleBuffer()
-        self.intake = IntakeState()
+        self.intake = IntakeState(gap=gap_model(fp))
         self.announcer = RestAnnouncer(self.rest.window_s)
         self.q = MeasurementQueue()
         self.out = OutputRows(cfg.output_rate_hz)
@@ -144,6 +145,8 @@ class Navigator:
         """``push_imu`` in two halves (live: the output predictor takes the new samples from
         ``held()`` before the filter runs): this one only buffers them, ``process()`` runs."""
         s = body_samples(self.intake, batch, self.C_b_imu, self.t_offset)
+        # the kernels call an interval an IMU gap from the stream's own nominal rate
+        self.par[L.P_GAP_MIN_S] = self.intake.gap_threshold_s()
         if s is not None:
             self.buf.append(*s)
 
@@ -217,7 +220,8 @@ class Navigator:
             return
 
     def _advance_to(self, t_end: float) -> None:
-        """Run the held samples up to t_end (splitting the one that straddles it)."""
+        """Run the held samples up to t_end (splitting the one that straddles it, unless it is an
+        IMU gap: a gap runs whole)."""
         b = self.buf
         if self.phase != NAVIGATING or not len(b):
             return
@@ -227,7 +231,7 @@ class Navigator:
         extra = 0.0
         if k < n_all and np.isfinite(t_end):
             t0 = b.t[k] - b.dt[k]
-            if t0 < t_end < b.t[k] and k < b.n_ready:
+            if t0 < t_end < b.t[k] and k < b.n_ready and not is_gap(b.dt[k], self.par[L.P_GAP_MIN_S]):
                 extra = b.dt[k] * ((t_end - t0) / b.dt[k])
         if k == 0 and extra == 0.0:
             return
