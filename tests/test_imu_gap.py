@@ -12,8 +12,6 @@ drive levelled at rest, heading from the GNSS course, turns to make it observabl
 stop (10 m/s to 0 over 5 s, peak 4.4 m/s²). Old figures (held rate, before ins/nav/gap.py) are
 in docs/navigation.md.
 """
-import math
-
 import numpy as np
 import pytest
 
@@ -37,7 +35,7 @@ def _drive():
                                     yaw_rate_ramps=yr, name="brake-drive")
 
 
-def _navigate(gap_from_s, gnss_hz, outage=None, seed=11):
+def _navigate(gap_from_s, gnss_hz, outage=None, seed=11, filt=FILT):
     """Run the drive with a 3 s IMU gap from ``gap_from_s`` (s from the start); ``outage``: GNSS
     withheld over (a, b) s from the start. Returns (output, truth, gap window in GPS s)."""
     tr = _drive()
@@ -47,7 +45,7 @@ def _navigate(gap_from_s, gnss_hz, outage=None, seed=11):
     imu = with_gap(sim.imu, i0, 300)  # 300 samples at 100 Hz: 3 s
     gap = (float(imu.t_s[i0 - 1]), float(imu.t_s[i0]))
     withheld = [] if outage is None else [(tr.t0_s + outage[0], tr.t0_s + outage[1])]
-    out = run(PipelineConfig(IMU, FILT, CAR, withheld=withheld), imu, sim.fixes)
+    out = run(PipelineConfig(IMU, filt, CAR, withheld=withheld), imu, sim.fixes)
     return out, sim.truth, gap
 
 
@@ -78,8 +76,9 @@ def _check_honest(out, truth, gap, stop_t=None):
     assert np.max(np.abs(yaw_e) / yaw_s) < 3.0, f"yaw error {np.max(np.abs(yaw_e) / yaw_s):.1f}σ"
     if stop_t is not None:
         # the standing car is shown standing within a few seconds of the later of the stop and
-        # the gap's end: ≤ 0.1 m/s is 5σ of the ZUPT's 0.02 m/s
-        held = t > max(stop_t, gap[1]) + 3.0
+        # the gap's end: ≤ 0.1 m/s is 5σ of the ZUPT's 0.02 m/s. 5 s: the rest detector's own
+        # latency after a stop on the settling suspension is 2-3.6 s across seeds 11-15
+        held = t > max(stop_t, gap[1]) + 5.0
         assert np.max(speed[held]) < 0.1, f"speed at the standstill {np.max(speed[held]):.2f} m/s"
     return np.max(err_h / sig_h)
 
@@ -129,3 +128,20 @@ def test_gap_while_turning():
     _check_honest(out, truth, gap)
     gated = _gated_after(out, gap, gap[1] + 30.0)
     assert not gated or max(gated) - gap[1] <= 1.0
+
+
+def test_reanchor_after_a_gap_the_psds_underrate():
+    """The backstop when the gap's PSDs are set too low (here 0: no inflation at all): at the
+    standstill the ZUPT is tried despite the speed the gap left (the speed guard is off after a
+    gap), refused by the gate, and after the profile's 2 s of refused rest the velocity is
+    re-anchored. Before, the speed guard skipped every ZUPT of the stop and no re-anchor came."""
+    filt = loads_profile(FILT.text().replace("jerk_psd_m2ps5 = 8.0", "jerk_psd_m2ps5 = 0.0")
+                         .replace("angular_accel_psd_rad2ps3 = 0.01", "angular_accel_psd_rad2ps3 = 0.0"),
+                         "filter-no-gap-psd", "filter")
+    assert filt.si("imu_gap.jerk_psd_m2ps5") == 0.0
+    t_gap = T_BRAKE + 1.5
+    out, truth, gap = _navigate(t_gap, 5.0, outage=(t_gap - 1.0, t_gap + 13.0), filt=filt)
+    assert any(e.kind == "zupt_reanchor" for e in out.events)
+    _, _, speed, _, _, t = _errors(out, truth, gap[1], gap[1] + 30.0)
+    # measured: 4.7 m/s until +4.5 s, 0.004 m/s at +5 s; 0.1 m/s is 5σ of the ZUPT's σ
+    assert np.max(speed[t > gap[1] + 6.0]) < 0.1, np.max(speed[t > gap[1] + 6.0])

@@ -678,7 +678,10 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
         st.acc[A_ZARU_W + 2] = 0.0
         if par[P_NHC_ON] > 0.5 and st.acc[A_NHC_T] >= par[P_NHC_PERIOD] - 0.25 * d:
             sp = _speed(st.nom)
-            if sp >= par[P_NHC_MIN_SPEED]:
+            # not while the velocity is unmeasured since an IMU gap: the NHC's attitude rows scale
+            # with the filter's speed, wrong there by metres per second (a car stopped inside
+            # the gap would read its yaw off a speed it does not have)
+            if sp >= par[P_NHC_MIN_SPEED] and st.acc[A_GAP_VEL] < 0.5:
                 flush_cov(st, par, work, stats, rec, t)
                 quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
                 _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX])

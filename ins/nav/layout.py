@@ -120,7 +120,7 @@ A_SINCE_POS = 30  # time since the last accepted position update (s)
 A_REANCHOR_DV = 31  # velocity disagreement of the last ZUPT re-anchor (m/s)
 A_RATE_LP = 32  # 6: raw rates (f (3), ω (3)) low-passed over ins.nav.gap.GAP_END_TAU_S: an IMU gap's start
 A_RATE_LP_OK = 38  # 1 once set
-A_GAP_VEL = 39  # 1 from an IMU gap until a velocity update is accepted: no speed guard on the ZUPT
+A_GAP_VEL = 39  # 1 from an IMU gap until a velocity update is accepted: no ZUPT speed guard, no NHC
 N_ACC = 40
 
 # --- smoother recorder rows ``rec`` (float64; :mod:`ins.smoother`) ----------------------------------
