@@ -547,17 +547,19 @@ def _gap_sample(st, s, k, par, stats, work, rec):
     the gap's real duration in sub-steps on the rates interpolated linearly between its two ends,
     rather than sample k's rate held over it; no ZUPT inside it (the motion there is not measured:
     a rest restarts after it); then P takes the Brownian bridge's end-of-gap covariance, and the
-    smoother's last record with it; the ZUPT's speed guard is off until a velocity update is
-    accepted (``A_GAP_VEL``) and a GNSS velocity's veto is lifted until the next one. The ends are means over ~GAP_END_TAU_S, not single samples
-    (road vibration is metres per second squared per sample): before, the low-passed raw rates
-    (``A_RATE_LP``); after, the dt-weighted mean of sample k and the held samples within
-    GAP_END_TAU_S after it."""
+    smoother's last record with it; until a velocity update is accepted (``A_GAP_VEL``) the
+    ZUPT has no speed guard and the NHC waits, and a GNSS velocity's veto is lifted until the
+    next one. The ends are means over ~GAP_END_TAU_S, not single samples (road vibration is
+    metres per second squared per sample): before, the low-passed raw rates (``A_RATE_LP``);
+    after, the dt-weighted mean of sample k and the held samples within GAP_END_TAU_S after it."""
     d, ts = s.dt_s[k], s.t_s
     r = np.zeros((2, 6))  # row 0: before the gap, row 1: after it; f (3) then ω (3), raw
     wsum = 0.0
     j = k
-    while j < ts.shape[0] and (j == k or (ts[j] - ts[k] < GAP_END_TAU_S and not is_gap(s.dt_s[j], par[P_GAP_MIN_S]))):
-        wj = s.dt_s[j] if j > k else s.dt_s[k + 1] if k + 1 < ts.shape[0] else 1.0  # sample k: one interval's weight
+    while j < ts.shape[0] and (j == k or (ts[j] - ts[k] < GAP_END_TAU_S
+                                          and not is_gap(s.dt_s[j], par[P_GAP_MIN_S]))):
+        # sample k's own interval is the gap: it weighs as one nominal interval
+        wj = s.dt_s[j] if j > k else (s.dt_s[k + 1] if k + 1 < ts.shape[0] else 1.0)
         for i in range(3):
             r[1, i] += s.f_b_mps2[j, i] * wj
             r[1, 3 + i] += s.omega_b_rps[j, i] * wj
@@ -725,8 +727,9 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     """As :func:`filter_loop` on the mean rates (ω, f) of samples ``s`` 0…n−1, then, if
     ``extra_dt`` > 0, the first ``extra_dt`` seconds of sample n (a fix between two samples:
-    constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_sample`). ``out.mask`` selects the samples written to ``out``; the sample times
-    stamp the smoother's records (``rec``). Returns the number of rows written."""
+    constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_sample`).
+    ``out.mask`` selects the samples written to ``out``; the sample times stamp the smoother's
+    records (``rec``). Returns the number of rows written."""
     work = _scratch()
     w, f, dt, ts, zupt = s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest
     n_out = 0
