@@ -170,6 +170,10 @@ class GnssFix:
     #: < 1 where the filter inflated pos_cov for time-correlated receiver errors: its NIS gate
     #: judges gate_scale × pos_cov, the receiver's own accuracy (ins.nav.timing)
     gate_scale: float = 1.0
+    #: when the fix reached the navigator, on GPS time (live: its host arrival through the live
+    #: time map, never before data already handed on); NaN unknown (imported, simulated). The
+    #: navigator drops a fix whose arrival is more than ``hold_s`` after its time (ins.nav.timing)
+    arrival_t_s: float = np.nan
 
     @property
     def usable(self) -> bool:

@@ -34,7 +34,8 @@ def _fix(k, cov=False):
     return GnssFix(t_s=T0 + k, lat_rad=0.7 + k * 1e-7, lon_rad=-1.8, h_m=1580.0 + k, v_ned_mps=np.array([1.0, -2.0, 0.1]),
                    h_acc_m=1.5, v_acc_m=2.5, s_acc_mps=0.2, fix_type=3, num_sv=9, gps_week=2314, tow_s=492800.0 + k,
                    valid=k != 2, carrier=2 if cov else 0,
-                   pos_cov_ned_m2=np.diag([1e-4, 2e-4, 4e-4]) if cov else None, device_time_s=12.5 + k, source="test")
+                   pos_cov_ned_m2=np.diag([1e-4, 2e-4, 4e-4]) if cov else None, device_time_s=12.5 + k, source="test",
+                   arrival_t_s=T0 + k + 0.25 if cov else np.nan)
 
 
 def _sol(n=20):
@@ -77,6 +78,7 @@ def test_round_trip_every_topic(full_log):
         assert (f.t_s, f.lat_rad, f.lon_rad, f.h_m, f.valid, f.fix_type, f.num_sv, f.gps_week, f.source) == \
                (g.t_s, g.lat_rad, g.lon_rad, g.h_m, g.valid, g.fix_type, g.num_sv, g.gps_week, g.source)
         assert np.array_equal(f.v_ned_mps, g.v_ned_mps)
+        assert f.arrival_t_s == g.arrival_t_s or (np.isnan(f.arrival_t_s) and np.isnan(g.arrival_t_s))
         assert (f.pos_cov_ned_m2 is None) == (g.pos_cov_ned_m2 is None)
         if g.pos_cov_ned_m2 is not None:
             assert np.array_equal(f.pos_cov_ned_m2, g.pos_cov_ned_m2)
@@ -95,6 +97,28 @@ def test_round_trip_every_topic(full_log):
     assert r.profiles["imu"].name == "adis16354" and r.profiles["mounting"].name == "drive-0708"
     assert r.metadata["config"]["rate_hz"] == "100"
     assert r.metadata["software"]["name"] == "ins-gnss"
+
+
+def test_gnss_solution_of_an_older_log_has_no_arrival_time():
+    """/gnss/solution gained ``arrival_gps_s`` at its end: a message written with the schema
+    before it (ending at ``source``) still decodes, its arrival unknown (NaN)."""
+    from ins.log import schemas as S
+    from ins.log.cdr import decode_gnss_solution, encoder
+
+    name, msgdef = S.TOPICS["/gnss/solution"]
+    old = "\n".join(ln for ln in msgdef.split("\n") if not ln.startswith("float64 arrival_gps_s"))
+    assert old != msgdef
+    f = _fix(1)
+    new_msg = encoder(name, msgdef)
+    m = {"header": {"stamp": {"sec": 1, "nanosec": 2}, "frame_id": "gnss_antenna"}, "t_gps_s": f.t_s,
+         "gps_week": 2314, "tow_s": 1.0, "latitude_rad": f.lat_rad, "longitude_rad": f.lon_rad, "height_m": f.h_m,
+         "v_ned_mps": [1.0, 2.0, 3.0], "h_acc_m": 1.5, "v_acc_m": 2.5, "s_acc_mps": 0.2, "fix_type": 3, "num_sv": 9,
+         "valid": True, "carrier": 0, "has_pos_cov": False, "pos_cov_ned_m2": [0.0] * 9, "has_vel_cov": False,
+         "vel_cov_ned_m2ps2": [0.0] * 9, "device_time_s": 12.5, "source": "ubx"}
+    d_old = decode_gnss_solution(encoder(name, old)(m))
+    d_new = decode_gnss_solution(new_msg({**m, "arrival_gps_s": f.t_s + 0.3}))
+    assert np.isnan(d_old["arrival_gps_s"]) and d_old["source"] == "ubx" and d_old["device_time_s"] == 12.5
+    assert d_new["arrival_gps_s"] == f.t_s + 0.3 and d_new["source"] == "ubx"
 
 
 def test_plain_mcap_reader_decodes_every_topic(full_log):
@@ -250,7 +274,8 @@ def test_fast_decoders_equal_the_generic_ros2_decoder(full_log):
         a, b = decode_gnss_solution(data), gen(data)
         for k, v in a.items():
             want = getattr(b, k)
-            assert (list(v) == list(want)) if isinstance(v, tuple) else (v == want), k
+            # NaN (an unknown arrival time) is the same NaN in both
+            assert (list(v) == list(want)) if isinstance(v, tuple) else (v == want or (v != v and want != want)), k
     gen_ns = decoder(*S.TOPICS["/nav/state"])
     ms = [gen_ns(d) for d in r._payloads("/nav/state")]
     sol = r.nav()

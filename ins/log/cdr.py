@@ -14,6 +14,7 @@ one zero byte (the ``structure_needs_at_least_one_member`` of the ROS 2 IDL).
 """
 from __future__ import annotations
 
+import math
 import re
 import struct
 from dataclasses import dataclass
@@ -365,10 +366,13 @@ def decode_gnss_solution(data: bytes) -> dict:
     vc = c.take("<9d", 72, 8)
     (dev,) = c.take("<d", 8, 8)
     src = c.string()
+    # arrival_gps_s came later: a message of an older log ends after the source
+    c._align(8)
+    (arr,) = c.take("<d", 8, 8) if c.o + 8 <= len(c.b) else (math.nan,)
     return dict(t_gps_s=t, gps_week=week, tow_s=tow, latitude_rad=lat, longitude_rad=lon, height_m=h,
                 v_ned_mps=(vn, ve, vd), h_acc_m=ha, v_acc_m=va, s_acc_mps=sa, fix_type=fix_type, num_sv=num_sv,
                 valid=bool(valid), carrier=carrier, has_pos_cov=bool(has_pc), pos_cov_ned_m2=pc,
-                has_vel_cov=bool(has_vc), vel_cov_ned_m2ps2=vc, device_time_s=dev, source=src)
+                has_vel_cov=bool(has_vc), vel_cov_ned_m2ps2=vc, device_time_s=dev, source=src, arrival_gps_s=arr)
 
 
 #: ins_msgs/NavState: everything after the header is 31 float64 (t, lat, lon, h, v[3], rpy[3],

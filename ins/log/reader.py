@@ -218,7 +218,7 @@ class LogReader:
                 tow_s=m["tow_s"], valid=m["valid"], carrier=m["carrier"],
                 pos_cov_ned_m2=np.array(m["pos_cov_ned_m2"], dtype=float).reshape(3, 3) if m["has_pos_cov"] else None,
                 vel_cov_ned_m2ps2=np.array(m["vel_cov_ned_m2ps2"], dtype=float).reshape(3, 3) if m["has_vel_cov"] else None,
-                device_time_s=m["device_time_s"], source=m["source"]))
+                device_time_s=m["device_time_s"], source=m["source"], arrival_t_s=m["arrival_gps_s"]))
         out.sort(key=lambda f: f.t_s)
         return out
 

@@ -119,7 +119,8 @@ GNSS_SOLUTION = _msgdef(
     "uint8 fix_type         # 0 none, 1 DR, 2 2D, 3 3D, 4 GNSS+DR, 5 time only\n"
     "uint8 num_sv\nbool valid\nuint8 carrier          # 0 none, 1 float, 2 fixed\n"
     "bool has_pos_cov\nfloat64[9] pos_cov_ned_m2\nbool has_vel_cov\nfloat64[9] vel_cov_ned_m2ps2\n"
-    "float64 device_time_s\nstring source\n",
+    "float64 device_time_s\nstring source\n"
+    "float64 arrival_gps_s  # ins-run: when the fix reached the navigator, GPS s (NaN unknown; absent in older logs)\n",
     ["std_msgs/Header", "builtin_interfaces/Time"],
 )
 

@@ -256,7 +256,8 @@ class LogWriter:
                "pos_cov_ned_m2": [float(x) for x in (np.asarray(fix.pos_cov_ned_m2).ravel() if fix.pos_cov_ned_m2 is not None else np.zeros(9))],
                "has_vel_cov": fix.vel_cov_ned_m2ps2 is not None,
                "vel_cov_ned_m2ps2": [float(x) for x in (np.asarray(fix.vel_cov_ned_m2ps2).ravel() if fix.vel_cov_ned_m2ps2 is not None else np.zeros(9))],
-               "device_time_s": float(fix.device_time_s), "source": str(fix.source)}
+               "device_time_s": float(fix.device_time_s), "source": str(fix.source),
+               "arrival_gps_s": float(getattr(fix, "arrival_t_s", math.nan))}
         with self._lock:
             self._put("/gnss/fix", ns, self._encode("/gnss/fix", navsat))
             if fix.has_velocity:
