@@ -83,6 +83,11 @@ class Faults:
     reopen_gap_s: float = 2.0  # ... and reopen them this much later
     #: more unplugs: (time s, "imu" | "gps" | "both"), each for reopen_gap_s
     reopen: list = field(default_factory=list)
+    #: probability per GNSS epoch of coming late (a receiver or port stalling its messages) ...
+    gnss_late_rate: float = 0.0
+    #: ... by a delay drawn uniformly in [0, gnss_late_max_s] on top of the latency; later epochs
+    #: wait behind it, as behind a stalled port
+    gnss_late_max_s: float = 0.0
     seed: int = 0
 
 
@@ -484,6 +489,7 @@ class Emulator:
         self.gps_port = PtyEndpoint("gps", link("gps"))
         self.imu_faults = FaultInjector(self.faults, 1)
         self.gps_faults = FaultInjector(self.faults, 2)
+        self._fix_due = self._gnss_due(script.fix_t_s)
         self.report = EmulatorReport(imu=self.adis.counts, gps=self.ublox.counts, source=script.name)
         self.report_path = report_path
         self.truth_path = truth_path
@@ -495,6 +501,14 @@ class Emulator:
 
     def stop(self, *_a) -> None:
         self._stop = True
+
+    def _gnss_due(self, fix_t_s) -> np.ndarray:
+        """When each script epoch's messages go out (s after start): its time, the latency and
+        the seeded late-epoch fault (its own generator: the other faults draw as before)."""
+        n = len(fix_t_s)
+        rng = np.random.default_rng([self.faults.seed, 3])
+        late = np.where(rng.random(n) < self.faults.gnss_late_rate, rng.uniform(0.0, self.faults.gnss_late_max_s, n), 0.0)
+        return np.asarray(fix_t_s, dtype=float) + self.gnss_latency_s + late
 
     def _send(self, port: PtyEndpoint, inj: FaultInjector, counts: PortCounts, frame: bytes, since_start: bool,
               seq: int = -1, t_gps: float = math.nan) -> None:
@@ -690,7 +704,7 @@ class Emulator:
     def _send_gnss(self, now: float, gps_start: float) -> None:
         """The NAV messages of the epochs due by ``now`` (on the receiver's rate grid)."""
         s = self.script
-        while self._fix_i < len(s.fix_t_s) and s.fix_t_s[self._fix_i] + self.gnss_latency_s <= now:
+        while self._fix_i < len(s.fix_t_s) and self._fix_due[self._fix_i] <= now:
             i = self._fix_i
             ft = float(s.fix_t_s[i])
             gps_t = round((ft + gps_start) * 1000.0) / 1000.0
@@ -715,7 +729,7 @@ class Emulator:
         s = self.script
         nxt = min(self._t_imu, self.duration_s)
         if self._fix_i < len(s.fix_t_s):
-            nxt = min(nxt, s.fix_t_s[self._fix_i] + self.gnss_latency_s)
+            nxt = min(nxt, self._fix_due[self._fix_i])
         wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))
         if wait <= 0:
             return

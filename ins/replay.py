@@ -2,7 +2,9 @@
 
 A replay is the live code path fed from disk: :func:`feed` is :func:`ins.pipeline.run` (one
 :class:`ins.pipeline.Navigator`, IMU batches and fixes pushed in time order as live), so live
-use, replay and drills cannot drift apart. Everything here is deterministic:
+use, replay and drills cannot drift apart. A live log's fixes carry the time each reached the
+navigator, and the navigator drops a fix by that time alone (``hold_s`` as the run had it):
+the replay keeps and drops the fixes live kept and dropped. Everything here is deterministic:
 the same log and profiles give byte-identical ``trajectory.csv``.
 """
 from __future__ import annotations
@@ -39,6 +41,16 @@ class LoadedLog:
     profiles: dict[str, Profile]
     warning: str = ""
     decode_s: float = 0.0
+    #: the hold ins-run used (its ``config`` metadata), None for other logs: with the fixes'
+    #: arrival times it decides which fixes were too late, so a replay takes the same one
+    hold_s: float | None = None
+
+
+def _recorded_hold(r) -> float | None:
+    try:
+        return float(r.metadata.get("config", {})["hold_s"])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def load_log(path, *, warn: bool = False, topics: dict[str, str] | None = None) -> LoadedLog:
@@ -74,15 +86,16 @@ def load_log(path, *, warn: bool = False, topics: dict[str, str] | None = None) 
         raise InputError(f"{p}: no /imu samples" + damage)
     if not fixes:
         raise InputError(f"{p}: no GNSS fixes (nothing to navigate from)" + damage)
-    return LoadedLog(str(p), imu, fixes, truth, profiles, r.warning, dt)
+    return LoadedLog(str(p), imu, fixes, truth, profiles, r.warning, dt, _recorded_hold(r))
 
 
 def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = None,
                     filter_profile: str | None = None, mounting_profile: str | None = None,
                     gnss_profile: str | None = None, withheld=(), output_rate_hz: float | None = None,
                     heading_deg: float | None = None, heading_sigma_deg: float | None = None,
-                    source: str = "log"):
-    """PipelineConfig from the log's profiles, each overridable by a path or bundled name."""
+                    source: str = "log", hold_s: float | None = None):
+    """PipelineConfig from the log's profiles, each overridable by a path or bundled name;
+    ``hold_s`` (None: the default) as the live run had it (:attr:`LoadedLog.hold_s`)."""
     from ins.pipeline import PipelineConfig
 
     def pick(role: str, override: str | None, default: str | None):
@@ -95,12 +108,13 @@ def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = N
     imu = pick("imu", imu_profile, None)
     if imu is None:
         raise InputError(f"{source}: the log stores no IMU profile: give --imu-profile")
+    hold = {} if hold_s is None else {"hold_s": float(hold_s)}
     return PipelineConfig(imu_profile=imu, filter_profile=pick("filter", filter_profile, "filter"),
                           mounting_profile=pick("mounting", mounting_profile, "default"),
                           gnss_profile=pick("gnss", gnss_profile, None), heading_deg=heading_deg,
                           heading_sigma_deg=heading_sigma_deg,
                           withheld=[(float(a), float(b)) for a, b in withheld],
-                          output_rate_hz=output_rate_hz)
+                          output_rate_hz=output_rate_hz, **hold)
 
 
 def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], None] | None = None,
@@ -262,7 +276,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
     out_dir.mkdir(parents=True, exist_ok=True)
     loaded = load_log(log_path, topics=topics)
     cfg = pipeline_config(loaded.profiles, output_rate_hz=output_rate_hz, source=str(log_path),
-                          **(profiles_override or {}))
+                          hold_s=loaded.hold_s, **(profiles_override or {}))
     bar = None
     if progress:
         try:

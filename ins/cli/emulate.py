@@ -57,6 +57,10 @@ def build_parser():
     f.add_argument("--fault-reopen-at", action="append", default=[], metavar="S[:imu|gps]",
                    help="close both ports (a USB unplug) S seconds after start, or only the one named; repeatable ...")
     f.add_argument("--fault-reopen-gap", type=float, default=2.0, metavar="S", help="... and reopen them S seconds later")
+    f.add_argument("--fault-gnss-late-rate", type=float, default=0.0, metavar="P",
+                   help="probability per GNSS epoch of coming late (a stalled receiver port) ...")
+    f.add_argument("--fault-gnss-late-max-ms", type=float, default=0.0, metavar="MS",
+                   help="... by a delay uniform in [0, MS] on top of --gnss-latency-ms")
     return p
 
 
@@ -89,10 +93,13 @@ def _main(argv=None):
             raise InputError(f"--{name.replace('_', '-')} must be > 0, got {getattr(a, name)}")
     if not 0.0 < a.gnss_rate_hz <= 20.0:
         raise InputError(f"--gnss-rate-hz must be in (0, 20], got {a.gnss_rate_hz}")
-    for name in ("fault_bitflip_rate", "fault_cut_rate", "fault_garbage_rate", "fault_saturate_rate"):
+    for name in ("fault_bitflip_rate", "fault_cut_rate", "fault_garbage_rate", "fault_saturate_rate",
+                 "fault_gnss_late_rate"):
         v = getattr(a, name)
         if not 0.0 <= v <= 1.0:
             raise InputError(f"--{name.replace('_', '-')} is a probability in [0, 1], got {v}")
+    if not 0.0 <= a.fault_gnss_late_max_ms <= 10_000.0:
+        raise InputError(f"--fault-gnss-late-max-ms must be in [0, 10000] ms, got {a.fault_gnss_late_max_ms}")
     if a.duration is not None and not a.duration > 0:
         raise InputError(f"--duration must be > 0, got {a.duration}")
     if not a.wait_host >= 0:
@@ -123,7 +130,8 @@ def _main(argv=None):
         raise InputError(f"--fault-reopen-gap must be > 0, got {a.fault_reopen_gap}")
     faults = Faults(bitflip_rate=a.fault_bitflip_rate, cut_rate=a.fault_cut_rate,
                     garbage_rate=a.fault_garbage_rate, saturate_rate=a.fault_saturate_rate,
-                    reopen_gap_s=a.fault_reopen_gap, reopen=plans, seed=a.seed)
+                    reopen_gap_s=a.fault_reopen_gap, reopen=plans, gnss_late_rate=a.fault_gnss_late_rate,
+                    gnss_late_max_s=a.fault_gnss_late_max_ms * 1e-3, seed=a.seed)
     emu = Emulator(script, prof, a.imu_rate_hz, a.gnss_rate_hz, a.duration, faults, a.link_dir,
                    a.bridge_clock_start_s, a.bridge_drift_ppm, a.gnss_latency_ms * 1e-3, a.report, a.truth)
 

@@ -51,7 +51,8 @@ class NavWorker:
 
     def job(self, kind: str, item) -> None:
         """To the navigator thread, in order (run here while it is not running: start, end).
-        ``imu``: (batch, host times, live arrival times, predicted); ``fix``; ``flush``."""
+        ``imu``: (batch, host times, live arrival times, predicted, arrival of its newest sample on
+        GPS time or NaN); ``fix`` (its ``arrival_t_s`` set); ``flush``."""
         if self.thread.is_alive():
             self._q.put((kind, item))
         else:
@@ -103,7 +104,10 @@ class NavWorker:
         batches = self._unprocessed
         self._unprocessed = []
         if batches:
-            self.nav.ingest_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]))
+            known = [b[4] for b in batches if math.isfinite(b[4])]  # NaN: mapped before the GPS lock
+            arrived = max(known) if known else math.nan
+            self.nav.ingest_imu(batches[0][0] if len(batches) == 1 else ImuBatch.concat([b[0] for b in batches]),
+                                arrived)
         out = self.nav.push_fix(fix) if fix is not None else self.nav.process()
         t_nav = now()
         self.rt.recheck()
@@ -130,7 +134,7 @@ class NavWorker:
         at ``t_rt2``) and their samples' arrivals for :meth:`_state_latency`; the number of
         live reads."""
         live_reads = 0
-        for batch, host_t, arr_live, predicted in batches:
+        for batch, host_t, arr_live, predicted, _arrived in batches:
             if len(arr_live):
                 live_reads += 1
                 self.stats.latency_s.extend(t_nav - arr_live)

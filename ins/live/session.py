@@ -54,7 +54,7 @@ class LiveSession:
         self.writer = writer or DeferredLog(lambda: LogWriter(
             cfg.record_path, profiles=profiles, source="ins-run live", config={
                 "imu_port": cfg.imu_port, "gps_port": cfg.gps_port, "imu_baud": imu_baud, "gps_baud": gps_baud,
-                "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s}))
+                "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s, "hold_s": cfg.hold_s}))
         self.nav = navigator or Navigator(PipelineConfig(
             cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile,
             heading_deg=cfg.heading_deg, heading_sigma_deg=cfg.heading_sigma_deg,
@@ -71,6 +71,8 @@ class LiveSession:
         self.gps_reader = GnssReader(self, self.gps_state, gps_baud)
         self.stats = LiveStats()
         self._pending_imu: list[tuple[ImuBatch, np.ndarray, float]] = []  # before GPS lock
+        # fixes not handed on yet (before the GPS lock): (fix, host arrival, pending IMU before it)
+        self._pending_fix: list[tuple[GnssFix, float, int]] = []
         self.last_fix: GnssFix | None = None
         self.last_fix_host = math.nan
         self.log_thread = _LogThread(self)
@@ -178,14 +180,14 @@ class LiveSession:
                 for kind, item in _coalesce(run):
                     self._dispatch(kind, item)
             else:
-                k, item, _p = bl.popleft()
-                self._dispatch(k, item)
+                k, item, p = bl.popleft()
+                self._dispatch(k, item, p)
 
-    def _dispatch(self, kind: str, item) -> None:
+    def _dispatch(self, kind: str, item, post_t: float = math.nan) -> None:
         if kind == "imu":
             self._on_imu(*item)
         elif kind == "fix":
-            self._on_fix(item)
+            self._on_fix(item, post_t)
         elif kind == "event":
             k, text, level, t0_host, _t1_host = item
             t = self.host_to_gps(t0_host if math.isfinite(t0_host) else self.clock.now())
@@ -227,7 +229,8 @@ class LiveSession:
         stationarity window and Python overhead, docs/live.md), so one per interval instead of
         one per read leaves the CPU to the readers and the predictor."""
         clock = self.clock
-        for batch, host_t, arrival_t in self._pending_imu:
+        for i, (batch, host_t, arrival_t) in enumerate(self._pending_imu):
+            self._hand_fixes(i)
             t_begin = clock.now()
             batch.t_s = self.time.map(batch)
             t_map = clock.now()
@@ -242,19 +245,40 @@ class LiveSession:
                     self.stats.latency_rt_s.extend(t_rt - arr[live])
                     self.stats.part_s["predictor"].append(t_rt - t_map)
             self.rt.seen(batch, rows)
-            self.worker.job("imu", (batch, host_t, arr[live], rows is not None))
+            arrived = self.time.arrival(float(np.max(host_t))) if self.time.locked else math.nan
+            self.worker.job("imu", (batch, host_t, arr[live], rows is not None, arrived))
         self._pending_imu.clear()
+        self._hand_fixes(math.inf)
         if force:
             self.worker.job("flush", None)
 
-    def _on_fix(self, fix: GnssFix) -> None:
+    def _hand_fixes(self, before: float) -> None:
+        """Once on GPS time, the waiting fixes that came before pending IMU batch ``before`` to
+        the log and the navigator, in the order they arrived among the IMU batches, each with its
+        arrival on GPS time (:meth:`LiveTimeBase.arrival`): the navigator drops a fix by that
+        arrival alone, and the log keeps it for the replay's same decision."""
+        if not self.time.locked:
+            if before == math.inf:  # the IMU went on unlocked: these fixes came before what is left
+                self._pending_fix = [(f, h, 0) for f, h, _i in self._pending_fix]
+            return
+        while self._pending_fix and self._pending_fix[0][2] <= before:
+            fix, host_t, _i = self._pending_fix.pop(0)
+            fix.arrival_t_s = self.time.arrival(host_t)
+            self.writer.write_fix(fix)
+            # the delayed filter takes the fix (and runs over what is buffered); an update
+            # re-seeds the real-time state
+            self.worker.job("fix", fix)
+
+    def _on_fix(self, fix: GnssFix, post_t: float = math.nan) -> None:
+        """A fix from the reader (posted at host time ``post_t``: its arrival, once decoded)."""
         self.stats.fixes += 1
         if fix.usable:
             self.stats.fixes_usable += 1
-        self.writer.write_fix(fix)
         self.rt.add_fix(fix)
         self.last_fix, self.last_fix_host = fix, self.clock.now()
         self.time.add_fix(fix)
+        arrived = post_t if math.isfinite(post_t) else self.last_fix_host
+        self._pending_fix.append((fix, arrived, len(self._pending_imu)))
         if not fix.usable:
             self._event(Event(fix.t_s, "fix_invalid", f"GNSS fix type {fix.fix_type}, valid={fix.valid}, "
                               f"{fix.num_sv} SV: logged, not fused", "debug"))
@@ -264,11 +288,8 @@ class LiveSession:
                               f"{st.gnss_offset_s * 1e3:.1f} ms", "info"))
             self._flush_imu()
         if self.time.locked:
-            # IMU samples first, so the navigator has them up to the fix's time
+            # IMU samples first, so the navigator has them up to the fix's time; then the fix
             self._flush_imu()
-            # the delayed filter takes the fix (and runs over what is buffered); an update
-            # re-seeds the real-time state
-            self.worker.job("fix", fix)
 
     def _periodic(self) -> None:
         now = self.clock.now()
@@ -299,6 +320,9 @@ class LiveSession:
             self._flush_imu(force=True)
             for fix in self.gps_reader.assembler.finish():
                 self._on_fix(fix)
+            for fix, _h, _i in self._pending_fix:  # never on GPS time: logged (no arrival), not navigated
+                self.writer.write_fix(fix)
+            self._pending_fix.clear()
             self.worker.stop()
             if self.time.locked or self.stats.imu_samples:
                 self.worker.output(self.nav.finish())

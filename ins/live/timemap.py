@@ -38,6 +38,7 @@ class LiveTimeBase:
         self._last_t = math.nan  # its GPS time
         self.locked = False
         self.lock_host_t = math.inf
+        self.arrived_t = -math.inf  # the newest arrival handed to the navigator (GPS s)
 
     def now(self) -> float:
         return self.clock.now()
@@ -45,6 +46,14 @@ class LiveTimeBase:
     def host_to_gps(self, host_t: float) -> float:
         with self._lock:
             return float(self.tb.host_to_gps(host_t))
+
+    def arrival(self, host_t: float) -> float:
+        """The GPS time the navigator takes as an arrival at host time ``host_t`` (locked only):
+        its time map, never before an arrival already handed on. The navigator runs ``hold_s``
+        behind these arrivals, and a fix's latency is its arrival − its time, so a fix that came
+        within ``hold_s`` always finds the filter before its time (ins.nav.timing)."""
+        self.arrived_t = max(self.arrived_t, self.host_to_gps(host_t))
+        return self.arrived_t
 
     def unix_offset(self) -> float:
         """time.time() − clock.now() (to restamp frames read by driver helpers)."""

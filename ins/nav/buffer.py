@@ -60,6 +60,11 @@ class SampleBuffer:
         """Time of the last sample whose rest flag is final (−∞: none)."""
         return float(self.t[self.n_ready - 1]) if self.n_ready > 0 else -np.inf
 
+    def end_at_or_before(self, t: float) -> float:
+        """End time of the last held sample that ends by ``t`` (−∞: none does)."""
+        k = int(np.searchsorted(self.t, t, side="right"))
+        return float(self.t[k - 1]) if k > 0 else -np.inf
+
     def median_dt(self) -> float:
         pos = self.dt[self.dt > 0]
         return float(np.median(pos)) if len(pos) else 0.01

@@ -119,7 +119,9 @@ def run(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], progress=None,
     samples after each push. The fixes of ``cfg.withheld`` windows are withheld (a drill).
 
     Each fix is pushed before the IMU samples that follow its time (what a receiver with less
-    latency than ``cfg.hold_s`` produces live), IMU in chunks between fixes.
+    latency than ``cfg.hold_s`` produces live), IMU in chunks between fixes. So no fix is ever
+    passed by the filter here; a fix with a recorded arrival (a live log) more than ``hold_s``
+    after its time is dropped by the navigator's latency rule, as live dropped it.
     """
     fd = begin(cfg, imu, fixes, _navigator)
     advance(fd, progress=progress)

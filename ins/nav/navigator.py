@@ -5,7 +5,9 @@ GNSS innovations and events. The navigator orchestrates and owns no maths:
 
 1. intake (:mod:`ins.nav.intake`) moves samples onto GPS time and into body axes, and holds them
    ``hold_s`` in a buffer (:mod:`ins.nav.buffer`) so that a fix arriving after IMU samples past its
-   own time (receiver latency) is still applied at its exact time;
+   own time (receiver latency) is still applied at its exact time; a fix that reaches it more
+   than ``hold_s`` after its time is dropped (:func:`ins.nav.timing.late_part`: by its recorded
+   arrival when it has one, so live and the replay of its log decide alike);
 2. rest detection (:mod:`ins.nav.rest`) flags the held samples as their windows complete;
 3. start-up (:mod:`ins.nav.startup`) levels at rest and waits for a heading;
 4. the filter (:mod:`ins.nav.filter`) runs the samples and the time-ordered measurement queue
@@ -29,7 +31,7 @@ from ins.nav.output import OutputRows
 from ins.nav.queue import MeasurementQueue
 from ins.nav.rest import RestAnnouncer, RestDetector
 from ins.nav.startup import Start, Startup, default_covariance
-from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, next_step, too_late
+from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, horizon, late_part, next_step
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 ALIGNING = "aligning"
@@ -51,7 +53,8 @@ class PipelineConfig:
     lat_deg: float | None = None
     #: skip alignment and start from this state (simulations, tests); its P is used if set
     init_state: NavState | None = None
-    #: how long IMU samples wait for a late fix (s); 0 in replay changes nothing but latency
+    #: how long IMU samples wait for a late fix (s): a fix that reaches the navigator more than
+    #: this after its time is dropped (by its recorded arrival time when it has one, ins.nav.timing)
     hold_s: float = 0.5
 
 
@@ -105,6 +108,7 @@ class Navigator:
         self.par = self.filter.par
         self.buf = SampleBuffer()
         self.intake = IntakeState()
+        self.arrived_s = -math.inf  # the newest IMU arrival handed in (GPS s; live only)
         self.announcer = RestAnnouncer(self.rest.window_s)
         self.q = MeasurementQueue()
         self.out = OutputRows(cfg.output_rate_hz)
@@ -136,13 +140,17 @@ class Navigator:
         F, b = self.filter, self.buf
         return F.t, F.nom, F.mem, F.P, b.t, b.dt, b.w, b.f, F.coning
 
-    def push_imu(self, batch: ImuBatch) -> PipelineOutput:
-        self.ingest_imu(batch)
+    def push_imu(self, batch: ImuBatch, arrival_t_s: float = math.nan) -> PipelineOutput:
+        self.ingest_imu(batch, arrival_t_s)
         return self.process()
 
-    def ingest_imu(self, batch: ImuBatch) -> None:
+    def ingest_imu(self, batch: ImuBatch, arrival_t_s: float = math.nan) -> None:
         """``push_imu`` in two halves (live: the output predictor takes the new samples from
-        ``held()`` before the filter runs): this one only buffers them, ``process()`` runs."""
+        ``held()`` before the filter runs): this one only buffers them, ``process()`` runs.
+        ``arrival_t_s``: when the batch's newest sample reached the host (GPS s; live): the filter
+        then also stays ``hold_s`` behind it (:func:`ins.nav.timing.horizon`)."""
+        if math.isfinite(arrival_t_s):
+            self.arrived_s = max(self.arrived_s, float(arrival_t_s))
         s = body_samples(self.intake, batch, self.C_b_imu, self.t_offset)
         if s is not None:
             self.buf.append(*s)
@@ -176,7 +184,13 @@ class Navigator:
         self._ev.append(Event(float(t), kind, text, level))
 
     def _horizon(self) -> float:
-        return self.intake.last_t - self.cfg.hold_s
+        """How far the filter may run now: :func:`ins.nav.timing.horizon`, down to the end of a
+        held sample. A filter stopped inside a sample splits it, and a split sample propagates
+        (coning memory, one more Φ/Q and aid step) a little differently from a whole one: the
+        state then depended on where each push happened to end (mm over a minute), where
+        stopping on sample ends makes live's many small pushes and a replay's chunks agree.
+        Measurements still split the sample they fall in, in every run alike."""
+        return self.buf.end_at_or_before(horizon(self.intake.last_t, self.arrived_s, self.cfg.hold_s))
 
     def _queue_fix(self, fix: GnssFix) -> None:
         t = float(fix.t_s)
@@ -188,10 +202,11 @@ class Navigator:
             dt = t - self._last_pos_t if math.isfinite(self._last_pos_t) else self.err_tau_s
             self._last_pos_t = t
             fix = correlated_position_error(fix, dt, self.err_tau_s, self.err_white_m)
+        t_filter = self.filter.t if self.phase == NAVIGATING else -math.inf
         for te, kind in fix_parts(t, fix.has_velocity, self.use_vel, self.vel_lag):
-            if self.phase == NAVIGATING and too_late(te, self.filter.t):
-                self._emit(t, "fix_rejected", f"{kind} of fix {self.filter.t - te:.3f} s older than the filter time "
-                           f"(latency above hold_s = {self.cfg.hold_s} s): not fused", "warning")
+            why = late_part(kind, te, float(fix.arrival_t_s), self.cfg.hold_s, t_filter, self.intake.last_t)
+            if why:
+                self._emit(t, "fix_rejected", why, "warning")
                 continue
             self.q.push(te, kind, fix)
 

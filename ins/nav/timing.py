@@ -61,6 +61,39 @@ def too_late(t_meas: float, t_filter: float) -> bool:
     return bool(np.isfinite(t_filter) and t_meas < t_filter - 1e-9)
 
 
+def horizon(t_newest_sample_s: float, t_arrived_s: float, hold_s: float) -> float:
+    """How far the filter may run: ``hold_s`` before the newest held sample and, when the
+    arrival clock is known (live), before the newest arrival handed to the navigator. Every fix
+    then arrives no later than ``hold_s`` after the filter time, so a fix whose latency is at most
+    ``hold_s`` is never passed (the bound is the arrival's, not the IMU's: a time base that puts
+    samples ahead of their arrival would otherwise run the filter past such a fix)."""
+    t = t_newest_sample_s if not math.isfinite(t_arrived_s) else min(t_newest_sample_s, t_arrived_s)
+    return t - hold_s
+
+
+def late_part(kind: str, t_part_s: float, t_arrival_s: float, hold_s: float, t_filter_s: float,
+              t_newest_sample_s: float) -> str:
+    """Why a fix part (at ``t_part_s``) is not fused, or "" to queue it.
+
+    With an arrival time (live, and the replay of a live log) the decision is the fix's own
+    latency, arrival − part time, against ``hold_s``: recorded data alone, so a replay takes the
+    decision live took. Without one (imported, simulated), a part the filter has already passed
+    is dropped; it came after samples up to the newest one, so that newest sample − its time is
+    a lower bound of its latency (above ``hold_s``, since the filter stays ``hold_s`` behind)."""
+    if math.isfinite(t_arrival_s):
+        lat = t_arrival_s - t_part_s
+        if lat > hold_s + SAME_EPOCH_S:
+            return f"{kind} of fix {lat:.3f} s late (arrival − its time), above hold_s = {hold_s:g} s: not fused"
+        if too_late(t_part_s, t_filter_s):  # arrivals not handed on in order: never in ins-run
+            return (f"{kind} of fix {lat:.3f} s late, within hold_s = {hold_s:g} s, but the filter had passed its time "
+                    f"by {t_filter_s - t_part_s:.3f} s (data handed on out of arrival order): not fused")
+        return ""
+    if too_late(t_part_s, t_filter_s):
+        return (f"{kind} of fix at least {t_newest_sample_s - t_part_s:.3f} s late (newest IMU sample − its time), "
+                f"above hold_s = {hold_s:g} s: not fused")
+    return ""
+
+
 def next_step(code: int, t_filter: float, t_next: float, final: bool) -> Next:
     """After a batch stopped with ``code`` (``BATCH_*``), the filter at ``t_filter`` and the next
     measurement due at ``t_next``."""
