@@ -489,7 +489,8 @@ class Emulator:
         self.gps_port = PtyEndpoint("gps", link("gps"))
         self.imu_faults = FaultInjector(self.faults, 1)
         self.gps_faults = FaultInjector(self.faults, 2)
-        self._fix_due = self._gnss_due(script.fix_t_s)
+        self._fix_late = self._gnss_late(len(script.fix_t_s))
+        self._next_fix_due = -math.inf  # when the next epoch goes out (s after start; _send_gnss)
         self.report = EmulatorReport(imu=self.adis.counts, gps=self.ublox.counts, source=script.name)
         self.report_path = report_path
         self.truth_path = truth_path
@@ -502,13 +503,20 @@ class Emulator:
     def stop(self, *_a) -> None:
         self._stop = True
 
-    def _gnss_due(self, fix_t_s) -> np.ndarray:
-        """When each script epoch's messages go out (s after start): its time, the latency and
-        the seeded late-epoch fault (its own generator: the other faults draw as before)."""
-        n = len(fix_t_s)
+    def _gnss_late(self, n: int) -> np.ndarray:
+        """The seeded late-epoch fault's extra delay of each script epoch (s; its own generator:
+        the other faults draw as before)."""
         rng = np.random.default_rng([self.faults.seed, 3])
-        late = np.where(rng.random(n) < self.faults.gnss_late_rate, rng.uniform(0.0, self.faults.gnss_late_max_s, n), 0.0)
-        return np.asarray(fix_t_s, dtype=float) + self.gnss_latency_s + late
+        return np.where(rng.random(n) < self.faults.gnss_late_rate, rng.uniform(0.0, self.faults.gnss_late_max_s, n), 0.0)
+
+    def _gnss_epoch(self, i: int, gps_start: float) -> tuple[float, bool, float]:
+        """(GPS time, on the receiver's rate grid, when it goes out in s after start) of script
+        epoch ``i``: epochs off the grid are never sent, so they are due without the late fault
+        (they hold up no later epoch)."""
+        ft = float(self.script.fix_t_s[i])
+        gps_t = round((ft + gps_start) * 1000.0) / 1000.0
+        on_grid = abs(gps_t * 1000.0 - round(gps_t * 1000.0 / self.ublox.period_ms) * self.ublox.period_ms) < 1.5
+        return gps_t, on_grid, ft + self.gnss_latency_s + (float(self._fix_late[i]) if on_grid else 0.0)
 
     def _send(self, port: PtyEndpoint, inj: FaultInjector, counts: PortCounts, frame: bytes, since_start: bool,
               seq: int = -1, t_gps: float = math.nan) -> None:
@@ -704,11 +712,13 @@ class Emulator:
     def _send_gnss(self, now: float, gps_start: float) -> None:
         """The NAV messages of the epochs due by ``now`` (on the receiver's rate grid)."""
         s = self.script
-        while self._fix_i < len(s.fix_t_s) and self._fix_due[self._fix_i] <= now:
+        while self._fix_i < len(s.fix_t_s):
             i = self._fix_i
             ft = float(s.fix_t_s[i])
-            gps_t = round((ft + gps_start) * 1000.0) / 1000.0
-            on_grid = abs(gps_t * 1000.0 - round(gps_t * 1000.0 / self.ublox.period_ms) * self.ublox.period_ms) < 1.5
+            gps_t, on_grid, due = self._gnss_epoch(i, gps_start)
+            self._next_fix_due = due
+            if due > now:
+                break
             if on_grid and self.gps_port.is_open and ft >= 0:
                 msgs = self.ublox.epoch(gps_t, s.fix_llh[i], s.fix_v_ned_mps[i], s.fix_acc[i], int(s.fix_num_sv[i]),
                                         int(s.fix_type[i]), bool(s.fix_ok[i]), now + 30.0)
@@ -729,7 +739,7 @@ class Emulator:
         s = self.script
         nxt = min(self._t_imu, self.duration_s)
         if self._fix_i < len(s.fix_t_s):
-            nxt = min(nxt, self._fix_due[self._fix_i])
+            nxt = min(nxt, self._next_fix_due)
         wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))
         if wait <= 0:
             return

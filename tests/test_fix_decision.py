@@ -154,9 +154,11 @@ def test_without_arrival_times_a_passed_fix_is_dropped_with_its_latency_bound(si
 
 # --- end to end: ins-emulate, ins-run, ins-replay ----------------------------------------------
 
-#: late epochs: one in three, by up to 0.9 s (seed 2 makes some beyond the 0.5 s hold and some
-#: within it while navigating); a 4 s rest for the fast alignment of live_helpers.FAST_FILTER
-E2E_EMU = ["--sim", "drive", "--sim-static-s", "5", "--duration", "40", "--imu-rate-hz", "100", "--seed", "2",
+#: test_live_e2e's drive (6 s at rest for the 4 s alignment of live_helpers.FAST_FILTER, moving
+#: from there) with late epochs: one in three, by up to 0.9 s (seed 3, seen: epochs 2, 4, 6 and
+#: 21 s in by 0.46, 0.74, 0.30 and 0.63 s; the first epoch comes 1 s late anyway, the decoder
+#: closing it when the second begins)
+E2E_EMU = ["--sim", "drive", "--sim-static-s", "6", "--duration", "60", "--imu-rate-hz", "100", "--seed", "3",
            "--wait-host", "60", "--fault-gnss-late-rate", "0.35", "--fault-gnss-late-max-ms", "900"]
 
 
@@ -170,7 +172,7 @@ def test_live_session_and_its_replay_decide_alike(tmp_path):
 
     emu = Emu(tmp_path, *E2E_EMU)
     try:
-        rc, out, err = finish(start_run(tmp_path, emu, duration=22.0), timeout=150.0)
+        rc, out, err = finish(start_run(tmp_path, emu, duration=24.0), timeout=150.0)
     finally:
         emu.stop()
     assert rc == 0, err
@@ -199,7 +201,7 @@ def test_live_session_and_its_replay_decide_alike(tmp_path):
     a, b = live.nav(), rep.nav()
     ra, rb = _rows(a), _rows(b)
     common = sorted(set(ra) & set(rb))
-    assert len(common) > 50
+    assert len(common) > 30  # ≥ 6 s navigating at 5 Hz
     ia, ib = [ra[t] for t in common], [rb[t] for t in common]
     dn = (a.lat_rad[ia] - b.lat_rad[ib]) * 6.37e6
     de = (a.lon_rad[ia] - b.lon_rad[ib]) * 6.37e6 * np.cos(a.lat_rad[ia])
