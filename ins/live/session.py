@@ -23,6 +23,7 @@ from ins.live.config import LiveConfig, LiveStats, PortState
 from ins.live.console import Console
 from ins.live.devices import DeviceWatch
 from ins.live.deferred import DeferredLog
+from ins.live.handoff import FixHandOff
 from ins.live.logthread import _LogThread
 from ins.live.navworker import NavWorker
 from ins.live.readers import GnssReader, ImuReader
@@ -71,14 +72,13 @@ class LiveSession:
         self.gps_reader = GnssReader(self, self.gps_state, gps_baud)
         self.stats = LiveStats()
         self._pending_imu: list[tuple[ImuBatch, np.ndarray, float]] = []  # before GPS lock
-        # fixes not handed on yet (before the GPS lock): (fix, host arrival, pending IMU before it)
-        self._pending_fix: list[tuple[GnssFix, float, int]] = []
         self.last_fix: GnssFix | None = None
         self.last_fix_host = math.nan
         self.log_thread = _LogThread(self)
         self.rt = RealTimeOutput(self.nav, cfg.output_rate_hz, self.log_thread, self.writer, viewer)
         self.worker = NavWorker(self.nav, cfg.process_interval_s, self.time, self.rt, self.log_thread, self.writer,
                                 self.stats, self._event, self.fail)
+        self.fixes = FixHandOff(self.time, self.writer, self.worker)
         self._backlog: deque = deque()  # items taken off the queue, not yet dispatched (in order)
         self._warned_unlocked = False
         self.t_start = self.clock.now()
@@ -230,7 +230,7 @@ class LiveSession:
         one per read leaves the CPU to the readers and the predictor."""
         clock = self.clock
         for i, (batch, host_t, arrival_t) in enumerate(self._pending_imu):
-            self._hand_fixes(i)
+            self.fixes.hand(i)
             t_begin = clock.now()
             batch.t_s = self.time.map(batch)
             t_map = clock.now()
@@ -248,26 +248,9 @@ class LiveSession:
             arrived = self.time.arrival(float(np.max(host_t))) if self.time.locked else math.nan
             self.worker.job("imu", (batch, host_t, arr[live], rows is not None, arrived))
         self._pending_imu.clear()
-        self._hand_fixes(math.inf)
+        self.fixes.hand(math.inf)
         if force:
             self.worker.job("flush", None)
-
-    def _hand_fixes(self, before: float) -> None:
-        """Once on GPS time, the waiting fixes that came before pending IMU batch ``before`` to
-        the log and the navigator, in the order they arrived among the IMU batches, each with its
-        arrival on GPS time (:meth:`LiveTimeBase.arrival`): the navigator drops a fix by that
-        arrival alone, and the log keeps it for the replay's same decision."""
-        if not self.time.locked:
-            if before == math.inf:  # the IMU went on unlocked: these fixes came before what is left
-                self._pending_fix = [(f, h, 0) for f, h, _i in self._pending_fix]
-            return
-        while self._pending_fix and self._pending_fix[0][2] <= before:
-            fix, host_t, _i = self._pending_fix.pop(0)
-            fix.arrival_t_s = self.time.arrival(host_t)
-            self.writer.write_fix(fix)
-            # the delayed filter takes the fix (and runs over what is buffered); an update
-            # re-seeds the real-time state
-            self.worker.job("fix", fix)
 
     def _on_fix(self, fix: GnssFix, post_t: float = math.nan) -> None:
         """A fix from the reader (posted at host time ``post_t``: its arrival, once decoded)."""
@@ -277,8 +260,7 @@ class LiveSession:
         self.rt.add_fix(fix)
         self.last_fix, self.last_fix_host = fix, self.clock.now()
         self.time.add_fix(fix)
-        arrived = post_t if math.isfinite(post_t) else self.last_fix_host
-        self._pending_fix.append((fix, arrived, len(self._pending_imu)))
+        self.fixes.arrived(fix, post_t if math.isfinite(post_t) else self.last_fix_host, len(self._pending_imu))
         if not fix.usable:
             self._event(Event(fix.t_s, "fix_invalid", f"GNSS fix type {fix.fix_type}, valid={fix.valid}, "
                               f"{fix.num_sv} SV: logged, not fused", "debug"))
@@ -286,10 +268,8 @@ class LiveSession:
             st = self.tb.status()
             self._event(Event(fix.t_s, "time_locked", f"time base on GPS time: host − GPS "
                               f"{st.gnss_offset_s * 1e3:.1f} ms", "info"))
-            self._flush_imu()
         if self.time.locked:
-            # IMU samples first, so the navigator has them up to the fix's time; then the fix
-            self._flush_imu()
+            self._flush_imu()  # waiting IMU and fixes in the order they came, this fix last
 
     def _periodic(self) -> None:
         now = self.clock.now()
@@ -320,9 +300,7 @@ class LiveSession:
             self._flush_imu(force=True)
             for fix in self.gps_reader.assembler.finish():
                 self._on_fix(fix)
-            for fix, _h, _i in self._pending_fix:  # never on GPS time: logged (no arrival), not navigated
-                self.writer.write_fix(fix)
-            self._pending_fix.clear()
+            self.fixes.log_rest()
             self.worker.stop()
             if self.time.locked or self.stats.imu_samples:
                 self.worker.output(self.nav.finish())
