@@ -10,9 +10,8 @@ f·dt − b_a·dt as :func:`ins.nav.kernels._sample`) up to the newest sample:
 
 - **advanced** one sample at a time while the delayed filter only propagates: the delayed
   filter then runs the same strapdown steps on the same samples, so the predicted state at
-  every sample time equals the delayed state there — bit for bit where the hold is a whole
-  number of samples (100/s), else to the difference the delayed filter's split of one sample
-  at its horizon on each push makes (≤ 1e-5 m, m/s at 204.8/s; tests/test_predictor.py);
+  every sample time equals the delayed state there, bit for bit (the delayed filter stops on
+  sample ends, ins.nav.navigator; tests/test_predictor.py);
 - **re-seeded** from the delayed state (and re-propagated through all held samples) whenever the
   delayed state at its own time differs from what the predictor had for that time: an update
   happened (GNSS, ZUPT/ZARU, NHC) or the filter restarted. The check compares the delayed
@@ -141,12 +140,11 @@ def _room(st: PredictorState, need: int) -> None:
 
 #: re-seed when the delayed state differs from the predictor's state at the same time by more
 #: than this (position m, velocity m/s, attitude quaternion components), or by any bias change.
-#: Without an update the two differ only by where the steps were split: the delayed filter
-#: stops at its horizon mid-sample on every push (constant-rate split, ins.nav.navigator.Navigator._advance_to)
-#: and the predictor steps whole samples. Measured at the delayed time on a simulated drive at
-#: 819.2/s in 8-sample pushes (8 000 comparisons): without a bias change at most 5e-9 m,
-#: 2e-7 m/s, 1.2e-9; after an update at least 1.2e-5 m, 2e-3 m/s, 3e-5; at 204.8/s (4x the
-#: step) the split differences reach 4e-6 m, 8e-6 m/s, 2.5e-8. The bias check is what sees
+#: Without an update the two are equal: the delayed filter stops on sample ends and the
+#: predictor steps whole samples (when the filter stopped at its horizon mid-sample, with a
+#: constant-rate split, they differed by at most 5e-9 m, 2e-7 m/s, 1.2e-9 at 819.2/s and
+#: 4e-6 m, 8e-6 m/s, 2.5e-8 at 204.8/s); after an update by at least 1.2e-5 m, 2e-3 m/s, 3e-5
+#: (819.2/s, 8-sample pushes, 8 000 comparisons). The bias check is what sees
 #: the updates (every update moves the biases); the tolerances, above the split differences at
 #: any rate the bridge runs, only catch a state that moved without them (a filter restart).
 TOL_POS_M = 1e-4

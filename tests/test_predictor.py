@@ -10,9 +10,9 @@ navigator's delayed solution at every sample (output_rate_hz=None). Checked:
 - where no update falls between the predictor's seed and a sample, its state there equals the
   delayed filter's. "No update between" is read off the biases: only an update changes them,
   so a predicted row whose biases equal the delayed row's bit for bit had none. Tolerances:
-  1e-4 m, 1e-4 m/s, 1e-6 rad — the delayed filter splits one sample at its horizon on every
-  push and the predictor steps it whole, which measured ≤ 4e-6 m, 8e-6 m/s, 2.5e-8 rad here
-  (204.8/s; 0 at 200/s, where the hold is a whole number of samples);
+  1e-4 m, 1e-4 m/s, 1e-6 rad — the delayed filter used to split one sample at its horizon on
+  every push while the predictor stepped it whole, ≤ 4e-6 m, 8e-6 m/s, 2.5e-8 rad here; it now
+  stops on sample ends (ins.nav.navigator), and the two are equal (measured 0);
 - where an update does fall between, the two differ (the comparison is not vacuous), by no more
   than the update's correction;
 - a restart of alignment resets the predictor.
@@ -33,8 +33,8 @@ from ins.sim import trajectory
 from ins.strapdown import quat_to_rpy
 from ins.types import ImuBatch, SolutionBatch
 
-RATE_HZ = 204.8  # 819.2/4 (an ADIS SMPL_PRD rate): 0.5 s is 102.4 samples, so the delayed filter splits a
-# sample at its horizon on every push, as at 819.2/s; a quarter of the rate keeps the test short
+RATE_HZ = 204.8  # 819.2/4 (an ADIS SMPL_PRD rate): 0.5 s is 102.4 samples, so the horizon falls inside a
+# sample on every push, as at 819.2/s; a quarter of the rate keeps the test short
 PUSH = 4  # samples per push (a reader's read at this rate)
 FILTER_EVERY = 6  # fast path: the navigator runs every 6th push (~0.1 s here; ins-run: 50 ms)
 
