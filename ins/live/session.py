@@ -23,6 +23,7 @@ from ins.live.config import LiveConfig, LiveStats, PortState
 from ins.live.console import Console
 from ins.live.devices import DeviceWatch
 from ins.live.deferred import DeferredLog
+from ins.live.handoff import FixHandOff
 from ins.live.logthread import _LogThread
 from ins.live.navworker import NavWorker
 from ins.live.readers import GnssReader, ImuReader
@@ -54,7 +55,7 @@ class LiveSession:
         self.writer = writer or DeferredLog(lambda: LogWriter(
             cfg.record_path, profiles=profiles, source="ins-run live", config={
                 "imu_port": cfg.imu_port, "gps_port": cfg.gps_port, "imu_baud": imu_baud, "gps_baud": gps_baud,
-                "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s}))
+                "viewer": cfg.viewer_mode, "duration_s": cfg.duration_s, "hold_s": cfg.hold_s}))
         self.nav = navigator or Navigator(PipelineConfig(
             cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile,
             heading_deg=cfg.heading_deg, heading_sigma_deg=cfg.heading_sigma_deg,
@@ -77,6 +78,7 @@ class LiveSession:
         self.rt = RealTimeOutput(self.nav, cfg.output_rate_hz, self.log_thread, self.writer, viewer)
         self.worker = NavWorker(self.nav, cfg.process_interval_s, self.time, self.rt, self.log_thread, self.writer,
                                 self.stats, self._event, self.fail)
+        self.fixes = FixHandOff(self.time, self.writer, self.worker)
         self._backlog: deque = deque()  # items taken off the queue, not yet dispatched (in order)
         self._warned_unlocked = False
         self.t_start = self.clock.now()
@@ -178,14 +180,14 @@ class LiveSession:
                 for kind, item in _coalesce(run):
                     self._dispatch(kind, item)
             else:
-                k, item, _p = bl.popleft()
-                self._dispatch(k, item)
+                k, item, p = bl.popleft()
+                self._dispatch(k, item, p)
 
-    def _dispatch(self, kind: str, item) -> None:
+    def _dispatch(self, kind: str, item, post_t: float = math.nan) -> None:
         if kind == "imu":
             self._on_imu(*item)
         elif kind == "fix":
-            self._on_fix(item)
+            self._on_fix(item, post_t)
         elif kind == "event":
             k, text, level, t0_host, _t1_host = item
             t = self.host_to_gps(t0_host if math.isfinite(t0_host) else self.clock.now())
@@ -227,7 +229,8 @@ class LiveSession:
         stationarity window and Python overhead, docs/live.md), so one per interval instead of
         one per read leaves the CPU to the readers and the predictor."""
         clock = self.clock
-        for batch, host_t, arrival_t in self._pending_imu:
+        for i, (batch, host_t, arrival_t) in enumerate(self._pending_imu):
+            self.fixes.hand(i)
             t_begin = clock.now()
             batch.t_s = self.time.map(batch)
             t_map = clock.now()
@@ -242,19 +245,22 @@ class LiveSession:
                     self.stats.latency_rt_s.extend(t_rt - arr[live])
                     self.stats.part_s["predictor"].append(t_rt - t_map)
             self.rt.seen(batch, rows)
-            self.worker.job("imu", (batch, host_t, arr[live], rows is not None))
+            arrived = self.time.arrival(float(np.max(host_t))) if self.time.locked else math.nan
+            self.worker.job("imu", (batch, host_t, arr[live], rows is not None, arrived))
         self._pending_imu.clear()
+        self.fixes.hand(math.inf)
         if force:
             self.worker.job("flush", None)
 
-    def _on_fix(self, fix: GnssFix) -> None:
+    def _on_fix(self, fix: GnssFix, post_t: float = math.nan) -> None:
+        """A fix from the reader (posted at host time ``post_t``: its arrival, once decoded)."""
         self.stats.fixes += 1
         if fix.usable:
             self.stats.fixes_usable += 1
-        self.writer.write_fix(fix)
         self.rt.add_fix(fix)
         self.last_fix, self.last_fix_host = fix, self.clock.now()
         self.time.add_fix(fix)
+        self.fixes.arrived(fix, post_t if math.isfinite(post_t) else self.last_fix_host, len(self._pending_imu))
         if not fix.usable:
             self._event(Event(fix.t_s, "fix_invalid", f"GNSS fix type {fix.fix_type}, valid={fix.valid}, "
                               f"{fix.num_sv} SV: logged, not fused", "debug"))
@@ -262,13 +268,8 @@ class LiveSession:
             st = self.tb.status()
             self._event(Event(fix.t_s, "time_locked", f"time base on GPS time: host − GPS "
                               f"{st.gnss_offset_s * 1e3:.1f} ms", "info"))
-            self._flush_imu()
         if self.time.locked:
-            # IMU samples first, so the navigator has them up to the fix's time
-            self._flush_imu()
-            # the delayed filter takes the fix (and runs over what is buffered); an update
-            # re-seeds the real-time state
-            self.worker.job("fix", fix)
+            self._flush_imu()  # waiting IMU and fixes in the order they came, this fix last
 
     def _periodic(self) -> None:
         now = self.clock.now()
@@ -299,6 +300,7 @@ class LiveSession:
             self._flush_imu(force=True)
             for fix in self.gps_reader.assembler.finish():
                 self._on_fix(fix)
+            self.fixes.log_rest()
             self.worker.stop()
             if self.time.locked or self.stats.imu_samples:
                 self.worker.output(self.nav.finish())
