@@ -24,13 +24,16 @@ what was sent and damaged so tests can account for every frame.
 from __future__ import annotations
 
 import errno
+import fcntl
 import json
 import math
 import os
 import select
 import struct
+import termios
 import time
 import tty
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -122,7 +125,9 @@ class PtyEndpoint:
 
     Writes are non-blocking: bytes the host has not read wait in :attr:`pending`; beyond
     ``max_pending`` whole frames are dropped and counted (a host that does not read loses data,
-    as with a real USB-serial adapter)."""
+    as with a real USB-serial adapter). :meth:`unread_bytes` is what was queued and not yet read
+    by the host (here and in the pty's input queue): lost when the port closes, as the bytes in
+    a USB-serial adapter and the host's driver are when its cable is pulled."""
 
     def __init__(self, name: str, link: str | None = None, max_pending: int = 1 << 20) -> None:
         self.name = name
@@ -132,6 +137,7 @@ class PtyEndpoint:
         self.path = ""
         self.pending = bytearray()
         self.dropped_bytes = 0
+        self.queued_bytes = 0  # bytes accepted by write() since the endpoint was made (all opens)
         self.open()
 
     def open(self) -> None:
@@ -176,8 +182,22 @@ class PtyEndpoint:
             self.flush()
             return False
         self.pending += data
+        self.queued_bytes += len(data)
         self.flush()
         return True
+
+    def unread_bytes(self) -> int:
+        """Bytes queued that the host has not read: still here, or in the follower's input queue
+        (FIONREAD on our own follower fd: the host reads the same queue through its fd)."""
+        if not self.is_open:
+            return 0
+        n = len(self.pending)
+        try:
+            buf = fcntl.ioctl(self._follower, termios.FIONREAD, b"\0\0\0\0")
+            n += struct.unpack("i", buf)[0]
+        except OSError:
+            pass
+        return n
 
     def flush(self) -> None:
         while self.pending and self.is_open:
@@ -225,9 +245,17 @@ class PortCounts:
     first_seq_since_start: int = -1
     last_seq_sent: int = -1
     reopens: int = 0
-    #: one entry per START (IMU) / CFG-MSG (GNSS): {"first_seq", "sent", "damaged", "t0_gps_s",
-    #: "rate_hz"}: what a host listening from that command on must have received
+    #: one entry per START (IMU) / CFG-MSG (GNSS): {"first_seq", "sent", "damaged", "in_flight",
+    #: "t0_gps_s", "rate_hz"}: a host listening from that command on must have received the
+    #: sent − damaged − in_flight intact frames (in_flight: written, not yet read by the host when
+    #: its port closed at an unplug, so lost with the cable)
     sessions: list = field(default_factory=list)
+    #: IMU, one entry per unplug: {"t_s" (s after start), "in_flight" (frames of the host's
+    #: session it had not read when the port closed), "before_start" (frames the replugged bridge
+    #: sent before the host's next START: flushed when the host opened the port, or read and
+    #: dropped while it configured; none of them reaches its log)}
+    unplugs: list = field(default_factory=list)
+    never_read: int = 0  # IMU frames sent and never delivered: in_flight + before_start of all unplugs
 
 
 class AdisEmulator:
@@ -241,6 +269,9 @@ class AdisEmulator:
                                          float(profile.get("gyro.range_dps", 300)),
                                          int(profile.get("sampling.sens_avg_taps_count", 16)), profile)}
         self.rate_hz = float(rate_hz)  # the power-up rate; SMPL_PRD writes change it
+        self._power_up = (dict(self.regs), self.rate_hz)
+        #: after a power cycle, until the host's START: the unplug record its frames count into
+        self.after_boot: dict | None = None
         self.streaming = True
         self.seq = 0
         self.clock0_s = float(bridge_clock_start_s)
@@ -298,8 +329,9 @@ class AdisEmulator:
                 self.counts.frames_sent_since_start = 0
                 self.counts.damaged_since_start = 0
                 self.counts.first_seq_since_start = -1
-                self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0, "t0_gps_s": math.nan,
-                                             "rate_hz": self.rate_hz})
+                self.after_boot = None
+                self.counts.sessions.append({"first_seq": -1, "sent": 0, "damaged": 0, "in_flight": 0,
+                                             "t0_gps_s": math.nan, "rate_hz": self.rate_hz})
         return out
 
     def frames(self, t_s: np.ndarray, omega_rps: np.ndarray, f_mps2: np.ndarray, temp_c: np.ndarray
@@ -321,11 +353,15 @@ class AdisEmulator:
             out.append((adis.encode_frame(seq, int(clock_us[k]), words[k], adis.DIAG_OVERRANGE if over[k] else 0), seq))
         return out
 
-    def power_cycle(self, t_s: float) -> None:
-        """An unplugged bridge loses power: sequence and clock restart, streaming on."""
+    def power_cycle(self, t_s: float, record: dict | None = None) -> None:
+        """An unplugged bridge loses power: sequence and clock restart, streaming on, the sensor's
+        registers at their power-on values (the host's SMPL_PRD was never saved to flash). Its
+        frames count into ``record`` (the unplug's) until the host's next START."""
         self.seq = 0
         self.clock0_s = 0.5 - t_s  # the clock reads 0.5 s (boot time) at replug
         self.streaming = True
+        self.regs, self.rate_hz = dict(self._power_up[0]), self._power_up[1]
+        self.after_boot = record
 
 
 # --- the u-blox receiver --------------------------------------------------------------------
@@ -492,6 +528,10 @@ class Emulator:
         self._t_prev = math.nan
         self._t_imu = 0.0
         self._fix_i = 0
+        #: (byte offset of its end in the IMU port's stream, its session or None) of the frames
+        #: written since the last unplug and maybe not read yet: bounded, as the pty's queue is
+        self._imu_ends: deque = deque(maxlen=1 << 16)
+        self._t_next_unplug = math.inf
 
     def stop(self, *_a) -> None:
         self._stop = True
@@ -505,7 +545,7 @@ class Emulator:
         counts.frames_sent += 1
         if since_start:
             counts.frames_sent_since_start += 1
-        ses = counts.sessions[-1] if counts.sessions else None
+        ses = self._session(counts)
         if ses is not None:
             ses["sent"] += 1
             if ses["first_seq"] < 0:
@@ -523,6 +563,13 @@ class Emulator:
         elif kind == "garbage":
             counts.garbage_bursts += 1
         return kind
+
+    def _session(self, counts: PortCounts) -> dict | None:
+        """The host's session a frame sent now belongs to: none for a replugged bridge that the
+        host has not started yet (those frames are the unplug's ``before_start``)."""
+        if counts is self.adis.counts and self.adis.after_boot is not None:
+            return None
+        return counts.sessions[-1] if counts.sessions else None
 
     def _imu_at(self, t_end: np.ndarray):
         """Mean rate and specific force over each new sample interval (previous end, t_end]:
@@ -648,6 +695,9 @@ class Emulator:
         counts = {"imu": self.adis.counts, "gps": self.ublox.counts}
         for plan in unplugs:
             if plan["state"] == "none" and now >= plan["t"]:
+                if "imu" in plan["ports"]:
+                    plan["record"] = {"t_s": now, "in_flight": self._imu_in_flight(), "before_start": 0}
+                    self.adis.counts.unplugs.append(plan["record"])
                 for name in plan["ports"]:
                     ports[name].close()
                 plan["state"] = "closed"
@@ -657,8 +707,23 @@ class Emulator:
                     counts[name].reopens += 1
                     print(f"{name}: {ports[name].path}", flush=True)
                 if "imu" in plan["ports"]:
-                    self.adis.power_cycle(now)
+                    self.adis.power_cycle(now, plan["record"])
                 plan["state"] = "done"
+        due = [p["t"] + (self.faults.reopen_gap_s if p["state"] == "closed" else 0.0)
+               for p in unplugs if p["state"] != "done"]
+        self._t_next_unplug = min(due, default=math.inf)
+
+    def _imu_in_flight(self) -> int:
+        """IMU frames of the host's sessions written and not (wholly) read by the host, now that
+        its port is about to close: they go with the cable. Counted into their sessions."""
+        read_to = self.imu_port.queued_bytes - self.imu_port.unread_bytes()
+        n = 0
+        for end, ses in self._imu_ends:
+            if end > read_to and ses is not None:
+                ses["in_flight"] += 1
+                n += 1
+        self._imu_ends.clear()
+        return n
 
     def _send_imu(self, now: float, gps_start: float) -> None:
         """The data frames of the IMU samples due by ``now``."""
@@ -684,6 +749,10 @@ class Emulator:
                 c.first_seq_since_start = seq
             c.last_seq_sent = seq
             kind = self._send(self.imu_port, self.imu_faults, c, fr, True, seq, gps_start + float(tt[k_fr]))
+            if kind != "dropped":
+                self._imu_ends.append((self.imu_port.queued_bytes, self._session(c)))
+                if self.adis.after_boot is not None:
+                    self.adis.after_boot["before_start"] += 1
             if shock[k_fr] and kind in ("", "garbage"):
                 c.saturated += 1
 
@@ -706,6 +775,8 @@ class Emulator:
             self._fix_i += 1
 
     def _update_report(self, now: float) -> None:
+        c = self.adis.counts
+        c.never_read = sum(u["in_flight"] + u["before_start"] for u in c.unplugs)
         self.report.duration_s = now
         self.report.imu_rate_hz = self.adis.rate_hz
         self.report.gnss_rate_hz = self.ublox.rate_hz
@@ -713,7 +784,8 @@ class Emulator:
     def _sleep_until_due(self, t0_mono: float) -> None:
         """Sleep to the next due sample or epoch (at most 50 ms), waking for a host command."""
         s = self.script
-        nxt = min(self._t_imu, self.duration_s)
+        # an unplug at its own time, not at the next sample's: the cable is pulled between samples
+        nxt = min(self._t_imu, self.duration_s, self._t_next_unplug)
         if self._fix_i < len(s.fix_t_s):
             nxt = min(nxt, s.fix_t_s[self._fix_i] + self.gnss_latency_s)
         wait = max(0.0, min(nxt - (time.monotonic() - t0_mono), 0.05))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivers import adis16354 as adis
-from drivers.emulator import AdisEmulator, FaultInjector, Faults, PtyEndpoint, UbloxEmulator
+from drivers.emulator import AdisEmulator, Emulator, FaultInjector, Faults, PtyEndpoint, UbloxEmulator
 from drivers.ublox import cfg_msg, cfg_rate, mon_ver_poll, parse_mon_ver
 from gnss.ubx_decode import UbxEpochAssembler
 from gnss.ubx_framing import UbxFramer
@@ -129,6 +129,42 @@ def test_pty_carries_bytes_both_ways():
         os.close(fd)
     finally:
         p.close()
+
+
+def test_unplug_counts_the_frames_the_host_never_read():
+    # 100 /s; the IMU unplugged at 0.05 s for 0.1 s. The host reads one frame and a half of the
+    # three sent: two are in flight and go with the cable. The replugged bridge then streams
+    # before the host's START: none of that reaches a host (its open flushes them, or it drops
+    # them while configuring), and none of it belongs to the host's session
+    emu = Emulator(static_script(1.0, IMU, seed=1, noise=False), IMU, imu_rate_hz=100.0,
+                   faults=Faults(reopen=[(0.05, "imu")], reopen_gap_s=0.1))
+    fd = -1
+    try:
+        emu.adis.handle(adis.encode_command(adis.CMD_START))
+        fd = os.open(emu.imu_port.path, os.O_RDONLY | os.O_NOCTTY)
+        plans = emu._unplug_plans()
+        emu._send_imu(0.025, 0.0)  # samples at 0, 10, 20 ms
+        assert len(os.read(fd, adis.DATA_FRAME_LEN + 10)) == adis.DATA_FRAME_LEN + 10
+        emu.adis.handle(adis.encode_write(adis.REG_SMPL_PRD, 7))  # the host's rate, lost at power-off
+        emu._unplug_step(plans, 0.05)
+        c = emu.adis.counts
+        assert c.unplugs == [{"t_s": 0.05, "in_flight": 2, "before_start": 0}]
+        assert c.sessions[0]["sent"] == 3 and c.sessions[0]["in_flight"] == 2
+        emu._send_imu(0.15, 0.0)  # unplugged: no frames
+        assert c.frames_sent == 3
+        emu._unplug_step(plans, 0.155)  # replugged: power-on registers, streaming
+        assert emu.adis.rate_hz == pytest.approx(100.0, rel=0.03)
+        emu._send_imu(0.2, 0.0)
+        emu._update_report(0.2)
+        n_before = c.unplugs[0]["before_start"]
+        assert n_before >= 4 and c.sessions[0]["sent"] == 3 and c.never_read == 2 + n_before
+        emu.adis.handle(adis.encode_command(adis.CMD_START))
+        emu._send_imu(0.25, 0.0)
+        assert c.sessions[1]["sent"] >= 4 and c.unplugs[0]["before_start"] == n_before
+    finally:
+        if fd >= 0:
+            os.close(fd)
+        emu.close()
 
 
 def test_static_script_is_at_rest_with_earth_rate():

@@ -96,6 +96,7 @@ def _main(argv=None):
         heading_sigma_deg=a.heading[1] if a.heading else None, output_rate_hz=a.nav_rate_hz,
         status=not a.quiet, stats_path=a.stats, stop_when_gone_s=a.stop_when_gone)
     from ins.live import LiveSession
+    from ins.live.report import lost_text
 
     sess = LiveSession(cfg)
     old = {s: signal.signal(s, sess.stop) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -106,7 +107,7 @@ def _main(argv=None):
         for s, h in old.items():
             signal.signal(s, h)
     s = sess.summary()
-    print(f"ins-run: {s['imu_samples']} IMU samples ({s['imu_lost']} lost, {s['imu_flagged']} flagged), "
+    print(f"ins-run: {s['imu_samples']} IMU samples ({lost_text(s)}; {s['imu_flagged']} flagged), "
           f"{s['fixes']} fixes; " + (f"log finished: {record}" if sess.writer.opened
                                       else "no device answered: no log written"), flush=True)
     return rc

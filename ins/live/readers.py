@@ -15,6 +15,7 @@ from drivers.serial_port import open_port, read_some
 from gnss.ubx_decode import UbxEpochAssembler
 from gnss.ubx_framing import UbxFramer
 from ins.errors import DeviceError, InsError
+from ins.live import imu_loss
 from ins.live.config import PortState
 
 
@@ -70,6 +71,7 @@ class _Reader(threading.Thread):
                 self.st.error = str(e)
                 lost_at = self.live.clock.now()
                 self.st.lost_host_s = lost_at
+                self.vanished(lost_at)
                 self.live.post("event", ("port_lost", f"{self.st.name} port {self.st.path} lost ({e}); "
                                          "reopening every {:.1f} s".format(self.live.cfg.retry_s), "warning",
                                          lost_at, lost_at))
@@ -92,6 +94,8 @@ class _Reader(threading.Thread):
 
     def connected(self, first: bool) -> None: ...
 
+    def vanished(self, host_t: float) -> None: ...
+
     def handle(self, data: bytes, host_t: float) -> None: ...
 
     def stopping(self) -> None: ...
@@ -104,7 +108,16 @@ class ImuReader(_Reader):
         self.decoder = adis.AdisDecoder(self.profile)
         self.range_dps = float(self.profile.get("gyro.range_dps", 300))
         self.config: dict = {}
-        self.lost_discarded = 0  # frames received after a replug while reconfiguring, dropped
+        self.loss = imu_loss.ImuLoss()  # samples lost across unplugs, per cause
+
+    @property
+    def lost_discarded(self) -> int:
+        """Frames received after a replug while reconfiguring, dropped (one cause of ``loss``)."""
+        return self.loss.replug_discarded
+
+    def vanished(self, host_t: float) -> None:
+        rate = float(self.config.get("rate_hz") or self.decoder.nominal_rate_hz)
+        imu_loss.port_lost(self.loss, host_t, rate)
 
     def connected(self, first: bool) -> None:
         if not first:
@@ -122,7 +135,8 @@ class ImuReader(_Reader):
             # session's samples thrown away: counted as lost (before the first connection they
             # are an earlier host's)
             if not first:
-                self.lost_discarded += len(bridge.pending)
+                off = self.live.clock_unix_offset()
+                imu_loss.reconfigured(self.loss, bridge.pending, [f.host_time_s - off for f in bridge.pending])
             bridge.pending.clear()
             self.decoder.reset_sequence()
             bridge.start()
@@ -133,6 +147,7 @@ class ImuReader(_Reader):
         frames = self.decoder.feed(data, host_t)
         if not frames:
             return
+        imu_loss.frames_read(self.loss, frames, host_t)
         batch = adis.frames_to_batch(frames, self.profile, self.range_dps)
         if not self.st.answered:
             self.live.devices.answered(self.st)

@@ -40,9 +40,31 @@ def status_line(sess, now: float) -> str:
 
 
 def imu_lost(sess) -> int:
-    """Samples lost: the sequence's gaps within each bridge session, and the frames of a replugged
-    bridge dropped while it was reconfigured (the sequence restarts there, which is no reset)."""
-    return int(sess.imu_reader.decoder.stats.samples_lost + getattr(sess.imu_reader, "lost_discarded", 0))
+    """Samples lost: the sequence's gaps within each bridge session, and across each unplug the
+    frames in flight (estimated), those the replugged bridge sent before the host read its port,
+    and those dropped while it was reconfigured (ins/live/imu_loss.py): a sequence that restarts
+    at a replug is a gap, not a reset."""
+    return int(sum(imu_lost_causes(sess).values()))
+
+
+def imu_lost_causes(sess) -> dict:
+    """``imu_lost`` per cause, under the summary's keys (``imu_lost_*``)."""
+    loss = getattr(sess.imu_reader, "loss", None)
+    return {"imu_lost_sequence_gaps": int(sess.imu_reader.decoder.stats.samples_lost),
+            **(loss.as_dict() if loss is not None else {})}
+
+
+#: the end-of-run words for each cause of ``imu_lost_causes``
+LOST_WORDS = {"imu_lost_sequence_gaps": "sequence gaps",
+              "imu_lost_unplug_in_flight_estimated": "in flight at unplugs (estimated)",
+              "imu_lost_replug_unread": "sent before the replugged port was read",
+              "imu_lost_replug_discarded": "dropped while reconfiguring"}
+
+
+def lost_text(summary: dict) -> str:
+    """'3 lost: 1 sequence gaps, 2 dropped while reconfiguring' (causes with a count only)."""
+    parts = [f"{summary[k]} {w}" for k, w in LOST_WORDS.items() if summary.get(k)]
+    return f"{summary['imu_lost']} lost" + (": " + ", ".join(parts) if parts else "")
 
 
 def _phase(sess) -> str:
@@ -68,6 +90,7 @@ def log_summary(sess) -> dict:
     st = sess.tb.status()
     return {
         "imu_samples": sess.stats.imu_samples, "imu_flagged": sess.stats.imu_flagged, "imu_lost": imu_lost(sess),
+        **imu_lost_causes(sess),
         "fixes": sess.stats.fixes, "fixes_usable": sess.stats.fixes_usable,
         "imu_reconnects": sess.imu_state.reconnects, "gps_reconnects": sess.gps_state.reconnects,
         "imu_decoder": str(dec), "ubx_framer": str(ubx),
@@ -80,7 +103,8 @@ def run_summary(sess) -> dict:
     dec = sess.imu_reader.decoder.stats
     st, tb = sess.stats, sess.tb.status()
     return {
-        "imu_samples": sess.stats.imu_samples, "imu_lost": imu_lost(sess), "imu_crc_errors": dec.crc_errors,
+        "imu_samples": sess.stats.imu_samples, "imu_lost": imu_lost(sess), **imu_lost_causes(sess),
+        "imu_crc_errors": dec.crc_errors,
         "imu_flagged": sess.stats.imu_flagged, "fixes": sess.stats.fixes, "fixes_usable": sess.stats.fixes_usable,
         "imu_reconnects": sess.imu_state.reconnects, "gps_reconnects": sess.gps_state.reconnects,
         "ubx_checksum_errors": sess.gps_reader.framer.stats.checksum_errors,
