@@ -318,6 +318,19 @@ class AdisDecoder(DiscardingBuffer):
             self._drop(len(self._buf), "port reopened")
         self._close_run()
 
+    def mark(self) -> tuple:
+        """Where the stream's continuity stands (the last frame's sequence, clocks and host time),
+        for :meth:`forget_since`."""
+        return (self._prev_seq, self._prev_clock_raw, self._clock_unwrapped, self._prev_host, self._seen_frames,
+                self._last_clock_raw)
+
+    def forget_since(self, mark: tuple) -> None:
+        """The frames decoded since ``mark`` were dropped by the caller (read while configuring):
+        the next frame's interval (``dt_us``, device time) runs from the last frame kept, so a gap
+        they sat in is not hidden in frames nobody sees. Counters keep them."""
+        (self._prev_seq, self._prev_clock_raw, self._clock_unwrapped, self._prev_host, self._seen_frames,
+         self._last_clock_raw) = mark
+
     def feed(self, data: bytes, host_time_s: float = math.nan) -> list[AdisFrame]:
         self.stats.bytes_in += len(data)
         self._buf += data
@@ -526,13 +539,16 @@ def counts_from_si(omega_rps, f_mps2, temp_c=25.0, profile=None, range_dps: floa
 class AdisBridge:
     """Configure and stream an ADIS16354 bridge on an open pyserial-like port (``read``,
     ``write``, ``in_waiting`` optional). Data frames that arrive while configuring are kept in
-    :attr:`pending` and returned first by :meth:`read_frames`."""
+    :attr:`pending` and returned first by :meth:`read_frames`, stamped with ``stamp()`` (the
+    caller's host clock: the decoder's intervals across a restart come from those stamps)."""
 
-    def __init__(self, serial_port, profile, decoder: AdisDecoder | None = None, clock=time.monotonic):
+    def __init__(self, serial_port, profile, decoder: AdisDecoder | None = None, clock=time.monotonic,
+                 stamp=time.time):
         self.port = serial_port
         self.profile = profile
         self.decoder = decoder or AdisDecoder(profile)
         self.clock = clock
+        self.stamp = stamp
         self.pending: list[AdisFrame] = []
         self.range_dps = float(profile.get("gyro.range_dps", 300))
         self.name = getattr(serial_port, "port", None) or getattr(serial_port, "name", "ADIS bridge")
@@ -552,7 +568,7 @@ class AdisBridge:
         except Exception as e:
             raise DeviceError(f"{self.name}: read from the ADIS bridge failed ({e})") from None
         if data:
-            self.pending += self.decoder.feed(data, time.time())
+            self.pending += self.decoder.feed(data, self.stamp())
 
     def read_register(self, address: int, timeout_s: float = 0.5, retries: int = 2) -> int:
         """Send a read command and wait for its reply (type 0x02) for ``timeout_s``; retry."""

@@ -336,3 +336,19 @@ def test_sequence_jump_without_clock_jump_is_a_restart(prof):
     (f,) = dec.feed(encode_frame(40_000, 11_221, [0x8000] * 11), math.nan)
     # 39 899 samples claimed in 1.2 ms of bridge clock: not a gap but a restart (or a bad frame)
     assert f.restarted and dec.stats.samples_lost == 0
+
+
+def test_frames_dropped_while_configuring_do_not_hide_the_gap(prof):
+    """A replug: the old session's last frame at host 50 s, the rebooted bridge's frames read
+    while configuring (dropped by the caller) at 53 s, the first frame after START at 53.1 s.
+    Its interval spans the 3.1 s from the last frame kept, as the navigator must see the gap."""
+    dec = AdisDecoder(prof)
+    before = dec.feed(b"".join(encode_frame(5000 + i, 600_000_000 + 1221 * i, [0x8000] * 11) for i in range(3)), 50.0)
+    dec.reset_sequence()  # the port reopened
+    kept = dec.mark()
+    dec.feed(encode_frame(0, 500_000, [0x8000] * 11) + encode_frame(1, 501_221, [0x8000] * 11), 53.0)
+    dec.forget_since(kept)
+    dec.reset_sequence()  # START
+    (f,) = dec.feed(encode_frame(80, 600_000, [0x8000] * 11), 53.1)
+    assert f.restarted and f.dt_us == pytest.approx(3.1e6, abs=1.0)
+    assert f.clock_us_unwrapped - before[-1].clock_us_unwrapped == pytest.approx(3.1e6, abs=1.0)

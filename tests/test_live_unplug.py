@@ -99,6 +99,21 @@ def test_every_frame_sent_is_logged_or_counted_lost(run):
           f"({ {k: v for k, v in st.items() if k.startswith('imu_lost_')} })")
 
 
+def test_first_sample_after_a_replug_spans_the_gap(run):
+    # the navigator integrates each sample over its dt_s: the first one after a replug must span
+    # the unplug (from the last sample delivered, not from the frames dropped while
+    # reconfiguring), and device time must run on across the bridge's restart
+    imu = run["log"].imu()
+    back = np.nonzero(np.diff(imu.t_s) > 1.0)[0] + 1
+    assert len(back) == len(UNPLUGS)
+    span = imu.t_s[back] - imu.t_s[back - 1]
+    assert np.all(np.abs(span - GAP_S) < 0.2), span  # 3 s, and the time to reopen and configure
+    # the restart is bridged by host receive times: good to their jitter (a loaded host's
+    # reads, a few ms), far below the 3 s a hidden gap would lose
+    assert np.all(np.abs(imu.dt_s[back] - span) < 0.05), (imu.dt_s[back], span)
+    assert np.all(np.abs(np.diff(imu.device_time_s)[back - 1] - span) < 0.05)
+
+
 def test_end_of_run_says_the_lost_count_per_cause(run):
     st, out = run["stats"], run["out"]
     m = re.search(r"IMU samples \((\d+) lost(: [^;]*)?;", out)

@@ -125,19 +125,22 @@ class ImuReader(_Reader):
             self.decoder.reset_sequence()
             self.live.post("imu_reset", None)
         if self.live.cfg.configure:
-            bridge = adis.AdisBridge(self.ser, self.profile, self.decoder)
+            bridge = adis.AdisBridge(self.ser, self.profile, self.decoder, stamp=self.live.clock.now)
             rate = self.live.cfg.imu_rate_hz
             prd = adis.smpl_prd_for_rate(rate, self.profile) if rate else None
+            kept = self.decoder.mark()
             self.config = bridge.configure(smpl_prd=prd)
             self.range_dps = self.config["range_dps"]
-            # frames that came in before STOP took effect are stale and stamped with another
-            # clock (time.time): the stream restarts at START. After a replug they are this
-            # session's samples thrown away: counted as lost (before the first connection they
-            # are an earlier host's)
+            # the rate the bridge now samples at: the decoder's estimate across a restart
+            self.decoder.nominal_rate_hz = float(self.config["rate_hz"])
+            # frames that came in before STOP took effect are stale: the stream restarts at START.
+            # After a replug they are this session's samples thrown away: counted as lost (before
+            # the first connection they are an earlier host's); the first sample after START
+            # spans the gap from the last one delivered (its dt, the navigator's gap)
             if not first:
-                off = self.live.clock_unix_offset()
-                imu_loss.reconfigured(self.loss, bridge.pending, [f.host_time_s - off for f in bridge.pending])
+                imu_loss.reconfigured(self.loss, bridge.pending, [f.host_time_s for f in bridge.pending])
             bridge.pending.clear()
+            self.decoder.forget_since(kept)
             self.decoder.reset_sequence()
             bridge.start()
             self.live.post("event", ("imu_configured", "ADIS bridge configured: " + ", ".join(
