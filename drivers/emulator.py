@@ -475,6 +475,29 @@ class UbloxEmulator:
 # --- the session --------------------------------------------------------------------------
 
 
+def unplug_plans(faults: Faults) -> list[dict]:
+    """The unplugs of ``faults`` as plans the session steps through (state none → closed → done)."""
+    plans = list(faults.reopen)
+    if math.isfinite(faults.reopen_at_s):
+        plans.append((faults.reopen_at_s, "both"))
+    return [{"t": float(t), "ports": ("imu", "gps") if w == "both" else (w,), "state": "none"} for t, w in plans]
+
+
+def count_in_flight(ends: deque, port: PtyEndpoint) -> int:
+    """Frames written to ``port`` and not (wholly) read by the host, now that the port is about to
+    close: they go with the cable. ``ends``: (byte offset of a frame's end in the port's stream,
+    its session or None) of the frames written since the last close; each unread frame of a
+    session counts into its ``in_flight``. ``ends`` is emptied."""
+    read_to = port.queued_bytes - port.unread_bytes()
+    n = 0
+    for end, ses in ends:
+        if end > read_to and ses is not None:
+            ses["in_flight"] += 1
+            n += 1
+    ends.clear()
+    return n
+
+
 @dataclass
 class EmulatorReport:
     imu: PortCounts = field(default_factory=PortCounts)
@@ -674,11 +697,7 @@ class Emulator:
                      v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
 
     def _unplug_plans(self) -> list[dict]:
-        plans = list(self.faults.reopen)
-        if math.isfinite(self.faults.reopen_at_s):
-            plans.append((self.faults.reopen_at_s, "both"))
-        return [{"t": float(t), "ports": ("imu", "gps") if w == "both" else (w,), "state": "none"}
-                for t, w in plans]
+        return unplug_plans(self.faults)
 
     def _serve_commands(self) -> None:
         """Answer what the host wrote to either device."""
@@ -696,7 +715,8 @@ class Emulator:
         for plan in unplugs:
             if plan["state"] == "none" and now >= plan["t"]:
                 if "imu" in plan["ports"]:
-                    plan["record"] = {"t_s": now, "in_flight": self._imu_in_flight(), "before_start": 0}
+                    plan["record"] = {"t_s": now, "in_flight": count_in_flight(self._imu_ends, self.imu_port),
+                                      "before_start": 0}
                     self.adis.counts.unplugs.append(plan["record"])
                 for name in plan["ports"]:
                     ports[name].close()
@@ -713,17 +733,6 @@ class Emulator:
                for p in unplugs if p["state"] != "done"]
         self._t_next_unplug = min(due, default=math.inf)
 
-    def _imu_in_flight(self) -> int:
-        """IMU frames of the host's sessions written and not (wholly) read by the host, now that
-        its port is about to close: they go with the cable. Counted into their sessions."""
-        read_to = self.imu_port.queued_bytes - self.imu_port.unread_bytes()
-        n = 0
-        for end, ses in self._imu_ends:
-            if end > read_to and ses is not None:
-                ses["in_flight"] += 1
-                n += 1
-        self._imu_ends.clear()
-        return n
 
     def _send_imu(self, now: float, gps_start: float) -> None:
         """The data frames of the IMU samples due by ``now``."""
