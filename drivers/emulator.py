@@ -159,6 +159,15 @@ class PtyEndpoint:
             os.replace(tmp, self.link)
 
     def close(self) -> None:
+        """The device goes away. Its ``link`` goes with it, as udev removes a USB device's names:
+        a freed pty number is soon another program's, and a host reopening the stale link
+        would talk to that."""
+        if self.link and self.path:
+            try:
+                if os.readlink(self.link) == self.path:
+                    os.unlink(self.link)
+            except OSError:
+                pass
         for fd in (self.fd, getattr(self, "_follower", -1)):
             if fd >= 0:
                 try:

@@ -167,6 +167,21 @@ def test_unplug_counts_the_frames_the_host_never_read():
         emu.close()
 
 
+def test_unplugged_port_takes_its_link_away(tmp_path):
+    # as udev removes a USB device's names: a host retrying the link while the device is away
+    # must not open whatever took over the freed pty number
+    link = str(tmp_path / "imu")
+    p = PtyEndpoint("imu", link)
+    try:
+        assert os.readlink(link) == p.path
+        p.close()
+        assert not os.path.lexists(link)
+        p.open()
+        assert os.readlink(link) == p.path
+    finally:
+        p.close()
+
+
 def test_static_script_is_at_rest_with_earth_rate():
     s = static_script(2.0, IMU, seed=1, noise=False)
     g = np.linalg.norm(s.f_imu_mps2, axis=1)

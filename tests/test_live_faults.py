@@ -192,7 +192,14 @@ def test_unplugged_ports_reconnect_and_navigation_continues(runs):
     assert len(t_fix) > i + 2
     imu = log.imu()
     assert np.any(np.diff(imu.seq) < 0)  # the bridge restarted its sequence (power cycled)
-    assert st["imu_lost"] < 5  # the restart is not counted as 65 000 lost samples
+    # the restart is a gap, not 65 000 lost samples: the frames the replugged bridge sent before
+    # the host's START (read it or not) exactly, those in flight at the unplug ±1 (an estimate:
+    # tests/test_live_unplug.py); nothing else was lost
+    unp = r["rep"]["imu"]["unplugs"]
+    assert len(unp) == 1
+    assert st["imu_lost_replug_unread"] + st["imu_lost_replug_discarded"] == unp[0]["before_start"]
+    assert abs(st["imu_lost_unplug_in_flight_estimated"] - unp[0]["in_flight"]) <= 1
+    assert st["imu_lost_sequence_gaps"] == 0
     t_imu_back = [e.t_s for e in back if e.text.startswith("imu")][0]
     assert np.count_nonzero(imu.t_s > t_imu_back) > 200  # ≥ 2 s of samples after the replug
     assert np.all(np.diff(imu.t_s) > 0)  # one monotonic GPS time line across the restart
