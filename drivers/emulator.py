@@ -539,6 +539,21 @@ class EmulatorReport:
         os.replace(tmp, path)
 
 
+def gnss_late_delays(faults: Faults, n: int) -> np.ndarray:
+    """The seeded late-epoch fault's extra delay of each of ``n`` script epochs (s; its own
+    generator: the other faults draw as before)."""
+    rng = np.random.default_rng([faults.seed, 3])
+    return np.where(rng.random(n) < faults.gnss_late_rate, rng.uniform(0.0, faults.gnss_late_max_s, n), 0.0)
+
+
+def write_truth(path: str | None, script: Script, gps_start: float) -> None:
+    """The script's truth on GPS time as ``.npz`` (lat/lon rad, h m, v NED m/s, rpy rad), if asked."""
+    if path and script.truth is not None:
+        tr = script.truth
+        np.savez(path, t_s=tr[:, 0] + gps_start, lat_rad=tr[:, 1], lon_rad=tr[:, 2], h_m=tr[:, 3],
+                 v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
+
+
 class Emulator:
     """Both devices on ptys, driven by :meth:`run` at real rate."""
 
@@ -557,7 +572,7 @@ class Emulator:
         self.gps_port = PtyEndpoint("gps", link("gps"))
         self.imu_faults = FaultInjector(self.faults, 1)
         self.gps_faults = FaultInjector(self.faults, 2)
-        self._fix_late = self._gnss_late(len(script.fix_t_s))
+        self._fix_late = gnss_late_delays(self.faults, len(script.fix_t_s))
         self._next_fix_due = -math.inf  # when the next epoch goes out (s after start; _send_gnss)
         self.report = EmulatorReport(imu=self.adis.counts, gps=self.ublox.counts, source=script.name)
         self.report_path = report_path
@@ -574,12 +589,6 @@ class Emulator:
 
     def stop(self, *_a) -> None:
         self._stop = True
-
-    def _gnss_late(self, n: int) -> np.ndarray:
-        """The seeded late-epoch fault's extra delay of each script epoch (s; its own generator:
-        the other faults draw as before)."""
-        rng = np.random.default_rng([self.faults.seed, 3])
-        return np.where(rng.random(n) < self.faults.gnss_late_rate, rng.uniform(0.0, self.faults.gnss_late_max_s, n), 0.0)
 
     def _gnss_epoch(self, i: int, gps_start: float) -> tuple[float, bool, float]:
         """(GPS time, on the receiver's rate grid, when it goes out in s after start) of script
@@ -663,7 +672,7 @@ class Emulator:
         self.report.script_shift_s = gps_start
         if on_ready:
             on_ready(self)
-        self._write_truth(gps_start)
+        write_truth(self.truth_path, self.script, gps_start)
         self._t_imu = 0.0  # emulator time of the next IMU sample (s since start)
         self._fix_i = 0  # the script's next fix
         unplugs = self._unplug_plans()
@@ -720,12 +729,6 @@ class Emulator:
         else:
             gps_start = float(round(gps_start))
         return t0_mono, gps_start
-
-    def _write_truth(self, gps_start: float) -> None:
-        if self.truth_path and self.script.truth is not None:
-            tr = self.script.truth
-            np.savez(self.truth_path, t_s=tr[:, 0] + gps_start, lat_rad=tr[:, 1], lon_rad=tr[:, 2], h_m=tr[:, 3],
-                     v_ned_mps=tr[:, 4:7], rpy_rad=tr[:, 7:10])
 
     def _unplug_plans(self) -> list[dict]:
         return unplug_plans(self.faults)

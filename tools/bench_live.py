@@ -14,7 +14,7 @@
 - CPU use of ins-run and of the emulator (user + system seconds per wall second, from the
   children's rusage: 1.0 = one core).
 
-    PYTHONPATH=. .venv/bin/python tools/bench_live.py [--minutes 10] [--sim static|drive]
+    PYTHONPATH=. .venv/bin/python tools/bench_live.py [--minutes 10] [--sim static|drive] [--busy-cores 1]
     PYTHONPATH=. .venv/bin/python tools/bench_live.py --offline [--offline-s 150] [--push 8] [--no-warm-up]
 
 The delayed filter holds samples ``hold_s`` (0.5 s) for fixes that arrive late, so its first
@@ -106,6 +106,8 @@ def main(argv=None) -> int:
     p.add_argument("--imu-rate-hz", type=float, default=819.2)
     p.add_argument("--gnss-rate-hz", type=float, default=5.0)
     p.add_argument("--keep", metavar="DIR", help="keep the log and reports here")
+    p.add_argument("--busy-cores", type=int, default=0,
+                   help="added CPU load: this many busy-loop processes (nice 0) for the whole run")
     p.add_argument("--offline", action="store_true", help="only the navigator's cost per push (simulated drive)")
     p.add_argument("--offline-s", type=float, default=150.0, help="length of the offline drive (≥ 60 s: it moves after ~35 s)")
     p.add_argument("--push", type=int, default=8, help="samples per offline push (a reader's read at 819.2/s)")
@@ -113,9 +115,20 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.offline:
         return offline(a.offline_s, a.imu_rate_hz, a.push, not a.no_warm_up)
-    dur = a.minutes * 60.0
     d = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="bench_live_"))
     d.mkdir(parents=True, exist_ok=True)
+    # the added load starts first and ends last: ins-run and the emulator never see a quiet host
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(max(a.busy_cores, 0))]
+    try:
+        return _live(a, d, busy)
+    finally:
+        for b in busy:
+            b.kill()
+            b.wait()
+
+
+def _live(a, d: Path, busy: list) -> int:
+    dur = a.minutes * 60.0
     emu = subprocess.Popen([sys.executable, "-m", "ins.cli.emulate", "--sim", a.sim, "--duration", str(dur + 60),
                             "--imu-rate-hz", str(a.imu_rate_hz), "--gnss-rate-hz", "1", "--wait-host", "120",
                             "--report", str(d / "emu.json"), "--link-dir", str(d)],
@@ -167,7 +180,8 @@ def main(argv=None) -> int:
               f"{st['predictor_advanced_samples']} samples advanced alone")
     print(f"  samples: sent {sent}, in the log {n_log}, lost {sent - n_log} (decoder gaps {st['imu_lost']}; target 0); "
           f"fixes {st['fixes']}")
-    print(f"  CPU: ins-run {cpu_run / wall_run:.2f} core, emulator {cpu_emu / wall_run:.2f} core "
+    print(f"  CPU: ins-run {cpu_run / wall_run:.2f} core, emulator {cpu_emu / wall_run:.2f} core, added load "
+          f"{len(busy)} busy core(s) "
           f"(wall {wall_run:.0f} s; 1-min load average of the 2-core host during the run: mean "
           f"{np.mean(loads) if loads else os.getloadavg()[0]:.1f}, max {max(loads, default=os.getloadavg()[0]):.1f})")
     tbs = (f" (every 10 s: median {st['timebase_sigma_p50_ms']:.2f} ms, max {st['timebase_sigma_max_ms']:.2f} ms)"

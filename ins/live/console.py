@@ -19,6 +19,7 @@ SHOWN = {
     "reconnect": "port back",
     "devices_gone": "devices gone",
     "time_unlocked": "time base",
+    "imu_gap": "IMU gap",
 }
 
 
@@ -42,6 +43,6 @@ class Console:
         label = SHOWN.get(ev.kind)
         if label is None or not self.events:
             return
-        if ev.kind == "fix_rejected" and "older than the filter time" not in ev.text:
-            return  # invalid fixes are the receiver's, already in the status line
+        if ev.kind == "fix_rejected" and "hold_s" not in ev.text:
+            return  # invalid fixes are the receiver's, already in the status line; late ones are ours
         self.say(f"{label}: {ev.text}")
