@@ -102,6 +102,12 @@ class UbxEpochAssembler:
         self.messages: list = []  # non-NAV messages parsed (ACK, MON-VER …), for callers; bounded
         self.keep_other = False
 
+    def expect(self, names) -> None:
+        """The message set the receiver has just been configured to send: an epoch is emitted as
+        soon as it holds all of them (an epoch that never completes still goes out when the
+        next one begins, and the set is then learnt from it)."""
+        self._expected = frozenset(names)
+
     def feed(self, frame: UbxFrame, host_time_s: float = math.nan) -> list[GnssFix]:
         self.stats.frames += 1
         ident = NAV_MESSAGES.get((frame.msg_class, frame.msg_id))

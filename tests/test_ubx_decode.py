@@ -79,6 +79,15 @@ def test_epoch_emitted_when_complete_not_one_epoch_late():
     assert counts == [0, 0, 0, 0, 0, 1, 0, 0, 0, 1]
 
 
+def test_the_configured_set_told_after_construction_emits_the_first_epoch_complete():
+    # ins-run learns the set from the receiver's CFG-MSG acknowledgements after it has opened
+    # the port: the first epoch then comes out with its own last message, not a period later
+    asm, fr = UbxEpochAssembler(), UbxFramer()
+    asm.expect(LEA6_SET)
+    counts = [len(asm.feed(f)) for f in fr.feed(encode_epoch(make_fix(T0)))]
+    assert counts == [0, 0, 0, 0, 1]
+
+
 def test_negative_ftow_at_week_start():
     # 0.2 ms before the week rollover, rounded to iTOW = 0 of the next week with fTOW < 0
     t = 2301 * SECONDS_PER_WEEK - 0.0002

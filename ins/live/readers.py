@@ -199,6 +199,13 @@ class GnssReader(_Reader):
         rate = self.live.cfg.gnss_rate_hz or float(self.live.cfg.gnss_profile.get("rates.nav_rate_hz", 1.0))
         res = rx.configure(rate_hz=rate, strict=False)
         self.firmware = res.get("firmware", "")
+        # the NAV messages it acknowledged make an epoch: without this the first epoch would
+        # wait for the second to begin (a period late: at 1 Hz above the navigator's hold)
+        from drivers.ublox import NAV_SET
+
+        acked = [n for n in NAV_SET if f"CFG-MSG {n}" in res["acks"]]
+        if acked:
+            self.assembler.expect(acked)
         lvl = "warning" if (res["naks"] or res["timeouts"]) else "info"
         self.live.post("event", ("gnss_configured", f"u-blox configured at {rate:g} Hz: {len(res['acks'])} ACK, "
                                  f"NAK {res['naks']}, no answer {res['timeouts']}; firmware '{self.firmware}'",
