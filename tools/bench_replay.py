@@ -7,7 +7,7 @@ Figures (IMU epochs per CPU-second and per wall-second):
 on drive-0708 (../shared/data; without it the bundled examples/drive-0708.mcap, said loudly) and
 on a 1 h simulated 200 Hz drive with 1 Hz GNSS. Cold start (numba compilation into an empty cache,
 in a child process) is reported apart, and so is the fixed cost of a command (child processes:
-the interpreter, the imports of ``ins-replay``, a whole ``ins-replay`` of 20 s of data), with the
+the interpreter, the imports of ``ins-replay``, a whole ``ins-replay`` of 40 s of data), with the
 heavy libraries those imports load.
 
     PYTHONPATH=. .venv/bin/python tools/bench_replay.py [--no-cold] [--sim-hours 1.0] [--repeat 3]
@@ -131,10 +131,10 @@ def cold_start():
     code = ("import time; t=time.perf_counter(); import numpy as np;"
             "from ins.sim.trajectory import simulate_drive; from ins.pipeline import PipelineConfig, run;"
             "from ins.config import resolve_profile as r;"
-            "s=simulate_drive(60.0,100.0,1.0,seed=0,noise='adis16354',static_s=20.0);"
+            "s=simulate_drive(120.0,100.0,1.0,seed=0,noise='adis16354',static_s=30.0);"
             "t1=time.perf_counter();"
-            "run(PipelineConfig(r('adis16354','imu'),r('filter','filter'),r('drive-0708','mounting')),s.imu,s.fixes);"
-            "print(time.perf_counter()-t1)")
+            "o=run(PipelineConfig(r('adis16354','imu'),r('filter','filter'),r('drive-0708','mounting')),s.imu,s.fixes);"
+            "print(time.perf_counter()-t1, len(o.solution))")
     for label, cache in (("cold (empty cache)", tempfile.mkdtemp(prefix="numba-cold-")),
                          ("warm (cache filled)", None)):
         env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -148,8 +148,12 @@ def cold_start():
         if p.returncode != 0:
             print("  cold-start run failed:", p.stderr.strip().splitlines()[-1:])
             return
-        print(f"  {label:<22s} first 60 s replay {float(p.stdout.strip()):6.1f} s wall "
-              f"(process {time.perf_counter() - t:.1f} s)")
+        wall_s, rows = p.stdout.split()
+        if int(rows) == 0:  # a run that never navigates compiles almost nothing: no figure
+            print(f"  {label}: THE SIMULATED DRIVE GAVE NO SOLUTION — cold-start figure not measured")
+            return
+        print(f"  {label:<22s} 120 s simulated drive (levels at 30 s, navigates from 36 s) {float(wall_s):6.1f} s wall "
+              f"(process {time.perf_counter() - t:.1f} s, {rows} solution rows)")
 
 
 def _child_cpu(args: list[str]) -> tuple[float, str]:
@@ -169,14 +173,14 @@ def fixed_cost(tmp: str) -> None:
 
     r = LogReader(EXAMPLE)
     imu, fixes = r.imu(), r.fixes()
-    t_end = imu.t_s[0] + 20.0
+    t_end = imu.t_s[0] + 40.0  # the drive levels after its 30 s rest window and navigates from then
     short = os.path.join(tmp, "short.mcap")
     _write_log(short, imu[: int(np.searchsorted(imu.t_s, t_end))], [f for f in fixes if f.t_s < t_end], r.profiles)
     probe = ("import sys, ins.cli.replay, ins.replay; "
              f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
     cases = (("interpreter (python -c pass)", ["-c", "pass"]),
              ("imports of ins-replay", ["-c", probe]),
-             ("ins-replay of 20 s of data (whole)", ["-m", "ins.cli.replay", short, "--out", os.path.join(tmp, "rp")]))
+             ("ins-replay of 40 s of data (whole)", ["-m", "ins.cli.replay", short, "--out", os.path.join(tmp, "rp")]))
     _child_cpu(cases[-1][1])  # warm-up: page cache, kernel cache
     for name, args in cases:
         runs = [_child_cpu(args) for _ in range(REPEAT)]
