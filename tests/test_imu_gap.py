@@ -145,3 +145,24 @@ def test_reanchor_after_a_gap_the_psds_underrate():
     _, _, speed, _, _, t = _errors(out, truth, gap[1], gap[1] + 30.0)
     # measured: 4.7 m/s until +4.5 s, 0.004 m/s at +5 s; 0.1 m/s is 5σ of the ZUPT's σ
     assert np.max(speed[t > gap[1] + 6.0]) < 0.1, np.max(speed[t > gap[1] + 6.0])
+
+
+def test_flagged_samples_over_seconds_are_a_gap_not_a_held_rate():
+    """3 s of samples flagged unusable (over-range on a rough stretch, a sensor alarm) while
+    braking, GNSS on: they are no measurement, so they are crossed as a gap (interpolated rates,
+    P grown) instead of holding the last good rate over them. Measured: held rate 29.6σ (the
+    same failure as a lost-sample gap before the gap model); crossed as a gap 2.2σ."""
+    from ins.types import FLAG_SATURATED
+
+    tr = _drive()
+    sim = simulate(tr, 100.0, 5.0, 11, "adis16354", vib_accel_rms_mps2=2.0, vib_gyro_rms_dps=1.5,
+                   vib_idle_ratio=0.02)
+    i0 = int(np.searchsorted(sim.imu.t_s, tr.t0_s + T_BRAKE + 1.5))
+    imu = sim.imu[:]
+    imu.flags = imu.flags.copy()
+    imu.flags[i0:i0 + 300] |= FLAG_SATURATED
+    out = run(PipelineConfig(IMU, FILT, CAR), imu, sim.fixes)
+    gap = (float(imu.t_s[i0 - 1]), float(imu.t_s[i0 + 299]))
+    _check_honest(out, sim.truth, gap, stop_t=sim.truth.t_s[0] + T_STOP)
+    assert any(e.kind == "imu_bad" and "crossed as an IMU gap" in e.text for e in out.events)
+    assert any(e.kind == "imu_gap" and "covariance inflated" in e.text for e in out.events)

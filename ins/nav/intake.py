@@ -82,6 +82,29 @@ def _bridge_unusable(st: IntakeState, t, dt, w, f, usable) -> None:
              "last good rate held over their interval", "warning")
 
 
+def _long_unusable_runs_out(st: IntakeState, t: np.ndarray, dt: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """Keep-mask without the runs of unusable samples that span more than a gap: those are no
+    measurement either, and held over seconds the last good rate is what the gap model is for.
+    Their span goes to the next kept sample's interval (``dt`` in place); a run at the batch's end
+    is carried by the next batch's first sample (intake's last time stays before it). Shorter
+    runs are bridged by :func:`_bridge_unusable`. (A run split over batches is judged per part.)"""
+    keep = np.ones(len(t), dtype=bool)
+    thr = st.gap_threshold_s()
+    if thr <= 0.0:
+        return keep
+    bad = np.r_[False, ~usable, False].astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(bad) == 1), np.flatnonzero(np.diff(bad) == -1)
+    for i, j in zip(starts, ends):  # run i..j-1
+        span = float(t[j - 1] - (t[i] - dt[i]))
+        if span > thr:
+            keep[i:j] = False
+            if j < len(t):
+                dt[j] += span
+            st.event(t[i] - dt[i], "imu_bad", f"{j - i} IMU sample(s) flagged or non-finite over {span:.3f} s: "
+                     "not fused, crossed as an IMU gap", "warning")
+    return keep
+
+
 def body_samples(st: IntakeState, b: ImuBatch, C_b_imu: np.ndarray, t_offset_s: float):
     """(t, dt, ω_ib^b, f_ib^b) of one batch in navigator time and body axes, or None if nothing is
     left; events go to ``st.events``."""
@@ -94,6 +117,9 @@ def body_samples(st: IntakeState, b: ImuBatch, C_b_imu: np.ndarray, t_offset_s: 
     usable = b.usable & np.all(np.isfinite(w), 1) & np.all(np.isfinite(f), 1)
     keep = _drop_timeless(st, t, dt)
     t, dt, w, f, usable = t[keep], dt[keep], w[keep], f[keep], usable[keep]
+    if len(t) and not usable.all():
+        keep = _long_unusable_runs_out(st, t, dt, usable)
+        t, dt, w, f, usable = t[keep], dt[keep], w[keep], f[keep], usable[keep]
     if len(t) == 0:
         return None
     if not usable.all():
