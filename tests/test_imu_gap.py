@@ -147,7 +147,7 @@ def test_reanchor_after_a_gap_the_psds_underrate():
     assert np.max(speed[t > gap[1] + 6.0]) < 0.1, np.max(speed[t > gap[1] + 6.0])
 
 
-def test_flagged_samples_over_seconds_are_a_gap_not_a_held_rate():
+def test_flagged_samples_over_seconds_are_a_gap_not_a_held_rate(monkeypatch):
     """3 s of samples flagged unusable (over-range on a rough stretch, a sensor alarm) while
     braking, GNSS on: they are no measurement, so they are crossed as a gap (interpolated rates,
     P grown) instead of holding the last good rate over them. Measured: held rate 29.6σ (the
@@ -165,4 +165,11 @@ def test_flagged_samples_over_seconds_are_a_gap_not_a_held_rate():
     gap = (float(imu.t_s[i0 - 1]), float(imu.t_s[i0 + 299]))
     _check_honest(out, sim.truth, gap, stop_t=sim.truth.t_s[0] + T_STOP)
     assert any(e.kind == "imu_bad" and "crossed as an IMU gap" in e.text for e in out.events)
+    # live, the run arrives in reads of a few samples: each batch alone is short, the run is not
+    from ins.nav import feed as F
+
+    monkeypatch.setattr(F, "CHUNK_S", 0.05)
+    live = run(PipelineConfig(IMU, FILT, CAR), imu, sim.fixes)
+    _check_honest(live, sim.truth, gap, stop_t=sim.truth.t_s[0] + T_STOP)
+    assert any(e.kind == "imu_gap" and "gap of 3.0" in e.text for e in live.events)
     assert any(e.kind == "imu_gap" and "covariance inflated" in e.text for e in out.events)

@@ -59,11 +59,14 @@ def test_outage_errors_regression_guard(study):
     # C++ 21-state 5.9 / 75 / 372 m, pyins+NHC 1.4 / 3.9 / 17.5 m. The guards sit 10-15 % above
     # the measured figures (the run is deterministic: the margin is for round-off across
     # platforms), so a change that costs accuracy shows.
-    assert _mean_h(study, 30) < 2.0  # measured 1.81 m
-    assert _mean_h(study, 60) < 7.4  # measured 6.67 m
+    # Since flagged (stale, repeated) rows are left out rather than bridged on the previous
+    # sample's rates (2 % of this drive's rows), the figures are 0.70 / 1.65 / 4.14 m (were
+    # 1.05 / 1.81 / 6.67 m); the guards follow them down, 10-12 % above.
+    assert _mean_h(study, 30) < 1.85  # measured 1.65 m
+    assert _mean_h(study, 60) < 4.6  # measured 4.14 m
     # the third window (straight acceleration 12.7 -> 16.3 m/s) was 4.17 m at 10 s with the NHC pinning
-    # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 2.11 m now
-    assert study[10][2].err_h_m < 2.4
+    # pitch to the velocity while the car squatted, 2.71 m with the pitch gradient, 2.11 m, 1.39 m now
+    assert study[10][2].err_h_m < 1.55
     # the 60 s vertical is pure INS + NHC: measured mean 1.153 m, bound ~13 % above it like the
     # horizontal guards (it was 3 m, 2.6× the measured figure)
     assert np.mean([abs(x.err_v_m) for x in study[60]]) < 1.3
@@ -74,8 +77,9 @@ def test_outage_10s_target(study):
     # heading began to come from the GNSS course's own σ (alignment.cog_sigma_limit_deg) instead of
     # a fixed 3 m/s, which starts this drive at 1.6 m/s with a 4° σ (30 s: 2.02 → 1.81 m, 60 s:
     # 7.63 → 6.67 m). Guarded like the others, ~10 % above the measured figure, so it cannot drift
-    # further unseen; pyins+NHC 1.4 m, C++ 21-state 5.9 m (quoted, ../shared/data/README.md)
-    assert _mean_h(study, 10) <= 1.15
+    # further unseen; pyins+NHC 1.4 m, C++ 21-state 5.9 m (quoted, ../shared/data/README.md).
+    # With flagged rows left out (see above) it is 0.70 m: the ≤ 1.0 m target is met again.
+    assert _mean_h(study, 10) <= 0.8
 
 
 def test_outage_30s_target(study):

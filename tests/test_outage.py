@@ -210,7 +210,9 @@ def test_drive0708_drill_protocol_and_measured_drift(tmp_path):
     assert res["starts"][0] == pytest.approx(96.3, abs=3.0)
     assert len(res["starts"]) == 5 and np.diff(res["starts"]) == pytest.approx(np.full(4, 90.0))
     summ = json.loads((tmp_path / "outages.json").read_text())["summary"]
-    for key, bound in (("10", 1.1), ("30", 2.1), ("60", 8.4)):
+    # (measured now 0.71 / 1.73 / 4.17 m, since flagged rows are left out instead of bridged on
+    # the previous sample's rates; the bounds follow, about 10 % above)
+    for key, bound in (("10", 0.8), ("30", 1.95), ("60", 4.6)):
         assert summ[key]["mean_horizontal_m"] < bound, (key, summ[key])
         # the target ≥ 90 % inside the filter's own 3σ: with 5 windows a length, all 5 (as measured)
         assert summ[key]["within_3sigma_fraction"] >= 0.9, (key, summ[key])

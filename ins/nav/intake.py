@@ -1,8 +1,8 @@
 """IMU intake: raw batches in the IMU's own axes and clock → body-frame samples the filter may use.
 
 Samples are moved onto GPS time (the mounting's ``imu_time_offset_s``) and into body FRD axes
-(``C_b_imu``). Samples that must not be fused (flags, NaN) are bridged by holding the last good rate
-over their interval; samples that carry no time (repeated or backward stamps) are dropped; each
+(``C_b_imu``). Samples that must not be fused (flags, NaN) are left out, the next good sample's
+interval spanning them; samples that carry no time (repeated or backward stamps) are dropped; each
 with an event. A gap longer than a few nominal sample intervals (:class:`ins.nav.gap.GapModel`)
 is announced with what the filter does over it: the first sample after it keeps the whole gap as
 its interval, and the kernels propagate across it on the interpolated rates and inflate P
@@ -27,8 +27,6 @@ NOMINAL_MIN_SAMPLES = 5
 class IntakeState:
     """What intake carries from one batch to the next."""
     last_t: float = -math.inf  # last accepted sample time (navigator clock)
-    last_good_w: np.ndarray | None = None
-    last_good_f: np.ndarray | None = None
     events: list[Event] = field(default_factory=list)
     gap: GapModel = field(default_factory=GapModel)
     nominal_dt_s: float = math.nan  # the stream's nominal sample interval (s)
@@ -64,45 +62,24 @@ def _drop_timeless(st: IntakeState, t: np.ndarray, dt: np.ndarray) -> np.ndarray
     return keep
 
 
-def _bridge_unusable(st: IntakeState, t, dt, w, f, usable) -> None:
-    """In place: unusable samples take the last good rate over their interval (none yet: the
-    interval is skipped)."""
-    bad = np.nonzero(~usable)[0]
-    good_idx = np.maximum.accumulate(np.where(usable, np.arange(len(t)), -1))
-    for i in bad:
-        j = good_idx[i]
-        if j >= 0:
-            w[i], f[i] = w[j], f[j]
-        elif st.last_good_w is not None:
-            w[i], f[i] = st.last_good_w, st.last_good_f
-        else:
-            w[i], f[i] = 0.0, 0.0
-            dt[i] = 0.0
-    st.event(t[bad[0]], "imu_bad", f"{len(bad)} IMU sample(s) flagged or non-finite: not fused, "
-             "last good rate held over their interval", "warning")
-
-
-def _long_unusable_runs_out(st: IntakeState, t: np.ndarray, dt: np.ndarray, usable: np.ndarray) -> np.ndarray:
-    """Keep-mask without the runs of unusable samples that span more than a gap: those are no
-    measurement either, and held over seconds the last good rate is what the gap model is for.
-    Their span goes to the next kept sample's interval (``dt`` in place); a run at the batch's end
-    is carried by the next batch's first sample (intake's last time stays before it). Shorter
-    runs are bridged by :func:`_bridge_unusable`. (A run split over batches is judged per part.)"""
-    keep = np.ones(len(t), dtype=bool)
-    thr = st.gap_threshold_s()
-    if thr <= 0.0:
-        return keep
+def _unusable_out(st: IntakeState, t: np.ndarray, dt: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """Keep-mask without the unusable samples (flagged or non-finite: no measurement). The next
+    kept sample's interval spans them (``dt`` in place; at a batch's end the next batch's first
+    sample does, intake's last time staying before them), so the filter integrates that sample's
+    rates over a few lost intervals, and crosses a run longer than a gap as a gap (interpolated
+    rates, P grown), whatever batches the run came in."""
     bad = np.r_[False, ~usable, False].astype(np.int8)
     starts, ends = np.flatnonzero(np.diff(bad) == 1), np.flatnonzero(np.diff(bad) == -1)
     for i, j in zip(starts, ends):  # run i..j-1
-        span = float(t[j - 1] - (t[i] - dt[i]))
-        if span > thr:
-            keep[i:j] = False
-            if j < len(t):
-                dt[j] += span
-            st.event(t[i] - dt[i], "imu_bad", f"{j - i} IMU sample(s) flagged or non-finite over {span:.3f} s: "
-                     "not fused, crossed as an IMU gap", "warning")
-    return keep
+        if j < len(t):
+            dt[j] += float(t[j - 1] - (t[i] - dt[i]))
+    n = int((~usable).sum())
+    thr = st.gap_threshold_s()
+    longest = max((float(t[j - 1] - (t[i] - dt[i])) for i, j in zip(starts, ends)), default=0.0)
+    how = "crossed as an IMU gap" if thr > 0.0 and longest > thr else "the next good sample's rates span them"
+    st.event(t[starts[0]] - dt[starts[0]], "imu_bad", f"{n} IMU sample(s) flagged or non-finite: not fused, {how}",
+             "warning")
+    return usable.copy()
 
 
 def body_samples(st: IntakeState, b: ImuBatch, C_b_imu: np.ndarray, t_offset_s: float):
@@ -118,15 +95,10 @@ def body_samples(st: IntakeState, b: ImuBatch, C_b_imu: np.ndarray, t_offset_s: 
     keep = _drop_timeless(st, t, dt)
     t, dt, w, f, usable = t[keep], dt[keep], w[keep], f[keep], usable[keep]
     if len(t) and not usable.all():
-        keep = _long_unusable_runs_out(st, t, dt, usable)
+        keep = _unusable_out(st, t, dt, usable)
         t, dt, w, f, usable = t[keep], dt[keep], w[keep], f[keep], usable[keep]
     if len(t) == 0:
         return None
-    if not usable.all():
-        _bridge_unusable(st, t, dt, w, f, usable)
-    if usable.any():
-        j = np.nonzero(usable)[0][-1]
-        st.last_good_w, st.last_good_f = w[j].copy(), f[j].copy()
     _announce_gaps(st, t, dt)
     st.last_t = float(t[-1])
     return t, dt, w, f
