@@ -160,7 +160,7 @@ def test_saturated_samples_flagged_not_fused(runs):
     # EA was set on every word of those frames, and DIAG_STAT said over-range
     assert np.all(imu.flags[(imu.flags & FLAG_SATURATED) != 0] & FLAG_ALARM)
     assert r["stats"]["imu_flagged"] == sat
-    # not fused: a −4 g knock integrated for 10 ms would kick the velocity by 0.4 m/s; held
+    # not fused: a −4 g knock integrated for 10 ms would kick the velocity by 0.4 m/s; left
     # over, the static solution stays within the ZUPT's few cm/s
     sol = log.nav()
     assert sol is not None and len(sol) > 50

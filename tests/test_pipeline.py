@@ -103,7 +103,7 @@ def test_bad_imu_samples_never_fused(sim, clean):
     _, e_bad, _ = _errors(out.solution, sim.truth)
     _, e_ref, _ = _errors(clean.solution, sim.truth)
     assert np.all(np.isfinite(e_bad))
-    # bridging 0.2 s by holding the last rate costs centimetres, not metres
+    # leaving out 0.2 s of flagged or NaN samples (crossed as a gap) costs centimetres, not metres
     assert np.max(np.linalg.norm(e_bad[:, :2], axis=1)) < np.max(np.linalg.norm(e_ref[:, :2], axis=1)) + 0.5
 
 
