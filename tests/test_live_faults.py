@@ -161,7 +161,7 @@ def test_saturated_samples_flagged_not_fused(runs):
     assert np.all(imu.flags[(imu.flags & FLAG_SATURATED) != 0] & FLAG_ALARM)
     assert r["stats"]["imu_flagged"] == sat
     # not fused: a −4 g knock integrated for 10 ms would kick the velocity by 0.4 m/s; left
-    # over, the static solution stays within the ZUPT's few cm/s
+    # out, the static solution stays within the ZUPT's few cm/s
     sol = log.nav()
     assert sol is not None and len(sol) > 50
     assert np.max(np.linalg.norm(sol.v_ned_mps, axis=1)) < 0.1
