@@ -70,13 +70,12 @@ def _unusable_out(st: IntakeState, t: np.ndarray, dt: np.ndarray, usable: np.nda
     rates, P grown), whatever batches the run came in."""
     bad = np.r_[False, ~usable, False].astype(np.int8)
     starts, ends = np.flatnonzero(np.diff(bad) == 1), np.flatnonzero(np.diff(bad) == -1)
-    for i, j in zip(starts, ends):  # run i..j-1
-        if j < len(t):
-            dt[j] += float(t[j - 1] - (t[i] - dt[i]))
+    spans = t[ends - 1] - (t[starts] - dt[starts])  # each run i..j-1, from its first sample's start
+    nxt = ends < len(t)
+    dt[ends[nxt]] += spans[nxt]
     n = int((~usable).sum())
     thr = st.gap_threshold_s()
-    longest = max((float(t[j - 1] - (t[i] - dt[i])) for i, j in zip(starts, ends)), default=0.0)
-    how = "crossed as an IMU gap" if thr > 0.0 and longest > thr else "the next good sample's rates span them"
+    how = "crossed as an IMU gap" if thr > 0.0 and spans.max() > thr else "the next good sample's rates span them"
     st.event(t[starts[0]] - dt[starts[0]], "imu_bad", f"{n} IMU sample(s) flagged or non-finite: not fused, {how}",
              "warning")
     return usable.copy()
