@@ -13,11 +13,11 @@ IMU = resolve_profile("adis16354", "imu")
 RATE_HZ = 100.0
 
 
-def _frames(seq0: int, clock0_s: float, n: int) -> list:
-    """n consecutive frames from sequence seq0, bridge clock clock0_s, at RATE_HZ."""
+def _frames(seq0: int, clock0_s: float, n: int, host_s: float = 0.0) -> list:
+    """n consecutive frames from sequence seq0, bridge clock clock0_s, at RATE_HZ, read at host_s."""
     words = np.zeros(adis.N_WORDS, dtype=np.uint16)
     raw = b"".join(adis.encode_frame(seq0 + k, round((clock0_s + k / RATE_HZ) * 1e6), words) for k in range(n))
-    return adis.AdisDecoder(IMU).feed(raw, 0.0)
+    return adis.AdisDecoder(IMU).feed(raw, host_s)
 
 
 def _old_session() -> imu_loss.ImuLoss:
@@ -33,7 +33,7 @@ def test_power_cycled_bridge_counts_in_flight_unread_and_dropped():
     imu_loss.port_lost(book, 11.035, RATE_HZ)
     # replugged, power-cycled (clock from 0.5 s): seq 0…4 went before the host's open, 5…7 were
     # read while configuring and dropped
-    imu_loss.reconfigured(book, _frames(5, 0.55, 3), [14.05, 14.06, 14.07])
+    imu_loss.reconfigured(book, _frames(5, 0.55, 3, host_s=14.05))
     assert (book.unplug_in_flight, book.replug_unread, book.replug_discarded) == (4, 5, 3)
     # the stream after START settles nothing more
     imu_loss.frames_read(book, _frames(8, 0.7, 10), 14.3)
@@ -44,7 +44,7 @@ def test_power_cycled_bridge_counts_in_flight_unread_and_dropped():
 def test_nothing_read_while_configuring_counts_from_the_first_frame_after_start():
     book = _old_session()
     imu_loss.port_lost(book, 11.0, RATE_HZ)  # 10 ms after the last frame: none in flight
-    imu_loss.reconfigured(book, [], [])
+    imu_loss.reconfigured(book, [])
     assert book.total == 0
     imu_loss.frames_read(book, _frames(9, 0.6, 5), 14.1)
     assert (book.unplug_in_flight, book.replug_unread, book.replug_discarded) == (0, 9, 0)
@@ -62,6 +62,6 @@ def test_first_connection_counts_nothing():
     # before the first frame there is no old session: an earlier host's frames are not lost
     book = imu_loss.ImuLoss()
     imu_loss.port_lost(book, 5.0, RATE_HZ)
-    imu_loss.reconfigured(book, _frames(700, 7.0, 3), [5.1, 5.11, 5.12])
+    imu_loss.reconfigured(book, _frames(700, 7.0, 3, host_s=5.1))
     imu_loss.frames_read(book, _frames(703, 7.03, 3), 5.2)
     assert book.total == 0

@@ -77,11 +77,11 @@ def port_lost(book: ImuLoss, host_s: float, rate_hz: float) -> None:
     book.awaiting = book.last_seq >= 0
 
 
-def reconfigured(book: ImuLoss, pending: list, host_s: list) -> None:
-    """After a replug: ``pending``, the frames read while configuring (dropped), read at host
-    times ``host_s``. With none, the first frame after START settles the count."""
+def reconfigured(book: ImuLoss, pending: list) -> None:
+    """After a replug: ``pending``, the frames read while configuring (dropped; each with its host
+    read time). With none, the first frame after START settles the count."""
     if book.awaiting and pending:
-        _settle(book, pending[0], host_s[0], discarded=len(pending))
+        _settle(book, pending[0], pending[0].host_time_s, discarded=len(pending))
 
 
 def _settle(book: ImuLoss, first, host_s: float, discarded: int) -> None:

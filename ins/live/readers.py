@@ -138,7 +138,7 @@ class ImuReader(_Reader):
             # the first connection they are an earlier host's); the first sample after START
             # spans the gap from the last one delivered (its dt, the navigator's gap)
             if not first:
-                imu_loss.reconfigured(self.loss, bridge.pending, [f.host_time_s for f in bridge.pending])
+                imu_loss.reconfigured(self.loss, bridge.pending)
             bridge.pending.clear()
             self.decoder.forget_since(kept)
             self.decoder.reset_sequence()
