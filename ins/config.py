@@ -40,6 +40,7 @@ UNITS: dict[str, float] = {
     "dps_sqrt_hz": _D2R,  # °/s/√Hz → rad/s/√Hz ≡ rad/√s
     "rps_sqrt_hz": 1.0,
     "mps_sqrt_h": 1.0 / 60.0,  # VRW m/s/√h → m/s/√s
+    "ms_sqrt_h": 1e-3 / 60.0,  # a random walk of time, ms/√h → s/√s
     "mps_sqrt_s": 1.0,
     "mps2_sqrt_hz": 1.0,
     "ug_sqrt_hz": 1e-6 * G0_MPS2,
@@ -186,6 +187,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                       "in_motion_accel_mps2": NONNEG},
         "smoother": {"enabled": BOOL},
         "imu_gap": {"min_intervals_count": NONNEG, "jerk_psd_m2ps5": NONNEG, "angular_accel_psd_rad2ps3": NONNEG},
+        "estimate": {"lever_arm": BOOL, "time_offset": BOOL, "lever_arm_sigma_m": NONNEG,
+                     "time_offset_sigma_s": NONNEG, "time_offset_walk_ms_sqrt_h": NONNEG},
     },
 }
 

@@ -213,7 +213,7 @@ def advance(st: PredictorState, t_s: float, nom: np.ndarray, mem: np.ndarray, P:
     call's newest (views into the history, valid until the next call).
     """
     t_prev = st.t_s if st.valid else -math.inf
-    d = np.diag(P)
+    d = np.diag(P)[:15]  # the navigation states' (an augmented filter's installation states are not output)
     st.sigma = np.sqrt(np.where(d > 0.0, d, 0.0))
     coning = bool(coning)
     n_held = len(held_t_s)

@@ -132,7 +132,8 @@ def test_inloop_nhc_matches_measurement_module(point):
     eskf.kf_update(n1, P1, dz, H, R, 0.0, False)
     n2, P2 = nom.copy(), P.copy()
     from ins.rotation import quat_to_dcm
-    eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64), 0.0, w, w_var)
+    eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64), 0.0, w, w_var,
+                     np.empty(0))
     assert np.allclose(n1, n2, atol=1e-12)
     assert np.allclose(P1, P2, atol=1e-12)
 

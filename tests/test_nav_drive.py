@@ -178,6 +178,6 @@ def test_inloop_nhc_suspension_pitch_matches_measurement_module():
     eskf.kf_update(n1, P1, dz, H, R, 0.0, False)
     n2, P2 = nom.copy(), P.copy()
     eskf._nhc_update(n2, P2, quat_to_dcm(nom[6:10]), par, np.zeros(eskf.N_STATS, dtype=np.int64), a_x,
-                     np.zeros(3), 0.0)
+                     np.zeros(3), 0.0, np.empty(0))
     assert np.allclose(n1, n2, atol=1e-12) and np.allclose(P1, P2, atol=1e-12)
     assert not np.allclose(n1[6:10], nom[6:10])  # the update did something (the test can fail)

@@ -1,7 +1,9 @@
 """Aiding measurements: every aid is one compiled model that fills (δz, H, R).
 
 Convention (:mod:`ins.nav.kernels`): δz = ŷ − z, predicted minus measured, so that δz = H x + v
-with x the 15-state error (computed − true, :mod:`ins.nav.layout`) and v ~ N(0, R). Logged
+with x the 15-state error (computed − true, :mod:`ins.nav.layout`) and v ~ N(0, R). An H with
+N_X_AUG columns (the augmented filter) also gets the GNSS models' columns on the installation
+states: the lever arm and the residual time offset Δ. Logged
 innovations use the opposite sign (measured − predicted), as :class:`ins.types.Innovation` says.
 
 The models (``*_model``) are what the compiled loop runs: GNSS position and velocity per event,
@@ -19,7 +21,8 @@ from numba import njit
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.layout import (
     N_BG0, N_H, N_LAT, N_LON, N_PAR, N_Q, N_Q0, N_VEL0, N_X, P_C_VB, P_NHC_PITCH_GRAD, P_NHC_SIG_LAT,
-    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_POS, X_VEL,
+    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_DTAU, X_LEVER, X_POS,
+    X_VEL,
 )
 from ins.strapdown import quat_dcm, radii_nb
 from ins.types import GnssFix
@@ -50,10 +53,15 @@ def floor_cov(R, sigma_floor):
 
 
 @njit(nogil=True, cache=True)
-def pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
+def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
     """GNSS antenna position (NED metres about the fix) with the IMU-to-antenna lever arm ``l``
     (body, m): ŷ = D⁻¹(p̂ − p_fix) + Ĉ_bn l (Groves eq. 14.108, D⁻¹ turning (Δφ, Δλ, Δh) into NED
-    metres); ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C)."""
+    metres); ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C).
+
+    Time offset: the filter's state at time t is the vehicle's at GPS time t + Δ (Δ the residual
+    offset on top of the profile's, t_gps = t_imu + τ), so a fix of GPS time t is the filter's
+    state at t − Δ: ŷ gains −v̂Δ + ½â^nΔ² (Taylor to second order, ``a_n`` the kinematic
+    acceleration NED) and, with N_X_AUG columns, ∂ŷ/∂δl = Ĉ, ∂ŷ/∂δΔ = −v̂ + â^nΔ."""
     lat, lon, h = nom[N_LAT], nom[N_LON], nom[N_H]
     RN, RE = radii_nb(lat)
     C = np.empty((3, 3))
@@ -71,13 +79,24 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dz, H):
     H[0, X_ATT + 1], H[0, X_ATT + 2] = -ln2, ln1
     H[1, X_ATT], H[1, X_ATT + 2] = ln2, -ln0
     H[2, X_ATT], H[2, X_ATT + 1] = -ln1, ln0
+    if dtau != 0.0:
+        for i in range(3):
+            dz[i] += (-nom[N_VEL0 + i] + 0.5 * a_n[i] * dtau) * dtau
+    if H.shape[1] > N_X:
+        for i in range(3):
+            for j in range(3):
+                H[i, X_LEVER + j] = C[i, j]
+            H[i, X_DTAU] = -nom[N_VEL0 + i] + a_n[i] * dtau
 
 
 @njit(nogil=True, cache=True)
-def vel_model(nom, v_f, l, w, dz, H):
+def vel_model(nom, v_f, l, w, dtau, a_n, dz, H):
     """GNSS antenna velocity (NED) with the lever-arm rotation term: ŷ = v̂ + Ĉ (ω̂_ib × l) −
     ω_ie^n × (Ĉ l) (Groves eq. 14.109 in NED; ``w`` the bias-corrected body rate).
-    ∂ŷ/∂δv = I, ∂ŷ/∂φ = [(Ĉ(ω×l))×], ∂ŷ/∂δb_g = Ĉ[l×] (ω̂ = ω − δb_g)."""
+    ∂ŷ/∂δv = I, ∂ŷ/∂φ = [(Ĉ(ω×l))×], ∂ŷ/∂δb_g = Ĉ[l×] (ω̂ = ω − δb_g).
+
+    Time offset Δ (:func:`pos_model`): ŷ gains −â^nΔ; with N_X_AUG columns
+    ∂ŷ/∂δl = Ĉ[ω×] − [ω_ie×]Ĉ and ∂ŷ/∂δΔ = −â^n."""
     C = np.empty((3, 3))
     quat_dcm(nom[N_Q0:N_Q0 + 4], C)
     # ω×l (body), Ĉ(ω×l), Ĉl
@@ -109,20 +128,36 @@ def vel_model(nom, v_f, l, w, dz, H):
         H[i, X_BG] = C[i, 1] * l[2] - C[i, 2] * l[1]
         H[i, X_BG + 1] = -C[i, 0] * l[2] + C[i, 2] * l[0]
         H[i, X_BG + 2] = C[i, 0] * l[1] - C[i, 1] * l[0]
+    if dtau != 0.0:
+        for i in range(3):
+            dz[i] -= a_n[i] * dtau
+    if H.shape[1] > N_X:
+        # Ĉ[ω×] − [ω_ie×]Ĉ, [ω×] = [[0, −w2, w1], [w2, 0, −w0], [−w1, w0, 0]], ω_ie = (we0, 0, we2)
+        for i in range(3):
+            H[i, X_LEVER] = C[i, 1] * w[2] - C[i, 2] * w[1]
+            H[i, X_LEVER + 1] = -C[i, 0] * w[2] + C[i, 2] * w[0]
+            H[i, X_LEVER + 2] = C[i, 0] * w[1] - C[i, 1] * w[0]
+        for j in range(3):
+            H[0, X_LEVER + j] -= -we2 * C[1, j]
+            H[1, X_LEVER + j] -= we2 * C[0, j] - we0 * C[2, j]
+            H[2, X_LEVER + j] -= we0 * C[1, j]
+        for i in range(3):
+            H[i, X_DTAU] = -a_n[i]
 
 
 @njit(nogil=True, cache=True)
-def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, floor, dz, H, R):
+def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, dtau, a_n, floor, dz, H, R):
     """One GNSS event as (δz, H, R): position (``z`` = lat, lon, h) or velocity (``z`` = v NED);
-    R is the receiver's own covariance ``R_fix`` with the per-axis σ floor."""
+    R is the receiver's own covariance ``R_fix`` with the per-axis σ floor; ``dtau`` the residual
+    time offset (s) and ``a_n`` the kinematic acceleration NED (m/s²) its terms need."""
     for a in range(3):
         for b in range(3):
             R[a, b] = R_fix[a, b]
     floor_cov(R, floor)
     if kind_is_vel:
-        vel_model(nom, z, lever, omega_b, dz, H)
+        vel_model(nom, z, lever, omega_b, dtau, a_n, dz, H)
     else:
-        pos_model(nom, z[0], z[1], z[2], lever, dz, H)
+        pos_model(nom, z[0], z[1], z[2], lever, dtau, a_n, dz, H)
 
 
 @njit(nogil=True, cache=True)
@@ -250,21 +285,23 @@ def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
 
 
 def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m=0.0,
-                  scale: float = 1.0):
+                  scale: float = 1.0, dtau_s: float = 0.0, a_n_mps2=(0.0, 0.0, 0.0), n_states: int = N_X):
     """(δz, H, R) of a GNSS position (:func:`pos_model`); R is the fix's own covariance (scaled by
-    ``scale``) with a σ floor (scalar or per NED axis)."""
-    dz, H = np.empty(3), np.empty((3, N_X))
+    ``scale``) with a σ floor (scalar or per NED axis). ``n_states`` = N_X_AUG: H of the augmented
+    filter, at residual time offset ``dtau_s`` and kinematic acceleration ``a_n_mps2``."""
+    dz, H = np.empty(3), np.empty((3, n_states))
     pos_model(_nom(nom), float(fix.lat_rad), float(fix.lon_rad), float(fix.h_m),
-              np.asarray(lever_arm_b_m, dtype=float), dz, H)
+              np.asarray(lever_arm_b_m, dtype=float), float(dtau_s), np.asarray(a_n_mps2, dtype=float), dz, H)
     return dz, H, _floor(np.asarray(fix.pos_cov(), dtype=float) * scale, sigma_floor_m)
 
 
 def gnss_velocity(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, omega_ib_b_rps: np.ndarray,
-                  sigma_floor_mps=0.0):
-    """(δz, H, R) of a GNSS velocity (:func:`vel_model`), R the fix's own with a σ floor."""
-    dz, H = np.empty(3), np.empty((3, N_X))
+                  sigma_floor_mps=0.0, dtau_s: float = 0.0, a_n_mps2=(0.0, 0.0, 0.0), n_states: int = N_X):
+    """(δz, H, R) of a GNSS velocity (:func:`vel_model`), R the fix's own with a σ floor; the
+    augmented filter's H as :func:`gnss_position` says."""
+    dz, H = np.empty(3), np.empty((3, n_states))
     vel_model(_nom(nom), np.asarray(fix.v_ned_mps, dtype=float), np.asarray(lever_arm_b_m, dtype=float),
-              np.asarray(omega_ib_b_rps, dtype=float), dz, H)
+              np.asarray(omega_ib_b_rps, dtype=float), float(dtau_s), np.asarray(a_n_mps2, dtype=float), dz, H)
     return dz, H, _floor(np.asarray(fix.vel_cov(), dtype=float), sigma_floor_mps)
 
 

@@ -16,6 +16,7 @@ from ins.config import NoiseModel, Profile
 from ins.nav import kernels as K
 from ins.nav import layout as L
 from ins.nav.gap import gap_model
+from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
 from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
@@ -76,11 +77,14 @@ def kernel_parameters(noise: NoiseModel, fp: Profile, mount, mounting_profile: P
 @dataclass
 class ErrorStateFilter:
     """Nominal state ``nom`` (layout ``N_*``), covariance ``P`` (``X_*``), strapdown memory,
-    the sample accumulator, the kernel parameters and counters; an optional smoother recorder."""
+    the sample accumulator, the kernel parameters and counters; an optional smoother recorder.
+    With an installation prior that estimates something (``inst.on``) the filter is augmented:
+    P is N_X_AUG square and ``aug`` holds the installation states (:mod:`ins.nav.installation`)."""
     par: np.ndarray
     lever_b_m: np.ndarray
     floors: np.ndarray  # (2, 3): σ floors of position (m) and velocity (m/s), NED
     record: bool = False
+    inst: InstallationPrior | None = None
     nom: np.ndarray = field(default_factory=lambda: np.zeros(L.N_NOM))
     mem: np.ndarray = field(default_factory=lambda: np.zeros(MEM_LEN))
     P: np.ndarray = field(default_factory=lambda: np.zeros((L.N_X, L.N_X)))
@@ -91,14 +95,34 @@ class ErrorStateFilter:
     rec_n: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # 0: recorder off
     t: float = math.nan  # time of the nominal state
     omega_last: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias-corrected body rate
+    f_last: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias-corrected specific force
+    aug: np.ndarray = field(default_factory=lambda: np.empty(0))  # installation states (G_*)
+
+    def __post_init__(self):
+        if self.augmented:
+            if self.record:
+                raise ValueError("the smoother keeps the 15-state filter: estimate the installation with "
+                                 "ins-calibrate, or navigate without smoothing")
+            self.par[L.P_QC_DTAU] = self.inst.dtau_walk_s2ps
+            self.aug = self.inst.aug0()
+
+    @property
+    def augmented(self) -> bool:
+        return self.inst is not None and self.inst.on
 
     def start(self, s: NavState, P: np.ndarray) -> None:
         """Start from a state and its covariance (the recorder's first row: Φ = I, marked updated
-        so nothing merges into it)."""
+        so nothing merges into it). The augmented filter keeps what it learnt of the installation
+        across a restart (its block of P, uncorrelated from the new navigation states)."""
         self.nom = state_to_nom(s)
         self.mem = np.zeros(MEM_LEN)
         self.acc = np.zeros(L.N_ACC)
-        self.P = np.array(P, dtype=float)
+        if self.augmented:
+            P_inst = (self.P[L.N_X:, L.N_X:] if self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
+                      else self.inst.P0())
+            self.P = augmented_cov(P, P_inst)
+        else:
+            self.P = np.array(P, dtype=float)
         self.t = float(s.t_s)
         if self.record:
             self.rec = np.empty((1024, L.R_LEN))
@@ -114,6 +138,13 @@ class ErrorStateFilter:
     def state(self) -> NavState:
         return nom_to_state(self.t, self.nom, self.P)
 
+    def installation(self, time_offset0_s: float):
+        """The installation states with their σ (:class:`ins.nav.installation.InstallationEstimate`;
+        ``time_offset0_s`` the profile's offset the residual adds to), or None unless augmented."""
+        if not self.augmented or self.P.shape[0] != L.N_X_AUG:
+            return None
+        return installation_estimate(self.aug, self.P, time_offset0_s)
+
     @property
     def coning(self) -> bool:
         return bool(self.par[L.P_CONING] > 0.5)
@@ -121,7 +152,7 @@ class ErrorStateFilter:
     def _state(self) -> FilterState:
         """The arrays the kernels update in place, as they take them (built per call: ``start``
         rebinds them)."""
-        return FilterState(self.nom, self.mem, self.P, self.acc)
+        return FilterState(self.nom, self.mem, self.P, self.acc, self.aug)
 
     def _recorder(self) -> Recorder:
         return Recorder(self.rec, self.rec_n)
@@ -142,6 +173,7 @@ class ErrorStateFilter:
         if k > 0 or extra_dt > 0:
             last = k if extra_dt > 0 else k - 1
             self.omega_last = s.omega_b_rps[last] - self.nom[L.N_BG]
+            self.f_last = s.f_b_mps2[last] - self.nom[L.N_BA]
         return out_nom[:n_out], out_sig[:n_out]
 
     def gnss(self, s: Samples, n_ready: int, ev: GnssEvents, out_mask: np.ndarray, io: np.ndarray,
@@ -155,6 +187,7 @@ class ErrorStateFilter:
         self._reserve(n_ready + 2 * len(ev.t_s) + 60)
         io[L.IO_T] = self.t
         io[L.IO_OMEGA:L.IO_OMEGA + 3] = self.omega_last
+        io[L.IO_F_B:L.IO_F_B + 3] = self.f_last
         io[L.IO_SEEN_FAIL] = self.stats_seen[L.ST_COV_FAIL]
         io[L.IO_SEEN_REPAIR] = self.stats_seen[L.ST_COV_REPAIR]
         io[L.IO_NZ] = n_ready
@@ -162,6 +195,7 @@ class ErrorStateFilter:
                      GnssModel(self.lever_b_m, self.floors), self.par, self.stats, io, inn)
         self.t = float(io[L.IO_T])
         self.omega_last = io[L.IO_OMEGA:L.IO_OMEGA + 3].copy()
+        self.f_last = io[L.IO_F_B:L.IO_F_B + 3].copy()
         n_out = int(io[L.IO_N_OUT])
         return out_nom[:n_out], out_sig[:n_out]
 

@@ -18,8 +18,9 @@ class FilterState(NamedTuple):
     """What the sample loop carries and updates in place between calls."""
     nom: np.ndarray  # (N_NOM,): nominal state (N_*)
     mem: np.ndarray  # (N_MEM,): strapdown memory (M_*)
-    P: np.ndarray  # (N_X, N_X): error-state covariance (X_*)
+    P: np.ndarray  # (n, n), n = N_X or N_X_AUG: error-state covariance (X_*)
     acc: np.ndarray  # (N_ACC,): the accumulator between covariance steps (A_*)
+    aug: np.ndarray  # (n − N_X,): nominal installation states (G_*); empty when not augmented
 
 
 class Samples(NamedTuple):
@@ -49,7 +50,7 @@ class Recorder(NamedTuple):
 class Scratch(NamedTuple):
     """Work arrays a kernel allocates once per call and its sample loop reuses."""
     C: np.ndarray  # (3, 3): C_bn at the current sample
-    S: np.ndarray  # (5, N_X, N_X): the covariance step's matrices (F, Q_c, Φ and two products)
+    S: np.ndarray  # (5, n, n): the covariance step's matrices (F, Q_c, Φ and two products)
 
 
 class GnssEvents(NamedTuple):

@@ -78,9 +78,11 @@ def _speed(nom):
 
 @njit(nogil=True, cache=True)
 def error_model(nom, C, f_b, par, F, Qc):
-    """Fill F (15,15) and the continuous process-noise matrix G Q Gᵀ (15,15) at the nominal state.
+    """Fill F (n,n) and the continuous process-noise matrix G Q Gᵀ (n,n) at the nominal state.
 
-    ``f_b`` is the mean bias-corrected specific force (body, m/s²) over the step.
+    ``f_b`` is the mean bias-corrected specific force (body, m/s²) over the step. In the augmented
+    filter (n = N_X_AUG) the lever arm is a random constant (no dynamics, no noise) and the time
+    offset a random walk of PSD ``P_QC_DTAU`` (a serial link's latency wanders slowly).
     """
     lat = nom[N_LAT]
     h = nom[N_H]
@@ -140,11 +142,13 @@ def error_model(nom, C, f_b, par, F, Qc):
             Qc[a + i, a + j] = sg
         Qc[X_BA + i, X_BA + i] = par[P_QC_BA + i]
         Qc[X_BG + i, X_BG + i] = par[P_QC_BG + i]
+    if F.shape[0] > N_X:
+        Qc[X_DTAU, X_DTAU] = par[P_QC_DTAU]
 
 
 @njit(nogil=True, cache=True)
 def _sparse_mm(A, B, out):
-    """out = A @ B for 15×15 matrices, skipping the zeros of A (Φ and F are ~35 % dense)."""
+    """out = A @ B for n×n matrices, skipping the zeros of A (Φ and F are ~35 % dense)."""
     n = A.shape[0]
     m = B.shape[1]
     for i in range(n):
@@ -159,7 +163,7 @@ def _sparse_mm(A, B, out):
 
 @njit(nogil=True, cache=True)
 def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
-    """P ← Φ P Φᵀ + Q_d over dt; W1, W2 are 15×15 scratch, Φ is left in ``Phi`` (the smoother's).
+    """P ← Φ P Φᵀ + Q_d over dt; W1, W2 are n×n scratch, Φ is left in ``Phi`` (the smoother's).
 
     Φ = I + FΔt + ½(FΔt)² (second order). Q_d = Q_cΔt + ½(F Q_c + Q_c Fᵀ)Δt², the second-order
     expansion of the exact (van Loan) discretization: the same order as the trapezoid
@@ -167,27 +171,28 @@ def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
     so both products run over Φ's non-zeros (90 of 225) with contiguous inner loops. This step is
     most of the compiled loop's cost (docs/navigation.md).
     """
+    n = P.shape[0]
     error_model(nom, C, f_b, par, F, Qc)
-    for i in range(N_X):
-        for j in range(N_X):
+    for i in range(n):
+        for j in range(n):
             F[i, j] *= dt
     _sparse_mm(F, F, W1)
-    for i in range(N_X):
-        for j in range(N_X):
+    for i in range(n):
+        for j in range(n):
             Phi[i, j] = F[i, j] + 0.5 * W1[i, j]
         Phi[i, i] += 1.0
     # W2 = (FΔt) Q_c
     _sparse_mm(F, Qc, W2)
     # P ← Φ (Φ P)ᵀ
     _sparse_mm(Phi, P, W1)
-    for i in range(N_X):
-        for j in range(i + 1, N_X):
+    for i in range(n):
+        for j in range(i + 1, n):
             t = W1[i, j]
             W1[i, j] = W1[j, i]
             W1[j, i] = t
     _sparse_mm(Phi, W1, P)
-    for i in range(N_X):
-        for j in range(i, N_X):
+    for i in range(n):
+        for j in range(i, n):
             q = dt * Qc[i, j] + 0.5 * dt * (W2[i, j] + W2[j, i])
             a = 0.5 * (P[i, j] + P[j, i]) + q
             P[i, j] = a
@@ -197,7 +202,8 @@ def propagate_cov(P, nom, C, f_b, dt, par, F, Qc, Phi, W1, W2):
 @njit(nogil=True, cache=True)
 def check_repair_cov(P, stats) -> bool:
     """Symmetrize P; if a diagonal is ≤ 0 or anything is non-finite, repair it (eigenvalue clip)
-    and count it. Returns False when P cannot be repaired (non-finite)."""
+    and count it. Returns False when P cannot be repaired (non-finite). An installation state of
+    the augmented filter may have variance exactly 0: it is held at its nominal value."""
     n = P.shape[0]
     for i in range(n):
         for j in range(i + 1, n):
@@ -207,7 +213,7 @@ def check_repair_cov(P, stats) -> bool:
     ok = True
     for i in range(n):
         d = P[i, i]
-        if not (d > 0.0) or not math.isfinite(d):
+        if not (d > 0.0 or (i >= N_X and d == 0.0)) or not math.isfinite(d):
             ok = False
             break
     if ok:
@@ -227,8 +233,12 @@ def check_repair_cov(P, stats) -> bool:
 
 
 @njit(nogil=True, cache=True)
-def inject(nom, dx):
-    """Closed-loop feedback of the error estimate dx (computed − true) into the nominal state."""
+def inject(nom, dx, aug=None):
+    """Closed-loop feedback of the error estimate dx (computed − true) into the nominal state and,
+    in the augmented filter, into the installation states ``aug`` (layout ``G_*``)."""
+    if aug is not None:
+        for i in range(dx.shape[0] - N_X):
+            aug[i] -= dx[N_X + i]
     lat = nom[N_LAT]
     h = nom[N_H]
     RN, RE = radii_nb(lat)
@@ -285,15 +295,16 @@ def _inv_small(S, out):
 
 
 @njit(nogil=True, cache=True)
-def kf_update(nom, P, dz, H, R, gate, force):
+def kf_update(nom, P, dz, H, R, gate, force, aug=None):
     """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
 
     ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
-    consecutive rejections). An accepted update is fed back into ``nom`` at once. Explicit loops
-    (no BLAS): for m ≤ 3 rows this is ~10× faster than small-matrix BLAS calls.
+    consecutive rejections). An accepted update is fed back into ``nom`` (and the augmented
+    filter's installation states ``aug``) at once. Explicit loops (no BLAS): for m ≤ 3 rows this
+    is ~10× faster than small-matrix BLAS calls. The state dimension is P's.
     """
     m = dz.shape[0]
-    n = N_X
+    n = P.shape[0]
     PHt = np.zeros((n, m))
     for i in range(n):
         for j in range(n):
@@ -365,19 +376,19 @@ def kf_update(nom, P, dz, H, R, gate, force):
                 acc += (KR[i, a] - AHt[i, a]) * K[k, a]
             P[i, k] = acc
             P[k, i] = acc
-    inject(nom, dx)
+    inject(nom, dx, aug)
     return nis, True
 
 
 @njit(nogil=True, cache=True)
-def _nhc_update(nom, P, C, par, stats, ax, w, w_var):
+def _nhc_update(nom, P, C, par, stats, ax, w, w_var, aug):
     """The non-holonomic constraint (:func:`ins.nav.aids.nhc_model`) through the gated update;
     ``w`` the bias-corrected body rate (rad/s) and ``w_var`` its per-axis noise variance."""
     dz = np.empty(2)
-    H = np.empty((2, N_X))
+    H = np.empty((2, P.shape[0]))
     R = np.empty((2, 2))
     nhc_model(nom, C, par, ax, w, w_var, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False, aug)
     if ok:
         stats[ST_NHC] += 1
     else:
@@ -415,18 +426,18 @@ def _reanchor_velocity(P, dz, R, since_pos_s):
 
 
 @njit(nogil=True, cache=True)
-def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
+def _zupt_update(nom, P, C, par, acc, stats, aug, diverged=False):
     """Zero velocity and, where enabled, zero angular rate over the rest so far
     (:func:`ins.nav.aids.zupt_model`, :func:`ins.nav.aids.zaru_model`). ``diverged``: the rest has
     lasted long enough to be trusted over the filter; a refused ZUPT then re-anchors it."""
     dz = np.empty(3)
-    H = np.empty((3, N_X))
+    H = np.empty((3, P.shape[0]))
     R = np.empty((3, 3))
     zupt_model(nom, par, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug)
     if not ok and diverged:
         acc[A_REANCHOR_DV] = _reanchor_velocity(P, dz, R, acc[A_SINCE_POS])
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True, aug)
         stats[ST_ZUPT_REANCHOR] += 1
     if ok:
         stats[ST_ZUPT] += 1
@@ -437,7 +448,7 @@ def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
     if par[P_ZARU_ON] > 0.5 and T > 0.0:
         quat_dcm(nom[N_Q0:N_Q0 + 4], C)
         zaru_model(nom, C, par, acc[A_ZARU_W:A_ZARU_W + 3], T, dz, H, R)
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug)
         if ok:
             stats[ST_ZARU] += 1
     acc[A_ZARU_T] = 0.0
@@ -446,9 +457,10 @@ def _zupt_update(nom, P, C, par, acc, stats, diverged=False):
 
 
 @njit(nogil=True, cache=True)
-def _scratch():
-    """The work arrays of one kernel call (allocated once per call, never per sample)."""
-    return Scratch(np.empty((3, 3)), np.empty((5, N_X, N_X)))
+def _scratch(n):
+    """The work arrays of one kernel call for an n-state filter (allocated once per call, never
+    per sample)."""
+    return Scratch(np.empty((3, 3)), np.empty((5, n, n)))
 
 
 @njit(nogil=True, cache=True)
@@ -456,7 +468,8 @@ def flush_cov(st, par, work, stats, rec, t):
     """Propagate P over the time accumulated since the last propagation (``st.acc``).
 
     With a recorder (``rec.n[0]`` ≥ 1) the step is stored for the RTS smoother: a new record, or
-    merged into the last one (Φ chained) when no update happened there and it spans < 1 s.
+    merged into the last one (Φ chained) when no update happened there and it spans < 1 s. The
+    records hold the 15-state filter (:class:`ins.nav.filter.ErrorStateFilter` records only that).
     """
     nom, P, acc = st.nom, st.P, st.acc
     T = acc[A_DT]
@@ -669,7 +682,7 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
             if _speed(st.nom) <= par[P_ZUPT_MAX_SPEED] or st.acc[A_GAP_VEL] > 0.5:
                 flush_cov(st, par, work, stats, rec, t)
                 quat_dcm(st.nom[N_Q0:N_Q0 + 4], work.C)
-                _zupt_update(st.nom, st.P, work.C, par, st.acc, stats, diverged)
+                _zupt_update(st.nom, st.P, work.C, par, st.acc, stats, st.aug, diverged)
                 rec_post(st, rec)
                 st.acc[A_ZUPT_T] = 0.0
                 st.acc[A_NHC_T] = 0.0
@@ -691,7 +704,7 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
                 w_b = np.empty(3)
                 w_b[0], w_b[1], w_b[2] = t0 / d, t1 / d, t2 / d
                 q_w = max(par[P_QC_ARW], par[P_QC_ARW + 1], par[P_QC_ARW + 2])
-                _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX], w_b, q_w / d)
+                _nhc_update(st.nom, st.P, work.C, par, stats, st.acc[A_NHC_AX], w_b, q_w / d, st.aug)
                 rec_post(st, rec)
             st.acc[A_NHC_T] = 0.0
 
@@ -714,9 +727,9 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     ``out_nom``/``out_sig`` (in order). Returns the number of rows written. (The flat signature
     is the one ``ins.eskf`` scripts and tools/bench_replay.py call; no recorder.)
     """
-    st = FilterState(nom, mem, P, acc)
+    st = FilterState(nom, mem, P, acc, np.empty(0))
     out = Outputs(out_mask, out_nom, out_sig)
-    work = _scratch()
+    work = _scratch(P.shape[0])
     rec = Recorder(np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64))
     n_out = 0
     for k in range(dt.shape[0]):
@@ -735,7 +748,7 @@ def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_sample`).
     ``out.mask`` selects the samples written to ``out``; the sample times stamp the smoother's
     records (``rec``). Returns the number of rows written."""
-    work = _scratch()
+    work = _scratch(st.P.shape[0])
     w, f, dt, ts, zupt = s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest
     n_out = 0
     for k in range(n):
@@ -761,7 +774,8 @@ def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
     not read it)."""
     if rec is None:
         rec, rec_n = np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64)
-    flush_cov(FilterState(nom, np.empty(0), P, acc), par, Scratch(np.empty((3, 3)), np.empty((5, N_X, N_X))),
+    n = P.shape[0]
+    flush_cov(FilterState(nom, np.empty(0), P, acc, np.empty(0)), par, Scratch(np.empty((3, 3)), np.empty((5, n, n))),
               stats, Recorder(rec, rec_n), float(t))
 
 
@@ -803,21 +817,26 @@ def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
     else:
         io[IO_T] = ts[kk - 1]
         last = kk - 1
-    _lever_rate(s.omega_b_rps, dt, ts, last, st.nom, io)
+    _lever_rate(s.omega_b_rps, s.f_b_mps2, dt, ts, last, st.nom, io)
     return kk, n_out, True
 
 
 @njit(nogil=True, cache=True)
-def _lever_rate(w, dt, ts, last, nom, io):
+def _lever_rate(w, f, dt, ts, last, nom, io):
     """The body rate the GNSS velocity's lever-arm term ω × l uses: the dt-weighted mean of the
     buffered samples over the last LEVER_RATE_WINDOW_S, bias-corrected. One sample's rate
     carries the gyro's full white noise (ARW/√dt: ~1°/s at 100 Hz for a MEMS gyro), which
     ω × l turns into ~2 cm/s per metre of lever arm; the mean over 50 ms has √5 less (and that
     rest is added to the velocity's R: ins.nav.aids.lever_rate_variance), and its 25 ms lag
-    moves ω × l by (dω/dt)·0.025 s·|l|, ~1 mm/s per metre in a car's turn-in."""
+    moves ω × l by (dω/dt)·0.025 s·|l|, ~1 mm/s per metre in a car's turn-in. The specific
+    force's mean over the same window goes to ``IO_F_B``: the acceleration the time-offset terms
+    of the augmented filter need (one sample's is metres per second squared of road vibration)."""
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
+    fs0 = 0.0
+    fs1 = 0.0
+    fs2 = 0.0
     T = 0.0
     k = last
     while k >= 0 and (T == 0.0 or ts[last] - ts[k] < LEVER_RATE_WINDOW_S):
@@ -826,15 +845,22 @@ def _lever_rate(w, dt, ts, last, nom, io):
             s0 += w[k, 0] * d
             s1 += w[k, 1] * d
             s2 += w[k, 2] * d
+            fs0 += f[k, 0] * d
+            fs1 += f[k, 1] * d
+            fs2 += f[k, 2] * d
             T += d
         k -= 1
     if T > 0.0:
         io[IO_OMEGA] = s0 / T - nom[N_BG0]
         io[IO_OMEGA + 1] = s1 / T - nom[N_BG0 + 1]
         io[IO_OMEGA + 2] = s2 / T - nom[N_BG0 + 2]
+        io[IO_F_B] = fs0 / T - nom[N_BA0]
+        io[IO_F_B + 1] = fs1 / T - nom[N_BA0 + 1]
+        io[IO_F_B + 2] = fs2 / T - nom[N_BA0 + 2]
     else:
         for j in range(3):
             io[IO_OMEGA + j] = w[last, j] - nom[N_BG0 + j]
+            io[IO_F_B + j] = f[last, j] - nom[N_BA0 + j]
 
 
 @njit(nogil=True, cache=True)
@@ -853,7 +879,7 @@ def _reopen_block(P, o, dz, R):
     """The 3-block at offset ``o`` decorrelated from every other state and set to R + diag(δz²):
     the size of a disagreement the filter had ruled out."""
     for a in range(3):
-        for j in range(N_X):
+        for j in range(P.shape[0]):
             P[o + a, j] = 0.0
             P[j, o + a] = 0.0
     for a in range(3):
@@ -878,12 +904,13 @@ def _reanchor(P, dz, R):
 @njit(nogil=True, cache=True)
 def _log_innovation(P, dz, H, R, inn_i):
     """Measured − predicted and diag(H P Hᵀ + R) into one innovation row."""
+    n = P.shape[0]
     for r in range(3):
         acc2 = R[r, r]
-        for j in range(N_X):
+        for j in range(n):
             hj = H[r, j]
             if hj != 0.0:
-                for k in range(N_X):
+                for k in range(n):
                     acc2 += hj * P[j, k] * H[r, k]
         inn_i[INN_S + r] = acc2
         inn_i[INN_DZ + r] = -dz[r]
@@ -908,13 +935,14 @@ def _zupt_permission(par, io, v_f, R, te):
 def _nis_scaled_r(P, dz, H, R, r_scale):
     """δzᵀ(H P Hᵀ + r_scale·R)⁻¹δz (3 rows)."""
     S = np.empty((3, 3))
+    n = P.shape[0]
     for a in range(3):
         for b in range(3):
             acc2 = r_scale * R[a, b]
-            for j in range(N_X):
+            for j in range(n):
                 ha = H[a, j]
                 if ha != 0.0:
-                    for k in range(N_X):
+                    for k in range(n):
                         acc2 += ha * P[j, k] * H[b, k]
             S[a, b] = acc2
     Si = np.empty((3, 3))
@@ -942,10 +970,13 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
     event time.
     """
     nom, P, acc = st.nom, st.P, st.acc
-    work = _scratch()
+    n_x = P.shape[0]
+    work = _scratch(n_x)
     dz = np.empty(3)
-    H = np.empty((3, N_X))
+    H = np.empty((3, n_x))
     R = np.empty((3, 3))
+    lever = np.empty(3)  # the antenna's: the profile's, or the augmented filter's estimate
+    a_n = np.zeros(3)  # kinematic acceleration NED (time-offset terms)
     nz = int(io[IO_NZ])
     b0 = 0
     n_out = 0
@@ -984,8 +1015,21 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
                 break
             continue
         zf = ev.z[i]
-        gnss_model(nom, kind == EV_VEL, zf, ev.R[i], gm.lever_b_m, io[IO_OMEGA:IO_OMEGA + 3], gm.floors[kind],
-                   dz, H, R)
+        dtau = 0.0
+        if n_x > N_X:
+            for a in range(3):
+                lever[a] = st.aug[G_LEVER + a]
+            dtau = st.aug[G_DTAU]
+            quat_dcm(nom[N_Q0:N_Q0 + 4], work.C)
+            for a in range(3):
+                a_n[a] = (work.C[a, 0] * io[IO_F_B] + work.C[a, 1] * io[IO_F_B + 1]
+                          + work.C[a, 2] * io[IO_F_B + 2])
+            a_n[2] += gravity_down(nom[N_LAT], nom[N_H])
+        else:
+            for a in range(3):
+                lever[a] = gm.lever_b_m[a]
+        gnss_model(nom, kind == EV_VEL, zf, ev.R[i], lever, io[IO_OMEGA:IO_OMEGA + 3], dtau, a_n,
+                   gm.floors[kind], dz, H, R)
         fin = True
         for a in range(3):
             if not math.isfinite(dz[a]):
@@ -1014,7 +1058,7 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
                 io[IO_CODE] = BATCH_REJECTED
                 break
             gate = 0.0
-        nis, ok = kf_update(nom, P, dz, H, R, gate, force)
+        nis, ok = kf_update(nom, P, dz, H, R, gate, force, st.aug)
         if ok and rec.n[0] >= 1:
             rec_post(st, rec)
         inn[i, INN_NIS] = nis

@@ -10,6 +10,10 @@ NED), accelerometer bias (m/s², body), gyro bias (rad/s, body).
 Error state ``x`` (15; its covariance P, its σ): δr^n (NED metres), δv^n (m/s), φ (rad, the small
 rotation with Ĉ_bn = (I − [φ×]) C_bn), δb_a (m/s²), δb_g (rad/s), each *computed minus true*
 (Groves 2013 §14.2; KF-GINS' StateID and robot_localization's StateMember name the same blocks).
+Optionally augmented (N_X_AUG = 19) by installation states, whose nominal values ride beside the
+nominal state in ``aug`` (G_*): the antenna lever arm δl (body FRD, m) and the residual IMU–GNSS
+time offset δΔ (s) on top of the profile's. The kernels size their loops by P's own dimension, so
+one compiled kernel serves both.
 """
 from __future__ import annotations
 
@@ -43,6 +47,9 @@ X_ATT = 6
 X_BA = 9
 X_BG = 12
 N_X = 15
+X_LEVER = 15  # 3: antenna lever-arm error (augmented filter only)
+X_DTAU = 18  # 1: residual time-offset error (augmented filter only)
+N_X_AUG = 19
 X_YAW = X_ATT + 2  # φ_d: the heading error
 S_POS = slice(X_POS, X_POS + 3)
 S_VEL = slice(X_VEL, X_VEL + 3)
@@ -56,6 +63,12 @@ X_NAMES = (
     "ba_x_mps2", "ba_y_mps2", "ba_z_mps2",
     "bg_x_rps", "bg_y_rps", "bg_z_rps",
 )
+X_NAMES_AUG = X_NAMES + ("lever_x_m", "lever_y_m", "lever_z_m", "time_offset_s")
+
+# --- augmented nominal ``aug`` (float64; empty when the filter is not augmented) -------------------
+G_LEVER = 0  # 3: antenna lever arm, body FRD (m)
+G_DTAU = 3  # 1: residual time offset Δ (s): the total is the profile's time_offset_s + Δ
+N_AUG = 4
 
 # --- kernel parameters ``par`` (float64) ------------------------------------------------------------
 P_COV_STEP = 0  # covariance propagation interval (s)
@@ -90,7 +103,8 @@ P_GAP_MIN_S = 49  # a sample interval longer than this is an IMU gap (s; 0: no g
 P_GAP_QA = 50  # Brownian-bridge PSD of the specific force over a gap: platform jerk (m²/s⁵)
 P_GAP_QW = 51  # … of the body rate: angular acceleration (rad²/s³)
 P_NHC_POINT = 52  # 3: the point the NHC holds (rear-axle centre) from the IMU, body FRD (m)
-N_PAR = 55
+P_QC_DTAU = 55  # random-walk PSD of the time offset (s²/s; augmented filter only)
+N_PAR = 56
 
 # --- kernel statistics ``stats`` (int64 counters) ---------------------------------------------------
 ST_ZUPT = 0
@@ -155,7 +169,8 @@ IO_SEG_RAN = 18
 IO_FIX_LOST = 19  # in: "no fix fused for a while" already announced (stop at the first fused fix)
 IO_REJ_STREAK = 20  # in: position fixes are being gated (stop at the first accepted one)
 IO_NZ = 21  # in: samples whose rest flag is final (the batch never runs past them)
-N_IO = 22
+IO_F_B = 22  # 3: bias-corrected body specific force of the last samples (time-offset terms), in/out
+N_IO = 25
 #: IO_CODE values
 BATCH_DONE = 0  # every event taken
 BATCH_STOPPED = 1  # stopped after advancing, before event IO_N_EV (the caller's event logic)

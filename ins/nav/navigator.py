@@ -27,6 +27,7 @@ from ins.nav.buffer import SampleBuffer
 from ins.nav.filter import ErrorStateFilter, chi2_gate, kernel_parameters
 from ins.nav.gap import gap_model, is_gap
 from ins.nav.gnss_book import GnssBook
+from ins.nav.installation import installation_prior
 from ins.nav.intake import IntakeState, body_samples
 from ins.nav.output import OutputRows
 from ins.nav.queue import MeasurementQueue
@@ -57,6 +58,9 @@ class PipelineConfig:
     #: how long IMU samples wait for a late fix (s): a fix that reaches the navigator more than
     #: this after its time is dropped (by its recorded arrival time when it has one, ins.nav.timing)
     hold_s: float = 0.5
+    #: installation states the filter estimates (ins.nav.installation.ESTIMABLE names; None: the
+    #: filter profile's [estimate] switches)
+    estimate: tuple[str, ...] | None = None
 
 
 @dataclass
@@ -89,8 +93,11 @@ class Navigator:
         self.use_vel = bool(fp.get("gnss.use_velocity", True))
         self.pos_floor, self.vel_floor = gnss_sigma_floors(fp, cfg.gnss_profile)
         self.pos_scale = float(fp.si("gnss.pos_sigma_scale_ratio", 1.0)) ** 2
-        self.vel_var_add = lever_rate_variance(self.noise.gyro_arw_rad_sqrt_s, self.mount.lever_arm_b_m,
-                                               LEVER_RATE_WINDOW_S)
+        inst = installation_prior(fp, self.mount.lever_arm_b_m, cfg.estimate)
+        # an estimated lever arm may end up anywhere within its prior: its rate noise at 1σ out
+        lever_noise = (self.mount.lever_arm_b_m + np.sign(self.mount.lever_arm_b_m + 1e-12) * inst.lever_sigma_m
+                       if inst.lever_arm else self.mount.lever_arm_b_m)
+        self.vel_var_add = lever_rate_variance(self.noise.gyro_arw_rad_sqrt_s, lever_noise, LEVER_RATE_WINDOW_S)
         lag = float(fp.si("gnss.velocity_lag_s", 0.0))
         if lag == 0.0 and cfg.gnss_profile is not None:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
@@ -105,7 +112,8 @@ class Navigator:
         self.filter = ErrorStateFilter(kernel_parameters(self.noise, fp, self.mount, cfg.mounting_profile, self.zupt_on),
                                        np.ascontiguousarray(self.mount.lever_arm_b_m, dtype=float),
                                        np.ascontiguousarray(np.stack([self.pos_floor, self.vel_floor]), dtype=float),
-                                       record=bool(record))
+                                       record=bool(record),
+                                       inst=inst)
         self.par = self.filter.par
         self.buf = SampleBuffer()
         self.intake = IntakeState(gap=gap_model(fp))
@@ -180,7 +188,16 @@ class Navigator:
 
     def finish(self) -> PipelineOutput:
         self._process(math.inf, final=True)
+        est = self.installation
+        if est is not None:
+            self._emit(self.filter.t, "installation", est.text())
         return self._collect()
+
+    @property
+    def installation(self):
+        """The augmented filter's installation estimate now (lever arm, total time offset, σ), or
+        None (not augmented, or not navigating yet)."""
+        return self.filter.installation(self.t_offset) if self.phase == NAVIGATING else None
 
     # --- internals ------------------------------------------------------------------------
     def _emit(self, t, kind, text, level="info") -> None:

@@ -1,0 +1,122 @@
+"""Installation states of the augmented filter: the antenna lever arm and the residual IMU–GNSS
+time offset estimated as filter states, for a vehicle whose installation nobody calibrated.
+
+The error state grows from N_X to N_X_AUG (:mod:`ins.nav.layout`): δl (3, body FRD, m) and δΔ
+(1, s), their nominal values in ``aug`` (``G_*``). The lever arm is a random constant, the time
+offset a slow random walk (:func:`ins.nav.kernels.error_model`); the GNSS models carry their
+columns (:func:`ins.nav.aids.pos_model`, :func:`ins.nav.aids.vel_model`). A state the profile
+does not ask for stays in the vector with variance exactly 0: held at the profile's value, the
+same kernels run either way. Observability is the drive's: the lever arm's horizontal axes show
+in turns (ω × l in the velocity, Ĉ l in the position as the heading changes), its vertical axis
+only through roll and pitch changes, which a car barely makes; the time offset in every
+acceleration and, through v̂Δ, at any speed once the position is better known than v·σ_Δ.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ins.config import Profile
+from ins.nav import layout as L
+
+#: the installation states `--estimate` names (and the filter profile's ``[estimate]`` switches)
+ESTIMABLE = ("lever_arm", "time_offset")
+
+
+@dataclass
+class InstallationPrior:
+    """Which installation states are estimated, where they start and how sure that start is."""
+    lever_arm: bool
+    time_offset: bool
+    lever_b_m: np.ndarray  # (3,): the mounting profile's lever arm, the estimate's start (m)
+    lever_sigma_m: float  # prior 1σ per axis (m)
+    dtau_sigma_s: float  # prior 1σ of the residual time offset (s)
+    dtau_walk_s2ps: float  # the offset's random-walk PSD (s²/s)
+
+    @property
+    def on(self) -> bool:
+        return self.lever_arm or self.time_offset
+
+    def aug0(self) -> np.ndarray:
+        """The nominal installation states at the start (``G_*``): the profile's lever arm, Δ = 0."""
+        a = np.zeros(L.N_AUG)
+        a[L.G_LEVER:L.G_LEVER + 3] = self.lever_b_m
+        return a
+
+    def P0(self) -> np.ndarray:
+        """The installation block of P at the start (N_AUG × N_AUG): σ² where estimated, else 0."""
+        d = np.zeros(L.N_AUG)
+        if self.lever_arm:
+            d[L.G_LEVER:L.G_LEVER + 3] = self.lever_sigma_m ** 2
+        if self.time_offset:
+            d[L.G_DTAU] = self.dtau_sigma_s ** 2
+        return np.diag(d)
+
+
+def parse_estimate(spec: str) -> tuple[str, ...]:
+    """``lever_arm,time_offset`` (or ``all``, or ``none``) → the installation states named; a
+    ValueError names what is not one."""
+    names = [x.strip().replace("-", "_") for x in spec.split(",") if x.strip()]
+    if names == ["all"]:
+        return ESTIMABLE
+    if names == ["none"]:
+        return ()
+    bad = [n for n in names if n not in ESTIMABLE]
+    if bad or not names:
+        raise ValueError(f"{spec!r} is not a comma-separated list of {', '.join(ESTIMABLE)} (or all, none)")
+    return tuple(n for n in ESTIMABLE if n in names)
+
+
+def installation_prior(fp: Profile, lever_b_m, estimate: tuple[str, ...] | None = None) -> InstallationPrior:
+    """The prior from the filter profile's ``[estimate]`` section; ``estimate`` (the command
+    line's) replaces its switches when given."""
+    if estimate is None:
+        estimate = tuple(n for n in ESTIMABLE if bool(fp.get(f"estimate.{n}", False)))
+    walk = float(fp.si("estimate.time_offset_walk_ms_sqrt_h", 2.0 * 1e-3 / 60.0))
+    return InstallationPrior(lever_arm="lever_arm" in estimate, time_offset="time_offset" in estimate,
+                             lever_b_m=np.asarray(lever_b_m, dtype=float).copy(),
+                             lever_sigma_m=float(fp.si("estimate.lever_arm_sigma_m", 1.0)),
+                             dtau_sigma_s=float(fp.si("estimate.time_offset_sigma_s", 0.2)),
+                             dtau_walk_s2ps=walk * walk)
+
+
+def augmented_cov(P: np.ndarray, P_inst: np.ndarray) -> np.ndarray:
+    """The augmented covariance of a navigation covariance P (its first N_X rows) and an
+    installation block, uncorrelated (a start or a restart of the navigation states)."""
+    Pa = np.zeros((L.N_X_AUG, L.N_X_AUG))
+    Pa[:L.N_X, :L.N_X] = np.asarray(P, dtype=float)[:L.N_X, :L.N_X]
+    Pa[L.N_X:, L.N_X:] = P_inst
+    return Pa
+
+
+@dataclass
+class InstallationEstimate:
+    """The augmented filter's installation states now, in the mounting profile's terms."""
+    lever_arm_b_m: np.ndarray
+    lever_arm_b_m_sigma: np.ndarray  # 0 where held
+    time_offset_s: float  # total: the profile's time_offset_s + Δ (t_gps = t_imu + τ)
+    time_offset_s_sigma: float
+
+    def as_dict(self) -> dict:
+        return {"lever_arm_b_m": [float(x) for x in self.lever_arm_b_m],
+                "lever_arm_b_m_sigma": [float(x) for x in self.lever_arm_b_m_sigma],
+                "time_offset_s": float(self.time_offset_s), "time_offset_s_sigma": float(self.time_offset_s_sigma)}
+
+    def text(self) -> str:
+        lv = ", ".join(f"{v:+.3f} ± {s:.3f}" if s > 0 else f"{v:+.3f} (held)"
+                       for v, s in zip(self.lever_arm_b_m, self.lever_arm_b_m_sigma))
+        tau = (f"{self.time_offset_s:+.4f} ± {self.time_offset_s_sigma:.4f} s" if self.time_offset_s_sigma > 0
+               else f"{self.time_offset_s:+.4f} s (held)")
+        return f"installation estimate: lever arm ({lv}) m, time offset {tau}"
+
+
+def installation_estimate(aug: np.ndarray, P: np.ndarray, time_offset0_s: float) -> InstallationEstimate:
+    """The estimate in ``aug`` with its σ from P's installation block."""
+    d = np.diag(P)[L.N_X:]
+    sig = np.sqrt(np.clip(d, 0.0, None))
+    return InstallationEstimate(lever_arm_b_m=aug[L.G_LEVER:L.G_LEVER + 3].copy(),
+                                lever_arm_b_m_sigma=sig[L.G_LEVER:L.G_LEVER + 3].copy(),
+                                time_offset_s=float(time_offset0_s + aug[L.G_DTAU]),
+                                time_offset_s_sigma=float(sig[L.G_DTAU]) if math.isfinite(sig[L.G_DTAU]) else 0.0)
