@@ -180,3 +180,26 @@ def test_a_straight_walk_cannot_calibrate_and_says_why():
     with pytest.raises(ValueError, match="turns, brakings or accelerations"):
         calibrate(sim.imu, sim.fixes, imu_profile=resolve_profile("adis16354", "imu"),
                   filter_profile=resolve_profile("filter", "filter"), platform="other")
+
+
+def test_lateral_fit_tells_the_nhc_point_from_tyre_side_slip():
+    # A car's rear tyres slip out of a turn by an angle proportional to the lateral acceleration
+    # (linear tyre model): at the rear-axle centre v_y = c·a_y·v_x = c·ω_z·v_x². Taken as a
+    # fixed point, that slip reads as l_x = −c·v_x² (decimetres at highway speed), which the NHC
+    # then applies at every speed. Synthetic lateral velocities: the point 1.5 m behind the IMU,
+    # vehicle yaw 0.2°, c = −0.23 °/(m/s²) (≈ 2.3°/g, a passenger car's rear-axle cornering
+    # compliance is 1–3°/g), turns at 3–18 m/s with |a_y| ≤ 3 m/s², 2 cm/s noise.
+    from ins.calib.vehicle import _lstsq, lateral_fit
+
+    rng = np.random.default_rng(7)
+    n = 4000
+    vx = 3.0 + 15.0 * rng.random(n)
+    wz = rng.uniform(-3.0, 3.0, n) / vx * (rng.random(n) < 0.5)  # half the epochs on straights
+    psi, lx, c = math.radians(0.2), -1.5, math.radians(-0.23)
+    vy = psi * vx - wz * lx + c * wz * vx ** 2 + 0.02 * rng.standard_normal(n)
+    (psi1, lx1), (s_psi1, s_lx1) = _lstsq(np.stack([vx, -wz], 1), vy)  # without the slip term
+    assert abs(lx1 - lx) > 10 * s_lx1, (lx1, s_lx1)  # the slip read as a point: biased
+    (psi2, lx2, c2), (s_psi2, s_lx2, s_c2) = lateral_fit(vx, vy, wz)
+    # with it: each within 3σ (white noise here, so σ is the textbook one), the point within 5 cm
+    assert abs(lx2 - lx) < 3 * s_lx2 and abs(lx2 - lx) < 0.05, (lx2, s_lx2)
+    assert abs(c2 - c) < 3 * s_c2 and abs(psi2 - psi) < 3 * s_psi2, (c2, s_c2, psi2, s_psi2)

@@ -179,7 +179,10 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
                    yaw=f"the velocity's direction in body axes over {veh.n} epochs (the solution's heading σ "
                        "included)",
                    nhc_point_b_m=f"x from the lateral velocity in turns (turn rate rms "
-                                 f"{math.degrees(veh.turn_rate_rms_rps):.1f} °/s); y and z would need roll and "
+                                 f"{math.degrees(veh.turn_rate_rms_rps):.1f} °/s), beside the tyres' side slip "
+                                 f"({math.degrees(veh.slip_rad_per_mps2):+.3f} ± "
+                                 f"{math.degrees(veh.slip_sigma):.3f} ° per m/s² of lateral acceleration, "
+                                 "not a point: the filter's NHC does not model it); y and z would need roll and "
                                  "pitch rates a car does not have: not estimated (0)",
                    pitch_gradient_deg_per_mps2=f"vertical velocity vs along-track acceleration (rms "
                                                f"{veh.accel_rms_mps2:.2f} m/s²)")
@@ -204,7 +207,11 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
                                     "fit_converged": res.converged, "rms_whitened_innovation": res.rms,
                                     "coarse_time_offset_s": tau0.value,
                                     "coarse_mounting_rpy_deg": [float(x) for x in rpy_of(C0)],
-                                    "velocity_lag_s": lag})
+                                    "velocity_lag_s": lag,
+                                    "side_slip_deg_per_mps2": None if veh is None
+                                    else _num(math.degrees(veh.slip_rad_per_mps2)),
+                                    "side_slip_deg_per_mps2_sigma": None if veh is None
+                                    else _num(math.degrees(veh.slip_sigma))})
 
 
 def _num(x):

@@ -5,8 +5,18 @@ velocity there has no lateral or vertical part in the vehicle frame. With the IM
 origin, P at l (body FRD, m) and ω the body rate, v_P = v_IMU + ω × l, so in body axes, with the
 vehicle frame yawed by ψ and pitched by θ from the body (small angles, C_vb = Ry(θ)·Rz(ψ)):
 
-    v_b,y = ψ·v_b,x − ω_z·l_x + ω_x·l_z             (lateral: yaw, and P's offset seen in turns)
+    v_b,y = ψ·v_b,x − ω_z·l_x + c·ω_z·v_b,x² + ω_x·l_z  (lateral: yaw, P's offset seen in turns,
+                                                          tyre slip)
     v_b,z = −θ·v_b,x + k·a_x·v_b,x + ω_y·l_x − ω_x·l_y  (vertical: pitch and suspension squat k)
+
+The slip term: no tyre rolls without side slip under a side force. The rear tyres' slip angle
+grows with the lateral acceleration a_y = ω_z·v_x (linear tyre model: β = c·a_y, c the axle's
+cornering compliance, negative in FRD: the rear slides out of the turn), so the lateral velocity
+at P has a part c·ω_z·v_x². Without that term the fit reads the slip as a point offset (a
+speed-dependent one: −c·v_x²), ahead of the axle by a few cm at town speed and by decimetres on
+a highway; with it l_x is the geometric point the NHC model means. ω_z and ω_z·v_x² are told
+apart by turns taken at different speeds; where they are not, a prior on c from vehicle dynamics
+(:data:`SLIP_PRIOR_SIGMA_RAD_PER_MPS2`) keeps the pair determined.
 
 Both are linear in the unknowns and are solved by least squares over the moving epochs (above
 ``min_speed_mps``), with σ from the residual scatter widened by the residuals' correlation
@@ -36,6 +46,8 @@ class VehicleFit:
     yaw_sigma_rad: float
     nhc_point_x_m: float
     nhc_point_x_sigma_m: float
+    slip_rad_per_mps2: float  # rear side-slip angle per m/s² of lateral acceleration (c above)
+    slip_sigma: float
     pitch_gradient_rad_per_mps2: float
     pitch_gradient_sigma: float
     n: int
@@ -43,12 +55,36 @@ class VehicleFit:
     accel_rms_mps2: float
 
 
-def _lstsq(A: np.ndarray, y: np.ndarray):
+#: prior σ of the side-slip coefficient c (rad per m/s² of lateral acceleration), mean 0: a
+#: passenger car's axle cornering compliance is a few °/g (Gillespie, *Fundamentals of Vehicle
+#: Dynamics*, ch. 6), 0.3 °/(m/s²) ≈ 3 °/g. It matters only where the log's turns do not tell the
+#: slip from the point (turns all at one speed): there l_x falls back to the fixed-point fit
+#: instead of trading metres of l_x against an unresolved c
+SLIP_PRIOR_SIGMA_RAD_PER_MPS2 = np.radians(0.3)
+
+
+def _lstsq(A: np.ndarray, y: np.ndarray, prior_sigma=None):
+    """Least squares with σ from the residuals widened by their correlation length; with
+    ``prior_sigma`` (per unknown, inf: none) a zero-mean Gaussian prior on each unknown is
+    combined with the data's estimate in information form."""
     x, *_ = np.linalg.lstsq(A, y, rcond=None)
     e = y - A @ x
     s2 = float(e @ e) / max(len(y) - A.shape[1], 1) * (1.0 + 2.0 * acf_sum_to_first_zero(e, 500))
-    cov = s2 * np.linalg.pinv(A.T @ A)
+    info = (A.T @ A) / s2
+    if prior_sigma is not None:
+        info_p = np.diag(1.0 / np.asarray(prior_sigma, float) ** 2)
+        cov = np.linalg.pinv(info + info_p)
+        x = cov @ (info @ x)
+    else:
+        cov = np.linalg.pinv(info)
     return x, np.sqrt(np.diag(cov))
+
+
+def lateral_fit(vx: np.ndarray, vy: np.ndarray, wz: np.ndarray,
+                slip_prior_sigma: float = SLIP_PRIOR_SIGMA_RAD_PER_MPS2):
+    """(ψ, l_x, c) and their σ from v_y = ψ·v_x − ω_z·l_x + c·ω_z·v_x² (body axes, moving epochs),
+    c with a zero-mean prior of σ ``slip_prior_sigma``."""
+    return _lstsq(np.stack([vx, -wz, wz * vx ** 2], 1), vy, prior_sigma=[np.inf, np.inf, slip_prior_sigma])
 
 
 def vehicle_fit(sol, imu, C_b_imu: np.ndarray, time_offset_s: float, *, min_speed_mps: float = 3.0,
@@ -73,10 +109,10 @@ def vehicle_fit(sol, imu, C_b_imu: np.ndarray, time_offset_s: float, *, min_spee
     if m.sum() < 50:
         return None
     vx, vy, vz, w = v_b[m, 0], v_b[m, 1], v_b[m, 2], w_b[m]
-    (yaw, lx), (s_yaw, s_lx) = _lstsq(np.stack([vx, -w[:, 2]], 1), vy)
+    (yaw, lx, slip), (s_yaw, s_lx, s_slip) = lateral_fit(vx, vy, w[:, 2])
     (pitch, grad), (s_pitch, s_grad) = _lstsq(np.stack([-vx, a_x[m] * vx], 1), vz)
     s_head = float(np.sqrt(np.mean(sol.sigma[k[m], X_ATT + 2] ** 2)))
     s_tilt = float(np.sqrt(np.mean(sol.sigma[k[m], X_ATT + 1] ** 2)))
     return VehicleFit(float(pitch), float(np.hypot(s_pitch, s_tilt)), float(yaw), float(np.hypot(s_yaw, s_head)),
-                      float(lx), float(s_lx), float(grad), float(s_grad), int(m.sum()),
+                      float(lx), float(s_lx), float(slip), float(s_slip), float(grad), float(s_grad), int(m.sum()),
                       float(np.sqrt(np.mean(w[:, 2] ** 2))), float(np.sqrt(np.mean(a_x[m] ** 2))))
