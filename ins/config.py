@@ -187,8 +187,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                       "in_motion_accel_mps2": NONNEG},
         "smoother": {"enabled": BOOL},
         "imu_gap": {"min_intervals_count": NONNEG, "jerk_psd_m2ps5": NONNEG, "angular_accel_psd_rad2ps3": NONNEG},
-        "estimate": {"lever_arm": BOOL, "time_offset": BOOL, "lever_arm_sigma_m": NONNEG,
-                     "time_offset_sigma_s": NONNEG, "time_offset_walk_ms_sqrt_h": NONNEG},
+        "estimate": {"lever_arm": BOOL, "lever_arm_z": BOOL, "time_offset": BOOL, "lever_arm_sigma_m": NONNEG,
+                     "time_offset_sigma_s": NONNEG, "time_offset_walk_ms_sqrt_h": NONNEG,
+                     "open_after_yaw_sigma_deg": NONNEG},
     },
 }
 

@@ -93,7 +93,7 @@ def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = N
                     filter_profile: str | None = None, mounting_profile: str | None = None,
                     gnss_profile: str | None = None, withheld=(), output_rate_hz: float | None = None,
                     heading_deg: float | None = None, heading_sigma_deg: float | None = None,
-                    source: str = "log", hold_s: float | None = None):
+                    source: str = "log", hold_s: float | None = None, estimate: tuple[str, ...] | None = None):
     """PipelineConfig from the log's profiles, each overridable by a path or bundled name;
     ``hold_s`` (None: the default) as the live run had it (:attr:`LoadedLog.hold_s`)."""
     from ins.pipeline import PipelineConfig
@@ -114,7 +114,7 @@ def pipeline_config(profiles: dict[str, Profile], *, imu_profile: str | None = N
                           gnss_profile=pick("gnss", gnss_profile, None), heading_deg=heading_deg,
                           heading_sigma_deg=heading_sigma_deg,
                           withheld=[(float(a), float(b)) for a, b in withheld],
-                          output_rate_hz=output_rate_hz, **hold)
+                          output_rate_hz=output_rate_hz, estimate=estimate, **hold)
 
 
 def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], None] | None = None,
@@ -209,6 +209,8 @@ class ReplaySummary:
     final_sigma: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
     warning: str = ""
+    #: the installation states the filter estimated (``--estimate``), at the end of the run
+    installation: dict | None = None
 
     def to_json(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -234,7 +236,8 @@ def summarize(loaded: LoadedLog, cfg, out, timings: dict) -> ReplaySummary:
                          imu_samples=len(imu), fixes=len(loaded.fixes), fixes_used=used,
                          fixes_rejected=rejected, fixes_unusable=unusable, fixes_withheld=withheld,
                          solution_epochs=len(sol), final_sigma=fin,
-                         timings_s={k: round(v, 3) for k, v in timings.items()}, warning=loaded.warning)
+                         timings_s={k: round(v, 3) for k, v in timings.items()}, warning=loaded.warning,
+                         installation=getattr(out, "installation", None))
 
 
 def format_summary(s: ReplaySummary) -> str:
@@ -246,6 +249,12 @@ def format_summary(s: ReplaySummary) -> str:
         fmt = lambda v, p: "/".join(f"{x:.{p}f}" for x in v)  # noqa: E731
         lines.append(f"final 1σ: position N/E/D {fmt(f['pos_ned_m'], 3)} m, velocity {fmt(f['vel_ned_mps'], 3)} m/s, "
                      f"attitude N/E/D {fmt(f['att_ned_deg'], 3)}°, gyro bias {fmt(f['gyro_bias_deg_h'], 1)} °/h")
+    if s.installation:
+        from ins.nav.installation import InstallationEstimate
+
+        e = s.installation
+        lines.append(InstallationEstimate(np.asarray(e["lever_arm_b_m"]), np.asarray(e["lever_arm_b_m_sigma"]),
+                                          e["time_offset_s"], e["time_offset_s_sigma"]).text())
     t = s.timings_s
     if t:
         core = t.get("total", 0) - t.get("rerun", 0)  # the .rrd/viewer is an optional extra sink

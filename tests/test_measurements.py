@@ -62,6 +62,64 @@ def test_gnss_velocity_jacobian_with_lever_arm_rotation():
     _check(lambda nom, x: gnss_velocity(nom, FIX, LEVER, omega_true - x[12:15]))
 
 
+F_RAW_B = np.array([1.5, -0.8, -9.6])  # raw specific force, body (m/s²): a car braking in a turn
+AUG_TRUE = np.array([1.0, -0.3, -0.8, 0.12])  # lever arm (m), residual time offset Δ (s)
+
+
+def _kinematic_accel(nom):
+    """â^n = Ĉ(f̃ − b̂_a) + g^n, as the kernel forms it from the mean specific force."""
+    from ins.strapdown import gravity_down
+
+    return quat_to_dcm(nom[6:10]) @ (F_RAW_B - nom[10:13]) + np.array([0.0, 0.0, gravity_down(nom[0], nom[2])])
+
+
+def _check_augmented(f, seed=0, scale=1e-4):
+    """As _check on the 19-state error (the installation errors computed − true as well), by the
+    central difference: the models have products of errors (δv·δΔ, φ·δl) whose second-order
+    residual a one-sided difference leaves at 1e-3 of the smaller components; ±x cancels it."""
+    rng = np.random.default_rng(seed)
+    true = _nominal(rng)
+    for _ in range(5):
+        x = rng.normal(0, scale, L.N_X_AUG)
+        x[0:6] *= 100.0
+        x[L.X_LEVER:L.X_LEVER + 3] *= 100.0  # metres
+        _, H, _ = f(true, AUG_TRUE, np.zeros(L.N_X_AUG))
+        yp, _, _ = f(_with_error(true, x[:15]), AUG_TRUE + x[15:], x)
+        ym, _, _ = f(_with_error(true, -x[:15]), AUG_TRUE - x[15:], -x)
+        assert H.shape == (3, L.N_X_AUG)
+        d = 0.5 * (yp - ym)
+        assert np.allclose(d, H @ x, rtol=1e-3, atol=1e-9), (d, H @ x)
+        assert np.all(np.abs(H[:, L.X_LEVER:]) > 0).any()  # the columns are there (the test can fail)
+
+
+def test_augmented_gnss_position_jacobian():
+    """Lever arm and time-offset columns (and the offset's terms on δv, φ, δb_a) of the position."""
+    _check_augmented(lambda nom, aug, x: gnss_position(nom, FIX, aug[:3], dtau_s=aug[3],
+                                                       a_n_mps2=_kinematic_accel(nom), n_states=L.N_X_AUG))
+
+
+def test_augmented_gnss_velocity_jacobian():
+    omega_true = np.array([0.3, -0.2, 0.5])
+    _check_augmented(lambda nom, aug, x: gnss_velocity(nom, FIX, aug[:3], omega_true - x[12:15], dtau_s=aug[3],
+                                                       a_n_mps2=_kinematic_accel(nom), n_states=L.N_X_AUG))
+
+
+def test_time_offset_prediction_is_the_state_at_the_fix_time():
+    """ŷ with Δ is the antenna at t − Δ: for a constant acceleration the second-order Taylor
+    prediction is exact, so a filter at t that is Δ ahead of GPS time predicts the fix of time t
+    as p(t) − vΔ + ½aΔ² (here 0.3 s at 20 m/s braking at 3 m/s²: 6 m and 0.135 m)."""
+    rng = np.random.default_rng(1)
+    nom = _nominal(rng)
+    nom[3:6] = [20.0, 0.0, 0.0]
+    a_n = np.array([-3.0, 0.0, 0.0])
+    d0, _, _ = gnss_position(nom, FIX, np.zeros(3))
+    d1, _, _ = gnss_position(nom, FIX, np.zeros(3), dtau_s=0.3, a_n_mps2=a_n)
+    assert np.allclose(d1 - d0, [-20.0 * 0.3 + 0.5 * -3.0 * 0.09, 0.0, 0.0], atol=1e-12)
+    v0, _, _ = gnss_velocity(nom, FIX, np.zeros(3), np.zeros(3))
+    v1, _, _ = gnss_velocity(nom, FIX, np.zeros(3), np.zeros(3), dtau_s=0.3, a_n_mps2=a_n)
+    assert np.allclose(v1 - v0, [0.9, 0.0, 0.0], atol=1e-12)
+
+
 def test_zupt_zaru_nhc_jacobians():
     _check(lambda nom, x: zupt(nom, 0.02))
     w_raw = np.array([1e-3, -2e-3, 5e-4])

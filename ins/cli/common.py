@@ -105,6 +105,24 @@ def heading_spec(s: str) -> tuple[float, float | None]:
     return v[0], (v[1] if len(v) == 2 else None)
 
 
+def estimate_spec(s: str) -> tuple[str, ...]:
+    """``lever_arm,time_offset`` | ``all`` | ``none`` → the installation states named."""
+    from ins.nav.installation import parse_estimate
+
+    try:
+        return parse_estimate(s)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_estimate(p: argparse.ArgumentParser) -> None:
+    """``--estimate lever_arm,time_offset``: installation states the filter estimates while it
+    navigates (ins.nav.installation), the same on every command that navigates."""
+    p.add_argument("--estimate", type=estimate_spec, metavar="STATES", default=None,
+                   help="estimate the installation while navigating: lever_arm, time_offset (comma-separated), "
+                        "all or none (default: the filter profile's [estimate]); for a vehicle nobody calibrated")
+
+
 def add_heading(p: argparse.ArgumentParser) -> None:
     """``--heading DEG[,SIGMA_DEG]`` (``--heading-deg`` the old spelling): the same on every
     command that navigates."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ins.cli.common import add_heading, logger, parser, run_main
+from ins.cli.common import add_estimate, add_heading, logger, parser, run_main
 from ins.errors import InputError, NoResultError
 
 #: what ins-outage writes into DIR
@@ -47,6 +47,7 @@ def _main(argv=None):
     p.add_argument("--mounting", help="override the log's mounting profile")
     p.add_argument("--gnss-profile", help="override the log's GNSS profile")
     add_heading(p)
+    add_estimate(p)
     a = p.parse_args(argv)
     if a.every is not None and not a.every > 0:
         raise InputError(f"--every: {a.every!r} must be positive seconds")
@@ -64,6 +65,8 @@ def _main(argv=None):
               "gnss_profile": a.gnss_profile}
     if a.heading is not None:
         cfg_kw.update(heading_deg=a.heading[0], heading_sigma_deg=a.heading[1])
+    if a.estimate is not None:
+        cfg_kw.update(estimate=a.estimate)
     with staged_dir(out, OUTPUTS) as stage, compile_notice():
         with atomic_file(a.rrd, "--rrd") if a.rrd else _no_file() as rrd:
             res = O.drill(loaded, lengths, every_s=a.every, start_s=a.start, count=a.count, jobs=a.jobs,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ins.cli.common import add_heading, logger, parser, run_main
+from ins.cli.common import add_estimate, add_heading, logger, parser, run_main
 from ins.errors import InputError, NoResultError
 
 #: what ins-replay writes into DIR (all replaced together; one not written this time is removed)
@@ -38,6 +38,7 @@ def _main(argv=None):
     p.add_argument("--nav-rate-hz", "--rate", dest="rate", type=float, metavar="HZ",
                    help="solution output rate (default: every IMU sample; --rate is the old name)")
     add_heading(p)
+    add_estimate(p)
     p.add_argument("--mcap-rate", type=float, default=5.0, metavar="HZ",
                    help="/nav/* rate in DIR/nav.mcap (default 5; 0 = every epoch, about 125 µs each)")
     p.add_argument("--no-mcap", action="store_true", help="do not write DIR/nav.mcap")
@@ -61,6 +62,8 @@ def _main(argv=None):
             "mounting_profile": a.mounting, "gnss_profile": a.gnss_profile}
     if a.heading is not None:
         over.update(heading_deg=a.heading[0], heading_sigma_deg=a.heading[1])
+    if a.estimate is not None:
+        over.update(estimate=a.estimate)
     s, res = _run(a, out, over, exports, topics)
     print(f"{a.log} → {out}/trajectory.csv" + ("" if a.no_mcap else f", {out}/nav.mcap")
           + (f", {a.rrd}" if a.rrd else "") + "".join(f", {out}/trajectory.{x}" for x in exports))

@@ -14,7 +14,7 @@ import datetime as _dt
 import os
 import signal
 
-from ins.cli.common import add_heading, parser, run_main
+from ins.cli.common import add_estimate, add_heading, parser, run_main
 from ins.config import resolve_profile
 from ins.errors import InputError
 
@@ -48,6 +48,7 @@ def build_parser():
                    help="configure this navigation rate (CFG-RATE, ≤ 5 Hz; default the profile's)")
     p.add_argument("--no-configure", action="store_true", help="do not configure the devices, just listen")
     add_heading(p)
+    add_estimate(p)
     p.add_argument("--nav-rate-hz", type=float, default=10.0, help="solution output rate to log and viewer (default 10)")
     p.add_argument("--stats", metavar="FILE.json", help="write a summary (counts, latency percentiles) at the end")
     return p
@@ -93,7 +94,7 @@ def _main(argv=None):
         record_path=record, duration_s=a.duration, viewer_mode=mode, viewer_target=target,
         imu_baud=a.imu_baud, gps_baud=a.gps_baud, configure=not a.no_configure, imu_rate_hz=a.imu_rate_hz,
         gnss_rate_hz=a.gnss_rate_hz, heading_deg=a.heading[0] if a.heading else None,
-        heading_sigma_deg=a.heading[1] if a.heading else None, output_rate_hz=a.nav_rate_hz,
+        heading_sigma_deg=a.heading[1] if a.heading else None, estimate=a.estimate, output_rate_hz=a.nav_rate_hz,
         status=not a.quiet, stats_path=a.stats, stop_when_gone_s=a.stop_when_gone)
     from ins.live import LiveSession
     from ins.live.report import lost_text

@@ -26,6 +26,7 @@ class LiveConfig:
     gnss_rate_hz: float | None = None  # None: the GNSS profile's rates.nav_rate_hz
     heading_deg: float | None = None
     heading_sigma_deg: float | None = None  # None: the filter profile's init.yaw_sigma_deg
+    estimate: tuple[str, ...] | None = None  # installation states estimated (None: the filter profile's)
     output_rate_hz: float = 10.0  # /nav/state rate in the log and viewer
     hold_s: float = 0.5  # how long the navigator waits for a late fix
     process_interval_s: float = 0.05  # the delayed filter runs at most this often (see _flush_imu)

@@ -59,7 +59,7 @@ class LiveSession:
         self.nav = navigator or Navigator(PipelineConfig(
             cfg.imu_profile, cfg.filter_profile, cfg.mounting_profile, cfg.gnss_profile,
             heading_deg=cfg.heading_deg, heading_sigma_deg=cfg.heading_sigma_deg,
-            output_rate_hz=cfg.output_rate_hz, hold_s=cfg.hold_s))
+            output_rate_hz=cfg.output_rate_hz, hold_s=cfg.hold_s, estimate=cfg.estimate))
         if viewer is None and cfg.viewer_mode != "none":
             from ins.viewer import RerunSink
 

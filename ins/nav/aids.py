@@ -21,11 +21,34 @@ from numba import njit
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.layout import (
     N_BG0, N_H, N_LAT, N_LON, N_PAR, N_Q, N_Q0, N_VEL0, N_X, P_C_VB, P_NHC_PITCH_GRAD, P_NHC_SIG_LAT,
-    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BG, X_DTAU, X_LEVER, X_POS,
+    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BA, X_BG, X_DTAU, X_LEVER, X_POS,
     X_VEL,
 )
-from ins.strapdown import quat_dcm, radii_nb
+from ins.strapdown import gravity_down, quat_dcm, radii_nb
 from ins.types import GnssFix
+
+
+@njit(nogil=True, cache=True)
+def _time_offset_terms(nom, C, a_n, c, dz, H):
+    """The prediction's term c·â^n (c = −Δ for the velocity, ½Δ² for the position: a fix of GPS
+    time t is the filter's state at t − Δ, :func:`pos_model`) and its H on the navigation states:
+    from â^n = Ĉ(f̃ − b̂_a) + g^n = a^n + [f^n×]φ − C δb_a, c·[f^n×] on φ and −c·C on δb_a.
+    ``a_n`` is the kinematic acceleration NED (m/s²), ``C`` = Ĉ_bn."""
+    f0 = a_n[0]
+    f1 = a_n[1]
+    f2 = a_n[2] - gravity_down(nom[N_LAT], nom[N_H])  # f^n = a^n − g^n
+    for i in range(3):
+        dz[i] += c * a_n[i]
+    # c·[f^n×], [f×] = [[0, −f2, f1], [f2, 0, −f0], [−f1, f0, 0]]
+    H[0, X_ATT + 1] += -c * f2
+    H[0, X_ATT + 2] += c * f1
+    H[1, X_ATT] += c * f2
+    H[1, X_ATT + 2] += -c * f0
+    H[2, X_ATT] += -c * f1
+    H[2, X_ATT + 1] += c * f0
+    for i in range(3):
+        for j in range(3):
+            H[i, X_BA + j] += -c * C[i, j]
 
 
 #: the GNSS velocity's lever-arm term ω × l uses the mean body rate over this span (s):
@@ -61,7 +84,8 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
     Time offset: the filter's state at time t is the vehicle's at GPS time t + Δ (Δ the residual
     offset on top of the profile's, t_gps = t_imu + τ), so a fix of GPS time t is the filter's
     state at t − Δ: ŷ gains −v̂Δ + ½â^nΔ² (Taylor to second order, ``a_n`` the kinematic
-    acceleration NED) and, with N_X_AUG columns, ∂ŷ/∂δl = Ĉ, ∂ŷ/∂δΔ = −v̂ + â^nΔ."""
+    acceleration NED): ∂ŷ/∂δv = −Δ·I, the acceleration's own terms (:func:`_time_offset_terms`)
+    and, with N_X_AUG columns, ∂ŷ/∂δl = Ĉ, ∂ŷ/∂δΔ = −v̂ + â^nΔ."""
     lat, lon, h = nom[N_LAT], nom[N_LON], nom[N_H]
     RN, RE = radii_nb(lat)
     C = np.empty((3, 3))
@@ -81,7 +105,9 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
     H[2, X_ATT], H[2, X_ATT + 1] = -ln1, ln0
     if dtau != 0.0:
         for i in range(3):
-            dz[i] += (-nom[N_VEL0 + i] + 0.5 * a_n[i] * dtau) * dtau
+            dz[i] -= nom[N_VEL0 + i] * dtau
+            H[i, X_VEL + i] = -dtau
+        _time_offset_terms(nom, C, a_n, 0.5 * dtau * dtau, dz, H)
     if H.shape[1] > N_X:
         for i in range(3):
             for j in range(3):
@@ -129,8 +155,7 @@ def vel_model(nom, v_f, l, w, dtau, a_n, dz, H):
         H[i, X_BG + 1] = -C[i, 0] * l[2] + C[i, 2] * l[0]
         H[i, X_BG + 2] = C[i, 0] * l[1] - C[i, 1] * l[0]
     if dtau != 0.0:
-        for i in range(3):
-            dz[i] -= a_n[i] * dtau
+        _time_offset_terms(nom, C, a_n, -dtau, dz, H)
     if H.shape[1] > N_X:
         # Ĉ[ω×] − [ω_ie×]Ĉ, [ω×] = [[0, −w2, w1], [w2, 0, −w0], [−w1, w0, 0]], ω_ie = (we0, 0, we2)
         for i in range(3):

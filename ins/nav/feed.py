@@ -25,7 +25,8 @@ CHUNK_S = 10.0
 def merge(outs: list[PipelineOutput]) -> PipelineOutput:
     return PipelineOutput(SolutionBatch.concat([o.solution for o in outs]),
                           [i for o in outs for i in o.innovations],
-                          sorted([e for o in outs for e in o.events], key=lambda e: e.t_s))
+                          sorted([e for o in outs for e in o.events], key=lambda e: e.t_s),
+                          next((o.installation for o in reversed(outs) if o.installation is not None), None))
 
 
 @dataclass

@@ -16,7 +16,7 @@ from ins.config import NoiseModel, Profile
 from ins.nav import kernels as K
 from ins.nav import layout as L
 from ins.nav.gap import gap_model
-from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate
+from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate, opened_cov
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
 from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
@@ -95,32 +95,49 @@ class ErrorStateFilter:
     rec_n: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # 0: recorder off
     t: float = math.nan  # time of the nominal state
     omega_last: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias-corrected body rate
-    f_last: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias-corrected specific force
+    #: bias-corrected body specific force of the last samples (the GNSS models' acceleration)
+    f_last: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.80665]))
     aug: np.ndarray = field(default_factory=lambda: np.empty(0))  # installation states (G_*)
+    inst_open: bool = False  # the installation states are being estimated (opened, :meth:`open_installation`)
 
     def __post_init__(self):
         if self.augmented:
             if self.record:
                 raise ValueError("the smoother keeps the 15-state filter: estimate the installation with "
                                  "ins-calibrate, or navigate without smoothing")
-            self.par[L.P_QC_DTAU] = self.inst.dtau_walk_s2ps
+            # a held offset stays held: no walk
+            self.par[L.P_QC_DTAU] = self.inst.dtau_walk_s2ps if self.inst.time_offset else 0.0
             self.aug = self.inst.aug0()
 
     @property
     def augmented(self) -> bool:
         return self.inst is not None and self.inst.on
 
-    def start(self, s: NavState, P: np.ndarray) -> None:
+    def start(self, s: NavState, P: np.ndarray, a_n_mps2=None, from_gnss: bool = False) -> None:
         """Start from a state and its covariance (the recorder's first row: Φ = I, marked updated
         so nothing merges into it). The augmented filter keeps what it learnt of the installation
-        across a restart (its block of P, uncorrelated from the new navigation states)."""
+        across a restart (its block of P) and correlates the start's errors with it
+        (:func:`ins.nav.installation.augmented_cov`; ``a_n_mps2`` the kinematic acceleration NED
+        at the start); a start ``from_gnss`` (position and velocity of a fix at the start time) is
+        moved to the filter's time by the time offset learnt so far (p + vΔ, v + aΔ) and to the
+        lever arm learnt so far (it was placed with the profile's l₀: p − Ĉ(l̂ − l₀))."""
         self.nom = state_to_nom(s)
         self.mem = np.zeros(MEM_LEN)
         self.acc = np.zeros(L.N_ACC)
         if self.augmented:
-            P_inst = (self.P[L.N_X:, L.N_X:] if self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
-                      else self.inst.P0())
-            self.P = augmented_cov(P, P_inst)
+            restart = self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
+            # held (variance 0) until the heading has converged (open_installation)
+            P_inst = self.P[L.N_X:, L.N_X:] if restart else np.zeros((L.N_AUG, L.N_AUG))
+            a_n = np.zeros(3) if a_n_mps2 is None else np.asarray(a_n_mps2, dtype=float)
+            dtau = float(self.aug[L.G_DTAU])
+            dl = self.aug[L.G_LEVER:L.G_LEVER + 3] - self.inst.lever_b_m
+            if from_gnss and (dtau != 0.0 or np.any(dl != 0.0)):
+                from ins.earth import dpos_ned_to_dllh
+
+                dr = s.v_ned_mps * dtau - np.asarray(s.C_bn) @ dl
+                self.nom[L.N_POS] += dpos_ned_to_dllh(self.nom[L.N_LAT], self.nom[L.N_H], dr)
+                self.nom[L.N_VEL] += a_n * dtau
+            self.P = augmented_cov(P, P_inst, s.C_bn, s.v_ned_mps, a_n)
         else:
             self.P = np.array(P, dtype=float)
         self.t = float(s.t_s)
@@ -137,6 +154,21 @@ class ErrorStateFilter:
 
     def state(self) -> NavState:
         return nom_to_state(self.t, self.nom, self.P)
+
+    def open_installation(self, a_n_mps2) -> bool:
+        """Start estimating the installation states once the heading's σ is below the prior's
+        threshold; True when they opened now. Held until then: while the heading is still tens of
+        degrees uncertain, the antenna's Ĉ_bn l and the attitude corrections are not linear in
+        each other (the lever-arm Jacobian is taken at l̂), and a 1 m prior on l swings by metres
+        on a single heading correction (seen on simulated starts at walking speed)."""
+        if not self.augmented or self.inst_open or self.P.shape[0] != L.N_X_AUG:
+            return False
+        if math.sqrt(max(self.P[L.X_YAW, L.X_YAW], 0.0)) > self.inst.open_yaw_sigma_rad:
+            return False
+        C = nom_to_state(self.t, self.nom).C_bn
+        opened_cov(self.P, self.inst.P0(), C, self.nom[L.N_VEL], np.asarray(a_n_mps2, dtype=float))
+        self.inst_open = True
+        return True
 
     def installation(self, time_offset0_s: float):
         """The installation states with their σ (:class:`ins.nav.installation.InstallationEstimate`;

@@ -32,8 +32,10 @@ class InstallationPrior:
     time_offset: bool
     lever_b_m: np.ndarray  # (3,): the mounting profile's lever arm, the estimate's start (m)
     lever_sigma_m: float  # prior 1σ per axis (m)
+    lever_z: bool  # the vertical axis estimated too (else held at the profile's)
     dtau_sigma_s: float  # prior 1σ of the residual time offset (s)
     dtau_walk_s2ps: float  # the offset's random-walk PSD (s²/s)
+    open_yaw_sigma_rad: float  # the states open once the heading's 1σ is this small (rad)
 
     @property
     def on(self) -> bool:
@@ -49,7 +51,7 @@ class InstallationPrior:
         """The installation block of P at the start (N_AUG × N_AUG): σ² where estimated, else 0."""
         d = np.zeros(L.N_AUG)
         if self.lever_arm:
-            d[L.G_LEVER:L.G_LEVER + 3] = self.lever_sigma_m ** 2
+            d[L.G_LEVER:L.G_LEVER + (3 if self.lever_z else 2)] = self.lever_sigma_m ** 2
         if self.time_offset:
             d[L.G_DTAU] = self.dtau_sigma_s ** 2
         return np.diag(d)
@@ -78,16 +80,48 @@ def installation_prior(fp: Profile, lever_b_m, estimate: tuple[str, ...] | None 
     return InstallationPrior(lever_arm="lever_arm" in estimate, time_offset="time_offset" in estimate,
                              lever_b_m=np.asarray(lever_b_m, dtype=float).copy(),
                              lever_sigma_m=float(fp.si("estimate.lever_arm_sigma_m", 1.0)),
+                             lever_z=bool(fp.get("estimate.lever_arm_z", False)),
                              dtau_sigma_s=float(fp.si("estimate.time_offset_sigma_s", 0.2)),
-                             dtau_walk_s2ps=walk * walk)
+                             dtau_walk_s2ps=walk * walk,
+                             open_yaw_sigma_rad=float(fp.si("estimate.open_after_yaw_sigma_deg", math.radians(2.0))))
 
 
-def augmented_cov(P: np.ndarray, P_inst: np.ndarray) -> np.ndarray:
-    """The augmented covariance of a navigation covariance P (its first N_X rows) and an
-    installation block, uncorrelated (a start or a restart of the navigation states)."""
+def augmented_cov(P: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=np.zeros(3),
+                  a_n_mps2=np.zeros(3)) -> np.ndarray:
+    """The augmented covariance of navigation states P (its first N_X rows) and the installation
+    block ``P_inst`` whose errors the navigation states carry (:func:`opened_cov`)."""
     Pa = np.zeros((L.N_X_AUG, L.N_X_AUG))
     Pa[:L.N_X, :L.N_X] = np.asarray(P, dtype=float)[:L.N_X, :L.N_X]
+    return opened_cov(Pa, P_inst, C_bn, v_n_mps, a_n_mps2)
+
+
+def opened_cov(Pa: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=np.zeros(3),
+               a_n_mps2=np.zeros(3)) -> np.ndarray:
+    """``Pa`` (augmented, its installation block held at 0 so far) with the installation states
+    opened to ``P_inst``, in place.
+
+    Until now the filter took its installation states as exact: its position followed the fixes
+    through the antenna at Ĉ_bn l̂ and its velocity the fixes' velocities at the fix times, while
+    the filter's time is Δ off GPS time. So its errors carry the installation's: δr = ε_r − C δl +
+    v δΔ and δv = ε_v + a δΔ (v, a the vehicle's velocity and kinematic acceleration NED): P_rr +=
+    C P_ll Cᵀ + v vᵀσ_Δ², P_rl = −C P_ll, P_rΔ = v σ_Δ², P_vv += a aᵀσ_Δ², P_vΔ = a σ_Δ². Opened
+    without those correlations the filter is as sure of the IMU's position as of the antenna's:
+    the next fixes pin the installation to its prior (on a simulated drive the lever arm's σ fell
+    from 1 m to 3 cm within 40 s at rest, the estimate staying at 0)."""
+    Pa[L.N_X:, :] = 0.0
+    Pa[:, L.N_X:] = 0.0
     Pa[L.N_X:, L.N_X:] = P_inst
+    C = np.asarray(C_bn, dtype=float)
+    # the installation block's part of the start error, as a linear map of (δl, δΔ): J (6 × 4)
+    J = np.zeros((6, L.N_AUG))
+    J[0:3, L.G_LEVER:L.G_LEVER + 3] = -C
+    J[0:3, L.G_DTAU] = np.asarray(v_n_mps, dtype=float)
+    J[3:6, L.G_DTAU] = np.asarray(a_n_mps2, dtype=float)
+    rv = slice(L.X_POS, L.X_VEL + 3)
+    Pa[rv, rv] += J @ P_inst @ J.T
+    cross = J @ P_inst
+    Pa[rv, L.N_X:] = cross
+    Pa[L.N_X:, rv] = cross.T
     return Pa
 
 

@@ -295,13 +295,16 @@ def _inv_small(S, out):
 
 
 @njit(nogil=True, cache=True)
-def kf_update(nom, P, dz, H, R, gate, force, aug=None):
+def kf_update(nom, P, dz, H, R, gate, force, aug=None, n_gain=0):
     """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
 
     ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
     consecutive rejections). An accepted update is fed back into ``nom`` (and the augmented
-    filter's installation states ``aug``) at once. Explicit loops (no BLAS): for m ≤ 3 rows this
-    is ~10× faster than small-matrix BLAS calls. The state dimension is P's.
+    filter's installation states ``aug``) at once. ``n_gain`` > 0: only the first n_gain states
+    take a gain, the rest are considered (Schmidt–Kalman: their uncertainty in S and in P's cross
+    terms, their estimates untouched; the Joseph form holds for any gain). Explicit loops (no
+    BLAS): for m ≤ 3 rows this is ~10× faster than small-matrix BLAS calls. The state dimension
+    is P's.
     """
     m = dz.shape[0]
     n = P.shape[0]
@@ -340,6 +343,10 @@ def kf_update(nom, P, dz, H, R, gate, force, aug=None):
             for a in range(m):
                 acc += PHt[i, a] * Sinv[a, b]
             K[i, b] = acc
+    if 0 < n_gain < n:
+        for i in range(n_gain, n):
+            for b in range(m):
+                K[i, b] = 0.0
     dx = np.zeros(n)
     for i in range(n):
         acc = 0.0
@@ -1058,7 +1065,13 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
                 io[IO_CODE] = BATCH_REJECTED
                 break
             gate = 0.0
-        nis, ok = kf_update(nom, P, dz, H, R, gate, force, st.aug)
+        # a GNSS velocity considers the installation states (kf_update's n_gain): its Jacobians on
+        # them are built on the measured rate and specific force, whose white noise is there on
+        # every straight where the true rate and acceleration are zero, and a regressor with noise
+        # biases a regression toward zero (errors in variables). On simulated drives with MEMS gyro
+        # noise the velocity's gain shrank the estimated lever arm by 20–60 % (3–9σ); learnt from
+        # the positions (Jacobians Ĉ and −v̂, noise-free) each axis and the offset came within 2.3σ
+        nis, ok = kf_update(nom, P, dz, H, R, gate, force, st.aug, N_X if kind == EV_VEL else 0)
         if ok and rec.n[0] >= 1:
             rec_post(st, rec)
         inn[i, INN_NIS] = nis
