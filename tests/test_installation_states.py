@@ -16,26 +16,29 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ins.config import loads_profile, resolve_profile  # noqa: E402
+from ins.config import resolve_profile  # noqa: E402
 from ins.nav import layout as L  # noqa: E402
 from ins.nav.installation import augmented_cov, installation_prior, parse_estimate  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "drive-0708.mcap"
 
 
-def _run(estimate, mounting_extra: str, duration_s=300.0, seed=0):
+def _run(estimate, duration_s=300.0, seed=0):
+    """A seeded drive of tools/installation_states_study.py, from its start profile (the truth
+    where not estimated; an offset 50 ms short when only the offset is)."""
     from ins.nav.feed import run
-    from ins.pipeline import PipelineConfig
+    from ins.pipeline import Navigator, PipelineConfig
     from ins.sim.installation import simulate_installed
     from ins.sim.trajectory import Trajectory
-    from tools.installation_states_study import GNSS, TRUTH
+    from tools.installation_states_study import GNSS, TRUTH, start_profile
 
     sim = simulate_installed(Trajectory.drive(duration_s, seed), TRUTH, imu_rate_hz=100.0, gnss_rate_hz=5.0,
                              seed=seed, noise="adis16354", **GNSS["rtk"])
-    mp = loads_profile('kind = "mounting"\nname = "t"\n[platform]\ntype = "wheeled"\n' + mounting_extra, "<t>",
-                       "mounting")
-    out = run(PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"), mp,
-                             estimate=estimate), sim.imu, sim.fixes)
+    cfg = PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"),
+                         start_profile(estimate), estimate=estimate)
+    nav = Navigator(cfg)
+    out = run(cfg, sim.imu, sim.fixes, _navigator=nav)
+    out.nav = nav
     return out, TRUTH
 
 
@@ -47,8 +50,7 @@ def test_lever_arm_learnt_on_a_first_drive():
     pull toward the prior of 10–15 % (at 600 s: 1.9–2.4σ in x), documented in docs/navigation.md.
     Before the GNSS velocity considered the installation instead of estimating it, its noisy
     rate-regressor shrank the estimate to (0.78, −0.12) ± 0.06 (3.7σ): this test catches that."""
-    out, truth = _run(("lever_arm",), '[imu]\ntime_offset_s = 0.1\n[antenna]\nlever_arm_b_m = [0.0, 0.0, -0.8]\n',
-                      duration_s=400.0)
+    out, truth = _run(("lever_arm",), duration_s=400.0)
     est = out.installation
     assert est is not None
     e = np.asarray(est["lever_arm_b_m"]) - np.asarray(truth.lever_arm_b_m)
@@ -58,6 +60,9 @@ def test_lever_arm_learnt_on_a_first_drive():
         assert 0.0 < s[ax] < 0.25, (ax, s)  # learnt: the 1 m prior cut by four at least
         assert abs(e[ax]) < 3 * s[ax] and abs(e[ax]) < 0.25, (ax, e, s)
     assert any(ev.kind == "installation" and "heading converged" in ev.text for ev in out.events)
+    from ins.live.report import _installation
+
+    assert _installation(out.nav) == est  # what ins-run --stats writes
 
 
 @pytest.mark.slow
@@ -65,7 +70,7 @@ def test_time_offset_residual_learnt():
     """The IMU's clock 0.10 s behind GPS, the profile saying 0.05 s (a residual of one σ of the
     0.05 s prior), 300 s. Measured: +9.8 ± 4.8 ms off; over seeds 0–3 at 300/400/600 s every
     error within 2.1σ and 10 ms."""
-    out, truth = _run(("time_offset",), '[imu]\ntime_offset_s = 0.05\n[antenna]\nlever_arm_b_m = [1.0, -0.3, -0.8]\n')
+    out, truth = _run(("time_offset",))
     est = out.installation
     err = est["time_offset_s"] - truth.time_offset_s
     assert 0.0 < est["time_offset_s_sigma"] < 0.02
@@ -112,6 +117,10 @@ def test_estimate_spec_and_profile():
     assert on.lever_arm and not on.time_offset and not on.lever_z
     assert np.allclose(np.diag(on.P0()), [1.0, 1.0, 0.0, 0.0])
     assert math.isclose(installation_prior(fp, [0, 0, 0], ("time_offset",)).P0()[3, 3], 0.05 ** 2)
+    from ins.cli.run import build_parser
+
+    a = build_parser().parse_args(["--imu", "/dev/null", "--gps", "/dev/null", "--estimate", "lever_arm"])
+    assert a.estimate == ("lever_arm",)  # ins-run hands it to LiveConfig.estimate
 
 
 @pytest.mark.skipif(not EXAMPLE.exists(), reason="bundled example missing")

@@ -5,11 +5,13 @@
 
 Each seed: a car drive (ins.sim Trajectory.drive), ADIS16354 errors, the IMU's clock 0.10 s
 behind GPS (τ = +0.10 s) and the antenna at (1.0, −0.3, −0.8) m from the IMU. The mounting
-profile knows the IMU's axes and nothing else (lever arm 0, time offset 0): what a new vehicle's
-first drive has. The filter navigates once, forward, estimating the installation as it goes
-(``--estimate``), and the estimate at the end is compared with the truth, in σ's; the same drive
-navigated without the states shows what not estimating them costs (horizontal error against the
-truth while GNSS is on, fixes gated).
+profile knows the IMU's axes and, of the installation, what is not estimated: with
+``--estimate lever_arm`` the true offset and vertical lever arm (the horizontal lever arm starts
+at 0), with ``time_offset`` the true lever arm and an offset 50 ms short, with both nothing (0 s,
+(0, 0, 0) m: a new vehicle's first drive). The filter navigates once, forward, estimating as it
+goes, and the estimate at the end is compared with the truth, in σ's; the same drive navigated
+without the states shows what not estimating them costs (horizontal error against the truth in
+the drive's second half, fixes gated).
 """
 from __future__ import annotations
 
@@ -27,11 +29,25 @@ from ins.config import loads_profile, resolve_profile  # noqa: E402
 from ins.sim.installation import Installation, simulate_installed  # noqa: E402
 
 TRUTH = Installation(imu_at_b_m=(0.0, 0.0, 0.0), time_offset_s=0.10, lever_arm_b_m=(1.0, -0.3, -0.8))
-T_Z = -0.8
 GNSS = {"rtk": dict(gnss_sigma_h_m=0.02, gnss_sigma_v_m=0.03, gnss_sigma_vel_mps=0.05),
         "standalone": dict(gnss_sigma_h_m=1.5, gnss_sigma_v_m=2.5, gnss_sigma_vel_mps=0.1)}
 NEW_VEHICLE = loads_profile('kind = "mounting"\nname = "new-vehicle"\n[platform]\ntype = "wheeled"\n',
                             "<new vehicle>", "mounting")
+
+
+def start_profile(estimate: tuple[str, ...], inst: Installation = TRUTH):
+    """The mounting profile a run starts from: the truth where not estimated (module docstring)."""
+    text = NEW_VEHICLE.text()
+    if "time_offset" not in estimate:
+        text += f"[imu]\ntime_offset_s = {inst.time_offset_s}\n"
+    elif "lever_arm" not in estimate:
+        text += f"[imu]\ntime_offset_s = {inst.time_offset_s - 0.05}\n"
+    lx, ly, lz = inst.lever_arm_b_m
+    if "lever_arm" not in estimate:
+        text += f"[antenna]\nlever_arm_b_m = [{lx}, {ly}, {lz}]\n"
+    elif "time_offset" not in estimate:
+        text += f"[antenna]\nlever_arm_b_m = [0.0, 0.0, {lz}]\n"
+    return loads_profile(text, "<start>", "mounting")
 
 
 def horizontal_error_m(sol, truth, t_from_s: float) -> np.ndarray:
@@ -59,8 +75,8 @@ def one(seed: int, duration_s: float = 400.0, gnss: str = "rtk", rate_hz: float 
     traj = Trajectory.drive(duration_s, seed)
     sim = simulate_installed(traj, inst, imu_rate_hz=100.0, gnss_rate_hz=rate_hz, seed=seed, noise="adis16354",
                              **GNSS[gnss])
-    cfg = PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"), NEW_VEHICLE,
-                         estimate=tuple(estimate))
+    cfg = PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"),
+                         start_profile(tuple(estimate), inst), estimate=tuple(estimate))
     out = run(cfg, sim.imu, sim.fixes)
     return out.installation, out, sim
 
@@ -86,7 +102,7 @@ def main(argv=None) -> int:
     worst = np.zeros(4)
     for s in a.seeds:
         est, out, sim = one(s, a.duration, a.gnss, a.rate, a.estimate)
-        _, base, _ = one(s, a.duration, a.gnss, a.rate, ())
+        _, base, _ = one(s, a.duration, a.gnss, a.rate, ())  # the truth held: the best a profile can do
         t_from = sim.truth.t_s[0] + a.duration / 2.0  # the second half: the states have converged
         h_est = horizontal_error_m(out.solution, sim.truth, t_from)
         h_base = horizontal_error_m(base.solution, sim.truth, t_from)
@@ -95,8 +111,8 @@ def main(argv=None) -> int:
         r = np.where(sig > 0, np.abs(e) / np.where(sig > 0, sig, 1.0), 0.0)
         worst = np.maximum(worst, r)
         print(f"seed {s}: " + "  ".join(f"{n} {x:+.4f}±{q:.4f}" for n, x, q in zip(names, e, sig))
-              + f" | horizontal error 2nd half rms {np.sqrt(np.mean(h_est ** 2)):.3f} m (without the states "
-                f"{np.sqrt(np.mean(h_base ** 2)):.3f} m), fixes gated {gated(out)} (without {gated(base)})")
+              + f" | horizontal error 2nd half rms {np.sqrt(np.mean(h_est ** 2)):.3f} m (the true installation "
+                f"held: {np.sqrt(np.mean(h_base ** 2)):.3f} m), fixes gated {gated(out)} (held: {gated(base)})")
     print("worst |err|/σ: " + "  ".join(f"{n} {x:.2f}" for n, x in zip(names, worst)))
     return 0
 

@@ -117,7 +117,14 @@ def run_summary(sess) -> dict:
         "timebase_sigma_ms": tb.sigma_s * 1e3, "timebase_imu_drift_ppm": tb.imu_drift_ppm,
         **_percentiles("timebase_sigma", [x for x in st.timebase_sigma_s if math.isfinite(x)]),
         "phase": getattr(sess.nav, "phase", ""),
+        # the augmented filter's installation estimate (--estimate), None otherwise
+        "installation": _installation(sess.nav),
     }
+
+
+def _installation(nav) -> dict | None:
+    est = getattr(nav, "installation", None)
+    return est.as_dict() if est is not None else None
 
 
 def latency_summary(stats: LiveStats) -> dict:
