@@ -174,18 +174,7 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
         nhc_sigma = np.array([veh.nhc_point_x_sigma_m, np.inf, np.inf])
         grad = math.degrees(veh.pitch_gradient_rad_per_mps2)
         grad_sigma = math.degrees(veh.pitch_gradient_sigma)
-        obs.update(pitch=f"the velocity's direction in body axes over {veh.n} epochs above 3 m/s "
-                         "(the solution's pitch σ included)",
-                   yaw=f"the velocity's direction in body axes over {veh.n} epochs (the solution's heading σ "
-                       "included)",
-                   nhc_point_b_m=f"x from the lateral velocity in turns (turn rate rms "
-                                 f"{math.degrees(veh.turn_rate_rms_rps):.1f} °/s), beside the tyres' side slip "
-                                 f"({math.degrees(veh.slip_rad_per_mps2):+.3f} ± "
-                                 f"{math.degrees(veh.slip_sigma):.3f} ° per m/s² of lateral acceleration, "
-                                 "not a point: the filter's NHC does not model it); y and z would need roll and "
-                                 "pitch rates a car does not have: not estimated (0)",
-                   pitch_gradient_deg_per_mps2=f"vertical velocity vs along-track acceleration (rms "
-                                               f"{veh.accel_rms_mps2:.2f} m/s²)")
+        obs.update(_vehicle_observability(veh))
     else:
         obs.update(pitch="the down axis at rest (no vehicle fit: platform is not wheeled or too few moving epochs)",
                    yaw=f"horizontal specific force vs GNSS acceleration ({yaw0.note})")
@@ -212,6 +201,22 @@ def calibrate(imu, fixes, *, imu_profile: Profile, filter_profile: Profile, gnss
                                     else _num(math.degrees(veh.slip_rad_per_mps2)),
                                     "side_slip_deg_per_mps2_sigma": None if veh is None
                                     else _num(math.degrees(veh.slip_sigma))})
+
+
+def _vehicle_observability(veh) -> dict:
+    """What the vehicle fit's log excited, per quantity (calibration.json ``observability``)."""
+    return dict(pitch=f"the velocity's direction in body axes over {veh.n} epochs above 3 m/s "
+                      "(the solution's pitch σ included)",
+                yaw=f"the velocity's direction in body axes over {veh.n} epochs (the solution's heading σ "
+                    "included)",
+                nhc_point_b_m=f"x from the lateral velocity in turns (turn rate rms "
+                              f"{math.degrees(veh.turn_rate_rms_rps):.1f} °/s), beside the tyres' side slip "
+                              f"({math.degrees(veh.slip_rad_per_mps2):+.3f} ± "
+                              f"{math.degrees(veh.slip_sigma):.3f} ° per m/s² of lateral acceleration, "
+                              "not a point: the filter's NHC does not model it); y and z would need roll and "
+                              "pitch rates a car does not have: not estimated (0)",
+                pitch_gradient_deg_per_mps2=f"vertical velocity vs along-track acceleration (rms "
+                                            f"{veh.accel_rms_mps2:.2f} m/s²)")
 
 
 def _num(x):

@@ -123,7 +123,8 @@ def run_summary(sess) -> dict:
 
 
 def _installation(nav) -> dict | None:
-    est = getattr(nav, "installation", None)
+    F = getattr(nav, "filter", None)
+    est = F.installation(nav.t_offset) if F is not None and getattr(nav, "phase", "") == "navigating" else None
     return est.as_dict() if est is not None else None
 
 

@@ -65,6 +65,12 @@ class SampleBuffer:
         k = int(np.searchsorted(self.t, t, side="right"))
         return float(self.t[k - 1]) if k > 0 else -np.inf
 
+    def mean_specific_force(self, t: float, half_window_s: float):
+        """The mean body specific force of the held samples within ``half_window_s`` of t (one
+        sample's is road vibration), or None without any."""
+        k = (self.t > t - half_window_s) & (self.t <= t + half_window_s)
+        return np.mean(self.f[k], axis=0) if np.any(k) else None
+
     def median_dt(self) -> float:
         pos = self.dt[self.dt > 0]
         return float(np.median(pos)) if len(pos) else 0.01

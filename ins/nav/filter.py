@@ -19,7 +19,7 @@ from ins.nav.gap import gap_model
 from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate, opened_cov
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
-from ins.strapdown import MEM_LEN, state_to_nom, nom_to_state
+from ins.strapdown import MEM_LEN, gravity_down, nom_to_state, state_to_nom
 from ins.types import NavState
 
 
@@ -113,22 +113,26 @@ class ErrorStateFilter:
     def augmented(self) -> bool:
         return self.inst is not None and self.inst.on
 
-    def start(self, s: NavState, P: np.ndarray, a_n_mps2=None, from_gnss: bool = False) -> None:
+    def start(self, s: NavState, P: np.ndarray, f_b_mps2=None, from_gnss: bool = False) -> None:
         """Start from a state and its covariance (the recorder's first row: Φ = I, marked updated
-        so nothing merges into it). The augmented filter keeps what it learnt of the installation
-        across a restart (its block of P) and correlates the start's errors with it
-        (:func:`ins.nav.installation.augmented_cov`; ``a_n_mps2`` the kinematic acceleration NED
-        at the start); a start ``from_gnss`` (position and velocity of a fix at the start time) is
+        so nothing merges into it); ``f_b_mps2`` the bias-corrected body specific force there (None:
+        at rest), the GNSS models' acceleration until samples run. The augmented filter keeps what
+        it learnt of the installation across a restart (its block of P) and correlates the start's
+        errors with it (:func:`ins.nav.installation.augmented_cov`); a start ``from_gnss`` (position
+        and velocity of a fix at the start time) is
         moved to the filter's time by the time offset learnt so far (p + vΔ, v + aΔ) and to the
         lever arm learnt so far (it was placed with the profile's l₀: p − Ĉ(l̂ − l₀))."""
         self.nom = state_to_nom(s)
         self.mem = np.zeros(MEM_LEN)
         self.acc = np.zeros(L.N_ACC)
+        g_n = np.array([0.0, 0.0, gravity_down(s.lat_rad, s.h_m)])
+        self.f_last = (np.asarray(s.C_bn).T @ -g_n if f_b_mps2 is None
+                       else np.asarray(f_b_mps2, dtype=float).copy())
         if self.augmented:
             restart = self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
             # held (variance 0) until the heading has converged (open_installation)
             P_inst = self.P[L.N_X:, L.N_X:] if restart else np.zeros((L.N_AUG, L.N_AUG))
-            a_n = np.zeros(3) if a_n_mps2 is None else np.asarray(a_n_mps2, dtype=float)
+            a_n = np.asarray(s.C_bn) @ self.f_last + g_n
             dtau = float(self.aug[L.G_DTAU])
             dl = self.aug[L.G_LEVER:L.G_LEVER + 3] - self.inst.lever_b_m
             if from_gnss and (dtau != 0.0 or np.any(dl != 0.0)):
@@ -155,7 +159,12 @@ class ErrorStateFilter:
     def state(self) -> NavState:
         return nom_to_state(self.t, self.nom, self.P)
 
-    def open_installation(self, a_n_mps2) -> bool:
+    def gps_time(self, t: np.ndarray) -> np.ndarray:
+        """Solution stamps: the filter's time, plus the residual time offset the augmented filter
+        has learnt (its state at time t is the vehicle's at GPS time t + Δ)."""
+        return t + self.aug[L.G_DTAU] if self.augmented and self.aug[L.G_DTAU] != 0.0 else t
+
+    def open_installation(self) -> bool:
         """Start estimating the installation states once the heading's σ is below the prior's
         threshold; True when they opened now. Held until then: while the heading is still tens of
         degrees uncertain, the antenna's Ĉ_bn l and the attitude corrections are not linear in
@@ -166,7 +175,8 @@ class ErrorStateFilter:
         if math.sqrt(max(self.P[L.X_YAW, L.X_YAW], 0.0)) > self.inst.open_yaw_sigma_rad:
             return False
         C = nom_to_state(self.t, self.nom).C_bn
-        opened_cov(self.P, self.inst.P0(), C, self.nom[L.N_VEL], np.asarray(a_n_mps2, dtype=float))
+        a_n = C @ self.f_last + np.array([0.0, 0.0, gravity_down(self.nom[L.N_LAT], self.nom[L.N_H])])
+        opened_cov(self.P, self.inst.P0(), C, self.nom[L.N_VEL], a_n)
         self.inst_open = True
         return True
 

@@ -41,6 +41,16 @@ class InstallationPrior:
     def on(self) -> bool:
         return self.lever_arm or self.time_offset
 
+    def lever_for_rate_noise(self) -> np.ndarray:
+        """The lever arm the GNSS velocity's rate-noise term is sized for: the profile's, or,
+        estimated, one σ further out on every axis (the estimate may end up anywhere in its prior)."""
+        l0 = self.lever_b_m
+        return l0 + np.sign(l0 + 1e-12) * self.lever_sigma_m if self.lever_arm else l0
+
+    def names(self) -> str:
+        """What is estimated, in words: "lever arm and time offset"."""
+        return " and ".join(n.replace("_", " ") for n in ESTIMABLE if getattr(self, n))
+
     def aug0(self) -> np.ndarray:
         """The nominal installation states at the start (``G_*``): the profile's lever arm, Δ = 0."""
         a = np.zeros(L.N_AUG)

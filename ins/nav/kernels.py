@@ -395,7 +395,7 @@ def _nhc_update(nom, P, C, par, stats, ax, w, w_var, aug):
     H = np.empty((2, P.shape[0]))
     R = np.empty((2, 2))
     nhc_model(nom, C, par, ax, w, w_var, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False, aug)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False, aug, 0)
     if ok:
         stats[ST_NHC] += 1
     else:
@@ -441,10 +441,10 @@ def _zupt_update(nom, P, C, par, acc, stats, aug, diverged=False):
     H = np.empty((3, P.shape[0]))
     R = np.empty((3, 3))
     zupt_model(nom, par, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug, 0)
     if not ok and diverged:
         acc[A_REANCHOR_DV] = _reanchor_velocity(P, dz, R, acc[A_SINCE_POS])
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True, aug)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True, aug, 0)
         stats[ST_ZUPT_REANCHOR] += 1
     if ok:
         stats[ST_ZUPT] += 1
@@ -455,7 +455,7 @@ def _zupt_update(nom, P, C, par, acc, stats, aug, diverged=False):
     if par[P_ZARU_ON] > 0.5 and T > 0.0:
         quat_dcm(nom[N_Q0:N_Q0 + 4], C)
         zaru_model(nom, C, par, acc[A_ZARU_W:A_ZARU_W + 3], T, dz, H, R)
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug, 0)
         if ok:
             stats[ST_ZARU] += 1
     acc[A_ZARU_T] = 0.0

@@ -16,7 +16,7 @@ GNSS innovations and events. The navigator orchestrates and owns no maths:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,7 +33,6 @@ from ins.nav.output import OutputRows
 from ins.nav.queue import MeasurementQueue
 from ins.nav.rest import RestAnnouncer, RestDetector
 from ins.nav.startup import Start, Startup, default_covariance
-from ins.strapdown import gravity_down
 from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, horizon, late_part, next_step
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
@@ -98,10 +97,8 @@ class Navigator:
         self.pos_floor, self.vel_floor = gnss_sigma_floors(fp, cfg.gnss_profile)
         self.pos_scale = float(fp.si("gnss.pos_sigma_scale_ratio", 1.0)) ** 2
         inst = installation_prior(fp, self.mount.lever_arm_b_m, cfg.estimate)
-        # an estimated lever arm may end up anywhere within its prior: its rate noise at 1σ out
-        lever_noise = (self.mount.lever_arm_b_m + np.sign(self.mount.lever_arm_b_m + 1e-12) * inst.lever_sigma_m
-                       if inst.lever_arm else self.mount.lever_arm_b_m)
-        self.vel_var_add = lever_rate_variance(self.noise.gyro_arw_rad_sqrt_s, lever_noise, LEVER_RATE_WINDOW_S)
+        self.vel_var_add = lever_rate_variance(self.noise.gyro_arw_rad_sqrt_s, inst.lever_for_rate_noise(),
+                                               LEVER_RATE_WINDOW_S)
         lag = float(fp.si("gnss.velocity_lag_s", 0.0))
         if lag == 0.0 and cfg.gnss_profile is not None:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
@@ -192,18 +189,10 @@ class Navigator:
 
     def finish(self) -> PipelineOutput:
         self._process(math.inf, final=True)
-        est = self.installation
+        est = self.filter.installation(self.t_offset) if self.phase == NAVIGATING else None
         if est is not None:
             self._emit(self.filter.t, "installation", est.text())
-        out = self._collect()
-        out.installation = None if est is None else est.as_dict()
-        return out
-
-    @property
-    def installation(self):
-        """The augmented filter's installation estimate now (lever arm, total time offset, σ), or
-        None (not augmented, or not navigating yet)."""
-        return self.filter.installation(self.t_offset) if self.phase == NAVIGATING else None
+        return replace(self._collect(), installation=None if est is None else est.as_dict())
 
     # --- internals ------------------------------------------------------------------------
     def _emit(self, t, kind, text, level="info") -> None:
@@ -276,7 +265,7 @@ class Navigator:
         ts = b.t[:k]
         mask = self.out.mask(ts)
         nom, sig = self.filter.propagate(b.samples(), k, extra, mask)
-        self.out.add(self._gps_time(ts[mask]), nom, sig)
+        self.out.add(self.filter.gps_time(ts[mask]), nom, sig)
         n = k + (1 if extra > 0 else 0)
         self._segment_tail(float(b.t[n - 1]), b.rest[:n], b.t)
         if extra > 0:
@@ -304,7 +293,7 @@ class Navigator:
         inn = np.zeros((len(meas), L.N_INN))
         nom, sig = F.gnss(b.samples(), n_ready, ev, mask, io, inn)
         b0, n_ev = int(io[L.IO_B0]), int(io[L.IO_N_EV])
-        self.out.add(self._gps_time(b.t[:b0][mask[:b0]]), nom, sig)
+        self.out.add(self.filter.gps_time(b.t[:b0][mask[:b0]]), nom, sig)
         if b0 > 0:
             self.out.ran(float(b.t[b0 - 1]))
         if io[L.IO_SEG_RAN] > 0.5:
@@ -350,13 +339,8 @@ class Navigator:
             F.stats_seen = F.stats.copy()
 
     def _events_after(self, t: float) -> None:
-        F = self.filter
-        if F.augmented and not F.inst_open and self.phase == NAVIGATING:
-            C = F.state().C_bn
-            a_n = C @ F.f_last + np.array([0.0, 0.0, gravity_down(F.nom[L.N_LAT], F.nom[L.N_H])])
-            if F.open_installation(a_n):
-                self._emit(t, "installation", "heading converged: estimating the installation "
-                           f"({', '.join(n for n in ('lever_arm', 'time_offset') if getattr(F.inst, n))})")
+        if self.phase == NAVIGATING and self.filter.open_installation():
+            self._emit(t, "installation", f"heading converged: estimating the {self.filter.inst.names()}")
         if self.zupt_on and self.par[L.P_ZUPT_ON] == 0.0 and t - self.book.zupt_gnss_t > self.FIX_LOST_AFTER_S:
             self.par[L.P_ZUPT_ON] = 1.0  # no GNSS velocity lately: the IMU's rest detector alone decides
         if self.phase == NAVIGATING and np.isfinite(self.book.last_fused_t) and not self.book.fix_lost:
@@ -367,11 +351,9 @@ class Navigator:
 
     def _start(self, st: Start) -> None:
         F, s = self.filter, st.state
-        f_b = self._specific_force_at(s)
-        a_n = np.asarray(s.C_bn) @ f_b + np.array([0.0, 0.0, gravity_down(s.lat_rad, s.h_m)])
-        F.start(s, st.P, a_n, from_gnss=st.source != "given initial state")
+        f_b = self.buf.mean_specific_force(s.t_s, LEVER_RATE_WINDOW_S)
+        F.start(s, st.P, None if f_b is None else f_b - s.b_a_mps2, from_gnss=st.source != "given initial state")
         F.omega_last = self.startup.omega_last.copy()
-        F.f_last = f_b  # the GNSS models' acceleration until samples run (time-offset terms)
         self.phase = NAVIGATING
         self.book.last_fused_t = float(s.t_s)
         self._emit(s.t_s, "aligned" if st.source == "given initial state" else "heading",
@@ -383,22 +365,6 @@ class Navigator:
         b.consume(k)
         if len(b) and b.t[0] - b.dt[0] < F.t:
             b.dt[0] = b.t[0] - F.t
-
-    def _gps_time(self, t: np.ndarray) -> np.ndarray:
-        """Solution stamps: the navigator's time, plus the residual time offset an augmented
-        filter has learnt (its state at time t is the vehicle's at GPS time t + Δ)."""
-        F = self.filter
-        return t + F.aug[L.G_DTAU] if F.augmented and F.aug[L.G_DTAU] != 0.0 else t
-
-    def _specific_force_at(self, s: NavState) -> np.ndarray:
-        """The bias-corrected body specific force at the state's time: the mean of the held
-        samples within LEVER_RATE_WINDOW_S of it (one sample's is road vibration); without any,
-        the state's own gravity reaction (at rest)."""
-        b = self.buf
-        k = (b.t > s.t_s - LEVER_RATE_WINDOW_S) & (b.t <= s.t_s + LEVER_RATE_WINDOW_S)
-        if not np.any(k):
-            return np.asarray(s.C_bn).T @ np.array([0.0, 0.0, -gravity_down(s.lat_rad, s.h_m)])
-        return np.mean(b.f[k], axis=0) - s.b_a_mps2
 
     def _collect(self) -> PipelineOutput:
         out = PipelineOutput(self.out.take(), self._inn, sorted(self._ev, key=lambda e: e.t_s))
