@@ -29,6 +29,12 @@ caller. Every vector they touch is indexed through :mod:`ins.nav.layout`, every 
 comes from :mod:`ins.nav.aids`. The sample loop and the GNSS batch take their arrays in the named
 groups of :mod:`ins.nav.kernel_args` (``st``: FilterState, ``s``: Samples, ``out``: Outputs,
 ``rec``: Recorder, ``ev``: GnssEvents, ``work``: Scratch).
+
+Flags and counts that callers pass as constants are float64 (``zflag``, ``force``, ``n_gain``)
+or start from ``np.int64(0)``: numba types a constant bool or int argument as a literal and
+compiles a separate copy of the callee (and of everything inlined into it) for each literal
+value, which had the sample step, the update and the batch advance compiled two and three times
+over on a first run.
 """
 from __future__ import annotations
 
@@ -295,12 +301,12 @@ def _inv_small(S, out):
 
 
 @njit(nogil=True, cache=True)
-def kf_update(nom, P, dz, H, R, gate, force, aug=None, n_gain=0):
+def kf_update(nom, P, dz, H, R, gate, force, aug=None, n_gain=0.0):
     """Joseph-form update with δz = ŷ − z. Returns (nis, accepted).
 
-    ``gate`` ≤ 0 disables gating; ``force`` accepts regardless (used to recover after many
-    consecutive rejections). An accepted update is fed back into ``nom`` (and the augmented
-    filter's installation states ``aug``) at once. ``n_gain`` > 0: only the first n_gain states
+    ``gate`` ≤ 0 disables gating; ``force`` (> 0.5, or True) accepts regardless (used to recover
+    after many consecutive rejections). An accepted update is fed back into ``nom`` (and the
+    augmented filter's installation states ``aug``) at once. ``n_gain`` > 0: only the first n_gain states
     take a gain, the rest are considered (Schmidt–Kalman: their uncertainty in S and in P's cross
     terms, their estimates untouched; the Joseph form holds for any gain). Explicit loops (no
     BLAS): for m ≤ 3 rows this is ~10× faster than small-matrix BLAS calls. The state dimension
@@ -334,7 +340,7 @@ def kf_update(nom, P, dz, H, R, gate, force, aug=None, n_gain=0):
             nis += dz[a] * Sinv[a, b] * dz[b]
     if not math.isfinite(nis):
         return nis, False
-    if gate > 0.0 and nis > gate and not force:
+    if gate > 0.0 and nis > gate and not force > 0.5:
         return nis, False
     K = np.zeros((n, m))
     for i in range(n):
@@ -344,7 +350,7 @@ def kf_update(nom, P, dz, H, R, gate, force, aug=None, n_gain=0):
                 acc += PHt[i, a] * Sinv[a, b]
             K[i, b] = acc
     if 0 < n_gain < n:
-        for i in range(n_gain, n):
+        for i in range(int(n_gain), n):
             for b in range(m):
                 K[i, b] = 0.0
     dx = np.zeros(n)
@@ -395,7 +401,7 @@ def _nhc_update(nom, P, C, par, stats, ax, w, w_var, aug):
     H = np.empty((2, P.shape[0]))
     R = np.empty((2, 2))
     nhc_model(nom, C, par, ax, w, w_var, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], False, aug, 0)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE2], 0.0, aug, 0.0)
     if ok:
         stats[ST_NHC] += 1
     else:
@@ -425,7 +431,7 @@ def _reanchor_velocity(P, dz, R, since_pos_s):
     m = 0.0
     for a in range(3):
         m += dz[a] * dz[a]
-    _reopen_block(P, X_VEL, dz, R)
+    _reopen_block(P, np.int64(X_VEL), dz, R)
     grow = 0.5 * math.sqrt(m) * since_pos_s
     for a in range(3):
         P[X_POS + a, X_POS + a] += grow * grow
@@ -441,10 +447,10 @@ def _zupt_update(nom, P, C, par, acc, stats, aug, diverged=False):
     H = np.empty((3, P.shape[0]))
     R = np.empty((3, 3))
     zupt_model(nom, par, dz, H, R)
-    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug, 0)
+    nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], 0.0, aug, 0.0)
     if not ok and diverged:
         acc[A_REANCHOR_DV] = _reanchor_velocity(P, dz, R, acc[A_SINCE_POS])
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], True, aug, 0)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], 1.0, aug, 0.0)
         stats[ST_ZUPT_REANCHOR] += 1
     if ok:
         stats[ST_ZUPT] += 1
@@ -455,7 +461,7 @@ def _zupt_update(nom, P, C, par, acc, stats, aug, diverged=False):
     if par[P_ZARU_ON] > 0.5 and T > 0.0:
         quat_dcm(nom[N_Q0:N_Q0 + 4], C)
         zaru_model(nom, C, par, acc[A_ZARU_W:A_ZARU_W + 3], T, dz, H, R)
-        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], False, aug, 0)
+        nis, ok = kf_update(nom, P, dz, H, R, par[P_GATE3], 0.0, aug, 0.0)
         if ok:
             stats[ST_ZARU] += 1
     acc[A_ZARU_T] = 0.0
@@ -598,7 +604,7 @@ def _gap_sample(st, s, k, par, stats, work, rec):
         u = (j + 0.5) / n
         for i in range(6):
             m[i] = (r[0, i] + (r[1, i] - r[0, i]) * u) * h
-        _sample(st, (m[3], m[4], m[5]), (m[0], m[1], m[2]), h, False, par, stats, work, rec, t - d + (j + 1) * h)
+        _sample(st, (m[3], m[4], m[5]), (m[0], m[1], m[2]), h, 0.0, par, stats, work, rec, t - d + (j + 1) * h)
     flush_cov(st, par, work, stats, rec, t)
     inflate_gap(st.P, par[P_GAP_QA], par[P_GAP_QW], d)
     rec_prior(st, rec)
@@ -611,7 +617,8 @@ def _gap_sample(st, s, k, par, stats, work, rec):
 
 @njit(nogil=True, cache=True)
 def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
-    """One IMU sample: raw increments (Δθ, Δv: 3-tuples) over d, ZUPT flag; see :func:`filter_loop`.
+    """One IMU sample: raw increments (Δθ, Δv: 3-tuples) over d, rest flag ``zflag`` (1.0: at rest,
+    0.0; a float so that no caller's constant compiles a second copy); see :func:`filter_loop`.
 
     The state is read as ``st.acc[…]`` etc. throughout, not bound to locals: numba takes a
     reference to a tuple member bound to a local and, in a function with this many exits, does
@@ -673,7 +680,7 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
         fr = (work.C[r, 0] * v0 + work.C[r, 1] * v1 + work.C[r, 2] * v2) / d
         st.acc[A_FN_LP + r] += (fr - st.acc[A_FN_LP + r]) * a_lp
     st.acc[A_SINCE_POS] += d
-    if zflag:
+    if zflag > 0.5:
         st.acc[A_REST_T] += d
         st.acc[A_ZARU_W] += th0
         st.acc[A_ZARU_W + 1] += th1
@@ -738,10 +745,10 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
     out = Outputs(out_mask, out_nom, out_sig)
     work = _scratch(P.shape[0])
     rec = Recorder(np.empty((0, R_LEN)), np.zeros(1, dtype=np.int64))
-    n_out = 0
+    n_out = np.int64(0)  # not a literal 0: callees compile once (module docstring)
     for k in range(dt.shape[0]):
         _sample(st, (dtheta[k, 0], dtheta[k, 1], dtheta[k, 2]), (dv[k, 0], dv[k, 1], dv[k, 2]),
-                dt[k], zupt[k], par, stats, work, rec, 0.0)
+                dt[k], 1.0 if zupt[k] else 0.0, par, stats, work, rec, 0.0)
         if out_mask[k]:
             _write_out(st, out, n_out)
             n_out += 1
@@ -757,21 +764,21 @@ def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     records (``rec``). Returns the number of rows written."""
     work = _scratch(st.P.shape[0])
     w, f, dt, ts, zupt = s.omega_b_rps, s.f_b_mps2, s.dt_s, s.t_s, s.rest
-    n_out = 0
+    n_out = np.int64(0)
     for k in range(n):
         d = dt[k]
         if is_gap(d, par[P_GAP_MIN_S]):  # the gap branch's one comparison per sample
             _gap_sample(st, s, k, par, stats, work, rec)
         else:
             _sample(st, (w[k, 0] * d, w[k, 1] * d, w[k, 2] * d), (f[k, 0] * d, f[k, 1] * d, f[k, 2] * d),
-                    d, zupt[k], par, stats, work, rec, ts[k])
+                    d, 1.0 if zupt[k] else 0.0, par, stats, work, rec, ts[k])
         if out.mask[k]:
             _write_out(st, out, n_out)
             n_out += 1
     if extra_dt > 0.0:
         d = extra_dt
         _sample(st, (w[n, 0] * d, w[n, 1] * d, w[n, 2] * d), (f[n, 0] * d, f[n, 1] * d, f[n, 2] * d),
-                d, zupt[n], par, stats, work, rec, ts[n] - dt[n] + d)
+                d, 1.0 if zupt[n] else 0.0, par, stats, work, rec, ts[n] - dt[n] + d)
     return n_out
 
 
@@ -903,7 +910,7 @@ def _reanchor(P, dz, R):
     for a in range(3):
         if dz[a] * dz[a] > m:
             m = dz[a] * dz[a]
-    _reopen_block(P, X_POS, dz, R)
+    _reopen_block(P, np.int64(X_POS), dz, R)
     for a in range(3):
         P[X_VEL + a, X_VEL + a] += max(1.0, m / 25.0)
 
@@ -985,8 +992,8 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
     lever = np.empty(3)  # the antenna's: the profile's, or the augmented filter's estimate
     a_n = np.zeros(3)  # kinematic acceleration NED (time-offset terms)
     nz = int(io[IO_NZ])
-    b0 = 0
-    n_out = 0
+    b0 = np.int64(0)
+    n_out = np.int64(0)
     io[IO_SEG_RAN] = 0.0
     io[IO_CODE] = BATCH_DONE
     n_ev = 0
@@ -1071,7 +1078,7 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
         # biases a regression toward zero (errors in variables). On simulated drives with MEMS gyro
         # noise the velocity's gain shrank the estimated lever arm by 20–60 % (3–9σ); learnt from
         # the positions (Jacobians Ĉ and −v̂, noise-free) each axis and the offset came within 2.3σ
-        nis, ok = kf_update(nom, P, dz, H, R, gate, force, st.aug, N_X if kind == EV_VEL else 0)
+        nis, ok = kf_update(nom, P, dz, H, R, gate, 1.0 if force else 0.0, st.aug, float(N_X) if kind == EV_VEL else 0.0)
         if ok and rec.n[0] >= 1:
             rec_post(st, rec)
         inn[i, INN_NIS] = nis
