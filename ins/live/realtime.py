@@ -115,6 +115,9 @@ class RealTimeOutput:
         (as /nav/state's rows are chosen), so both topics have the same rate."""
         if not len(t):
             return
+        F = getattr(self.nav, "filter", None)
+        if F is not None:
+            t = F.gps_time(t)  # as /nav/state's rows: plus the time offset an augmented filter learnt
         rate = self.output_rate_hz
         if rate and rate > 0:
             first, self._last_bin = first_in_bins(t, rate, self._last_bin, eps=1e-9)
