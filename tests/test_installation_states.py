@@ -45,11 +45,11 @@ def _run(estimate, duration_s=300.0, seed=0):
 @pytest.mark.slow
 def test_lever_arm_learnt_on_a_first_drive():
     """The antenna 1.0 m ahead and 0.3 m left of the IMU, the profile saying 0 (its vertical
-    −0.8 m given: held by default), 400 s. Measured: (0.93 ± 0.09, −0.12 ± 0.09) m. Over seeds
-    0–3 at 400 s the errors are −0.07…−0.21 m in x (0.8–2.6σ) and −0.03…+0.18 m in y: a residual
-    pull toward the prior of 10–15 % (at 600 s: 1.9–2.4σ in x), documented in docs/navigation.md.
-    Before the GNSS velocity considered the installation instead of estimating it, its noisy
-    rate-regressor shrank the estimate to (0.78, −0.12) ± 0.06 (3.7σ): this test catches that."""
+    −0.8 m given: held by default), 400 s. Measured: (1.04 ± 0.09, −0.19 ± 0.10) m; over seeds
+    0–3 x within −0.13…+0.04 m (≤ 1.6σ), y −0.05…+0.11 m (≤ 1.1σ). Two rate-noise regressor
+    faults this catches: the GNSS velocity estimating the installation (it shrank the estimate to
+    (0.78, −0.12) ± 0.06, 3.7σ) and its lever term on the 50 ms trailing rate mean (x −0.07 m
+    here, −0.21 m on seed 3: a 10–15 % pull toward the prior)."""
     out, truth = _run(("lever_arm",), duration_s=400.0)
     est = out.installation
     assert est is not None
