@@ -24,20 +24,11 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "drive-0708.mcap"
 
 
 def _run(estimate, duration_s=300.0, seed=0):
-    """A seeded drive of tools/installation_states_study.py, from its start profile (the truth
-    where not estimated; an offset 50 ms short when only the offset is)."""
-    from ins.nav.feed import run
-    from ins.pipeline import Navigator, PipelineConfig
-    from ins.sim.installation import simulate_installed
-    from ins.sim.trajectory import Trajectory
-    from tools.installation_states_study import GNSS, TRUTH, start_profile
+    """A seeded drive of tools/installation_states_study.py (5 Hz RTK-grade fixes), from its start
+    profile (the truth where not estimated; an offset 50 ms short when only the offset is)."""
+    from tools.installation_states_study import TRUTH, one
 
-    sim = simulate_installed(Trajectory.drive(duration_s, seed), TRUTH, imu_rate_hz=100.0, gnss_rate_hz=5.0,
-                             seed=seed, noise="adis16354", **GNSS["rtk"])
-    cfg = PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"),
-                         start_profile(estimate), estimate=estimate)
-    nav = Navigator(cfg)
-    out = run(cfg, sim.imu, sim.fixes, _navigator=nav)
+    _, out, _, nav = one(seed, duration_s, estimate=estimate)
     out.nav = nav
     return out, TRUTH
 

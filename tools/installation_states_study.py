@@ -67,9 +67,10 @@ def horizontal_error_m(sol, truth, t_from_s: float) -> np.ndarray:
 
 def one(seed: int, duration_s: float = 400.0, gnss: str = "rtk", rate_hz: float = 5.0,
         estimate: tuple[str, ...] = ("lever_arm", "time_offset"), inst: Installation = TRUTH):
-    """(installation estimate dict or None, PipelineOutput, the simulation) for one seeded drive."""
+    """(installation estimate dict or None, PipelineOutput, the simulation, the Navigator) for one
+    seeded drive."""
     from ins.nav.feed import run
-    from ins.pipeline import PipelineConfig
+    from ins.pipeline import Navigator, PipelineConfig
     from ins.sim.trajectory import Trajectory
 
     traj = Trajectory.drive(duration_s, seed)
@@ -77,8 +78,9 @@ def one(seed: int, duration_s: float = 400.0, gnss: str = "rtk", rate_hz: float 
                              **GNSS[gnss])
     cfg = PipelineConfig(resolve_profile("adis16354", "imu"), resolve_profile("filter", "filter"),
                          start_profile(tuple(estimate), inst), estimate=tuple(estimate))
-    out = run(cfg, sim.imu, sim.fixes)
-    return out.installation, out, sim
+    nav = Navigator(cfg)
+    out = run(cfg, sim.imu, sim.fixes, _navigator=nav)
+    return out.installation, out, sim, nav
 
 
 def errors(est: dict, inst: Installation = TRUTH) -> tuple[np.ndarray, np.ndarray]:
@@ -101,8 +103,8 @@ def main(argv=None) -> int:
     names = ("lever_x_m", "lever_y_m", "lever_z_m", "time_offset_s")
     worst = np.zeros(4)
     for s in a.seeds:
-        est, out, sim = one(s, a.duration, a.gnss, a.rate, a.estimate)
-        _, base, _ = one(s, a.duration, a.gnss, a.rate, ())  # the truth held: the best a profile can do
+        est, out, sim, _ = one(s, a.duration, a.gnss, a.rate, a.estimate)
+        _, base, _, _ = one(s, a.duration, a.gnss, a.rate, ())  # the truth held: the best a profile can do
         t_from = sim.truth.t_s[0] + a.duration / 2.0  # the second half: the states have converged
         h_est = horizontal_error_m(out.solution, sim.truth, t_from)
         h_base = horizontal_error_m(base.solution, sim.truth, t_from)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ins.live.config import LiveStats
+from ins.nav.navigator import installation_of
 from ins.states import ATT, POS
 from ins.types import FIX_3D
 
@@ -123,8 +124,7 @@ def run_summary(sess) -> dict:
 
 
 def _installation(nav) -> dict | None:
-    F = getattr(nav, "filter", None)
-    est = F.installation(nav.t_offset) if F is not None and getattr(nav, "phase", "") == "navigating" else None
+    est = installation_of(nav) if hasattr(nav, "filter") else None
     return est.as_dict() if est is not None else None
 
 

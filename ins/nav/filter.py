@@ -19,6 +19,7 @@ from ins.nav.gap import gap_model
 from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate, opened_cov
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
 from ins.stats import chi2_ppf
+from ins.earth import dpos_ned_to_dllh
 from ins.strapdown import MEM_LEN, gravity_down, nom_to_state, state_to_nom
 from ins.types import NavState
 
@@ -119,29 +120,27 @@ class ErrorStateFilter:
         at rest), the GNSS models' acceleration until samples run. The augmented filter keeps what
         it learnt of the installation across a restart (its block of P) and correlates the start's
         errors with it (:func:`ins.nav.installation.augmented_cov`); a start ``from_gnss`` (position
-        and velocity of a fix at the start time) is
-        moved to the filter's time by the time offset learnt so far (p + vΔ, v + aΔ) and to the
-        lever arm learnt so far (it was placed with the profile's l₀: p − Ĉ(l̂ − l₀))."""
+        and velocity of a fix at the start time) is moved to the filter's time by the time offset
+        learnt so far (p + vΔ, v + aΔ) and to the lever arm learnt so far (it was placed with the
+        profile's l₀: p − Ĉ(l̂ − l₀))."""
         self.nom = state_to_nom(s)
         self.mem = np.zeros(MEM_LEN)
         self.acc = np.zeros(L.N_ACC)
-        g_n = np.array([0.0, 0.0, gravity_down(s.lat_rad, s.h_m)])
-        self.f_last = (np.asarray(s.C_bn).T @ -g_n if f_b_mps2 is None
+        C = np.asarray(s.C_bn)
+        self.f_last = (C.T @ -self._gravity_n(s.lat_rad, s.h_m) if f_b_mps2 is None
                        else np.asarray(f_b_mps2, dtype=float).copy())
         if self.augmented:
             restart = self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
             # held (variance 0) until the heading has converged (open_installation)
             P_inst = self.P[L.N_X:, L.N_X:] if restart else np.zeros((L.N_AUG, L.N_AUG))
-            a_n = np.asarray(s.C_bn) @ self.f_last + g_n
+            a_n = self._kinematic_accel_n(C, s.lat_rad, s.h_m)
             dtau = float(self.aug[L.G_DTAU])
             dl = self.aug[L.G_LEVER:L.G_LEVER + 3] - self.inst.lever_b_m
             if from_gnss and (dtau != 0.0 or np.any(dl != 0.0)):
-                from ins.earth import dpos_ned_to_dllh
-
-                dr = s.v_ned_mps * dtau - np.asarray(s.C_bn) @ dl
+                dr = s.v_ned_mps * dtau - C @ dl
                 self.nom[L.N_POS] += dpos_ned_to_dllh(self.nom[L.N_LAT], self.nom[L.N_H], dr)
                 self.nom[L.N_VEL] += a_n * dtau
-            self.P = augmented_cov(P, P_inst, s.C_bn, s.v_ned_mps, a_n)
+            self.P = augmented_cov(P, P_inst, C, s.v_ned_mps, a_n)
         else:
             self.P = np.array(P, dtype=float)
         self.t = float(s.t_s)
@@ -175,10 +174,19 @@ class ErrorStateFilter:
         if math.sqrt(max(self.P[L.X_YAW, L.X_YAW], 0.0)) > self.inst.open_yaw_sigma_rad:
             return False
         C = nom_to_state(self.t, self.nom).C_bn
-        a_n = C @ self.f_last + np.array([0.0, 0.0, gravity_down(self.nom[L.N_LAT], self.nom[L.N_H])])
-        opened_cov(self.P, self.inst.P0(), C, self.nom[L.N_VEL], a_n)
+        opened_cov(self.P, self.inst.P0(), C, self.nom[L.N_VEL],
+                   self._kinematic_accel_n(C, self.nom[L.N_LAT], self.nom[L.N_H]))
         self.inst_open = True
         return True
+
+    @staticmethod
+    def _gravity_n(lat_rad: float, h_m: float) -> np.ndarray:
+        return np.array([0.0, 0.0, gravity_down(lat_rad, h_m)])
+
+    def _kinematic_accel_n(self, C_bn: np.ndarray, lat_rad: float, h_m: float) -> np.ndarray:
+        """a^n = C_bn f + g^n from the last samples' specific force (what the kernels' GNSS
+        models form from the same mean)."""
+        return C_bn @ self.f_last + self._gravity_n(lat_rad, h_m)
 
     def installation(self, time_offset0_s: float):
         """The installation states with their σ (:class:`ins.nav.installation.InstallationEstimate`;

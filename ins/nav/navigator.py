@@ -73,6 +73,12 @@ class PipelineOutput:
     installation: dict | None = None
 
 
+def installation_of(nav: "Navigator"):
+    """The navigator's installation estimate now (:meth:`ErrorStateFilter.installation`), None
+    unless it navigates (not augmented, not started, or restarting after a divergence)."""
+    return nav.filter.installation(nav.t_offset) if nav.phase == NAVIGATING else None
+
+
 class Navigator:
     """Push IMU batches and fixes; collect :class:`PipelineOutput` from each call."""
 
@@ -189,7 +195,7 @@ class Navigator:
 
     def finish(self) -> PipelineOutput:
         self._process(math.inf, final=True)
-        est = self.filter.installation(self.t_offset) if self.phase == NAVIGATING else None
+        est = installation_of(self)
         if est is not None:
             self._emit(self.filter.t, "installation", est.text())
         return replace(self._collect(), installation=None if est is None else est.as_dict())
