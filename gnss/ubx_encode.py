@@ -66,7 +66,7 @@ def encode_epoch(fix: GnssFix, messages=LEA6_SET, geoid_sep_m: float = 0.0, leap
         if name == "NAV-SOL":
             x = geodetic_to_ecef(lat, lon, h)[0]
             ve = _ned_to_ecef_vel(v, lat, lon)
-            p_acc = math.sqrt(2 * h_acc**2 + v_acc**2)  # 3-D from the horizontal and vertical 1σ
+            p_acc = math.hypot(h_acc, v_acc)  # 3-D RMS from the horizontal RMS and the vertical σ
             pl = struct.pack("<IihBBiiiIiiiIHBBI", itow, ftow, week, gps_fix, ok | 0x0C,
                              _i(x[0] * 100), _i(x[1] * 100), _i(x[2] * 100), _u(p_acc * 100),
                              _i(ve[0] * 100), _i(ve[1] * 100), _i(ve[2] * 100), _u(s_acc * 100),

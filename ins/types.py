@@ -138,6 +138,11 @@ CARRIER_NONE = 0
 CARRIER_FLOAT = 1
 CARRIER_FIXED = 2
 
+#: Each horizontal axis' variance as a fraction of hAcc²: hAcc is the horizontal RMS error,
+#: √(σ_N² + σ_E²) (u-blox's reading, forum.u-blox.com question 24428), so a circular error has
+#: σ_N² = σ_E² = hAcc²/2.
+H_ACC_AXIS_VAR_RATIO = 0.5
+
 
 @dataclass
 class GnssFix:
@@ -145,7 +150,8 @@ class GnssFix:
 
     Position is geodetic WGS-84 (radians, ellipsoidal height in metres). ``v_ned_mps`` is NaN
     where the source gives no velocity. Accuracies are the receiver's own 1σ estimates (u-blox
-    hAcc/vAcc/sAcc); ``pos_cov_ned_m2`` is the full covariance when the source has one (RTKLIB
+    hAcc/vAcc/sAcc; hAcc is horizontal, √(σ_N² + σ_E²), vAcc the down σ, sAcc the speed's per
+    axis); ``pos_cov_ned_m2`` is the full covariance when the source has one (RTKLIB
     sdn/sde/sdu/sdne/…), else ``None`` and the filter builds a diagonal one from the accuracies.
     """
 
@@ -154,7 +160,7 @@ class GnssFix:
     lon_rad: float
     h_m: float  # ellipsoidal height
     v_ned_mps: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    h_acc_m: float = np.nan
+    h_acc_m: float = np.nan  # horizontal RMS, √(σ_N² + σ_E²)
     v_acc_m: float = np.nan
     s_acc_mps: float = np.nan
     fix_type: int = FIX_3D
@@ -187,9 +193,10 @@ class GnssFix:
         """3×3 NED position covariance, m²: the source's own, else from hAcc/vAcc."""
         if self.pos_cov_ned_m2 is not None:
             return np.asarray(self.pos_cov_ned_m2, dtype=float)
-        # u-blox hAcc is a horizontal 1σ "accuracy estimate"; we use it per horizontal axis,
-        # the conservative reading (it is not split by √2).
-        return np.diag([self.h_acc_m**2, self.h_acc_m**2, self.v_acc_m**2])
+        # hAcc is the horizontal RMS √(σ_N² + σ_E²) (u-blox's reading: forum.u-blox.com question
+        # 24428; the importers form it so from per-axis σ), so each horizontal axis gets hAcc²/2
+        return np.diag([H_ACC_AXIS_VAR_RATIO * self.h_acc_m**2, H_ACC_AXIS_VAR_RATIO * self.h_acc_m**2,
+                        self.v_acc_m**2])
 
     def vel_cov(self) -> np.ndarray:
         """3×3 NED velocity covariance, (m/s)²: the source's own, else sAcc on every axis."""

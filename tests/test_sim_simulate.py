@@ -75,19 +75,21 @@ def test_seeding_is_reproducible_and_streams_are_independent(adis):
 
 
 def test_gnss_errors_match_reported_accuracies():
-    """3000 static fixes: errors / reported σ have unit std per axis (±6 %, ~4.6σ for N = 3000)
-    and zero mean (±0.08, ~4.4σ): what a consistent filter needs."""
+    """3000 static fixes: errors / the σ the filter reads from the reports (GnssFix.pos_cov: hAcc/√2
+    per horizontal axis, vAcc down, sAcc per velocity axis) have unit std per axis (±6 %, ~4.6σ
+    for N = 3000) and zero mean (±0.08, ~4.4σ): what a consistent filter needs."""
     tr = Trajectory.static(3000.0)
     r = simulate(tr, 1.0, 1.0, seed=2, gnss_sigma_h_m=1.5, gnss_sigma_v_m=2.5, gnss_sigma_vel_mps=0.1)
     t, lat, lon, h, v, acc = _fix_arrays(r.fixes)
     ned = geodetic_to_ned(lat, lon, h, tr.lat0_rad, tr.lon0_rad, tr.h0_m)
-    z = np.column_stack([ned[:, 0] / acc[:, 0], ned[:, 1] / acc[:, 0], ned[:, 2] / acc[:, 1], v / acc[:, 2:3]])
+    sig = np.sqrt(np.array([np.diag(f.pos_cov()) for f in r.fixes]))
+    z = np.column_stack([ned / sig, v / acc[:, 2:3]])
     np.testing.assert_allclose(z.std(0), 1.0, atol=0.06)
     assert np.abs(z.mean(0)).max() < 0.08
     # accuracies vary like a receiver's (satellite count 5..12), about the nominal σ
     sv = np.array([f.num_sv for f in r.fixes])
     assert sv.min() >= 5 and sv.max() <= 12 and len(np.unique(sv)) >= 3
-    np.testing.assert_allclose(acc[:, 0], 1.5 * np.sqrt(8.0 / sv))
+    np.testing.assert_allclose(acc[:, 0], np.sqrt(2.0) * 1.5 * np.sqrt(8.0 / sv))  # hAcc: horizontal RMS
 
 
 def test_gnss_correlated_noise_has_the_requested_time_constant():
@@ -97,7 +99,8 @@ def test_gnss_correlated_noise_has_the_requested_time_constant():
     tr = Trajectory.static(3000.0)
     r = simulate(tr, 1.0, 1.0, seed=3, gnss_corr_time_s=10.0)
     t, lat, lon, h, v, acc = _fix_arrays(r.fixes)
-    n = geodetic_to_ned(lat, lon, h, tr.lat0_rad, tr.lon0_rad, tr.h0_m)[:, 0] / acc[:, 0]
+    sig_n = np.sqrt([f.pos_cov()[0, 0] for f in r.fixes])  # the σ the filter reads (hAcc/√2)
+    n = geodetic_to_ned(lat, lon, h, tr.lat0_rad, tr.lon0_rad, tr.h0_m)[:, 0] / sig_n
     rho = np.corrcoef(n[:-1], n[1:])[0, 1]
     assert abs(rho - np.exp(-0.1)) < 0.03 and abs(n.std() - 1.0) < 0.15
 

@@ -37,7 +37,7 @@ receiver's error, on the receiver's own epoch grid:
   velocity in cm/s, latitude/longitude in 1e-7°, height in mm.
 
 With hAcc the horizontal RMS, |e_h| ≤ hAcc holds on 1 − e⁻¹ = 63 % of the epochs (Rayleigh);
-:meth:`GnssFix.pos_cov` uses hAcc on each horizontal axis, the conservative reading (√2 wide).
+:meth:`GnssFix.pos_cov` reads it back as hAcc/√2 on each horizontal axis.
 """
 from __future__ import annotations
 

@@ -6,10 +6,11 @@ r_a = r + C_bn·l^b and its Earth-referenced velocity v_a = v + C_bn (ω_eb^b ×
 ω_eb^b = ω_ib^b − C_nb ω_ie^n (Groves 2013 eq. 14.110 written in body axes).
 
 Accuracies: the number of satellites drifts between 5 and 12 as a slow random walk and the
-reported 1σ values scale as √(8/num_sv) about the nominal σ's (a geometry-like variation). The
-noise actually added has exactly the reported σ per axis — north and east each with hAcc (the
-per-axis reading :meth:`GnssFix.pos_cov` uses), down with vAcc, every velocity axis with sAcc —
-so a consistent filter sees normalized innovations of unit variance. With ``corr_time_s`` > 0
+σ's scale as √(8/num_sv) about the nominal ones (a geometry-like variation). The noise actually
+added has exactly the reported σ — north and east each ``sigma_h_m``·√(8/num_sv), reported as
+hAcc = √2 times that (the horizontal RMS :meth:`GnssFix.pos_cov` reads back per axis), down with
+vAcc, every velocity axis with sAcc — so a consistent filter sees normalized innovations of unit
+variance. With ``corr_time_s`` > 0
 the position noise is a first-order Gauss–Markov process (multipath/atmosphere-like) of the
 same σ; velocity noise stays white.
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 from gnss.gpstime import gps_s_to_week_tow
 from ins import earth
-from ins.types import CARRIER_NONE, FIX_3D, GnssFix
+from ins.types import CARRIER_NONE, FIX_3D, H_ACC_AXIS_VAR_RATIO, GnssFix
 
 #: Outage windows below this are read as seconds from the trajectory start, not GPS seconds.
 _RELATIVE_LIMIT_S = 1e8
@@ -86,7 +87,8 @@ def simulate_fixes(traj, rate_hz: float, rng: np.random.Generator, *, sigma_h_m:
 
     sv = _num_sv(n, rng)
     q = np.sqrt(8.0 / sv)
-    h_acc, v_acc, s_acc = sigma_h_m * q, sigma_v_m * q, sigma_vel_mps * q
+    h_sig, v_acc, s_acc = sigma_h_m * q, sigma_v_m * q, sigma_vel_mps * q
+    h_acc = h_sig / np.sqrt(H_ACC_AXIS_VAR_RATIO)  # hAcc reports the horizontal RMS (GnssFix.pos_cov)
     w_pos = rng.standard_normal((n, 3))
     if corr_time_s and corr_time_s > 0 and n > 1:
         # unit-variance first-order Gauss–Markov, exact discretization on the fix spacing
@@ -97,7 +99,7 @@ def simulate_fixes(traj, rate_hz: float, rng: np.random.Generator, *, sigma_h_m:
         for k in range(1, n):  # n ≤ a few thousand fixes: a short loop
             e[k] = a[k] * e[k - 1] + np.sqrt(1.0 - a[k] ** 2) * w_pos[k]
         w_pos = e
-    err_ned = w_pos * np.stack([h_acc, h_acc, v_acc], -1)
+    err_ned = w_pos * np.stack([h_sig, h_sig, v_acc], -1)
     err_vel = rng.standard_normal((n, 3)) * s_acc[:, None]
 
     d = dr_n + err_ned
