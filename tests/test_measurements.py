@@ -104,6 +104,35 @@ def test_augmented_gnss_velocity_jacobian():
                                                        a_n_mps2=_kinematic_accel(nom), n_states=L.N_X_AUG))
 
 
+AUG_GNSS_TRUE = np.array([1.0, -0.3, -0.8, 0.12, 1.7, -2.2, 3.1])  # + the receiver's error NED (m)
+
+
+def test_receiver_error_gnss_position_jacobian():
+    """The receiver-error filter's position: ŷ gains b̂, ∂ŷ/∂δb = I, every other column as the
+    installation filter's (central difference over all 22 error states)."""
+    rng = np.random.default_rng(3)
+    true = _nominal(rng)
+
+    def f(nom, aug):
+        return gnss_position(nom, FIX, aug[:3], dtau_s=aug[3], a_n_mps2=_kinematic_accel(nom), n_states=L.N_X_GNSS,
+                             gnss_err_n_m=aug[4:7])[:2]
+
+    for _ in range(5):
+        x = rng.normal(0, 1e-4, L.N_X_GNSS)
+        x[0:6] *= 100.0
+        x[L.X_LEVER:L.X_LEVER + 3] *= 100.0
+        x[L.X_GNSS:] *= 1e4  # metres
+        _, H = f(true, AUG_GNSS_TRUE)
+        yp, _ = f(_with_error(true, x[:15]), AUG_GNSS_TRUE + x[15:])
+        ym, _ = f(_with_error(true, -x[:15]), AUG_GNSS_TRUE - x[15:])
+        assert H.shape == (3, L.N_X_GNSS)
+        assert np.allclose(0.5 * (yp - ym), H @ x, rtol=1e-3, atol=1e-9)
+    np.testing.assert_array_equal(H[:, L.X_GNSS:], np.eye(3))
+    y0, _ = f(true, np.zeros(7))
+    y1, _ = f(true, np.r_[np.zeros(4), AUG_GNSS_TRUE[4:]])
+    np.testing.assert_allclose(y1 - y0, AUG_GNSS_TRUE[4:], atol=1e-12)  # the fix is the antenna + b
+
+
 def test_time_offset_prediction_is_the_state_at_the_fix_time():
     """ŷ with Δ is the antenna at t − Δ: for a constant acceleration the second-order Taylor
     prediction is exact, so a filter at t that is Δ ahead of GPS time predicts the fix of time t

@@ -1,6 +1,7 @@
 """How honest the filter's σ is with GNSS on: the replay of a log against its /truth.
 
     PYTHONPATH=. .venv/bin/python tools/gnss_on_consistency.py LOG.mcap [LOG2.mcap …] [--skip-s 60]
+        [--filter-profile NAME|PATH]
 
 For a log with /truth (a simulated one, or one made by ``tools/degrade_gnss.py``, whose truth is
 the withheld RTK) it runs the replay's pipeline once with every fix and prints, over the epochs
@@ -81,6 +82,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("log", nargs="+")
     ap.add_argument("--skip-s", type=float, default=60.0, help="seconds after the first solution left out")
+    ap.add_argument("--filter-profile", help="instead of the log's (a bundled name or a path)")
     a = ap.parse_args(argv)
     from ins.replay import load_log, pipeline_config
 
@@ -88,7 +90,8 @@ def main(argv=None) -> int:
     for path in a.log:
         try:
             loaded = load_log(path)
-            c = consistency(loaded, pipeline_config(loaded.profiles, source=path), a.skip_s)
+            cfg = pipeline_config(loaded.profiles, source=path, filter_profile=a.filter_profile)
+            c = consistency(loaded, cfg, a.skip_s)
         except InputError as e:
             print(f"error: {e}", file=sys.stderr)
             return 1

@@ -21,8 +21,8 @@ from numba import njit
 from ins.earth import OMEGA_IE_RPS
 from ins.nav.layout import (
     N_BG0, N_H, N_LAT, N_LON, N_PAR, N_Q, N_Q0, N_VEL0, N_X, P_C_VB, P_NHC_PITCH_GRAD, P_NHC_SIG_LAT,
-    P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BA, X_BG, X_DTAU, X_LEVER, X_POS,
-    X_VEL,
+    N_X_AUG, P_NHC_POINT, P_NHC_SIG_VERT, P_QC_ARW, P_ZARU_SIG_FLOOR, P_ZUPT_SIG, X_ATT, X_BA, X_BG, X_DTAU, X_GNSS,
+    X_LEVER, X_POS, X_VEL,
 )
 from ins.strapdown import gravity_down, quat_dcm, radii_nb
 from ins.types import GnssFix
@@ -76,7 +76,7 @@ def floor_cov(R, sigma_floor):
 
 
 @njit(nogil=True, cache=True)
-def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
+def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, b_n, dz, H):
     """GNSS antenna position (NED metres about the fix) with the IMU-to-antenna lever arm ``l``
     (body, m): ŷ = D⁻¹(p̂ − p_fix) + Ĉ_bn l (Groves eq. 14.108, D⁻¹ turning (Δφ, Δλ, Δh) into NED
     metres); ∂ŷ/∂δr = I, ∂ŷ/∂φ = [(Ĉ l)×] (from Ĉ = (I − [φ×])C).
@@ -85,7 +85,10 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
     offset on top of the profile's, t_gps = t_imu + τ), so a fix of GPS time t is the filter's
     state at t − Δ: ŷ gains −v̂Δ + ½â^nΔ² (Taylor to second order, ``a_n`` the kinematic
     acceleration NED): ∂ŷ/∂δv = −Δ·I, the acceleration's own terms (:func:`_time_offset_terms`)
-    and, with N_X_AUG columns, ∂ŷ/∂δl = Ĉ, ∂ŷ/∂δΔ = −v̂ + â^nΔ."""
+    and, with N_X_AUG columns, ∂ŷ/∂δl = Ĉ, ∂ŷ/∂δΔ = −v̂ + â^nΔ.
+
+    Receiver error: a standalone fix is the antenna plus a slow error b (NED, m), so ŷ gains b̂
+    (``b_n``) and, with N_X_GNSS columns, ∂ŷ/∂δb = I."""
     lat, lon, h = nom[N_LAT], nom[N_LON], nom[N_H]
     RN, RE = radii_nb(lat)
     C = np.empty((3, 3))
@@ -96,6 +99,8 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
     dz[0] = (lat - lat_f) * (RN + h) + ln0
     dz[1] = (lon - lon_f) * (RE + h) * math.cos(lat) + ln1
     dz[2] = -(h - h_f) + ln2
+    for i in range(3):
+        dz[i] += b_n[i]
     H[:, :] = 0.0
     for i in range(3):
         H[i, X_POS + i] = 1.0
@@ -113,6 +118,9 @@ def pos_model(nom, lat_f, lon_f, h_f, l, dtau, a_n, dz, H):
             for j in range(3):
                 H[i, X_LEVER + j] = C[i, j]
             H[i, X_DTAU] = -nom[N_VEL0 + i] + a_n[i] * dtau
+    if H.shape[1] > N_X_AUG:
+        for i in range(3):
+            H[i, X_GNSS + i] = 1.0
 
 
 @njit(nogil=True, cache=True)
@@ -171,10 +179,11 @@ def vel_model(nom, v_f, l, w, dtau, a_n, dz, H):
 
 
 @njit(nogil=True, cache=True)
-def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, dtau, a_n, floor, dz, H, R):
+def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, dtau, a_n, b_n, floor, dz, H, R):
     """One GNSS event as (δz, H, R): position (``z`` = lat, lon, h) or velocity (``z`` = v NED);
     R is the receiver's own covariance ``R_fix`` with the per-axis σ floor; ``dtau`` the residual
-    time offset (s) and ``a_n`` the kinematic acceleration NED (m/s²) its terms need."""
+    time offset (s) and ``a_n`` the kinematic acceleration NED (m/s²) its terms need; ``b_n`` the
+    receiver's position error NED (m) of the receiver-error filter (zeros otherwise)."""
     for a in range(3):
         for b in range(3):
             R[a, b] = R_fix[a, b]
@@ -182,7 +191,7 @@ def gnss_model(nom, kind_is_vel, z, R_fix, lever, omega_b, dtau, a_n, floor, dz,
     if kind_is_vel:
         vel_model(nom, z, lever, omega_b, dtau, a_n, dz, H)
     else:
-        pos_model(nom, z[0], z[1], z[2], lever, dtau, a_n, dz, H)
+        pos_model(nom, z[0], z[1], z[2], lever, dtau, a_n, b_n, dz, H)
 
 
 @njit(nogil=True, cache=True)
@@ -310,13 +319,16 @@ def _floor(R: np.ndarray, sigma_floor) -> np.ndarray:
 
 
 def gnss_position(nom: np.ndarray, fix: GnssFix, lever_arm_b_m: np.ndarray, sigma_floor_m=0.0,
-                  scale: float = 1.0, dtau_s: float = 0.0, a_n_mps2=(0.0, 0.0, 0.0), n_states: int = N_X):
+                  scale: float = 1.0, dtau_s: float = 0.0, a_n_mps2=(0.0, 0.0, 0.0), n_states: int = N_X,
+                  gnss_err_n_m=(0.0, 0.0, 0.0)):
     """(δz, H, R) of a GNSS position (:func:`pos_model`); R is the fix's own covariance (scaled by
     ``scale``) with a σ floor (scalar or per NED axis). ``n_states`` = N_X_AUG: H of the augmented
-    filter, at residual time offset ``dtau_s`` and kinematic acceleration ``a_n_mps2``."""
+    filter, at residual time offset ``dtau_s`` and kinematic acceleration ``a_n_mps2``; N_X_GNSS:
+    that of the receiver-error filter, at receiver error ``gnss_err_n_m``."""
     dz, H = np.empty(3), np.empty((3, n_states))
     pos_model(_nom(nom), float(fix.lat_rad), float(fix.lon_rad), float(fix.h_m),
-              np.asarray(lever_arm_b_m, dtype=float), float(dtau_s), np.asarray(a_n_mps2, dtype=float), dz, H)
+              np.asarray(lever_arm_b_m, dtype=float), float(dtau_s), np.asarray(a_n_mps2, dtype=float),
+              np.asarray(gnss_err_n_m, dtype=float), dz, H)
     return dz, H, _floor(np.asarray(fix.pos_cov(), dtype=float) * scale, sigma_floor_m)
 
 

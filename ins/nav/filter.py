@@ -18,6 +18,7 @@ from ins.nav import layout as L
 from ins.nav.gap import gap_model
 from ins.nav.installation import InstallationPrior, augmented_cov, installation_estimate, opened_cov
 from ins.nav.kernel_args import FilterState, GnssEvents, GnssModel, Outputs, Recorder, Samples
+from ins.nav.receiver_error import driving_psd, start_block
 from ins.stats import chi2_ppf
 from ins.earth import dpos_ned_to_dllh
 from ins.strapdown import MEM_LEN, gravity_down, nom_to_state, state_to_nom
@@ -80,7 +81,9 @@ class ErrorStateFilter:
     """Nominal state ``nom`` (layout ``N_*``), covariance ``P`` (``X_*``), strapdown memory,
     the sample accumulator, the kernel parameters and counters; an optional smoother recorder.
     With an installation prior that estimates something (``inst.on``) the filter is augmented:
-    P is N_X_AUG square and ``aug`` holds the installation states (:mod:`ins.nav.installation`)."""
+    P is N_X_AUG square and ``aug`` holds the installation states (:mod:`ins.nav.installation`);
+    with ``rx_tau_s`` > 0 it also estimates the receiver's position error (N_X_GNSS square,
+    :mod:`ins.nav.receiver_error`; ``inst`` then required, held where it estimates nothing)."""
     par: np.ndarray
     lever_b_m: np.ndarray
     floors: np.ndarray  # (2, 3): σ floors of position (m) and velocity (m/s), NED
@@ -100,19 +103,36 @@ class ErrorStateFilter:
     f_last: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.80665]))
     aug: np.ndarray = field(default_factory=lambda: np.empty(0))  # installation states (G_*)
     inst_open: bool = False  # the installation states are being estimated (opened, :meth:`open_installation`)
+    rx_tau_s: float = 0.0  # > 0: the receiver's position error as states, correlation time (s)
+    #: the receiver's correlated variance per NED axis (m²), the error states' stationary σ²
+    rx_corr_var: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self):
         if self.augmented:
             if self.record:
                 raise ValueError("the smoother keeps the 15-state filter: estimate the installation with "
-                                 "ins-calibrate, or navigate without smoothing")
+                                 "ins-calibrate and the receiver error by inflation, or navigate without smoothing")
             # a held offset stays held: no walk
             self.par[L.P_QC_DTAU] = self.inst.dtau_walk_s2ps if self.inst.time_offset else 0.0
-            self.aug = self.inst.aug0()
+            self.aug = np.zeros(self.n_states - L.N_X)
+            self.aug[:L.N_AUG] = self.inst.aug0()
+            if self.rx_tau_s > 0.0:
+                self.par[L.P_GNSS_TAU_INV] = 1.0 / self.rx_tau_s
 
     @property
     def augmented(self) -> bool:
-        return self.inst is not None and self.inst.on
+        return self.inst is not None and (self.inst.on or self.rx_tau_s > 0.0)
+
+    @property
+    def n_states(self) -> int:
+        """The error state's size: N_X, N_X_AUG (installation) or N_X_GNSS (receiver error)."""
+        return L.N_X_GNSS if self.rx_tau_s > 0.0 else L.N_X_AUG if self.augmented else L.N_X
+
+    def set_receiver_error(self, corr_var_m2: np.ndarray) -> None:
+        """The receiver's correlated variance per NED axis (m², from its latest fix): the error
+        states' stationary σ², their driving PSD 2σ²/τ."""
+        self.rx_corr_var = np.asarray(corr_var_m2, dtype=float).copy()
+        self.par[L.P_GNSS_Q:L.P_GNSS_Q + 3] = driving_psd(self.rx_corr_var, self.rx_tau_s)
 
     def start(self, s: NavState, P: np.ndarray, f_b_mps2=None, from_gnss: bool = False) -> None:
         """Start from a state and its covariance (the recorder's first row: Φ = I, marked updated
@@ -130,9 +150,9 @@ class ErrorStateFilter:
         self.f_last = (C.T @ -self._gravity_n(s.lat_rad, s.h_m) if f_b_mps2 is None
                        else np.asarray(f_b_mps2, dtype=float).copy())
         if self.augmented:
-            restart = self.P.shape[0] == L.N_X_AUG and math.isfinite(self.t)
+            restart = self.P.shape[0] == self.n_states and math.isfinite(self.t)
             # held (variance 0) until the heading has converged (open_installation)
-            P_inst = self.P[L.N_X:, L.N_X:] if restart else np.zeros((L.N_AUG, L.N_AUG))
+            P_inst = self.P[L.N_X:L.N_X_AUG, L.N_X:L.N_X_AUG] if restart else np.zeros((L.N_AUG, L.N_AUG))
             a_n = self._kinematic_accel_n(C, s.lat_rad, s.h_m)
             dtau = float(self.aug[L.G_DTAU])
             dl = self.aug[L.G_LEVER:L.G_LEVER + 3] - self.inst.lever_b_m
@@ -140,7 +160,17 @@ class ErrorStateFilter:
                 dr = s.v_ned_mps * dtau - C @ dl
                 self.nom[L.N_POS] += dpos_ned_to_dllh(self.nom[L.N_LAT], self.nom[L.N_H], dr)
                 self.nom[L.N_VEL] += a_n * dtau
-            self.P = augmented_cov(P, P_inst, C, s.v_ned_mps, a_n)
+            Pa = augmented_cov(P, P_inst, C, s.v_ned_mps, a_n)
+            if self.rx_tau_s > 0.0:
+                Pg = np.zeros((L.N_X_GNSS, L.N_X_GNSS))
+                Pg[:L.N_X_AUG, :L.N_X_AUG] = Pa
+                if restart and not from_gnss:  # kept across a restart the fixes did not place
+                    Pg[L.X_GNSS:, L.X_GNSS:] = self.P[L.X_GNSS:, L.X_GNSS:]
+                else:
+                    self.aug[L.G_GNSS:L.G_GNSS + 3] = 0.0
+                    Pg = start_block(Pg, self.rx_corr_var, from_gnss)
+                Pa = Pg
+            self.P = Pa
         else:
             self.P = np.array(P, dtype=float)
         self.t = float(s.t_s)
@@ -169,7 +199,7 @@ class ErrorStateFilter:
         degrees uncertain, the antenna's Ĉ_bn l and the attitude corrections are not linear in
         each other (the lever-arm Jacobian is taken at l̂), and a 1 m prior on l swings by metres
         on a single heading correction (seen on simulated starts at walking speed)."""
-        if not self.augmented or self.inst_open or self.P.shape[0] != L.N_X_AUG:
+        if not (self.augmented and self.inst.on) or self.inst_open or self.P.shape[0] != self.n_states:
             return False
         if math.sqrt(max(self.P[L.X_YAW, L.X_YAW], 0.0)) > self.inst.open_yaw_sigma_rad:
             return False
@@ -191,7 +221,7 @@ class ErrorStateFilter:
     def installation(self, time_offset0_s: float):
         """The installation states with their σ (:class:`ins.nav.installation.InstallationEstimate`;
         ``time_offset0_s`` the profile's offset the residual adds to), or None unless augmented."""
-        if not self.augmented or self.P.shape[0] != L.N_X_AUG:
+        if not (self.augmented and self.inst.on) or self.P.shape[0] != self.n_states:
             return None
         return installation_estimate(self.aug, self.P, time_offset0_s)
 

@@ -108,7 +108,8 @@ def augmented_cov(P: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=n
 def opened_cov(Pa: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=np.zeros(3),
                a_n_mps2=np.zeros(3)) -> np.ndarray:
     """``Pa`` (augmented, its installation block held at 0 so far) with the installation states
-    opened to ``P_inst``, in place.
+    opened to ``P_inst``, in place (rows and columns N_X…N_X_AUG; a receiver-error block beyond
+    them is left as it is).
 
     Until now the filter took its installation states as exact: its position followed the fixes
     through the antenna at Ĉ_bn l̂ and its velocity the fixes' velocities at the fix times, while
@@ -118,9 +119,10 @@ def opened_cov(Pa: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=np.
     without those correlations the filter is as sure of the IMU's position as of the antenna's:
     the next fixes pin the installation to its prior (on a simulated drive the lever arm's σ fell
     from 1 m to 3 cm within 40 s at rest, the estimate staying at 0)."""
-    Pa[L.N_X:, :] = 0.0
-    Pa[:, L.N_X:] = 0.0
-    Pa[L.N_X:, L.N_X:] = P_inst
+    blk = slice(L.N_X, L.N_X_AUG)
+    Pa[blk, :] = 0.0
+    Pa[:, blk] = 0.0
+    Pa[blk, blk] = P_inst
     C = np.asarray(C_bn, dtype=float)
     # the installation block's part of the start error, as a linear map of (δl, δΔ): J (6 × 4)
     J = np.zeros((6, L.N_AUG))
@@ -130,8 +132,8 @@ def opened_cov(Pa: np.ndarray, P_inst: np.ndarray, C_bn: np.ndarray, v_n_mps=np.
     rv = slice(L.X_POS, L.X_VEL + 3)
     Pa[rv, rv] += J @ P_inst @ J.T
     cross = J @ P_inst
-    Pa[rv, L.N_X:] = cross
-    Pa[L.N_X:, rv] = cross.T
+    Pa[rv, blk] = cross
+    Pa[blk, rv] = cross.T
     return Pa
 
 
@@ -158,7 +160,7 @@ class InstallationEstimate:
 
 def installation_estimate(aug: np.ndarray, P: np.ndarray, time_offset0_s: float) -> InstallationEstimate:
     """The estimate in ``aug`` with its σ from P's installation block."""
-    d = np.diag(P)[L.N_X:]
+    d = np.diag(P)[L.N_X:L.N_X_AUG]
     sig = np.sqrt(np.clip(d, 0.0, None))
     return InstallationEstimate(lever_arm_b_m=aug[L.G_LEVER:L.G_LEVER + 3].copy(),
                                 lever_arm_b_m_sigma=sig[L.G_LEVER:L.G_LEVER + 3].copy(),

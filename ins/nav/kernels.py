@@ -88,7 +88,9 @@ def error_model(nom, C, f_b, par, F, Qc):
 
     ``f_b`` is the mean bias-corrected specific force (body, m/s²) over the step. In the augmented
     filter (n = N_X_AUG) the lever arm is a random constant (no dynamics, no noise) and the time
-    offset a random walk of PSD ``P_QC_DTAU`` (a serial link's latency wanders slowly).
+    offset a random walk of PSD ``P_QC_DTAU`` (a serial link's latency wanders slowly). In the
+    receiver-error filter (n = N_X_GNSS) the receiver's position error is a first-order
+    Gauss–Markov process per NED axis: ḃ = −b/τ + w, PSD ``P_GNSS_Q`` = 2σ²/τ (stationary σ²).
     """
     lat = nom[N_LAT]
     h = nom[N_H]
@@ -150,6 +152,10 @@ def error_model(nom, C, f_b, par, F, Qc):
         Qc[X_BG + i, X_BG + i] = par[P_QC_BG + i]
     if F.shape[0] > N_X:
         Qc[X_DTAU, X_DTAU] = par[P_QC_DTAU]
+    if F.shape[0] > N_X_AUG:
+        for i in range(3):
+            F[X_GNSS + i, X_GNSS + i] = -par[P_GNSS_TAU_INV]
+            Qc[X_GNSS + i, X_GNSS + i] = par[P_GNSS_Q + i]
 
 
 @njit(nogil=True, cache=True)
@@ -492,6 +498,11 @@ def flush_cov(st, par, work, stats, rec, t):
     fb = (acc[A_DV] / T, acc[A_DV + 1] / T, acc[A_DV + 2] / T)
     quat_dcm(nom[N_Q0:N_Q0 + 4], C)
     propagate_cov(P, nom, C, fb, T, par, S[0], S[1], S[2], S[3], S[4])
+    if P.shape[0] > N_X_AUG:
+        # the receiver error's estimate decays as its mean does, E[b(t+T)] = e^(−T/τ) b(t)
+        dec = math.exp(-T * par[P_GNSS_TAU_INV])
+        for i in range(3):
+            st.aug[G_GNSS + i] *= dec
     # rate-sampling errors of the step, body axes → NED: C diag(var) Cᵀ on δv and φ
     for blk in range(2):
         o = 3 + 3 * blk
@@ -1025,6 +1036,7 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
     R = np.empty((3, 3))
     lever = np.empty(3)  # the antenna's: the profile's, or the augmented filter's estimate
     a_n = np.zeros(3)  # kinematic acceleration NED (time-offset terms)
+    b_n = np.zeros(3)  # the receiver's position error NED (receiver-error filter; else 0)
     nz = int(io[IO_NZ])
     b0 = np.int64(0)
     n_out = np.int64(0)
@@ -1064,6 +1076,9 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
             continue
         zf = ev.z[i]
         dtau = 0.0
+        if n_x > N_X_AUG:
+            for a in range(3):
+                b_n[a] = st.aug[G_GNSS + a]
         if n_x > N_X:
             for a in range(3):
                 lever[a] = st.aug[G_LEVER + a]
@@ -1080,7 +1095,7 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
         if n_x > N_X and kind == EV_VEL:
             # the installation's velocity lever term on a centred mean: see _centered_rate
             w_l = _centered_rate(s, te, nz, nom, io[IO_OMEGA:IO_OMEGA + 3], par[P_GAP_MIN_S])
-        gnss_model(nom, kind == EV_VEL, zf, ev.R[i], lever, w_l, dtau, a_n,
+        gnss_model(nom, kind == EV_VEL, zf, ev.R[i], lever, w_l, dtau, a_n, b_n,
                    gm.floors[kind], dz, H, R)
         fin = True
         for a in range(3):

@@ -12,8 +12,10 @@ rotation with Ĉ_bn = (I − [φ×]) C_bn), δb_a (m/s²), δb_g (rad/s), each *
 (Groves 2013 §14.2; KF-GINS' StateID and robot_localization's StateMember name the same blocks).
 Optionally augmented (N_X_AUG = 19) by installation states, whose nominal values ride beside the
 nominal state in ``aug`` (G_*): the antenna lever arm δl (body FRD, m) and the residual IMU–GNSS
-time offset δΔ (s) on top of the profile's. The kernels size their loops by P's own dimension, so
-one compiled kernel serves both.
+time offset δΔ (s) on top of the profile's. A standalone receiver's slow position error can be
+states too (N_X_GNSS = 22, the installation block then present, held where not estimated): δb
+(NED, m), a first-order Gauss–Markov process. The kernels size their loops by P's own dimension,
+so one compiled kernel serves every size.
 """
 from __future__ import annotations
 
@@ -50,6 +52,8 @@ N_X = 15
 X_LEVER = 15  # 3: antenna lever-arm error (augmented filter only)
 X_DTAU = 18  # 1: residual time-offset error (augmented filter only)
 N_X_AUG = 19
+X_GNSS = 19  # 3: the receiver's position error, NED (m; receiver-error filter only)
+N_X_GNSS = 22
 X_YAW = X_ATT + 2  # φ_d: the heading error
 S_POS = slice(X_POS, X_POS + 3)
 S_VEL = slice(X_VEL, X_VEL + 3)
@@ -64,11 +68,14 @@ X_NAMES = (
     "bg_x_rps", "bg_y_rps", "bg_z_rps",
 )
 X_NAMES_AUG = X_NAMES + ("lever_x_m", "lever_y_m", "lever_z_m", "time_offset_s")
+X_NAMES_GNSS = X_NAMES_AUG + ("gnss_err_n_m", "gnss_err_e_m", "gnss_err_d_m")
 
 # --- augmented nominal ``aug`` (float64; empty when the filter is not augmented) -------------------
 G_LEVER = 0  # 3: antenna lever arm, body FRD (m)
 G_DTAU = 3  # 1: residual time offset Δ (s): the total is the profile's time_offset_s + Δ
 N_AUG = 4
+G_GNSS = 4  # 3: the receiver's position error b, NED (m): its fixes are at the antenna + b
+N_AUG_GNSS = 7
 
 # --- kernel parameters ``par`` (float64) ------------------------------------------------------------
 P_COV_STEP = 0  # covariance propagation interval (s)
@@ -104,7 +111,9 @@ P_GAP_QA = 50  # Brownian-bridge PSD of the specific force over a gap: platform 
 P_GAP_QW = 51  # … of the body rate: angular acceleration (rad²/s³)
 P_NHC_POINT = 52  # 3: the point the NHC holds (rear-axle centre) from the IMU, body FRD (m)
 P_QC_DTAU = 55  # random-walk PSD of the time offset (s²/s; augmented filter only)
-N_PAR = 56
+P_GNSS_TAU_INV = 56  # 1/τ of the receiver's position error (1/s; receiver-error filter only)
+P_GNSS_Q = 57  # 3: its driving PSD per NED axis, 2σ²/τ (m²/s)
+N_PAR = 60
 
 # --- kernel statistics ``stats`` (int64 counters) ---------------------------------------------------
 ST_ZUPT = 0

@@ -33,7 +33,8 @@ from ins.nav.output import OutputRows
 from ins.nav.queue import MeasurementQueue
 from ins.nav.rest import RestAnnouncer, RestDetector
 from ins.nav.startup import Start, Startup, default_covariance
-from ins.nav.timing import Next, correlated_position_error, fix_parts, gnss_events, horizon, late_part, next_step
+from ins.nav.receiver_error import fix_for_filter, receiver_error_model
+from ins.nav.timing import Next, fix_parts, gnss_events, horizon, late_part, next_step
 from ins.types import Event, GnssFix, ImuBatch, Innovation, NavState, SolutionBatch
 
 ALIGNING = "aligning"
@@ -110,9 +111,7 @@ class Navigator:
             lag = float(cfg.gnss_profile.si("timing.velocity_lag_s", 0.0))
         self.vel_lag = lag
         self.gate3 = chi2_gate(float(fp.get("gnss.gate_prob", 0.9999)), 3)
-        gp = cfg.gnss_profile
-        self.err_tau_s = float(gp.si("accuracy.error_correlation_time_s", 0.0)) if gp is not None else 0.0
-        self.err_white_m = float(gp.si("accuracy.white_sigma_m", 0.0)) if gp is not None else 0.0
+        self.rx = receiver_error_model(fp, cfg.gnss_profile)
         self._last_pos_t = math.nan
         self.rest = RestDetector(self.noise, fp, self.mount.platform)
         self.zupt_on = self.rest.zupt_on
@@ -120,7 +119,7 @@ class Navigator:
                                        np.ascontiguousarray(self.mount.lever_arm_b_m, dtype=float),
                                        np.ascontiguousarray(np.stack([self.pos_floor, self.vel_floor]), dtype=float),
                                        record=bool(record),
-                                       inst=inst)
+                                       inst=inst, rx_tau_s=self.rx.tau_s if self.rx.as_states else 0.0)
         self.par = self.filter.par
         self.buf = SampleBuffer()
         self.intake = IntakeState(gap=gap_model(fp))
@@ -219,10 +218,11 @@ class Navigator:
             self._emit(t, "fix_rejected", f"fix not usable (valid={fix.valid}, fix_type={fix.fix_type}): not fused",
                        "warning")
             return
-        if self.err_tau_s > 0.0:
-            dt = t - self._last_pos_t if math.isfinite(self._last_pos_t) else self.err_tau_s
-            self._last_pos_t = t
-            fix = correlated_position_error(fix, dt, self.err_tau_s, self.err_white_m)
+        dt = t - self._last_pos_t if math.isfinite(self._last_pos_t) else self.rx.tau_s
+        self._last_pos_t = t
+        fix, corr_var = fix_for_filter(self.rx, fix, dt)
+        if corr_var is not None:
+            self.filter.set_receiver_error(corr_var)
         t_filter = self.filter.t if self.phase == NAVIGATING else -math.inf
         for te, kind in fix_parts(t, fix.has_velocity, self.use_vel, self.vel_lag):
             why = late_part(kind, te, float(fix.arrival_t_s), self.cfg.hold_s, t_filter, self.intake.last_t)
