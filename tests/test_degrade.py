@@ -170,7 +170,10 @@ def test_from_profile_reads_degrade_section():
     prof = loads_profile('kind = "gnss"\nname = "x"\n[degrade]\ntau_s = 200.0\nrate_hz = 5.0\n'
                          'grid_tolerance_s = 0.05\n', "x.toml")
     p = DegradeParams.from_profile(prof, tau_s=90.0, white_m=None)
-    assert (p.tau_s, p.rate_hz, p.white_m) == (90.0, 5.0, 0.5)
+    assert (p.tau_s, p.rate_hz, p.white_m, p.grid_tolerance_s) == (90.0, 5.0, 0.5, 0.05)
+    # no tolerance given: 0.1 s at 1 Hz, 0.4 of the period at 5 Hz (0.1 s would serve two epochs)
+    assert lea.grid_tolerance_s == 0.1
+    assert DegradeParams.from_profile(resolve_profile("lea-6t", "gnss"), rate_hz=5.0).grid_tolerance_s == pytest.approx(0.08)
 
 
 # --- the tool ---------------------------------------------------------------------------------

@@ -88,11 +88,16 @@ class DegradeParams:
     @classmethod
     def from_profile(cls, profile, **overrides) -> "DegradeParams":
         """Defaults, then a GNSS profile's ``[degrade]`` keys (same names), then ``overrides``
-        (None values ignored)."""
+        (None values ignored). A grid tolerance nobody gave is the default 0.1 s or 0.4 of the
+        epoch period, whichever is smaller (at 5 Hz 0.08 s: the 0.1 s default would let one fix
+        serve two epochs)."""
         names = {f.name for f in dataclasses.fields(cls)}
         sec = (profile.get("degrade", {}) if profile is not None else {}) or {}
         kw = {k: float(v) for k, v in sec.items() if k in names}
         kw.update({k: float(v) for k, v in overrides.items() if v is not None})
+        rate = kw.get("rate_hz", cls.rate_hz)
+        if "grid_tolerance_s" not in kw and rate > 0:
+            kw["grid_tolerance_s"] = min(cls.grid_tolerance_s, 0.4 / rate)
         return cls(**kw)
 
 
