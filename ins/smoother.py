@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from ins.earth import radii
+from ins.errors import InputError
 from ins.nav import layout as L
 from ins.nav.feed import run
 from ins.nav.kernels import inject
@@ -83,7 +84,10 @@ def smooth(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], out: Pipeli
 
     ``out`` (a forward result already computed) is not reused: the recorder needs its own pass.
     """
-    nav = Navigator(cfg, record=True)
+    try:
+        nav = Navigator(cfg, record=True)
+    except ValueError as e:  # a filter the recorder cannot keep (more than the 15 states)
+        raise InputError(f"--smooth: {e}") from None
     fwd = run(cfg, imu, fixes, _navigator=nav)
     n_rec = int(nav.filter.rec_n[0])
     sol = fwd.solution

@@ -148,3 +148,15 @@ def test_smoother_refuses_the_augmented_filter():
         ErrorStateFilter(np.zeros(L.N_PAR), np.zeros(3), np.zeros((2, 3)), record=True, inst=prior)
     f = ErrorStateFilter(np.zeros(L.N_PAR), np.zeros(3), np.zeros((2, 3)), inst=dataclasses.replace(prior))
     assert f.augmented and f.aug.shape == (L.N_AUG,)
+
+
+def test_replay_smooth_with_estimated_states_is_one_sentence(tmp_path, capsys):
+    """`--smooth` with `--estimate`: exit 2 with the reason, no traceback, nothing written."""
+    from ins.cli.replay import main
+
+    assert main([str(EXAMPLE), "--out", str(tmp_path / "out"), "--estimate", "time_offset", "--smooth",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--smooth: the smoother keeps the 15-state filter" in err and "Traceback" not in err
+    out = tmp_path / "out"
+    assert not out.exists() or not any(out.iterdir())
