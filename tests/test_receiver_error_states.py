@@ -5,9 +5,10 @@ correlated part inflated by (1+ρ)/(1−ρ).
 Seeded simulated cars (ADIS16354 errors, 15 min, 1 Hz fixes whose error is Gauss–Markov with
 σ 1.5 m per horizontal axis and τ 60 s, exactly what hAcc reports, so ~15 correlation times per
 axis): the states model the error as it is, so the solution is no worse than the inflated one
-and σ is honest pooled over the seeds (σ ratio √Σ(σ_N²+σ_E²) / √Σ|e_h|² within 0.8–1.15: ~90
-independent error values make it good to ~8 %; measured 0.97, inflated 1.05; the states without
-driving noise give 0.09, with 10× the PSD 1.23), every seed inside 3σ on ≥ 95 % of epochs. The start block is a covariance
+and σ is honest pooled over the seeds (σ ratio √Σ(σ_N²+σ_E²) / √Σ|e_h|² within 0.8–1.15:
+~90 independent error values make it good to ~8 %; measured 0.97, inflated 1.05; the states
+without driving noise give 0.09, with 10× the PSD 1.23), every seed inside 3σ on ≥ 95 % of
+epochs. The start block is a covariance
 (PSD) and correlates a position placed from a fix with the fix's error.
 """
 import copy

@@ -82,7 +82,7 @@ def velocity_samples(fixes: list[GnssFix]):
     t = np.array([f.t_s for f in fx])
     p = geodetic_to_ned([f.lat_rad for f in fx], [f.lon_rad for f in fx], [f.h_m for f in fx],
                         fx[0].lat_rad, fx[0].lon_rad, fx[0].h_m)
-    sp = _finite_or([np.sqrt(0.5 * (f.pos_cov()[0, 0] + f.pos_cov()[1, 1])) for f in fx], DEFAULT_SIGMA_POS_M)
+    sp = _finite_or([np.sqrt(np.mean(np.diag(f.pos_cov())[:2])) for f in fx], DEFAULT_SIGMA_POS_M)  # per axis
     dt = np.diff(t)
     ok = dt > 0
     v = np.diff(p, axis=0)[ok] / dt[ok, None]

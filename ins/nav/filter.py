@@ -114,7 +114,7 @@ class ErrorStateFilter:
                                  "ins-calibrate and the receiver error by inflation, or navigate without smoothing")
             # a held offset stays held: no walk
             self.par[L.P_QC_DTAU] = self.inst.dtau_walk_s2ps if self.inst.time_offset else 0.0
-            self.aug = np.zeros(self.n_states - L.N_X)
+            self.aug = np.zeros(L.N_AUG_GNSS if self.rx_tau_s > 0.0 else L.N_AUG)
             self.aug[:L.N_AUG] = self.inst.aug0()
             if self.rx_tau_s > 0.0:
                 self.par[L.P_GNSS_TAU_INV] = 1.0 / self.rx_tau_s

@@ -24,7 +24,7 @@ import numpy as np
 
 from ins.config import Profile
 from ins.nav import layout as L
-from ins.nav.timing import correlated_position_error
+from ins.nav.timing import correlated_position_error, white_variance
 from ins.types import GnssFix
 
 
@@ -53,8 +53,7 @@ def split_position_error(fix: GnssFix, white_sigma_m: float) -> tuple[GnssFix, n
     if not np.all(np.isfinite(R)):
         return fix, np.zeros(3)
     var = np.diag(R).copy()
-    ref = max(var[0], var[1], 1e-12)
-    white = np.minimum(white_sigma_m**2 * var / ref, var)
+    white = np.minimum(white_variance(var, white_sigma_m), var)
     s = np.sqrt(np.where(var > 0, white / np.where(var > 0, var, 1.0), 1.0))
     return dataclasses.replace(fix, pos_cov_ned_m2=R * np.outer(s, s)), np.maximum(var - white, 0.0)
 

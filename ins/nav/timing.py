@@ -33,6 +33,13 @@ def fix_parts(t_fix: float, has_velocity: bool, use_velocity: bool, velocity_lag
     return parts
 
 
+def white_variance(var_ned_m2: np.ndarray, white_sigma_m: float) -> np.ndarray:
+    """The white part of a fix's per-axis variances: ``white_sigma_m``² on the horizontal axis
+    with the larger variance, the others (the vertical) in proportion to their own variance."""
+    ref = max(var_ned_m2[0], var_ned_m2[1], 1e-12)
+    return white_sigma_m**2 * var_ned_m2 / ref
+
+
 def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: float):
     """The fix with its position covariance as a filter that takes fixes as white must see it when
     their error is mostly a first-order Gauss–Markov process (correlation time τ) plus white noise.
@@ -49,8 +56,7 @@ def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: flo
     rho = math.exp(-max(dt_s, 1e-3) / tau_s)
     k = (1.0 + rho) / (1.0 - rho)
     var = np.diag(R).copy()
-    ref = max(var[0], var[1], 1e-12)
-    white = white_sigma_m**2 * var / ref  # the vertical's white part in proportion to its σ
+    white = white_variance(var, white_sigma_m)
     a = np.where(var > 0, (np.minimum(white, var) + np.maximum(var - white, 0.0) * k) / np.where(var > 0, var, 1.0), 1.0)
     s = np.sqrt(a)
     return dataclasses.replace(fix, pos_cov_ned_m2=R * np.outer(s, s), gate_scale=float(1.0 / np.max(a)))

@@ -41,7 +41,8 @@ def static_script(duration_s: float, imu_profile, seed: int = 0, llh=OLSZTYN_LLH
     m = int(duration_s * gnss_rate_hz) + 1
     ft = np.arange(m) / gnss_rate_hz
     h_acc, v_acc, s_acc = 1.5, 2.5, 0.1
-    dn = rng.normal(0.0, [h_acc / 2, h_acc / 2, v_acc / 2], (m, 3))  # below the per-axis σ hAcc/√2: the reports are conservative
+    # below the per-axis σ the filter reads (hAcc/√2, vAcc): the reports are conservative
+    dn = rng.normal(0.0, [h_acc / 2, h_acc / 2, v_acc / 2], (m, 3))
     dllh = np.array([dpos_ned_to_dllh(llh[0], llh[2], d) for d in dn]).reshape(m, 3)
     llh_f = np.asarray(llh, dtype=float) + dllh
     v = rng.normal(0.0, s_acc / 2, (m, 3))
