@@ -158,5 +158,4 @@ def test_replay_smooth_with_estimated_states_is_one_sentence(tmp_path, capsys):
                  "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "--smooth: the smoother keeps the 15-state filter" in err and "Traceback" not in err
-    out = tmp_path / "out"
-    assert not out.exists() or not any(out.iterdir())
+    assert not (tmp_path / "out").exists()  # the directory it created for the run is gone again

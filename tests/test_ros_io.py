@@ -322,7 +322,8 @@ def test_bag_without_gnss_exits_non_zero_naming_it(example_part, tmp_path, capsy
     rc = replay_main([str(bag), "--out", str(tmp_path / "o"), "--imu-profile", "drive-0708-imu"])
     err = capsys.readouterr().err
     assert rc == 2 and "no GNSS input" in err and "sensor_msgs/msg/NavSatFix" in err
-    rc = replay_main([str(bag), "--topics", "imu=/imu/nope", "--imu-profile", "drive-0708-imu"])
+    rc = replay_main([str(bag), "--out", str(tmp_path / "o2"), "--topics", "imu=/imu/nope", "--imu-profile",
+                      "drive-0708-imu"])
     assert rc == 2 and "/imu/nope" in capsys.readouterr().err
 
 

@@ -4,8 +4,9 @@ A command's files are written into a staging directory inside ``--out`` and rena
 when the command has produced them all (a rename within one directory is atomic: a reader sees
 the old file or the new one, never half of one). Files the command can write but did not this
 time (``--no-plot``, a refused imu.yaml) are removed, so the directory never holds one run's
-plot beside another run's numbers. A command that fails leaves the previous outputs as they were.
-Files the command never writes (another command's, the user's) are not touched.
+plot beside another run's numbers. A command that fails leaves the previous outputs as they were,
+and a directory it created for them, still empty, is removed again. Files the command never
+writes (another command's, the user's) are not touched.
 """
 from __future__ import annotations
 
@@ -19,6 +20,8 @@ from typing import Iterable, Iterator
 from ins.errors import InputError
 
 STAGING_PREFIX = ".ins-staging-"
+#: output directories this process created (:func:`out_dir`): a failed command removes them if empty
+_CREATED: set[Path] = set()
 
 
 def out_dir(path, opt: str = "--out") -> Path:
@@ -28,7 +31,9 @@ def out_dir(path, opt: str = "--out") -> Path:
     if p.exists() and not p.is_dir():
         raise InputError(f"{opt} {p}: is a file, not a directory (name a directory: it is created)")
     try:
-        p.mkdir(parents=True, exist_ok=True)
+        if not p.exists():
+            p.mkdir(parents=True)
+            _CREATED.add(p.resolve())
     except (FileExistsError, NotADirectoryError):
         raise InputError(f"{opt} {p}: a parent of it is a file, not a directory") from None
     except OSError as e:
@@ -42,6 +47,7 @@ def staged_dir(path, names: Iterable[str], opt: str = "--out") -> Iterator[Path]
     success move each one written into ``path`` and remove the stale ones not written."""
     out = out_dir(path, opt)
     stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
+    ok = False
     try:
         yield stage
         written = {p.name for p in stage.iterdir()}
@@ -50,8 +56,11 @@ def staged_dir(path, names: Iterable[str], opt: str = "--out") -> Iterator[Path]
                 (out / n).unlink(missing_ok=True)
         for n in sorted(written):
             os.replace(stage / n, out / n)
+        ok = True
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+        if not ok and out.resolve() in _CREATED and not any(out.iterdir()):
+            out.rmdir()  # created for this run, which wrote nothing: no empty directory left behind
 
 
 @contextlib.contextmanager
