@@ -13,6 +13,18 @@ from typing import Callable, Sequence
 
 #: Exit statuses of every command: a result; no result or a failed check; bad input.
 EXIT_OK, EXIT_NO_RESULT, EXIT_BAD_INPUT = 0, 1, 2
+#: called when a command fails with one of the sentences below (``ins.cli.outputs`` registers the
+#: removal of the empty output directories the command created), and when it succeeds
+FAILURE_HOOKS: list[Callable[[], None]] = []
+SUCCESS_HOOKS: list[Callable[[], None]] = []
+
+
+def _run_hooks(hooks) -> None:
+    for hook in hooks:
+        try:
+            hook()
+        except OSError:  # tidying up must not hide the error being reported
+            pass
 
 
 class InsError(Exception):
@@ -47,8 +59,10 @@ def run_main(fn: Callable[[Sequence[str] | None], int | None], argv: Sequence[st
     prog = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "ins"
     try:
         rc = fn(argv)
+        _run_hooks(SUCCESS_HOOKS)
         return 0 if rc is None else int(rc)
     except (InsError, ProfileError) as e:
+        _run_hooks(FAILURE_HOOKS)
         print(f"{prog}: error: {e}", file=sys.stderr)
         return getattr(e, "exit_status", EXIT_BAD_INPUT)
     except BrokenPipeError:  # before OSError: a closed pipe (| head) is the reader's choice
@@ -56,8 +70,10 @@ def run_main(fn: Callable[[Sequence[str] | None], int | None], argv: Sequence[st
     except OSError as e:
         if e.filename is None:  # not about a file the user named: a bug or the machine, keep the trace
             raise
+        _run_hooks(FAILURE_HOOKS)
         print(f"{prog}: error: {e.filename}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
+        _run_hooks(FAILURE_HOOKS)
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

@@ -116,9 +116,10 @@ def test_ins_calibrate_on_the_real_drive(tmp_path, capsys):
 def test_ins_calibrate_bad_input_is_one_sentence(tmp_path, capsys):
     from ins.cli.calibrate import main
 
-    assert main([str(tmp_path / "missing.mcap"), "--out", str(tmp_path / "o")]) == 2
+    assert main([str(tmp_path / "missing.mcap"), "--out", str(tmp_path / "o" / "cal")]) == 2
     err = capsys.readouterr().err
     assert "missing.mcap" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()  # the directories created for the failed run are gone
     f = tmp_path / "afile"
     f.write_text("x")
     assert main([str(tmp_path / "missing.mcap"), "--out", str(f)]) == 2

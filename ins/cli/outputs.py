@@ -17,11 +17,24 @@ import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from ins.errors import InputError
+from ins.errors import FAILURE_HOOKS, SUCCESS_HOOKS, InputError
 
 STAGING_PREFIX = ".ins-staging-"
 #: output directories this process created (:func:`out_dir`): a failed command removes them if empty
 _CREATED: set[Path] = set()
+
+
+def remove_empty_created() -> None:
+    """Remove the output directories this process created that are still empty (a failed
+    command's: ``ins.errors.run_main`` calls this before it reports the failure)."""
+    for p in sorted(_CREATED, key=lambda x: len(x.parts), reverse=True):
+        if p.is_dir() and not any(p.iterdir()):
+            p.rmdir()
+        _CREATED.discard(p)
+
+
+FAILURE_HOOKS.append(remove_empty_created)
+SUCCESS_HOOKS.append(_CREATED.clear)  # a command that succeeded keeps what it created
 
 
 def out_dir(path, opt: str = "--out") -> Path:
@@ -32,8 +45,9 @@ def out_dir(path, opt: str = "--out") -> Path:
         raise InputError(f"{opt} {p}: is a file, not a directory (name a directory: it is created)")
     try:
         if not p.exists():
+            missing = [q.resolve() for q in (p, *p.parents) if not q.exists()]
             p.mkdir(parents=True)
-            _CREATED.add(p.resolve())
+            _CREATED.update(missing)
     except (FileExistsError, NotADirectoryError):
         raise InputError(f"{opt} {p}: a parent of it is a file, not a directory") from None
     except OSError as e:
