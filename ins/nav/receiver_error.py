@@ -24,7 +24,7 @@ import numpy as np
 
 from ins.config import Profile
 from ins.nav import layout as L
-from ins.nav.timing import correlated_position_error, white_variance
+from ins.nav.timing import correlated_position_error, reweighted_position_cov
 from ins.types import GnssFix
 
 
@@ -48,14 +48,13 @@ def receiver_error_model(filter_profile: Profile, gnss_profile: Profile | None) 
 def split_position_error(fix: GnssFix, white_sigma_m: float) -> tuple[GnssFix, np.ndarray]:
     """(the fix with its white part as its covariance, the correlated part's variance per NED
     axis, m²). The white part is ``white_sigma_m``² per horizontal axis and in proportion to the
-    axis' variance for the vertical, never more than the fix's own; the rest is correlated."""
-    R = np.asarray(fix.pos_cov(), dtype=float)
-    if not np.all(np.isfinite(R)):
+    axis' variance for the vertical, never more than the fix's own; the rest is correlated
+    (:func:`ins.nav.timing.reweighted_position_cov` with the correlated part's factor 0)."""
+    r = reweighted_position_cov(fix, white_sigma_m, 0.0)
+    if r is None:
         return fix, np.zeros(3)
-    var = np.diag(R).copy()
-    white = np.minimum(white_variance(var, white_sigma_m), var)
-    s = np.sqrt(np.where(var > 0, white / np.where(var > 0, var, 1.0), 1.0))
-    return dataclasses.replace(fix, pos_cov_ned_m2=R * np.outer(s, s)), np.maximum(var - white, 0.0)
+    R, _, corr = r
+    return dataclasses.replace(fix, pos_cov_ned_m2=R), corr
 
 
 def fix_for_filter(model: ReceiverErrorModel, fix: GnssFix, dt_s: float) -> tuple[GnssFix, np.ndarray | None]:

@@ -33,11 +33,21 @@ def fix_parts(t_fix: float, has_velocity: bool, use_velocity: bool, velocity_lag
     return parts
 
 
-def white_variance(var_ned_m2: np.ndarray, white_sigma_m: float) -> np.ndarray:
-    """The white part of a fix's per-axis variances: ``white_sigma_m``² on the horizontal axis
-    with the larger variance, the others (the vertical) in proportion to their own variance."""
-    ref = max(var_ned_m2[0], var_ned_m2[1], 1e-12)
-    return white_sigma_m**2 * var_ned_m2 / ref
+def reweighted_position_cov(fix, white_sigma_m: float, k: float):
+    """(the fix's position covariance with each axis' correlated part multiplied by ``k`` and its
+    white part kept, the per-axis factor applied to the variances, the correlated variance per
+    axis m²), or None for a non-finite covariance. The white part is ``white_sigma_m``² on the
+    horizontal axis with the larger variance, the others (the vertical) in proportion to their
+    own variance, never more than the axis' variance; the rest is correlated. The axes are scaled
+    by √factor, so the correlations between them stay."""
+    R = np.asarray(fix.pos_cov(), dtype=float)
+    if not np.all(np.isfinite(R)):
+        return None
+    var = np.diag(R).copy()
+    white = white_sigma_m**2 * var / max(var[0], var[1], 1e-12)
+    a = np.where(var > 0, (np.minimum(white, var) + np.maximum(var - white, 0.0) * k) / np.where(var > 0, var, 1.0), 1.0)
+    s = np.sqrt(a)
+    return R * np.outer(s, s), a, np.maximum(var - white, 0.0)
 
 
 def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: float):
@@ -50,16 +60,12 @@ def correlated_position_error(fix, dt_s: float, tau_s: float, white_sigma_m: flo
     scaled with the axis' σ for the vertical) is inflated by (1+ρ)/(1−ρ); the white part stays.
     Averaging over a window shorter than 2τ then never brings σ below the correlated error.
     """
-    R = np.asarray(fix.pos_cov(), dtype=float)
-    if not np.all(np.isfinite(R)):
-        return fix
     rho = math.exp(-max(dt_s, 1e-3) / tau_s)
-    k = (1.0 + rho) / (1.0 - rho)
-    var = np.diag(R).copy()
-    white = white_variance(var, white_sigma_m)
-    a = np.where(var > 0, (np.minimum(white, var) + np.maximum(var - white, 0.0) * k) / np.where(var > 0, var, 1.0), 1.0)
-    s = np.sqrt(a)
-    return dataclasses.replace(fix, pos_cov_ned_m2=R * np.outer(s, s), gate_scale=float(1.0 / np.max(a)))
+    r = reweighted_position_cov(fix, white_sigma_m, (1.0 + rho) / (1.0 - rho))
+    if r is None:
+        return fix
+    R, a, _ = r
+    return dataclasses.replace(fix, pos_cov_ned_m2=R, gate_scale=float(1.0 / np.max(a)))
 
 
 def too_late(t_meas: float, t_filter: float) -> bool:
