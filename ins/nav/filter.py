@@ -124,6 +124,10 @@ class ErrorStateFilter:
         return self.inst is not None and (self.inst.on or self.rx_tau_s > 0.0)
 
     @property
+    def estimates_installation(self) -> bool:
+        return self.inst is not None and self.inst.on
+
+    @property
     def n_states(self) -> int:
         """The error state's size: N_X, N_X_AUG (installation) or N_X_GNSS (receiver error)."""
         return L.N_X_GNSS if self.rx_tau_s > 0.0 else L.N_X_AUG if self.augmented else L.N_X
@@ -199,7 +203,7 @@ class ErrorStateFilter:
         degrees uncertain, the antenna's Ĉ_bn l and the attitude corrections are not linear in
         each other (the lever-arm Jacobian is taken at l̂), and a 1 m prior on l swings by metres
         on a single heading correction (seen on simulated starts at walking speed)."""
-        if not (self.augmented and self.inst.on) or self.inst_open or self.P.shape[0] != self.n_states:
+        if not self.estimates_installation or self.inst_open or self.P.shape[0] != self.n_states:
             return False
         if math.sqrt(max(self.P[L.X_YAW, L.X_YAW], 0.0)) > self.inst.open_yaw_sigma_rad:
             return False
@@ -221,7 +225,7 @@ class ErrorStateFilter:
     def installation(self, time_offset0_s: float):
         """The installation states with their σ (:class:`ins.nav.installation.InstallationEstimate`;
         ``time_offset0_s`` the profile's offset the residual adds to), or None unless augmented."""
-        if not (self.augmented and self.inst.on) or self.P.shape[0] != self.n_states:
+        if not self.estimates_installation or self.P.shape[0] != self.n_states:
             return None
         return installation_estimate(self.aug, self.P, time_offset0_s)
 
