@@ -46,7 +46,7 @@ def out_dir(path, opt: str = "--out") -> Path:
     try:
         if not p.exists():
             missing = [q.resolve() for q in (p, *p.parents) if not q.exists()]
-            p.mkdir(parents=True)
+            p.mkdir(parents=True, exist_ok=True)
             _CREATED.update(missing)
     except (FileExistsError, NotADirectoryError):
         raise InputError(f"{opt} {p}: a parent of it is a file, not a directory") from None
@@ -61,7 +61,6 @@ def staged_dir(path, names: Iterable[str], opt: str = "--out") -> Iterator[Path]
     success move each one written into ``path`` and remove the stale ones not written."""
     out = out_dir(path, opt)
     stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
-    ok = False
     try:
         yield stage
         written = {p.name for p in stage.iterdir()}
@@ -70,11 +69,8 @@ def staged_dir(path, names: Iterable[str], opt: str = "--out") -> Iterator[Path]
                 (out / n).unlink(missing_ok=True)
         for n in sorted(written):
             os.replace(stage / n, out / n)
-        ok = True
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-        if not ok and out.resolve() in _CREATED and not any(out.iterdir()):
-            out.rmdir()  # created for this run, which wrote nothing: no empty directory left behind
 
 
 @contextlib.contextmanager
