@@ -170,9 +170,9 @@ def write_nav_log(path, loaded: LoadedLog, cfg, out, extra_meta: dict[str, str] 
             origin = ros_pose.map_origin(sol, loaded.fixes)
             w.write_metadata("map_origin", ros_pose.origin_metadata(origin))
             ns = _log_ns(sol.t_s)
-            odom = ros_pose.odometry_messages(sol, origin, ns)
-            w.write_messages("/nav/odom", ns, odom)
-            w.write_messages("/tf", ns, ros_pose.tf_messages(odom))
+            odom, tf = ros_pose.encode_odometry_tf(sol, origin, ns)
+            w.write_encoded("/nav/odom", ns, odom)
+            w.write_encoded("/tf", ns, tf)
             m = mounting(cfg.mounting_profile)
             # latched mounting: stamped at the file's first message so a player has it from the start
             t0 = int(min([ns[0]] + [_log_ns([f.t_s])[0] for f in loaded.fixes[:1]]))

@@ -316,3 +316,28 @@ def test_output_decimation_in_pieces_equals_one_pass():
     edge = np.array([0.3 - 1e-12, 0.31])
     assert first_in_bins(edge, 10.0, eps=1e-9)[0].tolist() == [True, False]
     assert first_in_bins(edge, 10.0)[0].tolist() == [True, True]
+
+
+def test_vectorized_navsat_of_fixes_is_byte_identical_to_the_generic_encoder():
+    """/gnss/fix of a replay's nav.mcap (LogWriter.write_navsatfix, numpy rows) carries the bytes
+    mcap-ros2-support's Writer writes for the live path's dicts (_navsat): a fix with a full
+    covariance, an RTK one, one with hAcc/vAcc only, one with unknown accuracy (NaN → 0, type 0),
+    an invalid one (status −1); and no fixes at all."""
+    from cdr_reference import reference_cdr
+    from ins.log import schemas as S
+    from ins.log.writer import _navsat, encode_navsat_fixes, stamp_of
+    from ins.types import CARRIER_FIXED
+
+    cov = np.array([[0.04, 0.01, 0.0], [0.01, 0.09, -0.02], [0.0, -0.02, 0.25]])
+    t0 = 1.436e9 + 0.123456789
+    fixes = [GnssFix(t0, 0.71, -1.87, 1550.0, pos_cov_ned_m2=cov),
+             GnssFix(t0 + 1, 0.71, -1.87, 1551.0, carrier=CARRIER_FIXED, pos_cov_ned_m2=cov * 1e-4),
+             GnssFix(t0 + 2, 0.7100001, -1.8700001, 1552.0, h_acc_m=2.5, v_acc_m=4.0),
+             GnssFix(t0 + 3, 0.71, -1.87, 1553.0),
+             GnssFix(t0 + 4, 0.71, -1.87, 1554.0, h_acc_m=2.5, v_acc_m=4.0, valid=False)]
+    ns, datas = encode_navsat_fixes(fixes)
+    ref = reference_cdr(*S.TOPICS["/gnss/fix"], [_navsat(f) for f in fixes])
+    assert datas == ref
+    assert list(ns) == [stamp_of(f.t_s)[2] for f in fixes]
+    ns0, d0 = encode_navsat_fixes([])
+    assert d0 == [] and len(ns0) == 0

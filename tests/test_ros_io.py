@@ -359,3 +359,28 @@ def test_evo_reads_the_tum_export_against_the_fixes(replayed, example_part):
     rmse = ape.get_statistic(metrics.StatisticsType.rmse)
     print(f"evo APE translation rmse {rmse:.4f} m over {ref.num_poses} fixes")
     assert rmse < 0.10, rmse
+
+
+def test_vectorized_odometry_and_tf_are_byte_identical_to_the_generic_encoder():
+    """The replay's /nav/odom and /tf (ros_pose.encode_odometry_tf, numpy rows) are the bytes
+    mcap-ros2-support's Writer writes for odometry_messages / tf_messages of the same epochs,
+    an unknown σ (NaN → variance 0) and a pitch near 90° included; and nothing for no epochs."""
+    from cdr_reference import reference_cdr
+    from ins.types import SolutionBatch
+
+    rng = np.random.default_rng(11)
+    n = 9
+    sig = np.abs(rng.normal(size=(n, 15)))
+    sig[2, 0] = np.nan
+    rpy = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-np.pi, np.pi, n)])
+    rpy[4, 1] = np.pi / 2 - 1e-9
+    sol = SolutionBatch(1.436e9 + np.sort(rng.uniform(0, 500, n)), rng.uniform(0.6, 0.8, n),
+                        rng.uniform(-1.9, -1.8, n), rng.uniform(1500, 1600, n), rng.normal(size=(n, 3)), rpy,
+                        rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-5, sig)
+    origin = (0.7, -1.85, 1540.0)
+    ns = gps_s_to_log_ns(sol.t_s)
+    odom, tf = ros_pose.encode_odometry_tf(sol, origin, ns)
+    dicts = ros_pose.odometry_messages(sol, origin, ns)
+    assert odom == reference_cdr(*S.TOPICS["/nav/odom"], dicts)
+    assert tf == reference_cdr(*S.TOPICS["/tf"], ros_pose.tf_messages(dicts))
+    assert ros_pose.encode_odometry_tf(sol[:0], origin, ns[:0]) == ([], [])

@@ -98,6 +98,28 @@ def test_dcm_to_quat(seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
+def test_stacked_forms_equal_the_single_ones(seed):
+    """euler_to_dcm_stack / dcm_to_quat_stack (the writers' vectorized forms) against scipy and
+    row by row against the single-rotation functions; the rotations include the half turns and
+    the gimbal-near ones, so every Shepperd branch is taken (asserted)."""
+    ypr = np.vstack([np.random.default_rng(seed).uniform(-np.pi, np.pi, (N, 3)), _gimbal_near(seed)])
+    rpy = ypr[:, ::-1]
+    C = R.euler_to_dcm_stack(rpy)
+    np.testing.assert_allclose(C, Rotation.from_euler("ZYX", ypr).as_matrix(), rtol=0, atol=ATOL)
+    np.testing.assert_allclose(C, np.array([R.euler_to_dcm(*a) for a in rpy]), rtol=0, atol=ATOL)
+    rot = _rotations(seed)
+    Cs = rot.as_matrix()
+    q = R.dcm_to_quat_stack(Cs)
+    tr = np.trace(Cs, axis1=1, axis2=2)
+    branches = np.argmax(np.column_stack([tr, Cs[:, 0, 0], Cs[:, 1, 1], Cs[:, 2, 2]]), axis=1)
+    assert set(branches) == {0, 1, 2, 3}
+    assert np.all(q[:, 0] >= 0)
+    _same_quat(q, _wxyz(rot))
+    np.testing.assert_allclose(q, np.array([R.dcm_to_quat(c) for c in Cs]), rtol=0, atol=ATOL)
+    assert R.dcm_to_quat_stack(np.eye(3)).shape == (1, 4)
+
+
+@pytest.mark.parametrize("seed", range(3))
 def test_quat_mult_is_composition(seed):
     """q_ac = q_ab ⊗ q_bc is the rotation a ← b applied after b ← c: scipy's rot_ab * rot_bc."""
     a, b = _random(seed), _random(seed + 10)

@@ -209,6 +209,66 @@ def decoder(schema_name: str, msgdef: str) -> Callable[[bytes], Any]:
     return dec
 
 
+def fixed_layout(fields) -> tuple[np.dtype, dict[str, Any]]:
+    """The CDR of a message whose every field has a fixed size, as a numpy structured row, so
+    that n messages are built at once (:func:`fixed_rows`). ``fields`` in schema order:
+    ``(name, code, count)`` for ``count`` values of a numpy type code (``"<f8"``, ``"<u4"``,
+    ``"i1"``…; a sequence's u32 count is one such field) or ``(name, "string", text)`` for a
+    string constant to every row. Returns (dtype, the constant fields' values); padding fields
+    (``_padK``) align each value to its size from the byte after the encapsulation header."""
+    out: list[tuple] = [("_encap", "V4")]
+    consts: dict[str, Any] = {"_encap": np.void(ENCAP)}
+    pos = 0
+
+    def align(size: int) -> None:
+        nonlocal pos
+        pad = (-pos) % size
+        if pad:
+            out.append((f"_pad{len(out)}", f"V{pad}"))
+            pos += pad
+
+    for name, code, arg in fields:
+        if code == "string":
+            b = arg.encode() + b"\x00"
+            align(4)
+            out += [(name + "_len", "<u4"), (name, f"V{len(b)}")]
+            consts[name + "_len"], consts[name] = len(b), np.void(b)
+            pos += 4 + len(b)
+        else:
+            size = np.dtype(code).itemsize
+            align(size)
+            out.append((name, code) if arg == 1 else (name, code, (arg,)))
+            pos += size * arg
+    return np.dtype(out), consts
+
+
+def fixed_rows(layout: tuple[np.dtype, dict[str, Any]], n: int, values: dict[str, Any]) -> list[bytes]:
+    """n messages of a :func:`fixed_layout`: its constants, then ``values`` (field → (n,…) array
+    or scalar), every field left out zero; one ``bytes`` per message."""
+    dt, consts = layout
+    a = np.zeros(n, dt)
+    for k, v in consts.items():
+        a[k] = v
+    for k, v in values.items():
+        a[k] = v
+    b = a.tobytes()
+    w = dt.itemsize
+    return [b[i * w:(i + 1) * w] for i in range(n)]
+
+
+def stamp_fields(ns: np.ndarray) -> dict[str, np.ndarray]:
+    """builtin_interfaces/Time (``sec``, ``nsec``) of ROS times in ns."""
+    sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def navsat_layout(frame_id: str):
+    """sensor_msgs/NavSatFix (header, status, service, lat/lon/alt °/°/m, ENU covariance[9], its
+    type) with ``frame_id``: :func:`ins.log.cdr.fixed_layout`."""
+    return fixed_layout([("sec", "<i4", 1), ("nsec", "<u4", 1), ("fid", "string", frame_id), ("status", "i1", 1),
+                         ("service", "<u2", 1), ("llh", "<f8", 3), ("cov", "<f8", 9), ("ctype", "u1", 1)])
+
+
 def _header_prefix(frame_id: str) -> tuple[bytes, int]:
     """Bytes of frame_id's CDR string and the padding that aligns the next float64 to 8."""
     fid = frame_id.encode() + b"\x00"

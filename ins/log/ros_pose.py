@@ -15,10 +15,10 @@ v_base = F · C_bnᵀ · v_ned. Quaternions are ROS order (x, y, z, w).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 from gnss.geodesy import geodetic_to_ned
+from ins.log.cdr import fixed_layout, fixed_rows, stamp_fields
 from ins.nav.layout import S_ATT, S_POS, S_VEL
+from ins.rotation import dcm_to_quat_stack, euler_to_dcm_stack
 from ins.types import GnssFix, SolutionBatch
 
 MAP_FRAME = "map"
@@ -30,6 +30,8 @@ T_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 F_FLU_FRD = np.diag([1.0, -1.0, -1.0])
 #: NED column order of an ENU vector of variances (E from N's σ, N from E's, U from D's)
 _NED_TO_ENU = [1, 0, 2]
+#: the project's scalar-first quaternion [w, x, y, z] → ROS's geometry_msgs order [x, y, z, w]
+_XYZW = [1, 2, 3, 0]
 #: variance written for a quantity the solution does not estimate (angular rate): "ignore it",
 #: the robot_localization habit for unmeasured axes
 UNKNOWN_VARIANCE = 1e6
@@ -59,8 +61,7 @@ def origin_from_metadata(meta: dict[str, str]) -> tuple[float, float, float]:
 
 def C_bn_of(rpy_rad: np.ndarray) -> np.ndarray:
     """(N,3,3) body FRD → NED of ZYX roll, pitch, yaw (C_bn = Rz(ψ)·Ry(θ)·Rx(φ))."""
-    rpy = np.atleast_2d(rpy_rad)
-    return Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix()
+    return euler_to_dcm_stack(rpy_rad)
 
 
 def enu_position(sol: SolutionBatch, origin: tuple[float, float, float]) -> np.ndarray:
@@ -72,7 +73,7 @@ def enu_position(sol: SolutionBatch, origin: tuple[float, float, float]) -> np.n
 def quat_map_base(rpy_rad: np.ndarray) -> np.ndarray:
     """(N,4) x, y, z, w of base_link (FLU) in map (ENU)."""
     R = T_ENU_NED @ C_bn_of(rpy_rad) @ F_FLU_FRD
-    return Rotation.from_matrix(R).as_quat()
+    return dcm_to_quat_stack(R)[:, _XYZW]
 
 
 def _velocity_base(sol: SolutionBatch) -> tuple[np.ndarray, np.ndarray]:
@@ -114,8 +115,38 @@ def odometry_messages(sol: SolutionBatch, origin, log_ns: np.ndarray) -> list[di
     return out
 
 
+#: nav_msgs/Odometry map → base_link: header, child, pose (position, orientation xyzw), its
+#: covariance[36], twist (linear, angular), its covariance[36] (ins.log.cdr.fixed_layout)
+_ODOMETRY = fixed_layout([("sec", "<i4", 1), ("nsec", "<u4", 1), ("fid", "string", MAP_FRAME),
+                          ("child", "string", BASE_FRAME), ("pose", "<f8", 7), ("pose_cov", "<f8", 36),
+                          ("twist", "<f8", 6), ("twist_cov", "<f8", 36)])
+#: tf2_msgs/TFMessage of one map → base_link TransformStamped (count 1)
+_TF = fixed_layout([("count", "<u4", 1), ("sec", "<i4", 1), ("nsec", "<u4", 1), ("fid", "string", MAP_FRAME),
+                    ("child", "string", BASE_FRAME), ("transform", "<f8", 7)])
+
+
+def encode_odometry_tf(sol: SolutionBatch, origin, log_ns: np.ndarray) -> tuple[list[bytes], list[bytes]]:
+    """The CDR of :func:`odometry_messages` and of :func:`tf_messages` of them, built as numpy rows
+    (byte-identical to the generic encoder, tests/test_ros_pose.py): one Python dict per epoch
+    cost a replay more than its filter."""
+    n = len(sol)
+    pose = np.column_stack([enu_position(sol, origin), quat_map_base(sol.rpy_rad)]) if n else np.zeros((0, 7))
+    v, v_cov = _velocity_base(sol)
+    pc = np.zeros((n, 6, 6))
+    i3 = np.arange(3)
+    pc[:, i3, i3] = np.nan_to_num(sol.sigma[:, S_POS] ** 2)[:, _NED_TO_ENU]
+    pc[:, i3 + 3, i3 + 3] = np.nan_to_num(sol.sigma[:, S_ATT] ** 2)[:, _NED_TO_ENU]
+    tc = np.zeros((n, 6, 6))
+    tc[:, :3, :3] = v_cov
+    tc[:, i3 + 3, i3 + 3] = UNKNOWN_VARIANCE
+    stamp = stamp_fields(log_ns)
+    odom = fixed_rows(_ODOMETRY, n, {**stamp, "pose": pose, "pose_cov": pc.reshape(n, 36),
+                                     "twist": np.column_stack([v, np.zeros((n, 3))]), "twist_cov": tc.reshape(n, 36)})
+    return odom, fixed_rows(_TF, n, {**stamp, "count": 1, "transform": pose})
+
+
 def _transform(ns: int, parent: str, child: str, t: np.ndarray, R: np.ndarray) -> dict:
-    q = Rotation.from_matrix(R).as_quat()
+    q = dcm_to_quat_stack(R)[0, _XYZW]
     return {"header": {"stamp": _msg_stamp(ns), "frame_id": parent}, "child_frame_id": child,
             "transform": {"translation": dict(zip("xyz", np.asarray(t, float).tolist())),
                           "rotation": dict(zip("xyzw", q.tolist()))}}

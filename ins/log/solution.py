@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from gnss.gpstime import gps_s_to_log_ns
+from ins.log.cdr import fixed_layout, fixed_rows, navsat_layout, stamp_fields
 from ins.nav.layout import S_POS, X_POS
 from ins.types import SolutionBatch
 
@@ -43,7 +44,7 @@ def decimate(sol: SolutionBatch, rate_hz: float | None) -> SolutionBatch:
 # Vectorized CDR of /nav/state and /nav/fix, byte-identical to the generic encoder
 # (tests/test_replay.py): their layouts are fixed, so numpy builds every row at once where the
 # generic encoder costs more per message than a filter step (docs/log-format.md).
-_ENCAP = b"\x00\x01\x00\x00"
+_NAV_STATE = fixed_layout([("sec", "<i4", 1), ("nsec", "<u4", 1), ("fid", "string", "ned"), ("f", "<f8", 31)])
 
 
 def _log_ns(t_s: np.ndarray) -> np.ndarray:
@@ -51,21 +52,16 @@ def _log_ns(t_s: np.ndarray) -> np.ndarray:
     return np.atleast_1d(gps_s_to_log_ns(np.asarray(t_s, float)))
 
 
+_NAV_FIX = navsat_layout("imu")
+
+
 def encode_nav_state(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
     """ins_msgs/NavState rows: header(stamp, "ned"), t, lat, lon, h, v[3], rpy[3], b_a[3], b_g[3],
     sigma[15] — 31 float64 that start 8-aligned right after the 16-byte header."""
-    n = len(sol)
     ns = _log_ns(sol.t_s)
-    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"), ("f", "<f8", (31,))])
-    a = np.zeros(n, dt)
-    a["e"] = np.void(_ENCAP)
-    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
-    a["len"], a["fid"] = 4, b"ned"
-    a["f"] = np.column_stack([sol.t_s, sol.lat_rad, sol.lon_rad, sol.h_m, sol.v_ned_mps, sol.rpy_rad,
-                              sol.b_a_mps2, sol.b_g_rps, sol.sigma])
-    b = a.tobytes()
-    w = dt.itemsize
-    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
+    f = np.column_stack([sol.t_s, sol.lat_rad, sol.lon_rad, sol.h_m, sol.v_ned_mps, sol.rpy_rad,
+                         sol.b_a_mps2, sol.b_g_rps, sol.sigma])
+    return ns, fixed_rows(_NAV_STATE, len(sol), {**stamp_fields(ns), "f": f})
 
 
 def encode_nav_fix(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
@@ -73,25 +69,15 @@ def encode_nav_fix(sol: SolutionBatch) -> tuple[np.ndarray, list[bytes]]:
     service 1, degrees, ENU diagonal covariance from σ (type 2 when σ is finite, non-finite → 0)."""
     n = len(sol)
     ns = _log_ns(sol.t_s)
-    dt = np.dtype([("e", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4"), ("fid", "S4"),
-                   ("status", "i1"), ("pad", "V1"), ("service", "<u2"), ("pad2", "V4"),
-                   ("llh", "<f8", (3,)), ("cov", "<f8", (9,)), ("ctype", "u1")])
-    a = np.zeros(n, dt)
-    a["e"] = np.void(_ENCAP)
-    a["sec"], a["nsec"] = ns // 1_000_000_000, ns % 1_000_000_000
-    a["len"], a["fid"] = 4, b"imu"
-    a["service"] = 1
     deg = np.array([math.degrees(x) for x in sol.lat_rad]), np.array([math.degrees(x) for x in sol.lon_rad])
-    a["llh"] = np.column_stack([deg[0], deg[1], sol.h_m])
     sig = sol.sigma
     cov = np.zeros((n, 9))
     e, n_, u = sig[:, X_POS + 1], sig[:, X_POS], sig[:, X_POS + 2]  # NED σ → ENU
     cov[:, 0], cov[:, 4], cov[:, 8] = e ** 2, n_ ** 2, u ** 2
-    a["cov"] = np.where(np.isfinite(cov), cov, 0.0)
-    a["ctype"] = np.where(np.all(np.isfinite(sig[:, S_POS]), axis=1), 2, 0)
-    b = a.tobytes()
-    w = dt.itemsize
-    return ns, [b[i * w:(i + 1) * w] for i in range(n)]
+    return ns, fixed_rows(_NAV_FIX, n, {**stamp_fields(ns), "service": 1,
+                                        "llh": np.column_stack([deg[0], deg[1], sol.h_m]),
+                                        "cov": np.where(np.isfinite(cov), cov, 0.0),
+                                        "ctype": np.where(np.all(np.isfinite(sig[:, S_POS]), axis=1), 2, 0)})
 
 
 def write_solution_fast(w, sol: SolutionBatch, state_topic: str = "/nav/state", fix_topic: str = "/nav/fix") -> None:

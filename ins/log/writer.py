@@ -38,7 +38,7 @@ from gnss.gpstime import gps_s_to_log_ns
 from gnss.leapseconds import GPS_UTC_LEAP_S, TABLE_VALID_UNTIL
 from ins.config import Profile
 from ins.log import schemas as S
-from ins.log.cdr import ImuCodec, ImuMetaCodec, encode_innovation, encoder
+from ins.log.cdr import ImuCodec, ImuMetaCodec, encode_innovation, encoder, fixed_rows, navsat_layout, stamp_fields
 from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "warn": 30, "error": 40, "fatal": 50}
@@ -238,8 +238,8 @@ class LogWriter:
     def write_navsatfix(self, fixes: Iterable[GnssFix]) -> None:
         """/gnss/fix alone (sensor_msgs/NavSatFix) for each fix: the copy of a log's fixes a
         replay's nav.mcap carries beside the solution."""
-        fixes = list(fixes)
-        self.write_messages("/gnss/fix", [stamp_of(f.t_s)[2] for f in fixes], [_navsat(f) for f in fixes])
+        ns, datas = encode_navsat_fixes(list(fixes))
+        self.write_encoded("/gnss/fix", ns, datas)
 
     def write_fix(self, fix: GnssFix) -> None:
         """/gnss/fix (NavSatFix, ENU covariance per REP-145), /gnss/velocity (ENU twist, REP-103)
@@ -459,6 +459,26 @@ def _navsat(fix: GnssFix) -> dict:
             "latitude": math.degrees(fix.lat_rad), "longitude": math.degrees(fix.lon_rad),
             "altitude": float(fix.h_m), "position_covariance": _clean(enu.ravel()),
             "position_covariance_type": 3 if known else (2 if np.all(np.isfinite(enu)) else 0)}
+
+
+_NAVSAT_FIX = navsat_layout("gnss_antenna")
+
+
+def encode_navsat_fixes(fixes: list[GnssFix]) -> tuple[np.ndarray, list[bytes]]:
+    """(log ns, CDR) of :func:`_navsat` of each fix, built as numpy rows (byte-identical to the
+    generic encoder, tests/test_log.py)."""
+    n = len(fixes)
+    ns = np.array([stamp_of(f.t_s)[2] for f in fixes], dtype=np.int64)
+    cov = np.zeros((n, 9))
+    status, ctype = np.zeros(n, np.int8), np.zeros(n, np.uint8)
+    for k, f in enumerate(fixes):
+        enu = _ned_to_enu_cov(f.pos_cov()).ravel()
+        cov[k] = np.where(np.isfinite(enu), enu, 0.0)
+        status[k] = -1 if not f.usable else (2 if f.carrier else 0)
+        ctype[k] = 3 if f.pos_cov_ned_m2 is not None else (2 if np.all(np.isfinite(enu)) else 0)
+    llh = np.array([[math.degrees(f.lat_rad), math.degrees(f.lon_rad), float(f.h_m)] for f in fixes]).reshape(n, 3)
+    return ns, fixed_rows(_NAVSAT_FIX, n, {**stamp_fields(ns), "status": status, "service": 1, "llh": llh,
+                                           "cov": cov, "ctype": ctype})
 
 
 def _white_noise_densities(p: Profile | str) -> tuple[np.ndarray, np.ndarray]:
