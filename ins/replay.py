@@ -252,9 +252,7 @@ def format_summary(s: ReplaySummary) -> str:
     if s.installation:
         from ins.nav.installation import InstallationEstimate
 
-        e = s.installation
-        lines.append(InstallationEstimate(np.asarray(e["lever_arm_b_m"]), np.asarray(e["lever_arm_b_m_sigma"]),
-                                          e["time_offset_s"], e["time_offset_s_sigma"]).text())
+        lines.append(InstallationEstimate.from_dict(s.installation).text())
     t = s.timings_s
     if t:
         core = t.get("total", 0) - t.get("rerun", 0)  # the .rrd/viewer is an optional extra sink

@@ -69,6 +69,41 @@ def test_time_offset_residual_learnt():
     assert est["lever_arm_b_m_sigma"] == [0.0, 0.0, 0.0]
 
 
+@pytest.mark.slow
+def test_an_offset_learnt_far_from_its_start_is_reported_unreliable():
+    """A residual offset of −0.25 s (5σ of the 0.05 s prior: the profile at 0, the IMU's clock
+    0.25 s ahead of GPS) is learnt short (seed 0: −0.2315 ± 0.0042 s at 400 s, docs/navigation.md):
+    the run's installation event is a warning that says so and names the value to start from; the
+    one-σ residual of the default study (0.05 s) stays an info line without it."""
+    from dataclasses import replace as dc_replace
+
+    from tools.installation_states_study import TRUTH, one
+
+    est, out, _, _ = one(0, 400.0, estimate=("time_offset",), inst=dc_replace(TRUTH, time_offset_s=-0.25),
+                         profile_offset_s=0.0)
+    ev = [e for e in out.events if e.kind == "installation" and "installation estimate" in e.text]
+    assert len(ev) == 1 and ev[0].level == "warning", ev
+    assert "beyond 3× its prior σ" in ev[0].text and "run again from imu.time_offset_s = " in ev[0].text
+    assert est["time_offset_s"] < -0.15  # it did learn most of it: −0.23 s measured
+    out, _ = _run(("time_offset",), duration_s=120.0)
+    ev = [e for e in out.events if e.kind == "installation" and "installation estimate" in e.text]
+    assert len(ev) == 1 and ev[0].level == "info" and "run again" not in ev[0].text, ev
+
+
+def test_moved_too_far_is_three_prior_sigmas_of_the_learnt_offset():
+    from ins.nav.installation import InstallationEstimate
+
+    def est(moved, sigma=0.004, prior=0.05):
+        return InstallationEstimate(np.zeros(3), np.zeros(3), -0.1 + moved, sigma, moved, prior)
+
+    assert not est(0.149).moved_too_far() and est(0.151).moved_too_far() and est(-0.151).moved_too_far()
+    assert not est(0.5, sigma=0.0).moved_too_far()  # the offset held: nothing learnt
+    assert est(0.2).level() == "warning" and est(0.1).level() == "info"
+    for e in (est(0.2), InstallationEstimate(np.ones(3), np.zeros(3), 0.1, 0.0)):  # the summary's round trip
+        back = InstallationEstimate.from_dict(e.as_dict())
+        assert back.text() == e.text() and back.as_dict() == e.as_dict()
+
+
 def test_start_covariance_carries_the_installation_it_placed_the_state_with():
     """A start's position is the fix's antenna moved by −Ĉl̂ at the fix's time: its error is
     ε − Cδl + vδΔ, its velocity's ε + aδΔ. The augmented P must say so (else the first fixes pin

@@ -227,7 +227,7 @@ class ErrorStateFilter:
         ``time_offset0_s`` the profile's offset the residual adds to), or None unless augmented."""
         if not self.estimates_installation or self.P.shape[0] != self.n_states:
             return None
-        return installation_estimate(self.aug, self.P, time_offset0_s)
+        return installation_estimate(self.aug, self.P, time_offset0_s, self.inst.dtau_sigma_s)
 
     @property
     def coning(self) -> bool:

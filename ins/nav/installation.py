@@ -144,25 +144,63 @@ class InstallationEstimate:
     lever_arm_b_m_sigma: np.ndarray  # 0 where held
     time_offset_s: float  # total: the profile's time_offset_s + Δ (t_gps = t_imu + τ)
     time_offset_s_sigma: float
+    #: Δ, the offset learnt on top of the profile's (s), and the prior 1σ it was learnt against
+    time_offset_moved_s: float = 0.0
+    time_offset_prior_sigma_s: float = math.inf
+
+    #: a learnt offset beyond this many prior σ from where it started is reported as unreliable
+    MOVED_PRIOR_SIGMAS = 3.0
+
+    def moved_too_far(self) -> bool:
+        """The offset moved further from the profile's than one run learns it: on simulated cars
+        a residual of 0.25 s (5 prior σ) ended 19–22 ms short at ~4σ, one of 0.10–0.15 s within
+        1σ (docs/navigation.md "Installation states")."""
+        return (self.time_offset_s_sigma > 0
+                and abs(self.time_offset_moved_s) > self.MOVED_PRIOR_SIGMAS * self.time_offset_prior_sigma_s)
+
+    def level(self) -> str:
+        return "warning" if self.moved_too_far() else "info"
 
     def as_dict(self) -> dict:
+        prior = self.time_offset_prior_sigma_s
         return {"lever_arm_b_m": [float(x) for x in self.lever_arm_b_m],
                 "lever_arm_b_m_sigma": [float(x) for x in self.lever_arm_b_m_sigma],
-                "time_offset_s": float(self.time_offset_s), "time_offset_s_sigma": float(self.time_offset_s_sigma)}
+                "time_offset_s": float(self.time_offset_s), "time_offset_s_sigma": float(self.time_offset_s_sigma),
+                "time_offset_moved_s": float(self.time_offset_moved_s),
+                "time_offset_prior_sigma_s": float(prior) if math.isfinite(prior) else None}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "InstallationEstimate":
+        """Inverse of :meth:`as_dict` (a summary.json written before the moved/prior keys reads
+        as nothing moved)."""
+        prior = d.get("time_offset_prior_sigma_s")
+        return cls(np.asarray(d["lever_arm_b_m"], float), np.asarray(d["lever_arm_b_m_sigma"], float),
+                   float(d["time_offset_s"]), float(d["time_offset_s_sigma"]), float(d.get("time_offset_moved_s", 0.0)),
+                   math.inf if prior is None else float(prior))
 
     def text(self) -> str:
         lv = ", ".join(f"{v:+.3f} ± {s:.3f}" if s > 0 else f"{v:+.3f} (held)"
                        for v, s in zip(self.lever_arm_b_m, self.lever_arm_b_m_sigma))
         tau = (f"{self.time_offset_s:+.4f} ± {self.time_offset_s_sigma:.4f} s" if self.time_offset_s_sigma > 0
                else f"{self.time_offset_s:+.4f} s (held)")
-        return f"installation estimate: lever arm ({lv}) m, time offset {tau}"
+        out = f"installation estimate: lever arm ({lv}) m, time offset {tau}"
+        if self.moved_too_far():
+            out += (f"; the offset moved {self.time_offset_moved_s:+.3f} s from the profile's, beyond "
+                    f"{self.MOVED_PRIOR_SIGMAS:g}× its prior σ ({self.time_offset_prior_sigma_s:.3f} s), and an offset "
+                    f"learnt this far from its start lands short of the truth: run again from "
+                    f"imu.time_offset_s = {self.time_offset_s:+.4f} in the mounting profile, or from ins-calibrate's")
+        return out
 
 
-def installation_estimate(aug: np.ndarray, P: np.ndarray, time_offset0_s: float) -> InstallationEstimate:
-    """The estimate in ``aug`` with its σ from P's installation block."""
+def installation_estimate(aug: np.ndarray, P: np.ndarray, time_offset0_s: float,
+                          time_offset_prior_sigma_s: float = math.inf) -> InstallationEstimate:
+    """The estimate in ``aug`` with its σ from P's installation block (``time_offset_prior_sigma_s``
+    the prior σ of the learnt offset, for :meth:`InstallationEstimate.moved_too_far`)."""
     d = np.diag(P)[L.N_X:L.N_X_AUG]
     sig = np.sqrt(np.clip(d, 0.0, None))
     return InstallationEstimate(lever_arm_b_m=aug[L.G_LEVER:L.G_LEVER + 3].copy(),
                                 lever_arm_b_m_sigma=sig[L.G_LEVER:L.G_LEVER + 3].copy(),
                                 time_offset_s=float(time_offset0_s + aug[L.G_DTAU]),
-                                time_offset_s_sigma=float(sig[L.G_DTAU]) if math.isfinite(sig[L.G_DTAU]) else 0.0)
+                                time_offset_s_sigma=float(sig[L.G_DTAU]) if math.isfinite(sig[L.G_DTAU]) else 0.0,
+                                time_offset_moved_s=float(aug[L.G_DTAU]),
+                                time_offset_prior_sigma_s=float(time_offset_prior_sigma_s))

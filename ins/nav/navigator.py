@@ -196,7 +196,7 @@ class Navigator:
         self._process(math.inf, final=True)
         est = installation_of(self)
         if est is not None:
-            self._emit(self.filter.t, "installation", est.text())
+            self._emit(self.filter.t, "installation", est.text(), est.level())
         return replace(self._collect(), installation=None if est is None else est.as_dict())
 
     # --- internals ------------------------------------------------------------------------
