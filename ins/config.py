@@ -13,6 +13,7 @@ reports and comparison, not read by the filter.
 """
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -334,6 +335,15 @@ def loads_profile(text: str, name: str = "<string>", kind: str | None = None) ->
 
 # --- where the bundled profiles live ------------------------------------------------------
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+def with_values(profile: Profile, values: dict) -> Profile:
+    """A copy of ``profile`` with ``{"section.key": value}`` set (validated as a file would be)."""
+    data = copy.deepcopy(profile.data)
+    for dotted, v in values.items():
+        sec, key = dotted.split(".")
+        data.setdefault(sec, {})[key] = v
+    return loads_profile(dumps_toml(data), profile.path, profile.kind)
 
 
 def config_path(rel: str) -> Path:

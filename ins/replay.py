@@ -140,6 +140,37 @@ def feed(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], Non
     return pipeline.run(cfg, imu, fixes)
 
 
+#: most passes of a replay whose learnt time offset moved too far from its start
+#: (:meth:`ins.nav.installation.InstallationEstimate.moved_too_far`)
+OFFSET_PASSES = 3
+
+
+def feed_offset_passes(cfg, imu: ImuBatch, fixes: list[GnssFix], progress: Callable[[int], None] | None = None):
+    """:func:`feed`, then, while the time offset the filter learnt moved further from the
+    profile's than one run learns it, again from the learnt value (the mounting profile's
+    ``imu.time_offset_s`` set to it), at most :data:`OFFSET_PASSES` runs in all: a residual of a
+    quarter second is learnt 20–60 ms short by one forward run, and to within its σ by a second
+    from there (docs/navigation.md "Installation states"). Returns (output, the config of the
+    last pass, one sentence per extra pass)."""
+    from dataclasses import replace
+
+    from ins.config import with_values
+    from ins.nav.installation import InstallationEstimate
+
+    out = feed(cfg, imu, fixes, progress=progress)
+    notes = []
+    for k in range(1, OFFSET_PASSES):
+        est = InstallationEstimate.from_dict(out.installation) if out.installation else None
+        if est is None or not est.moved_too_far():
+            break
+        notes.append(f"time offset: pass {k} moved it {est.time_offset_moved_s:+.3f} s to {est.time_offset_s:+.4f} s, "
+                     f"beyond {est.MOVED_PRIOR_SIGMAS:g} prior σ: pass {k + 1} starts from there")
+        mount = cfg.mounting_profile or resolve_profile("default", "mounting")
+        cfg = replace(cfg, mounting_profile=with_values(mount, {"imu.time_offset_s": est.time_offset_s}))
+        out = feed(cfg, imu, fixes)
+    return out, cfg, notes
+
+
 # --- sinks -----------------------------------------------------------------------------------
 #: /nav/* rate in the replay's MCAP: even with the numpy encoders the mcap writer costs more a
 #: message (two per epoch) than the filter a sample (docs/log-format.md), so the log gets 5 Hz
@@ -211,6 +242,8 @@ class ReplaySummary:
     warning: str = ""
     #: the installation states the filter estimated (``--estimate``), at the end of the run
     installation: dict | None = None
+    #: one sentence per extra pass a learnt time offset asked for (:func:`feed_offset_passes`)
+    offset_passes: list = field(default_factory=list)
 
     def to_json(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -249,6 +282,7 @@ def format_summary(s: ReplaySummary) -> str:
         fmt = lambda v, p: "/".join(f"{x:.{p}f}" for x in v)  # noqa: E731
         lines.append(f"final 1σ: position N/E/D {fmt(f['pos_ned_m'], 3)} m, velocity {fmt(f['vel_ned_mps'], 3)} m/s, "
                      f"attitude N/E/D {fmt(f['att_ned_deg'], 3)}°, gyro bias {fmt(f['gyro_bias_deg_h'], 1)} °/h")
+    lines.extend(s.offset_passes)
     if s.installation:
         from ins.nav.installation import InstallationEstimate
 
@@ -293,7 +327,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
         except ImportError:  # pragma: no cover
             bar = None
     t0 = time.process_time()
-    out = feed(cfg, loaded.imu, loaded.fixes, progress=bar.update if bar else None)
+    out, cfg, passes = feed_offset_passes(cfg, loaded.imu, loaded.fixes, progress=bar.update if bar else None)
     t_filter = time.process_time() - t0
     if bar:
         bar.close()
@@ -331,6 +365,7 @@ def replay(log_path, out_dir, *, profiles_override: dict | None = None, rrd: str
     timings["total"] = time.process_time() - t_start
     timings["wall"] = time.perf_counter() - t_wall
     s = summarize(loaded, cfg, out, timings)
+    s.offset_passes = passes
     if len(out.solution) == 0:
         s.warning = "; ".join(x for x in (s.warning, "no solution: the filter never left alignment "
                                            "(no usable GNSS fix, or no stationary start?)") if x)

@@ -174,6 +174,31 @@ def test_replay_estimates_the_offset_of_the_bundled_drive(tmp_path, capsys):
     assert "installation estimate" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_replay_runs_again_from_an_offset_learnt_too_far(tmp_path, capsys):
+    """The bundled drive's mounting with its offset at 0 (a quarter second off): one forward run
+    learns −0.188 s (62 ms short, 149 fixes gated), beyond 3 prior σ, so ins-replay runs again
+    from there and says so: −0.2414 ± 0.0014 s, 14 gated. The bound (15 ms of −0.25 s) is the
+    spread of single runs started 50 ms either side (−0.2438, −0.2537 s) with a 5 ms margin; the
+    single run misses it by four times."""
+    import json
+
+    from ins.cli.replay import main
+
+    text = (Path(__file__).resolve().parents[1] / "config" / "mounting" / "drive-0708.toml").read_text()
+    m = tmp_path / "mounting.toml"
+    m.write_text(text.replace("time_offset_s = -0.25", "time_offset_s = 0.0"))
+    assert main([str(EXAMPLE), "--out", str(tmp_path / "out"), "--mounting", str(m), "--estimate", "time_offset",
+                 "--no-mcap", "--no-progress"]) == 0
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert len(s["offset_passes"]) == 1 and "pass 2 starts from there" in s["offset_passes"][0]
+    est = s["installation"]
+    assert abs(est["time_offset_s"] - (-0.25)) < 0.015, est
+    assert s["fixes_rejected"] < 40, s["fixes_rejected"]
+    out = capsys.readouterr().out
+    assert "pass 1 moved it" in out and "run again" not in out
+
+
 def test_smoother_refuses_the_augmented_filter():
     from ins.nav.filter import ErrorStateFilter
     from ins.nav.installation import InstallationPrior

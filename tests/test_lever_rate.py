@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ins.calib.calibrate import _navigate
-from ins.calib.fit import with_values
+from ins.config import with_values
 from ins.config import loads_profile, resolve_profile
 from ins.sim.installation import Installation, simulate_installed
 from ins.sim.trajectory import Trajectory

@@ -32,7 +32,8 @@ def main(argv=None) -> int:
     p.add_argument("log")
     p.add_argument("cal_dir")
     a = p.parse_args(argv)
-    from ins.calib.fit import calibration_filter, with_values
+    from ins.calib.fit import calibration_filter
+    from ins.config import with_values
     from ins.calib.signals import ImuIntegrals
     from ins.calib.vehicle import _lstsq
     from ins.config import loads_profile

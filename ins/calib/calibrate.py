@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ins.calib import coarse
-from ins.calib.fit import TH_LEVER, TH_TAU, calibration_filter, fit, with_values
+from ins.calib.fit import TH_LEVER, TH_TAU, calibration_filter, fit
 from ins.calib.signals import ImuIntegrals, gnss_kinematics
 from ins.calib.vehicle import vehicle_fit
-from ins.config import Profile, loads_profile
+from ins.config import Profile, loads_profile, with_values
 from ins.rotation import dcm_to_euler, mounting_dcm, rot_z
 
 #: the fit leaves out the innovations of this long after the start of motion (the heading's

@@ -16,13 +16,12 @@ navigates afterwards.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ins.calib.series import acf_sum_to_first_zero
-from ins.config import Profile, loads_profile, dumps_toml
+from ins.config import Profile, with_values
 
 #: forward-difference steps of τ (s) and of each lever-arm axis (m): inside the linear range.
 #: τ's is replaced by two IMU sample periods (:func:`fit`'s ``tau_step_s``): a shift by whole
@@ -54,15 +53,6 @@ class FitResult:
     @property
     def sigma(self) -> np.ndarray:
         return np.sqrt(np.diag(self.cov))
-
-
-def with_values(profile: Profile, values: dict) -> Profile:
-    """A copy of ``profile`` with ``{"section.key": value}`` set (validated as a file would be)."""
-    data = copy.deepcopy(profile.data)
-    for dotted, v in values.items():
-        sec, key = dotted.split(".")
-        data.setdefault(sec, {})[key] = v
-    return loads_profile(dumps_toml(data), profile.path, profile.kind)
 
 
 def calibration_filter(fp: Profile) -> Profile:
