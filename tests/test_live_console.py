@@ -19,5 +19,7 @@ def test_late_fixes_gaps_and_reanchors_reach_the_console():
         "ins-run: IMU gap:")
     assert "re-anchored at rest" in _said(Event(1.0, "zupt_reanchor", "velocity re-anchored", "warning"))
     assert "GNSS gated" in _said(Event(1.0, "nis_gate", "5 s of gated fixes", "warning"))
+    # --estimate: when the states open, and the end's estimate with its verdict
+    assert "installation: heading converged" in _said(Event(1.0, "installation", "heading converged: estimating", "info"))
     # an invalid fix is the receiver's verdict, already in the status line
     assert _said(Event(1.0, "fix_rejected", "fix not usable (valid=False, fix_type=0): not fused", "warning")) == ""

@@ -20,6 +20,7 @@ SHOWN = {
     "devices_gone": "devices gone",
     "time_unlocked": "time base",
     "imu_gap": "IMU gap",
+    "installation": "installation",
 }
 
 
