@@ -299,6 +299,33 @@ def test_fast_innovation_encoder_is_byte_identical(z):
         assert encode_innovation(12, 34, 1.5e9, kind, z, [2.0] * len(z), 3.25, kind != "nhc") == ref
 
 
+def test_innovations_in_bulk_are_the_single_encoder_in_order():
+    """LogWriter.write_innovations builds its rows per (kind, rows) group: every message is the
+    single encoder's (held to the reference above), in the input order, its stamp the writer's."""
+    from cdr_reference import reference_cdr
+    from ins.log import schemas as S
+    from ins.log.cdr import encode_innovation
+    from ins.log.writer import encode_innovations, stamp_of
+
+    rng = np.random.default_rng(2)
+    kinds = ["gnss_pos", "gnss_vel", "nhc", "gnss_pos", "zupt", "heading", "gnss_vel", "empty", "gnss_pos"]
+    rows = {"nhc": 2, "heading": 1, "empty": 0}
+    inns = [Innovation(1.436e9 + 0.1 * k + 0.0123456, kind, rng.normal(size=rows.get(kind, 3)),
+                       np.abs(rng.normal(size=rows.get(kind, 3))), float(rng.uniform(0, 20)), bool(k % 3))
+            for k, kind in enumerate(kinds)]
+    ns, datas = encode_innovations(inns)
+    for i, n_, d in zip(inns, ns, datas):
+        sec, nsec, lns = stamp_of(i.t_s)
+        assert n_ == lns
+        assert d == encode_innovation(sec, nsec, i.t_s, i.kind, i.z, i.S_diag, i.nis, i.accepted)
+    msgs = [{"header": {"stamp": {"sec": stamp_of(i.t_s)[0], "nanosec": stamp_of(i.t_s)[1]}, "frame_id": ""},
+             "t_gps_s": i.t_s, "kind": i.kind, "z": i.z.tolist(), "s_diag": i.S_diag.tolist(), "nis": i.nis,
+             "accepted": i.accepted} for i in inns]
+    assert datas == reference_cdr(*S.TOPICS["/nav/innovation"], msgs)
+    ns0, d0 = encode_innovations([])
+    assert d0 == [] and len(ns0) == 0
+
+
 def test_output_decimation_in_pieces_equals_one_pass():
     """Live decimates /nav/state_rt read by read (first_in_bins with the bin it last saw); the
     rows must be those one pass over the whole stream keeps: the first of each 0.1 s bin."""

@@ -228,6 +228,8 @@ def fixed_layout(fields) -> tuple[np.dtype, dict[str, Any]]:
             pos += pad
 
     for name, code, arg in fields:
+        if code != "string" and arg == 0:
+            continue  # an empty sequence's elements: nothing, not even their alignment
         if code == "string":
             b = arg.encode() + b"\x00"
             align(4)
@@ -250,6 +252,8 @@ def fixed_rows(layout: tuple[np.dtype, dict[str, Any]], n: int, values: dict[str
     for k, v in consts.items():
         a[k] = v
     for k, v in values.items():
+        if k not in dt.names and np.size(v) == 0 and n > 0 and np.ndim(v) >= 1:
+            continue  # a zero-count field (dropped by fixed_layout) given its empty values
         a[k] = v
     b = a.tobytes()
     w = dt.itemsize
@@ -440,26 +444,19 @@ def decode_gnss_solution(data: bytes) -> dict:
 NAV_STATE_TAIL_DOUBLES = 31
 
 
+@lru_cache(maxsize=64)
+def innovation_layout(kind: str, m: int):
+    """ins_msgs/Innovation of one ``kind`` with m rows (z and s_diag both), empty frame_id: a
+    :func:`fixed_layout`, the bytes of :func:`encode_innovation`."""
+    return fixed_layout([("sec", "<i4", 1), ("nsec", "<u4", 1), ("fid", "string", ""), ("t", "<f8", 1),
+                         ("kind", "string", kind), ("nz", "<u4", 1), ("z", "<f8", m), ("ns", "<u4", 1),
+                         ("s", "<f8", m), ("nis", "<f8", 1), ("accepted", "?", 1)])
+
+
 def encode_innovation(sec: int, nsec: int, t_s: float, kind: str, z, s_diag, nis: float, accepted: bool) -> bytes:
-    """ins_msgs/Innovation with an empty frame_id, byte-identical to the generic encoder (tested)."""
-    out = bytearray(ENCAP)
-    out += struct.pack("<iII", sec, nsec, 1) + b"\x00"  # stamp, frame_id "" (length 1: the NUL)
-
-    def align(n: int) -> None:
-        r = (len(out) - 4) % n
-        if r:
-            out.extend(b"\x00" * (n - r))
-
-    align(8)
-    out += struct.pack("<d", t_s)
-    kb = kind.encode() + b"\x00"
-    out += struct.pack("<I", len(kb)) + kb
-    for arr in (z, s_diag):
-        align(4)
-        out += struct.pack("<I", len(arr))
-        if len(arr):
-            align(8)
-            out += struct.pack(f"<{len(arr)}d", *arr)
-    align(8)
-    out += struct.pack("<d?", nis, accepted)
-    return bytes(out)
+    """ins_msgs/Innovation with an empty frame_id, byte-identical to the generic encoder (tested);
+    one row of :func:`innovation_layout` (ins.log.writer.encode_innovations builds many at once)."""
+    z, s_diag = np.ravel(np.asarray(z, dtype=float)), np.ravel(np.asarray(s_diag, dtype=float))
+    return fixed_rows(innovation_layout(kind, len(z)), 1, {"sec": sec, "nsec": nsec, "t": t_s, "nz": len(z), "z": z,
+                                                            "ns": len(s_diag), "s": s_diag, "nis": nis,
+                                                            "accepted": accepted})[0]

@@ -38,7 +38,8 @@ from gnss.gpstime import gps_s_to_log_ns
 from gnss.leapseconds import GPS_UTC_LEAP_S, TABLE_VALID_UNTIL
 from ins.config import Profile
 from ins.log import schemas as S
-from ins.log.cdr import ImuCodec, ImuMetaCodec, encode_innovation, encoder, fixed_rows, navsat_layout, stamp_fields
+from ins.log.cdr import (ImuCodec, ImuMetaCodec, encoder, fixed_rows, innovation_layout, navsat_layout,
+                         stamp_fields)
 from ins.types import Event, GnssFix, ImuBatch, Innovation, SolutionBatch
 
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "warn": 30, "error": 40, "fatal": 50}
@@ -301,13 +302,8 @@ class LogWriter:
         self._write_solution(sol, "/truth/state", "/truth/fix")
 
     def write_innovations(self, innovations: Iterable[Innovation]) -> None:
-        with self._lock:
-            for inn in innovations:
-                sec, nsec, ns = stamp_of(inn.t_s)
-                data = encode_innovation(sec, nsec, float(inn.t_s), inn.kind, [float(x) for x in np.ravel(inn.z)],
-                                         [float(x) for x in np.ravel(inn.S_diag)], float(inn.nis), bool(inn.accepted))
-                self._put("/nav/innovation", ns, data)
-            self._maybe_flush()
+        ns, datas = encode_innovations(list(innovations))
+        self.write_encoded("/nav/innovation", ns, datas)
 
     def write_event(self, ev: Event) -> None:
         sec, nsec, ns = stamp_of(ev.t_s)
@@ -459,6 +455,26 @@ def _navsat(fix: GnssFix) -> dict:
             "latitude": math.degrees(fix.lat_rad), "longitude": math.degrees(fix.lon_rad),
             "altitude": float(fix.h_m), "position_covariance": _clean(enu.ravel()),
             "position_covariance_type": 3 if known else (2 if np.all(np.isfinite(enu)) else 0)}
+
+
+def encode_innovations(innovations: list[Innovation]) -> tuple[np.ndarray, list[bytes]]:
+    """(log ns, CDR) of each innovation, in order: numpy rows per (kind, rows) group, the bytes
+    of :func:`ins.log.cdr.encode_innovation` (tested)."""
+    n = len(innovations)
+    ns = np.array([stamp_of(i.t_s)[2] for i in innovations], dtype=np.int64)
+    out: list[bytes] = [b""] * n
+    groups: dict[tuple[str, int], list[int]] = {}
+    for k, i in enumerate(innovations):
+        groups.setdefault((i.kind, int(np.size(i.z))), []).append(k)
+    for (kind, m), idx in groups.items():
+        z = np.array([np.ravel(innovations[k].z) for k in idx], dtype=float).reshape(len(idx), m)
+        sd = np.array([np.ravel(innovations[k].S_diag) for k in idx], dtype=float).reshape(len(idx), m)
+        rows = fixed_rows(innovation_layout(kind, m), len(idx), {
+            **stamp_fields(ns[idx]), "t": [float(innovations[k].t_s) for k in idx], "nz": m, "z": z, "ns": m, "s": sd,
+            "nis": [float(innovations[k].nis) for k in idx], "accepted": [bool(innovations[k].accepted) for k in idx]})
+        for k, r in zip(idx, rows):
+            out[k] = r
+    return ns, out
 
 
 _NAVSAT_FIX = navsat_layout("gnss_antenna")

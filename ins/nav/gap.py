@@ -6,7 +6,7 @@ after the gap carries the whole gap as its interval. Over the gap the motion is 
 * the state is propagated on the straight line between the rates measured just before the gap
   (a) and just after it (b), each a mean over ``GAP_END_TAU_S``: specific force and body rate
   r(s) = a + (b − a)·s/T, 0 ≤ s ≤ T, in sub-steps of ``GAP_SUBSTEP_S``
-  (:func:`ins.nav.kernels._gap_sample`);
+  (:func:`ins.nav.kernels._gap_ends`, run by `filter_loop_rates`);
 * the true rates deviate from that line by a Brownian bridge B(s) (zero at both ends, where the
   rates are measured) driven by white noise of PSD q: platform jerk q_a (m²/s⁵) for the specific
   force, angular acceleration q_w (rad²/s³) for the rate, per axis.

@@ -580,18 +580,17 @@ def rec_prior(st, rec):
 
 
 @njit(nogil=True, cache=True)
-def _gap_sample(st, s, k, par, stats, work, rec):
+def _gap_ends(st, s, k, par):
     """Sample k of ``s``, whose interval is an IMU gap (:mod:`ins.nav.gap`): the state runs over
-    the gap's real duration in sub-steps on the rates interpolated linearly between its two ends,
-    rather than sample k's rate held over it; no ZUPT inside it (the motion there is not measured:
-    a rest restarts after it); then P takes the Brownian bridge's end-of-gap covariance, and the
-    smoother's last record with it; until a velocity update is accepted (``A_GAP_VEL``) the
-    ZUPT has no speed guard and the NHC waits, and a GNSS velocity's veto is lifted until the
-    next one. The ends are means over ~GAP_END_TAU_S, not single samples (road vibration is
-    metres per second squared per sample): before, the low-passed raw rates (``A_RATE_LP``);
-    after, the dt-weighted mean of sample k and the held samples within GAP_END_TAU_S after it."""
+    the gap's real duration in sub-steps on the rates interpolated linearly between its two ends
+    (:func:`filter_loop_rates`), rather than sample k's rate held over it; no ZUPT inside it (the
+    motion there is not measured: a rest restarts after it); then :func:`_gap_close`. The ends are
+    means over ~GAP_END_TAU_S, not single samples (road vibration is metres per second squared
+    per sample): before, the low-passed raw rates (``A_RATE_LP``); after, the dt-weighted mean of
+    sample k and the held samples within GAP_END_TAU_S after it. Returns (ends: row 0 before the
+    gap, row 1 after it, f (3) then ω (3), raw; the number of sub-steps)."""
     d, ts = s.dt_s[k], s.t_s
-    r = np.zeros((2, 6))  # row 0: before the gap, row 1: after it; f (3) then ω (3), raw
+    r = np.zeros((2, 6))
     wsum = 0.0
     j = k
     while j < ts.shape[0] and (j == k or (ts[j] - ts[k] < GAP_END_TAU_S
@@ -606,16 +605,15 @@ def _gap_sample(st, s, k, par, stats, work, rec):
     for i in range(6):
         r[1, i] /= wsum
         r[0, i] = st.acc[A_RATE_LP + i] if st.acc[A_RATE_LP_OK] > 0.5 else r[1, i]
-    n = int(math.ceil(d / GAP_SUBSTEP_S))
-    h = d / n
-    t = ts[k]
-    m = np.empty(6)
-    for j in range(n):
-        # the line's mean over the sub-step is its value at the sub-step's midpoint
-        u = (j + 0.5) / n
-        for i in range(6):
-            m[i] = (r[0, i] + (r[1, i] - r[0, i]) * u) * h
-        _sample(st, (m[3], m[4], m[5]), (m[0], m[1], m[2]), h, 0.0, par, stats, work, rec, t - d + (j + 1) * h)
+    return r, np.int64(math.ceil(d / GAP_SUBSTEP_S))
+
+
+@njit(nogil=True, cache=True)
+def _gap_close(st, par, stats, work, rec, t, d):
+    """After a gap's sub-steps (:func:`_gap_ends`): P takes the Brownian bridge's end-of-gap
+    covariance, and the smoother's last record with it; until a velocity update is accepted
+    (``A_GAP_VEL``) the ZUPT has no speed guard and the NHC waits, and a GNSS velocity's veto is
+    lifted until the next one."""
     flush_cov(st, par, work, stats, rec, t)
     inflate_gap(st.P, par[P_GAP_QA], par[P_GAP_QW], d)
     rec_prior(st, rec)
@@ -660,7 +658,7 @@ def _sample(st, dth, dv, d, zflag, par, stats, work, rec, t):
         st.acc[A_PREV], st.acc[A_PREV + 1], st.acc[A_PREV + 2] = u0 / d, u1 / d, u2 / d
         st.acc[A_PREV + 3], st.acc[A_PREV + 4], st.acc[A_PREV + 5] = th0 / d, th1 / d, th2 / d
         st.acc[A_PREV_OK] = 1.0
-    # the raw rates low-passed: an IMU gap starts its line from them (_gap_sample), not from one
+    # the raw rates low-passed: an IMU gap starts its line from them (_gap_ends), not from one
     # sample's vibration
     a_end = min(d / GAP_END_TAU_S, 1.0) if st.acc[A_RATE_LP_OK] > 0.5 else 1.0
     st.acc[A_RATE_LP] += (u0 / d - st.acc[A_RATE_LP]) * a_end
@@ -770,7 +768,7 @@ def filter_loop(nom, mem, P, acc, dtheta, dv, dt, zupt, out_mask, par, stats, ou
 def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     """As :func:`filter_loop` on the mean rates (ω, f) of samples ``s`` 0…n−1, then, if
     ``extra_dt`` > 0, the first ``extra_dt`` seconds of sample n (a fix between two samples:
-    constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_sample`).
+    constant-rate split; never inside an IMU gap, which runs whole: :func:`_gap_ends`).
     ``out.mask`` selects the samples written to ``out``; the sample times stamp the smoother's
     records (``rec``). Returns the number of rows written."""
     work = _scratch(st.P.shape[0])
@@ -779,7 +777,19 @@ def filter_loop_rates(st, s, out, n, extra_dt, par, stats, rec):
     for k in range(n):
         d = dt[k]
         if is_gap(d, par[P_GAP_MIN_S]):  # the gap branch's one comparison per sample
-            _gap_sample(st, s, k, par, stats, work, rec)
+            # here, not in a function of its own that calls _sample: every compiled caller of
+            # _sample re-optimizes all it inlines (the first run's compile time)
+            r, n_sub = _gap_ends(st, s, k, par)
+            h = d / n_sub
+            m = np.empty(6)
+            for j in range(n_sub):
+                # the line's mean over the sub-step is its value at the sub-step's midpoint
+                u = (j + 0.5) / n_sub
+                for i in range(6):
+                    m[i] = (r[0, i] + (r[1, i] - r[0, i]) * u) * h
+                _sample(st, (m[3], m[4], m[5]), (m[0], m[1], m[2]), h, 0.0, par, stats, work, rec,
+                        ts[k] - d + (j + 1) * h)
+            _gap_close(st, par, stats, work, rec, ts[k], d)
         else:
             _sample(st, (w[k, 0] * d, w[k, 1] * d, w[k, 2] * d), (f[k, 0] * d, f[k, 1] * d, f[k, 2] * d),
                     d, 1.0 if zupt[k] else 0.0, par, stats, work, rec, ts[k])
@@ -805,10 +815,12 @@ def flush(nom, P, acc, par, stats, rec=None, rec_n=None, t=0.0):
 
 
 @njit(nogil=True, cache=True)
-def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
-    """Run the buffered samples ``s`` from b0 up to the event time te, splitting the sample that
-    straddles it at te (constant rate over the sample, as KF-GINS interpolates); ``out`` from its
-    first row. Returns (first unconsumed sample, solution rows written, whether anything ran)."""
+def _advance_span(s, par, b0, nz, te):
+    """The buffered samples ``s`` to run from b0 up to the event time te: (k, split), samples
+    b0…k−1 whole and, with split ≥ 0, that fraction of sample k (the sample that straddles te is
+    split at te: constant rate over the sample, as KF-GINS interpolates); :func:`gnss_batch` runs
+    them (:func:`filter_loop_rates`) and closes the step (:func:`_advance_close`). Kept apart from
+    the run so that only one compiled caller re-optimizes what _sample inlines."""
     ts, dt = s.t_s, s.dt_s
     n_all = ts.shape[0]
     kk = b0
@@ -825,11 +837,15 @@ def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
                 kk += 1  # an event inside an IMU gap: the gap runs whole, the event is then too old
             else:
                 split = (te - t0) / dt[kk]
-    if not (kk > b0 or split >= 0.0):
-        return b0, 0, False
-    extra = dt[kk] * split if split >= 0.0 else 0.0
-    n_out = filter_loop_rates(st, Samples(ts[b0:], dt[b0:], s.omega_b_rps[b0:], s.f_b_mps2[b0:], s.rest[b0:]),
-                              Outputs(out.mask[b0:], out.nom, out.sig), kk - b0, extra, par, stats, rec)
+    return kk, split
+
+
+@njit(nogil=True, cache=True)
+def _advance_close(st, s, io, b0, kk, split, extra, te):
+    """After samples b0…kk−1 (and ``extra`` s of sample kk) ran: the segment and the filter time
+    in ``io``, sample kk's rest left for the next step, and the body rate and specific force the
+    next GNSS update's lever-arm and time-offset terms use (:func:`_lever_rate`)."""
+    ts, dt = s.t_s, s.dt_s
     seg_end = kk + (1 if extra > 0.0 else 0)
     io[IO_SEG0] = b0
     io[IO_SEG1] = seg_end
@@ -843,7 +859,6 @@ def _advance(st, s, out, par, stats, rec, b0, nz, te, io):
         io[IO_T] = ts[kk - 1]
         last = kk - 1
     _lever_rate(s.omega_b_rps, s.f_b_mps2, dt, ts, last, st.nom, io)
-    return kk, n_out, True
 
 
 @njit(nogil=True, cache=True)
@@ -1045,9 +1060,16 @@ def gnss_batch(st, s, out, rec, ev, gm, par, stats, io, inn):
     n_ev = 0
     for i in range(ev.t_s.shape[0]):
         te = ev.t_s[i]
-        b0, n_new, advanced = _advance(st, s, Outputs(out.mask, out.nom[n_out:], out.sig[n_out:]), par, stats,
-                                       rec, b0, nz, te, io)
-        n_out += n_new
+        kk, split = _advance_span(s, par, b0, nz, te)
+        advanced = kk > b0 or split >= 0.0
+        if advanced:
+            extra = s.dt_s[kk] * split if split >= 0.0 else 0.0
+            ts = s.t_s
+            seg = Samples(ts[b0:], s.dt_s[b0:], s.omega_b_rps[b0:], s.f_b_mps2[b0:], s.rest[b0:])
+            n_out += filter_loop_rates(st, seg, Outputs(out.mask[b0:], out.nom[n_out:], out.sig[n_out:]), kk - b0,
+                                       extra, par, stats, rec)
+            _advance_close(st, s, io, b0, kk, split, extra, te)
+            b0 = kk
         t = io[IO_T]
         if advanced:
             if _diverged(nom, stats, io):
