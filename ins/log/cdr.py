@@ -229,7 +229,8 @@ def fixed_layout(fields) -> tuple[np.dtype, dict[str, Any]]:
 
     for name, code, arg in fields:
         if code != "string" and arg == 0:
-            continue  # an empty sequence's elements: nothing, not even their alignment
+            out.append((name, code, (0,)))  # an empty sequence's elements: no bytes, no alignment
+            continue
         if code == "string":
             b = arg.encode() + b"\x00"
             align(4)
@@ -252,8 +253,6 @@ def fixed_rows(layout: tuple[np.dtype, dict[str, Any]], n: int, values: dict[str
     for k, v in consts.items():
         a[k] = v
     for k, v in values.items():
-        if k not in dt.names and np.size(v) == 0 and n > 0 and np.ndim(v) >= 1:
-            continue  # a zero-count field (dropped by fixed_layout) given its empty values
         a[k] = v
     b = a.tobytes()
     w = dt.itemsize

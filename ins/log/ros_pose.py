@@ -88,30 +88,38 @@ def _msg_stamp(ns: int) -> dict:
     return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
 
 
-def odometry_messages(sol: SolutionBatch, origin, log_ns: np.ndarray) -> list[dict]:
-    """nav_msgs/Odometry dicts of every epoch: pose in ``map`` with the diagonal covariance of
-    the position σ and the tilt σ (about E, N, U), twist in ``base_link`` (angular rate not in
-    the solution: zero with :data:`UNKNOWN_VARIANCE`)."""
-    p = enu_position(sol, origin)
-    q = quat_map_base(sol.rpy_rad)
+def _odometry_arrays(sol: SolutionBatch, origin) -> dict[str, np.ndarray]:
+    """Per epoch: pose (position ENU, orientation xyzw), its 6×6 covariance (the position σ and
+    the tilt σ about E, N, U, diagonal), twist (linear in base_link, angular zero) and its
+    covariance (the velocity's; angular rate not in the solution: :data:`UNKNOWN_VARIANCE`),
+    the covariances flat (36)."""
+    n = len(sol)
+    pose = np.column_stack([enu_position(sol, origin), quat_map_base(sol.rpy_rad)]) if n else np.zeros((0, 7))
     v, v_cov = _velocity_base(sol)
-    pos_var = np.nan_to_num(sol.sigma[:, S_POS] ** 2)[:, _NED_TO_ENU]
-    att_var = np.nan_to_num(sol.sigma[:, S_ATT] ** 2)[:, _NED_TO_ENU]
+    i3 = np.arange(3)
+    pc = np.zeros((n, 6, 6))
+    pc[:, i3, i3] = np.nan_to_num(sol.sigma[:, S_POS] ** 2)[:, _NED_TO_ENU]
+    pc[:, i3 + 3, i3 + 3] = np.nan_to_num(sol.sigma[:, S_ATT] ** 2)[:, _NED_TO_ENU]
+    tc = np.zeros((n, 6, 6))
+    tc[:, :3, :3] = v_cov
+    tc[:, i3 + 3, i3 + 3] = UNKNOWN_VARIANCE
+    return {"pose": pose, "pose_cov": pc.reshape(n, 36), "twist": np.column_stack([v, np.zeros((n, 3))]),
+            "twist_cov": tc.reshape(n, 36)}
+
+
+def odometry_messages(sol: SolutionBatch, origin, log_ns: np.ndarray) -> list[dict]:
+    """nav_msgs/Odometry dicts of every epoch (:func:`_odometry_arrays`): pose in ``map``, twist
+    in ``base_link``; what :func:`encode_odometry_tf` encodes, as the generic encoder takes it."""
+    a = _odometry_arrays(sol, origin)
     out = []
     for k in range(len(sol)):
-        pc = np.zeros((6, 6))
-        pc[:3, :3] = np.diag(pos_var[k])
-        pc[3:, 3:] = np.diag(att_var[k])
-        tc = np.zeros((6, 6))
-        tc[:3, :3] = v_cov[k]
-        tc[3:, 3:] = UNKNOWN_VARIANCE * np.eye(3)
+        p, t = a["pose"][k].tolist(), a["twist"][k].tolist()
         out.append({
             "header": {"stamp": _msg_stamp(log_ns[k]), "frame_id": MAP_FRAME}, "child_frame_id": BASE_FRAME,
-            "pose": {"pose": {"position": dict(zip("xyz", p[k].tolist())),
-                              "orientation": dict(zip("xyzw", q[k].tolist()))},
-                     "covariance": pc.ravel().tolist()},
-            "twist": {"twist": {"linear": dict(zip("xyz", v[k].tolist())), "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
-                      "covariance": tc.ravel().tolist()}})
+            "pose": {"pose": {"position": dict(zip("xyz", p[:3])), "orientation": dict(zip("xyzw", p[3:]))},
+                     "covariance": a["pose_cov"][k].tolist()},
+            "twist": {"twist": {"linear": dict(zip("xyz", t[:3])), "angular": dict(zip("xyz", t[3:]))},
+                      "covariance": a["twist_cov"][k].tolist()}})
     return out
 
 
@@ -127,22 +135,12 @@ _TF = fixed_layout([("count", "<u4", 1), ("sec", "<i4", 1), ("nsec", "<u4", 1), 
 
 def encode_odometry_tf(sol: SolutionBatch, origin, log_ns: np.ndarray) -> tuple[list[bytes], list[bytes]]:
     """The CDR of :func:`odometry_messages` and of :func:`tf_messages` of them, built as numpy rows
-    (byte-identical to the generic encoder, tests/test_ros_pose.py): one Python dict per epoch
+    (byte-identical to the generic encoder, tests/test_ros_io.py): one Python dict per epoch
     cost a replay more than its filter."""
-    n = len(sol)
-    pose = np.column_stack([enu_position(sol, origin), quat_map_base(sol.rpy_rad)]) if n else np.zeros((0, 7))
-    v, v_cov = _velocity_base(sol)
-    pc = np.zeros((n, 6, 6))
-    i3 = np.arange(3)
-    pc[:, i3, i3] = np.nan_to_num(sol.sigma[:, S_POS] ** 2)[:, _NED_TO_ENU]
-    pc[:, i3 + 3, i3 + 3] = np.nan_to_num(sol.sigma[:, S_ATT] ** 2)[:, _NED_TO_ENU]
-    tc = np.zeros((n, 6, 6))
-    tc[:, :3, :3] = v_cov
-    tc[:, i3 + 3, i3 + 3] = UNKNOWN_VARIANCE
+    a = _odometry_arrays(sol, origin)
     stamp = stamp_fields(log_ns)
-    odom = fixed_rows(_ODOMETRY, n, {**stamp, "pose": pose, "pose_cov": pc.reshape(n, 36),
-                                     "twist": np.column_stack([v, np.zeros((n, 3))]), "twist_cov": tc.reshape(n, 36)})
-    return odom, fixed_rows(_TF, n, {**stamp, "count": 1, "transform": pose})
+    return (fixed_rows(_ODOMETRY, len(sol), {**stamp, **a}),
+            fixed_rows(_TF, len(sol), {**stamp, "count": 1, "transform": a["pose"]}))
 
 
 def _transform(ns: int, parent: str, child: str, t: np.ndarray, R: np.ndarray) -> dict:

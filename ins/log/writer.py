@@ -461,7 +461,7 @@ def encode_innovations(innovations: list[Innovation]) -> tuple[np.ndarray, list[
     """(log ns, CDR) of each innovation, in order: numpy rows per (kind, rows) group, the bytes
     of :func:`ins.log.cdr.encode_innovation` (tested)."""
     n = len(innovations)
-    ns = np.array([stamp_of(i.t_s)[2] for i in innovations], dtype=np.int64)
+    ns = np.atleast_1d(gps_s_to_log_ns(np.array([i.t_s for i in innovations], dtype=float)))
     out: list[bytes] = [b""] * n
     groups: dict[tuple[str, int], list[int]] = {}
     for k, i in enumerate(innovations):
@@ -484,7 +484,7 @@ def encode_navsat_fixes(fixes: list[GnssFix]) -> tuple[np.ndarray, list[bytes]]:
     """(log ns, CDR) of :func:`_navsat` of each fix, built as numpy rows (byte-identical to the
     generic encoder, tests/test_log.py)."""
     n = len(fixes)
-    ns = np.array([stamp_of(f.t_s)[2] for f in fixes], dtype=np.int64)
+    ns = np.atleast_1d(gps_s_to_log_ns(np.array([f.t_s for f in fixes], dtype=float)))
     cov = np.zeros((n, 9))
     status, ctype = np.zeros(n, np.int8), np.zeros(n, np.uint8)
     for k, f in enumerate(fixes):
