@@ -102,29 +102,13 @@ def quat_to_dcm(q: np.ndarray) -> np.ndarray:
 
 
 def dcm_to_quat(C: np.ndarray) -> np.ndarray:
-    """q_nb = [w, x, y, z] from C_bn (Shepperd's method, w ≥ 0)."""
-    C = np.asarray(C, dtype=float)
-    tr = np.trace(C)
-    cands = np.array([tr, C[0, 0], C[1, 1], C[2, 2]])
-    i = int(np.argmax(cands))
-    if i == 0:
-        w = 0.5 * np.sqrt(1.0 + tr)
-        q = np.array([w, (C[2, 1] - C[1, 2]) / (4 * w), (C[0, 2] - C[2, 0]) / (4 * w), (C[1, 0] - C[0, 1]) / (4 * w)])
-    elif i == 1:
-        x = 0.5 * np.sqrt(1.0 + 2 * C[0, 0] - tr)
-        q = np.array([(C[2, 1] - C[1, 2]) / (4 * x), x, (C[0, 1] + C[1, 0]) / (4 * x), (C[0, 2] + C[2, 0]) / (4 * x)])
-    elif i == 2:
-        y = 0.5 * np.sqrt(1.0 + 2 * C[1, 1] - tr)
-        q = np.array([(C[0, 2] - C[2, 0]) / (4 * y), (C[0, 1] + C[1, 0]) / (4 * y), y, (C[1, 2] + C[2, 1]) / (4 * y)])
-    else:
-        z = 0.5 * np.sqrt(1.0 + 2 * C[2, 2] - tr)
-        q = np.array([(C[1, 0] - C[0, 1]) / (4 * z), (C[0, 2] + C[2, 0]) / (4 * z), (C[1, 2] + C[2, 1]) / (4 * z), z])
-    return q if q[0] >= 0 else -q
+    """q_nb = [w, x, y, z] from C_bn (Shepperd's method, w ≥ 0): :func:`dcm_to_quat_stack` of one."""
+    return dcm_to_quat_stack(C)[0]
 
 
 def dcm_to_quat_stack(C: np.ndarray) -> np.ndarray:
-    """(N,4) [w, x, y, z] of (N,3,3) rotation matrices: :func:`dcm_to_quat` row by row (Shepperd:
-    each row solves for its largest component first, so no division is by less than ½; w ≥ 0)."""
+    """(N,4) [w, x, y, z] of (N,3,3) rotation matrices (or one (3,3)): Shepperd's method, each row
+    solving for its largest component first, so no division is by less than ½; w ≥ 0."""
     C = np.asarray(C, dtype=float).reshape(-1, 3, 3)
     c00, c11, c22 = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
     tr = c00 + c11 + c22

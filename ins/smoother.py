@@ -26,7 +26,7 @@ from ins.nav import layout as L
 from ins.nav.feed import run
 from ins.nav.kernels import inject
 from ins.nav.navigator import Navigator, PipelineConfig, PipelineOutput
-from ins.rotation import dcm_to_quat, euler_to_dcm, quat_to_dcm
+from ins.rotation import dcm_to_quat_stack, euler_to_dcm, quat_to_dcm
 from ins.strapdown import quat_to_rpy
 from ins.types import Event, GnssFix, ImuBatch, SolutionBatch
 
@@ -116,8 +116,8 @@ def smooth(cfg: PipelineConfig, imu: ImuBatch, fixes: list[GnssFix], out: Pipeli
     noms[:, L.N_VEL] = sol.v_ned_mps
     noms[:, L.N_BA] = sol.b_a_mps2
     noms[:, L.N_BG] = sol.b_g_rps
+    noms[:, L.N_Q] = dcm_to_quat_stack(np.array([euler_to_dcm(*r) for r in sol.rpy_rad]).reshape(-1, 3, 3))
     for i in range(len(sol)):
-        noms[i, L.N_Q] = dcm_to_quat(euler_to_dcm(*sol.rpy_rad[i]))
         inject(noms[i], c[i])
     smoothed = SolutionBatch(t_s=sol.t_s.copy(), lat_rad=noms[:, L.N_LAT], lon_rad=noms[:, L.N_LON],
                              h_m=noms[:, L.N_H], v_ned_mps=noms[:, L.N_VEL], rpy_rad=quat_to_rpy(noms[:, L.N_Q]),
